@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.25)
+project(axisid VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "System identification and axis dynamics of a dental-implant robot wrist")
+
+include(GNUInstallDirs)
+
+option(AXISID_BUILD_TESTS "Build the unit and CLI tests" ON)
+option(AXISID_BUILD_BENCH "Build the axisid-bench Google Benchmark program" ON)
+option(AXISID_BUILD_FUZZ "Build libFuzzer harnesses (needs clang)" OFF)
+option(AXISID_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+set(AXISID_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
+    "Location of the shared data folder (EMPS benchmark data)")
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# --- dependencies: Debian 12 packages only (see docs/dependencies.md) -------------------------
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(SUNDIALS 6.4 REQUIRED)
+find_package(NLopt REQUIRED)
+find_package(Boost 1.74 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 2.1 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+
+# Per-target settings, applied through this interface target.
+add_library(axisid_warnings INTERFACE)
+target_compile_options(axisid_warnings INTERFACE -Wall -Wextra -Wpedantic)
+target_compile_features(axisid_warnings INTERFACE cxx_std_20)
+if(AXISID_SANITIZE)
+  target_compile_options(axisid_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                         -fno-sanitize-recover=undefined)
+  target_link_options(axisid_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+
+add_subdirectory(libaxis)
+add_subdirectory(libident)
+add_subdirectory(apps)
+
+if(AXISID_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,44 @@
+// axisid: one program, subcommands registered from their own files. Exit codes:
+// 0 success, 1 bad input data (message names file, line/key and problem), 2 bad usage.
+#include <CLI/CLI.hpp>
+#include <fmt/core.h>
+
+#include <cstdio>
+#include <exception>
+
+#include "axisid/axis/errors.hpp"
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"axisid: identification and dynamics of robot axes, and the wrist of a "
+               "dental-implant robot"};
+  app.set_version_flag("--version", std::string("axisid ") + AXISID_VERSION);
+  app.require_subcommand(1);
+  axisid::app::add_simulate(app);
+  axisid::app::add_generate(app);
+  axisid::app::add_fit(app);
+  axisid::app::add_validate(app);
+  axisid::app::add_wrist(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  } catch (const axisid::app::UsageError& e) {
+    fmt::print(stderr, "axisid: error: {}\nRun with --help for usage.\n", e.what());
+    return 2;
+  } catch (const std::invalid_argument& e) {
+    fmt::print(stderr, "axisid: error: {}\n", e.what());
+    return 2;
+  } catch (const axisid::InputError& e) {
+    fmt::print(stderr, "axisid: error: {}\n", e.what());
+    return 1;
+  } catch (const axisid::NumericalError& e) {
+    fmt::print(stderr, "axisid: numerical failure: {}\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "axisid: error: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

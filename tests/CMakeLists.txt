@@ -1,0 +1,26 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test program per area; every *_test.cpp of the folder belongs to it.
+function(axisid_test_area area)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  set(target axisid_${area}_tests)
+  add_executable(${target} ${srcs})
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support
+                             ${PROJECT_SOURCE_DIR}/libaxis/src ${PROJECT_SOURCE_DIR}/libident/src)
+  target_link_libraries(${target} PRIVATE axisid::ident axisid::axis axisid_warnings
+                        GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json fmt::fmt)
+  target_compile_definitions(${target} PRIVATE
+    AXISID_SHARED_DIR="${AXISID_SHARED_DIR}"
+    AXISID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    AXISID_BINARY="$<TARGET_FILE:axisid>")
+  add_dependencies(${target} axisid)
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+foreach(area axis wrist ident apps)
+  axisid_test_area(${area})
+endforeach()
