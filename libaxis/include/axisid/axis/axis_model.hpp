@@ -1,0 +1,120 @@
+/// @file
+/// The axis model of BRIEF section 1: electronic device (u -> i), drive nonlinearity, mechanics
+/// (-> w), integrator (-> q). Every block is selected by an enum and described by named
+/// parameters stored in an enum-indexed table (no string maps inside the library: names are
+/// parsed at the file and command-line boundary).
+#pragma once
+
+#include <array>
+#include <limits>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace axisid::axis {
+
+/// Electronic device (PWM + current loop), u -> i.
+enum class Electronic {
+  static_gain,   ///< i = K*u ("static" in model files)
+  second_order,  ///< G_e(s) = K (1 + tau_z s) w0^2 / (s^2 + 2 xi w0 s + w0^2)
+};
+
+/// Drive nonlinearity between the current i and the mechanics.
+enum class Nonlinearity {
+  none,                             ///< force = i
+  deadzone_hysteresis,              ///< play of total width h, then dead zone of total width d
+  deadzone_hysteresis_asymmetric,   ///< play h, dead-zone edges at +d_pos and -d_neg
+  coulomb_viscous,                  ///< force = i - offset - Fc sign(w), Karnopp stiction
+  coulomb_viscous_asymmetric,       ///< Fc_pos/Fc_neg and (inertia) Fv_pos/Fv_neg
+};
+
+/// Mechanics, force -> velocity.
+enum class Mechanics {
+  first_order,  ///< T dw/dt = -w + k*force
+  inertia,      ///< M dw/dt = force - Fv*w
+};
+
+struct AxisStructure {
+  Electronic electronic = Electronic::second_order;
+  Nonlinearity nonlinearity = Nonlinearity::deadzone_hysteresis;
+  Mechanics mechanics = Mechanics::first_order;
+  bool operator==(const AxisStructure&) const = default;
+};
+
+/// Every named parameter of every block. Units are those of the log (see `parameter_unit`).
+enum class Param : int {
+  K,       ///< electronic gain [i/u]
+  w0,      ///< current-loop natural frequency [rad/s], > 0
+  xi,      ///< current-loop damping [-], > 0
+  tau_z,   ///< zero time constant [s], >= 0
+  i_max,   ///< current saturation [i], > 0 (infinite: none)
+  h,       ///< play (hysteresis) total width [i], >= 0
+  d,       ///< dead-zone total width [i], >= 0
+  d_pos,   ///< dead-zone upper edge [i], >= 0 (asymmetric variant)
+  d_neg,   ///< dead-zone lower edge magnitude [i], >= 0 (asymmetric variant)
+  Fc,      ///< Coulomb friction [i], >= 0
+  Fc_pos,  ///< Coulomb friction for w > 0 [i], >= 0
+  Fc_neg,  ///< Coulomb friction for w < 0 [i], >= 0
+  offset,  ///< force offset: the plant sees i - offset [i]
+  k,       ///< mechanical gain [w/i], != 0
+  T,       ///< mechanical time constant [s], > 0
+  M,       ///< inertia [i s / w], > 0
+  Fv,      ///< viscous friction [i / w], >= 0
+  Fv_pos,  ///< viscous friction for w > 0 [i / w], >= 0
+  Fv_neg,  ///< viscous friction for w < 0 [i / w], >= 0
+};
+inline constexpr int kParamCount = static_cast<int>(Param::Fv_neg) + 1;
+
+/// Name as written in model files ("w0", "Fc_pos", ...).
+std::string_view parameter_name(Param p) noexcept;
+/// Parses a parameter name; std::nullopt when unknown.
+std::optional<Param> parse_parameter(std::string_view name) noexcept;
+/// Every valid parameter name, comma-separated (for error messages).
+std::string parameter_names_list();
+/// Unit of a parameter, composed from the log's units of u, i, w (e.g. "mA/mA", "(rad/s)/mA").
+std::string parameter_unit(Param p, std::string_view u_unit, std::string_view i_unit,
+                           std::string_view w_unit);
+
+std::string_view to_string(Electronic e) noexcept;
+std::string_view to_string(Nonlinearity n) noexcept;
+std::string_view to_string(Mechanics m) noexcept;
+/// Parsers for the model-file names; throw std::invalid_argument listing the valid choices.
+Electronic parse_electronic(std::string_view s);
+Nonlinearity parse_nonlinearity(std::string_view s);
+Mechanics parse_mechanics(std::string_view s);
+
+/// The parameters a structure uses, in a fixed documented order (the order of `Param`).
+/// i_max is not listed (optional saturation, never estimated by default).
+std::vector<Param> structure_parameters(const AxisStructure& s);
+
+/// The parameter values of an axis. A cheap value: fits rebuild it for every trial.
+class AxisModel {
+ public:
+  /// The paper's axis (section 4): w0 = 730.97, xi = 0.4258, K = 0.9955, tau_z = 0, h = 75 mA,
+  /// d = 115 mA, k = 0.5969, T = 0.539 s.
+  static AxisModel paper();
+  /// Structure with default (neutral) values: K = 1, w0 = 1000, xi = 0.7, k = 1, T = 1, M = 1.
+  explicit AxisModel(AxisStructure s = {});
+
+  const AxisStructure& structure() const noexcept { return structure_; }
+  double operator[](Param p) const noexcept { return values_[static_cast<int>(p)]; }
+  double get(Param p) const noexcept { return values_[static_cast<int>(p)]; }
+  /// Sets a value (no check; call validate()).
+  void set(Param p, double v) noexcept { values_[static_cast<int>(p)] = v; }
+
+  /// Checks every parameter the structure uses (w0 > 0, xi > 0, K != 0, tau_z >= 0, h >= 0,
+  /// d >= 0, k != 0, T > 0, M > 0, Fv >= 0, Fc >= 0, all finite; i_max > 0 or infinite) and the
+  /// combination (asymmetric viscous friction needs inertia mechanics).
+  /// @return an empty string when valid, otherwise the problem naming the parameter.
+  std::string check() const;
+  /// @throws std::invalid_argument with check()'s message when invalid.
+  void validate() const;
+
+ private:
+  AxisStructure structure_;
+  std::array<double, kParamCount> values_{};
+};
+
+}  // namespace axisid::axis

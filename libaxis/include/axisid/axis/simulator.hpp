@@ -1,0 +1,122 @@
+/// @file
+/// Simulation of an axis model, open loop (replaying a logged command) or closed loop (a
+/// discrete controller at Ts with zero-order hold). The continuous plant is integrated between
+/// samples by one of three integrators that agree within their tolerances:
+/// - `cvode`: SUNDIALS CVODE (BDF, dense direct solver), root finding at every switching point,
+///   restarted at every sample where the held input jumps (the reference);
+/// - `odeint`: Boost.Odeint Dormand-Prince 5(4) with dense output, switching points located by
+///   bisection on the dense output (the cross-check);
+/// - `exact`: the model is affine between switching events, so each sample is one product with a
+///   cached matrix exponential; switching points are found on a Taylor expansion of the exact
+///   solution (the fast path).
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "axisid/axis/axis_model.hpp"
+#include "axisid/axis/controllers.hpp"
+
+namespace axisid::axis {
+
+enum class IntegratorKind { cvode, odeint, exact };
+std::string_view to_string(IntegratorKind k) noexcept;
+/// @throws std::invalid_argument listing "cvode, odeint, exact".
+IntegratorKind parse_integrator(std::string_view s);
+
+/// How the logged command is held between samples in open loop.
+enum class InputHold {
+  zoh,  ///< zero-order hold (what a digital drive does)
+  foh,  ///< linear between samples (ramps, analytic tests)
+};
+
+struct SimulationOptions {
+  IntegratorKind integrator = IntegratorKind::exact;
+  InputHold hold = InputHold::zoh;
+  double rtol = 1e-8;    ///< cvode/odeint relative tolerance, in (0, 1e-2]
+  double atol = 1e-10;   ///< cvode/odeint absolute tolerance (state units), > 0
+  bool record_events = false;  ///< fill SimulationResult::events
+  /// Abort (NumericalError) when |w| or |i| exceed this; catches diverging trial models.
+  double blowup = 1e12;
+  std::string check() const;
+};
+
+/// Initial state of the plant: everything else (current loop, play) starts at rest.
+struct InitialState {
+  double q = 0.0;
+  double w = 0.0;
+};
+
+enum class SwitchKind : std::uint8_t {
+  saturation,     ///< current saturation engaged or released
+  play_engage,    ///< play operator starts following
+  play_release,   ///< play operator holds
+  deadzone_edge,  ///< dead-zone edge crossed
+  stick,          ///< velocity reached zero and the axis sticks (or reverses)
+  slip,           ///< the axis breaks away
+};
+std::string_view to_string(SwitchKind k) noexcept;
+
+struct SwitchEvent {
+  double t;
+  SwitchKind kind;
+};
+
+/// Sampled trajectories, one entry per sample time t(k). u is the command applied over
+/// [t(k), t(k+1)) (after saturation and with the disturbance), i, w, q the plant at t(k)
+/// (i just after the command update), q_m and w_m what the controller measured.
+struct SimulationResult {
+  Eigen::VectorXd t, u, i, w, q, q_m, w_m;
+  std::vector<SwitchEvent> events;
+  long n_events = 0;  ///< number of switching events located
+};
+
+/// Open loop: replays the command u(k) given at times t(k) (increasing).
+/// @throws std::invalid_argument on bad options/model, NumericalError when the run diverges.
+SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorXd& t,
+                                    const Eigen::VectorXd& u, const SimulationOptions& opt = {},
+                                    const InitialState& x0 = {}, const SensorConfig& sensor = {});
+
+/// Closed loop: the controller runs at the sample times t(k) on reference(k) (w_ref for
+/// velocity_pi, q_ref otherwise); disturbance(k) (may be empty) is added to the command after
+/// the controller's saturation.
+SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerConfig& controller,
+                                      const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
+                                      const Eigen::VectorXd& disturbance,
+                                      const SimulationOptions& opt = {},
+                                      const InitialState& x0 = {});
+
+/// A reusable simulator workspace: one model, stepped sample by sample with a held input.
+/// Used by the closed-loop drivers above and by the wrist's closed loop.
+class AxisSimulator {
+ public:
+  AxisSimulator(const AxisModel& model, const SimulationOptions& opt, const InitialState& x0 = {});
+  ~AxisSimulator();
+  AxisSimulator(AxisSimulator&&) noexcept;
+  AxisSimulator& operator=(AxisSimulator&&) noexcept;
+
+  /// Holds input u from now on, rising at `slope` per second (0 for a zero-order hold); the
+  /// play, saturation and friction modes are updated for a jump of the input.
+  void set_input(double u, double slope = 0.0);
+  /// Integrates over dt > 0 with the held input, locating every switching event.
+  void advance(double dt);
+  double time() const noexcept;
+  double position() const noexcept;
+  double velocity() const noexcept;
+  double current() const noexcept;  ///< i after saturation, with the present held input
+  double force() const noexcept;    ///< the force into the mechanics
+  long events() const noexcept;
+  const std::vector<SwitchEvent>& event_log() const noexcept;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace axisid::axis

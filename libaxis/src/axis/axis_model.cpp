@@ -1,0 +1,194 @@
+#include "axisid/axis/axis_model.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace axisid::axis {
+namespace {
+
+constexpr std::array<std::string_view, kParamCount> kNames = {
+    "K", "w0", "xi", "tau_z", "i_max", "h", "d", "d_pos", "d_neg", "Fc",
+    "Fc_pos", "Fc_neg", "offset", "k", "T", "M", "Fv", "Fv_pos", "Fv_neg"};
+
+template <typename E, std::size_t N>
+E parse_enum(std::string_view s, const std::array<std::pair<std::string_view, E>, N>& table,
+             std::string_view what) {
+  std::string valid;
+  for (const auto& [name, value] : table) {
+    if (name == s) return value;
+    if (!valid.empty()) valid += ", ";
+    valid += name;
+  }
+  throw std::invalid_argument(
+      fmt::format("unknown {} '{}' (valid: {})", what, s, valid));
+}
+
+constexpr std::array<std::pair<std::string_view, Electronic>, 2> kElectronic = {
+    {{"static", Electronic::static_gain}, {"second_order", Electronic::second_order}}};
+constexpr std::array<std::pair<std::string_view, Nonlinearity>, 5> kNonlinearity = {
+    {{"none", Nonlinearity::none},
+     {"deadzone_hysteresis", Nonlinearity::deadzone_hysteresis},
+     {"deadzone_hysteresis_asymmetric", Nonlinearity::deadzone_hysteresis_asymmetric},
+     {"coulomb_viscous", Nonlinearity::coulomb_viscous},
+     {"coulomb_viscous_asymmetric", Nonlinearity::coulomb_viscous_asymmetric}}};
+constexpr std::array<std::pair<std::string_view, Mechanics>, 2> kMechanics = {
+    {{"first_order", Mechanics::first_order}, {"inertia", Mechanics::inertia}}};
+
+template <typename E, std::size_t N>
+std::string_view enum_name(E e, const std::array<std::pair<std::string_view, E>, N>& table) {
+  for (const auto& [name, value] : table)
+    if (value == e) return name;
+  return "?";
+}
+
+}  // namespace
+
+std::string_view parameter_name(Param p) noexcept { return kNames[static_cast<int>(p)]; }
+
+std::optional<Param> parse_parameter(std::string_view name) noexcept {
+  for (int i = 0; i < kParamCount; ++i)
+    if (kNames[i] == name) return static_cast<Param>(i);
+  return std::nullopt;
+}
+
+std::string parameter_names_list() {
+  std::string s;
+  for (auto n : kNames) {
+    if (!s.empty()) s += ", ";
+    s += n;
+  }
+  return s;
+}
+
+std::string parameter_unit(Param p, std::string_view u, std::string_view i, std::string_view w) {
+  switch (p) {
+    case Param::K: return fmt::format("{}/{}", i, u);
+    case Param::w0: return "rad/s";
+    case Param::xi: return "1";
+    case Param::tau_z:
+    case Param::T: return "s";
+    case Param::i_max:
+    case Param::h:
+    case Param::d:
+    case Param::d_pos:
+    case Param::d_neg:
+    case Param::Fc:
+    case Param::Fc_pos:
+    case Param::Fc_neg:
+    case Param::offset: return std::string(i);
+    case Param::k: return fmt::format("({})/{}", w, i);
+    case Param::M: return fmt::format("{} s/({})", i, w);
+    case Param::Fv:
+    case Param::Fv_pos:
+    case Param::Fv_neg: return fmt::format("{}/({})", i, w);
+  }
+  return "";
+}
+
+std::string_view to_string(Electronic e) noexcept { return enum_name(e, kElectronic); }
+std::string_view to_string(Nonlinearity n) noexcept { return enum_name(n, kNonlinearity); }
+std::string_view to_string(Mechanics m) noexcept { return enum_name(m, kMechanics); }
+Electronic parse_electronic(std::string_view s) {
+  return parse_enum(s, kElectronic, "electronic structure");
+}
+Nonlinearity parse_nonlinearity(std::string_view s) {
+  return parse_enum(s, kNonlinearity, "nonlinearity structure");
+}
+Mechanics parse_mechanics(std::string_view s) {
+  return parse_enum(s, kMechanics, "mechanics structure");
+}
+
+std::vector<Param> structure_parameters(const AxisStructure& s) {
+  std::vector<Param> out;
+  out.push_back(Param::K);
+  if (s.electronic == Electronic::second_order) {
+    out.insert(out.end(), {Param::w0, Param::xi, Param::tau_z});
+  }
+  switch (s.nonlinearity) {
+    case Nonlinearity::none: break;
+    case Nonlinearity::deadzone_hysteresis: out.insert(out.end(), {Param::h, Param::d}); break;
+    case Nonlinearity::deadzone_hysteresis_asymmetric:
+      out.insert(out.end(), {Param::h, Param::d_pos, Param::d_neg});
+      break;
+    case Nonlinearity::coulomb_viscous: out.insert(out.end(), {Param::Fc, Param::offset}); break;
+    case Nonlinearity::coulomb_viscous_asymmetric:
+      out.insert(out.end(), {Param::Fc_pos, Param::Fc_neg, Param::offset});
+      break;
+  }
+  const bool asym_viscous = s.nonlinearity == Nonlinearity::coulomb_viscous_asymmetric;
+  if (s.mechanics == Mechanics::first_order) {
+    out.insert(out.end(), {Param::k, Param::T});
+  } else if (asym_viscous) {
+    out.insert(out.end(), {Param::M, Param::Fv_pos, Param::Fv_neg});
+  } else {
+    out.insert(out.end(), {Param::M, Param::Fv});
+  }
+  return out;
+}
+
+AxisModel::AxisModel(AxisStructure s) : structure_(s) {
+  set(Param::K, 1.0);
+  set(Param::w0, 1000.0);
+  set(Param::xi, 0.7);
+  set(Param::tau_z, 0.0);
+  set(Param::i_max, std::numeric_limits<double>::infinity());
+  set(Param::k, 1.0);
+  set(Param::T, 1.0);
+  set(Param::M, 1.0);
+}
+
+AxisModel AxisModel::paper() {
+  AxisModel m(AxisStructure{Electronic::second_order, Nonlinearity::deadzone_hysteresis,
+                            Mechanics::first_order});
+  m.set(Param::K, 0.9955);
+  m.set(Param::w0, 730.97);
+  m.set(Param::xi, 0.4258);
+  m.set(Param::tau_z, 0.0);
+  m.set(Param::h, 75.0);
+  m.set(Param::d, 115.0);
+  m.set(Param::k, 0.5969);
+  m.set(Param::T, 0.539);
+  return m;
+}
+
+std::string AxisModel::check() const {
+  auto params = structure_parameters(structure_);
+  params.push_back(Param::i_max);
+  for (Param p : params) {
+    const double v = get(p);
+    const auto name = parameter_name(p);
+    if (std::isnan(v) || (std::isinf(v) && p != Param::i_max)) {
+      return fmt::format("parameter '{}' must be a finite number (got {})", name, v);
+    }
+    switch (p) {
+      case Param::w0:
+      case Param::xi:
+      case Param::T:
+      case Param::M:
+      case Param::i_max:
+        if (!(v > 0)) return fmt::format("parameter '{}' must be > 0 (got {})", name, v);
+        break;
+      case Param::K:
+      case Param::k:
+        if (v == 0) return fmt::format("parameter '{}' must be nonzero (got 0)", name);
+        break;
+      case Param::offset: break;
+      default:
+        if (v < 0) return fmt::format("parameter '{}' must be >= 0 (got {})", name, v);
+    }
+  }
+  if (structure_.nonlinearity == Nonlinearity::coulomb_viscous_asymmetric &&
+      structure_.mechanics != Mechanics::inertia) {
+    return "nonlinearity 'coulomb_viscous_asymmetric' needs mechanics 'inertia' (its Fv_pos and "
+           "Fv_neg replace Fv)";
+  }
+  return {};
+}
+
+void AxisModel::validate() const {
+  if (auto msg = check(); !msg.empty()) throw std::invalid_argument(msg);
+}
+
+}  // namespace axisid::axis

@@ -1,0 +1,100 @@
+// The axis model as a hybrid system: a finite set of modes, in each of which the continuous
+// dynamics are affine, z' = M z (z augmented with a constant 1), and affine guard functions
+// whose sign change is a switching event. Shared by every integrator (CVODE, Odeint, exact).
+// Private to libaxis.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "axisid/axis/axis_model.hpp"
+#include "axisid/axis/simulator.hpp"
+
+namespace axisid::axis::detail {
+
+// State layout. X2 is the scaled derivative of the electronic state, x2 = x1'/w0, so that the
+// entries of the mode matrices are of order w0 rather than w0^2 (Taylor series stay accurate).
+enum StateIndex : int { X1 = 0, X2 = 1, P = 2, W = 3, Q = 4, U = 5, S = 6, ONE = 7 };
+inline constexpr int kStates = 7;   // continuous states (U and S are the held input and slope)
+inline constexpr int kAug = 8;      // augmented with the constant 1
+using Vec = Eigen::Matrix<double, kAug, 1>;
+using Mat = Eigen::Matrix<double, kAug, kAug>;
+using Row = Eigen::Matrix<double, 1, kAug>;
+
+enum class Sat : std::uint8_t { none, hi, lo };
+enum class Play : std::uint8_t { direct, hold, up, down };
+enum class Zone : std::uint8_t { off, below, inside, above };
+enum class Fric : std::uint8_t { none, pos, neg, stick };
+
+struct Mode {
+  Sat sat = Sat::none;
+  Play play = Play::direct;
+  Zone zone = Zone::off;
+  Fric fric = Fric::none;
+  int key() const noexcept {
+    return ((static_cast<int>(sat) * 4 + static_cast<int>(play)) * 4 + static_cast<int>(zone)) *
+               4 + static_cast<int>(fric);
+  }
+  bool operator==(const Mode&) const = default;
+};
+inline constexpr int kModeKeys = 3 * 4 * 4 * 4;
+
+// A guard G(z) = row . z (tolerance folded into the constant): the mode is valid while G >= 0;
+// a crossing to G < 0 fires `transition`.
+struct Guard {
+  Row row;
+  std::uint8_t transition;  // index into HybridPlant's transition handler
+  SwitchKind kind;
+};
+
+struct ModeData {
+  Mat M;                      // z' = M z  (last row zero)
+  Row row_i;                  // current after saturation, i = row_i . z
+  Row row_force;              // force into the mechanics
+  std::vector<Guard> guards;
+  // Cached exact propagator for the nominal sample time.
+  double phi_dt = -1.0;
+  Mat phi;
+};
+
+class HybridPlant {
+ public:
+  explicit HybridPlant(const AxisModel& model);
+
+  const AxisModel& model() const noexcept { return model_; }
+  const ModeData& data(const Mode& m) const;
+
+  // Mode consistent with a state at rest or given (used once at the start).
+  Mode initial_mode(const Vec& z) const;
+  // Before a restart where the held input changed: follow-mode play states snap to the input.
+  void restart_fixup(Vec& z, const Mode& m) const;
+  // Applies transitions while a guard is negative. Throws NumericalError on chattering.
+  // Appends the switching events to `events` when it is non-null.
+  void make_consistent(Vec& z, Mode& m, double t, std::vector<SwitchEvent>* events) const;
+  // Applies one guard's transition (may snap states: p on engagement, w = 0 on sticking).
+  Mode apply_transition(Vec& z, const Mode& m, std::uint8_t transition) const;
+
+  double current(const Vec& z, const Mode& m) const { return data(m).row_i.dot(z); }
+  double force(const Vec& z, const Mode& m) const { return data(m).row_force.dot(z); }
+
+  // Exact propagator exp(M dt), cached per mode for the nominal step.
+  const Mat& phi(const Mode& m, double dt) const;
+
+ private:
+  ModeData build(const Mode& m) const;
+
+  AxisModel model_;
+  double K_, w0_, xi_, tauz_, imax_, h_, dpos_, dneg_, fcpos_, fcneg_, off_;
+  bool second_order_, deadzone_, coulomb_, has_sat_, has_play_, has_zone_;
+  double tol_i_, tol_di_, tol_w_;
+  mutable std::array<std::unique_ptr<ModeData>, kModeKeys> cache_;
+};
+
+// exp(M t) z by a Taylor series on sub-steps with ||M dt_sub||_inf <= 0.5.
+Vec propagate_taylor(const Mat& M, const Vec& z, double t);
+
+}  // namespace axisid::axis::detail

@@ -1,0 +1,219 @@
+#include "axisid/axis/simulator.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "axisid/axis/errors.hpp"
+#include "hybrid_plant.hpp"
+#include "integrator.hpp"
+
+namespace axisid::axis {
+
+std::string_view to_string(IntegratorKind k) noexcept {
+  switch (k) {
+    case IntegratorKind::cvode: return "cvode";
+    case IntegratorKind::odeint: return "odeint";
+    case IntegratorKind::exact: return "exact";
+  }
+  return "?";
+}
+
+IntegratorKind parse_integrator(std::string_view s) {
+  if (s == "cvode") return IntegratorKind::cvode;
+  if (s == "odeint") return IntegratorKind::odeint;
+  if (s == "exact") return IntegratorKind::exact;
+  throw std::invalid_argument(
+      fmt::format("unknown integrator '{}' (valid: cvode, odeint, exact)", s));
+}
+
+std::string_view to_string(SwitchKind k) noexcept {
+  switch (k) {
+    case SwitchKind::saturation: return "saturation";
+    case SwitchKind::play_engage: return "play_engage";
+    case SwitchKind::play_release: return "play_release";
+    case SwitchKind::deadzone_edge: return "deadzone_edge";
+    case SwitchKind::stick: return "stick";
+    case SwitchKind::slip: return "slip";
+  }
+  return "?";
+}
+
+std::string SimulationOptions::check() const {
+  if (!(rtol > 0 && rtol <= 1e-2)) return fmt::format("rtol must be in (0, 1e-2] (got {})", rtol);
+  if (!(atol > 0)) return fmt::format("atol must be > 0 (got {})", atol);
+  if (!(blowup > 0)) return fmt::format("blowup must be > 0 (got {})", blowup);
+  return {};
+}
+
+struct AxisSimulator::Impl {
+  detail::HybridPlant plant;
+  SimulationOptions opt;
+  std::unique_ptr<detail::Integrator> integrator;
+  detail::Vec z;
+  detail::Mode mode;
+  double t = 0.0;
+  long n_events = 0;
+  std::vector<SwitchEvent> log;
+
+  Impl(const AxisModel& model, const SimulationOptions& o, const InitialState& x0)
+      : plant(model), opt(o) {
+    if (auto msg = o.check(); !msg.empty()) throw std::invalid_argument(msg);
+    switch (o.integrator) {
+      case IntegratorKind::cvode: integrator = detail::make_cvode_integrator(plant, opt); break;
+      case IntegratorKind::odeint: integrator = detail::make_odeint_integrator(plant, opt); break;
+      case IntegratorKind::exact: integrator = detail::make_exact_integrator(plant, opt); break;
+    }
+    z.setZero();
+    z(detail::ONE) = 1.0;
+    z(detail::Q) = x0.q;
+    z(detail::W) = x0.w;
+    mode = plant.initial_mode(z);
+    plant.make_consistent(z, mode, t, opt.record_events ? &log : nullptr);
+  }
+};
+
+AxisSimulator::AxisSimulator(const AxisModel& model, const SimulationOptions& opt,
+                             const InitialState& x0)
+    : impl_(std::make_unique<Impl>(model, opt, x0)) {}
+AxisSimulator::~AxisSimulator() = default;
+AxisSimulator::AxisSimulator(AxisSimulator&&) noexcept = default;
+AxisSimulator& AxisSimulator::operator=(AxisSimulator&&) noexcept = default;
+
+void AxisSimulator::set_input(double u, double slope) {
+  auto& s = *impl_;
+  if (!std::isfinite(u) || !std::isfinite(slope)) {
+    throw NumericalError(fmt::format("input is not finite at t = {} s (u = {})", s.t, u));
+  }
+  s.z(detail::U) = u;
+  s.z(detail::S) = slope;
+  s.plant.restart_fixup(s.z, s.mode);
+  auto* log = s.opt.record_events ? &s.log : nullptr;
+  const auto before = s.log.size();
+  s.plant.make_consistent(s.z, s.mode, s.t, log);
+  s.n_events += static_cast<long>(s.log.size() - before);
+}
+
+void AxisSimulator::advance(double dt) {
+  auto& s = *impl_;
+  if (!(dt > 0)) throw std::invalid_argument(fmt::format("time step must be > 0 (got {})", dt));
+  s.integrator->integrate(s.z, s.mode, s.t, dt, &s.n_events,
+                          s.opt.record_events ? &s.log : nullptr);
+  s.t += dt;
+  if (!(std::abs(s.z(detail::W)) < s.opt.blowup) ||
+      !(std::abs(s.plant.current(s.z, s.mode)) < s.opt.blowup) ||
+      !std::isfinite(s.z(detail::Q))) {
+    throw NumericalError(fmt::format(
+        "simulation diverged at t = {} s (|w| = {}, |i| = {}; limit {}); integrator {}", s.t,
+        std::abs(s.z(detail::W)), std::abs(s.plant.current(s.z, s.mode)), s.opt.blowup,
+        to_string(s.opt.integrator)));
+  }
+}
+
+double AxisSimulator::time() const noexcept { return impl_->t; }
+double AxisSimulator::position() const noexcept { return impl_->z(detail::Q); }
+double AxisSimulator::velocity() const noexcept { return impl_->z(detail::W); }
+double AxisSimulator::current() const noexcept {
+  return impl_->plant.current(impl_->z, impl_->mode);
+}
+double AxisSimulator::force() const noexcept { return impl_->plant.force(impl_->z, impl_->mode); }
+long AxisSimulator::events() const noexcept { return impl_->n_events; }
+const std::vector<SwitchEvent>& AxisSimulator::event_log() const noexcept { return impl_->log; }
+
+namespace {
+
+void check_time(const Eigen::VectorXd& t) {
+  if (t.size() < 2) throw std::invalid_argument("simulation needs at least 2 sample times");
+  for (Eigen::Index k = 1; k < t.size(); ++k) {
+    if (!(t(k) > t(k - 1))) {
+      throw std::invalid_argument(
+          fmt::format("sample times must increase (t[{}] = {} after {})", k, t(k), t(k - 1)));
+    }
+  }
+}
+
+void resize(SimulationResult& r, Eigen::Index n) {
+  for (auto* v : {&r.t, &r.u, &r.i, &r.w, &r.q, &r.q_m, &r.w_m}) v->resize(n);
+}
+
+}  // namespace
+
+SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorXd& t,
+                                    const Eigen::VectorXd& u, const SimulationOptions& opt,
+                                    const InitialState& x0, const SensorConfig& sensor) {
+  check_time(t);
+  if (u.size() != t.size()) {
+    throw std::invalid_argument(
+        fmt::format("u has {} samples but t has {}", u.size(), t.size()));
+  }
+  AxisSimulator sim(model, opt, x0);
+  SimulationResult r;
+  const Eigen::Index n = t.size();
+  resize(r, n);
+  sim.set_input(u(0));
+  double qm_prev = sensor.quantize(sim.position());
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const double slope =
+        (opt.hold == InputHold::foh && k + 1 < n) ? (u(k + 1) - u(k)) / (t(k + 1) - t(k)) : 0.0;
+    sim.set_input(u(k), slope);
+    const double qm = sensor.quantize(sim.position());
+    r.t(k) = t(k);
+    r.u(k) = u(k);
+    r.i(k) = sim.current();
+    r.w(k) = sim.velocity();
+    r.q(k) = sim.position();
+    r.q_m(k) = qm;
+    r.w_m(k) = k == 0 ? 0.0 : (qm - qm_prev) / (t(k) - t(k - 1));
+    qm_prev = qm;
+    if (k + 1 < n) sim.advance(t(k + 1) - t(k));
+  }
+  r.n_events = sim.events();
+  r.events = sim.event_log();
+  return r;
+}
+
+SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerConfig& cfg,
+                                      const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
+                                      const Eigen::VectorXd& disturbance,
+                                      const SimulationOptions& opt, const InitialState& x0) {
+  check_time(t);
+  if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
+  if (cfg.type == ControllerType::none) {
+    throw std::invalid_argument("closed-loop simulation needs a controller (type is 'none')");
+  }
+  if (reference.size() != t.size()) {
+    throw std::invalid_argument(fmt::format("reference has {} samples but t has {}",
+                                            reference.size(), t.size()));
+  }
+  if (disturbance.size() != 0 && disturbance.size() != t.size()) {
+    throw std::invalid_argument(fmt::format("disturbance has {} samples but t has {}",
+                                            disturbance.size(), t.size()));
+  }
+  AxisSimulator sim(model, opt, x0);
+  Controller ctl(cfg);
+  ctl.reset(cfg.sensor.quantize(sim.position()));
+  SimulationResult r;
+  const Eigen::Index n = t.size();
+  resize(r, n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    // The controller runs on its own clean clock t0 + k Ts; the log's times label the samples.
+    const double qm = cfg.sensor.quantize(sim.position());
+    double u = ctl.step(reference(k), qm);
+    if (disturbance.size() != 0) u += disturbance(k);
+    sim.set_input(u);
+    r.t(k) = t(k);
+    r.u(k) = u;
+    r.i(k) = sim.current();
+    r.w(k) = sim.velocity();
+    r.q(k) = sim.position();
+    r.q_m(k) = qm;
+    r.w_m(k) = ctl.measured_velocity();
+    if (k + 1 < n) sim.advance(cfg.Ts);
+  }
+  r.n_events = sim.events();
+  r.events = sim.event_log();
+  return r;
+}
+
+}  // namespace axisid::axis

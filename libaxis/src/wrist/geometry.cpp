@@ -1,0 +1,164 @@
+#include "axisid/wrist/geometry.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
+
+namespace axisid::wrist {
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kDeg = kPi / 180.0;
+
+void check_finite(double v, const char* name) {
+  if (!std::isfinite(v)) {
+    throw std::invalid_argument(std::string("wrist geometry: ") + name + " is not finite");
+  }
+}
+
+void check_range(const JointRange& r, const char* name) {
+  check_finite(r.lower, name);
+  check_finite(r.upper, name);
+  const double tol = 1e-12;
+  if (!(r.lower < r.upper) || r.lower < -kPi - tol || r.upper > kPi + tol) {
+    throw std::invalid_argument(std::string("wrist geometry: limits of ") + name +
+                                " must satisfy -180 deg <= lower < upper <= 180 deg");
+  }
+}
+
+struct LengthKey {
+  const char* key;
+  double WristDimensions::*field;
+};
+
+constexpr LengthKey kLengthKeys[] = {
+    {"Lx0", &WristDimensions::Lx0},   {"Ly0", &WristDimensions::Ly0},
+    {"Lz0", &WristDimensions::Lz0},   {"Lx5", &WristDimensions::Lx5},
+    {"Lz6", &WristDimensions::Lz6},   {"Lyca", &WristDimensions::Lyca},
+    {"Lzca", &WristDimensions::Lzca}, {"Lztool", &WristDimensions::Lztool},
+};
+
+double number_at(const nlohmann::json& j, const std::string& source, const std::string& key) {
+  if (!j.is_number()) {
+    throw InputError(source, "key '" + key + "'", "must be a number, got " + j.dump());
+  }
+  const double v = j.get<double>();
+  if (!std::isfinite(v)) throw InputError(source, "key '" + key + "'", "must be finite");
+  return v;
+}
+
+}  // namespace
+
+double wrap_angle(double a) noexcept {
+  if (a > -kPi && a <= kPi) return a;
+  a = std::remainder(a, 2.0 * kPi);
+  if (a <= -kPi) a += 2.0 * kPi;
+  return a;
+}
+
+WristGeometry::WristGeometry(const WristDimensions& d) : d_(d) {
+  for (const auto& k : kLengthKeys) check_finite(d.*k.field, k.key);
+  check_finite(d.alpha, "alpha");
+  if (!(d.alpha > 0.0 && d.alpha < kPi / 2)) {
+    throw std::invalid_argument("wrist geometry: alpha must lie in (0, 90) deg");
+  }
+  if (d.Lztool < 0.0) throw std::invalid_argument("wrist geometry: Lztool must be >= 0");
+  check_range(d.limits.theta4, "theta4");
+  check_range(d.limits.theta5, "theta5");
+  check_range(d.limits.theta6, "theta6");
+  d_.limits.theta4.lower = std::max(d_.limits.theta4.lower, -kPi);
+  d_.limits.theta5.lower = std::max(d_.limits.theta5.lower, -kPi);
+  d_.limits.theta6.lower = std::max(d_.limits.theta6.lower, -kPi);
+  d_.limits.theta4.upper = std::min(d_.limits.theta4.upper, kPi);
+  d_.limits.theta5.upper = std::min(d_.limits.theta5.upper, kPi);
+  d_.limits.theta6.upper = std::min(d_.limits.theta6.upper, kPi);
+  sin_alpha_ = std::sin(d.alpha);
+  cos_alpha_ = std::cos(d.alpha);
+}
+
+WristGeometry parse_geometry(std::string_view json_text, const std::string& source) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(json_text);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(source, "byte " + std::to_string(e.byte), "not valid JSON");
+  }
+  if (!j.is_object()) throw InputError(source, "", "a geometry file must be a JSON object");
+  WristDimensions d;
+  for (const auto& [key, value] : j.items()) {
+    bool known = key == "alpha" || key == "limits" || key == "description";
+    for (const auto& k : kLengthKeys) known = known || key == k.key;
+    if (!known) {
+      throw InputError(source, "key '" + key + "'",
+                       "unknown key (valid: Lx0, Ly0, Lz0, Lx5, Lz6, Lyca, Lzca, Lztool, alpha, "
+                       "limits, description)");
+    }
+  }
+  for (const auto& k : kLengthKeys) {
+    if (!j.contains(k.key)) throw InputError(source, std::string("key '") + k.key + "'", "missing (mm)");
+    d.*k.field = number_at(j[k.key], source, k.key);
+  }
+  if (d.Lztool < 0.0) throw InputError(source, "key 'Lztool'", "drill length must be >= 0 mm");
+  if (!j.contains("alpha")) throw InputError(source, "key 'alpha'", "missing (contra angle, deg)");
+  const double alpha_deg = number_at(j["alpha"], source, "alpha");
+  if (!(alpha_deg > 0.0 && alpha_deg < 90.0)) {
+    throw InputError(source, "key 'alpha'", "contra angle must lie in (0, 90) deg");
+  }
+  d.alpha = alpha_deg * kDeg;
+  if (j.contains("description") && !j["description"].is_string()) {
+    throw InputError(source, "key 'description'", "must be a string");
+  }
+  if (j.contains("limits")) {
+    const auto& lim = j["limits"];
+    if (!lim.is_object()) throw InputError(source, "key 'limits'", "must be an object");
+    for (const auto& [key, value] : lim.items()) {
+      JointRange* r = key == "theta4"   ? &d.limits.theta4
+                      : key == "theta5" ? &d.limits.theta5
+                      : key == "theta6" ? &d.limits.theta6
+                                        : nullptr;
+      const std::string where = "key 'limits." + key + "'";
+      if (r == nullptr) throw InputError(source, where, "unknown joint (valid: theta4, theta5, theta6)");
+      if (!value.is_array() || value.size() != 2) {
+        throw InputError(source, where, "must be [lower, upper] in degrees");
+      }
+      const double lo = number_at(value[0], source, "limits." + key);
+      const double hi = number_at(value[1], source, "limits." + key);
+      if (!(lo < hi) || lo < -180.0 || hi > 180.0) {
+        throw InputError(source, where, "must satisfy -180 <= lower < upper <= 180 (deg)");
+      }
+      r->lower = lo * kDeg;
+      r->upper = hi * kDeg;
+    }
+  }
+  try {
+    return WristGeometry(d);
+  } catch (const std::invalid_argument& e) {
+    throw InputError(source, "", e.what());
+  }
+}
+
+WristGeometry load_geometry(const std::filesystem::path& path) {
+  return parse_geometry(read_file(path), path.string());
+}
+
+std::string geometry_to_json(const WristGeometry& g) {
+  nlohmann::ordered_json j;
+  const WristDimensions& d = g.dimensions();
+  for (const auto& k : kLengthKeys) j[k.key] = d.*k.field;
+  j["alpha"] = d.alpha / kDeg;
+  auto range = [](const JointRange& r) {
+    return nlohmann::ordered_json::array({r.lower / kDeg, r.upper / kDeg});
+  };
+  j["limits"] = {{"theta4", range(d.limits.theta4)},
+                 {"theta5", range(d.limits.theta5)},
+                 {"theta6", range(d.limits.theta6)}};
+  return j.dump(2) + "\n";
+}
+
+}  // namespace axisid::wrist

@@ -1,0 +1,258 @@
+#include "axisid/axis/simulator.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "axisid/axis/errors.hpp"
+
+namespace {
+
+using namespace axisid::axis;
+
+const IntegratorKind kAll[] = {IntegratorKind::exact, IntegratorKind::cvode,
+                               IntegratorKind::odeint};
+
+SimulationOptions tight(IntegratorKind k) {
+  SimulationOptions o;
+  o.integrator = k;
+  o.rtol = 1e-10;
+  o.atol = 1e-12;
+  o.record_events = true;
+  return o;
+}
+
+class EachIntegrator : public ::testing::TestWithParam<IntegratorKind> {};
+INSTANTIATE_TEST_SUITE_P(All, EachIntegrator, ::testing::ValuesIn(kAll),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+// A tiny play (h) releases exactly where di/dt = 0: the first release is the step's peak.
+TEST_P(EachIntegrator, SecondOrderStepHasTheAnalyticOvershootAndPeakTime) {
+  AxisModel m = AxisModel::paper();
+  m.set(Param::h, 1e-6);
+  m.set(Param::d, 0.0);
+  const double u = 1000.0;
+  AxisSimulator sim(m, tight(GetParam()));
+  sim.set_input(u);
+  sim.advance(0.02);
+  double t_peak = -1;
+  for (const auto& e : sim.event_log()) {
+    if (e.kind == SwitchKind::play_release) {
+      t_peak = e.t;
+      break;
+    }
+  }
+  const double w0 = m[Param::w0], xi = m[Param::xi], K = m[Param::K];
+  const double tp = std::numbers::pi / (w0 * std::sqrt(1 - xi * xi));
+  const double os = std::exp(-std::numbers::pi * xi / std::sqrt(1 - xi * xi));
+  ASSERT_GT(t_peak, 0) << "no play release located";
+  EXPECT_NEAR(t_peak / tp, 1.0, 1e-4);
+  AxisSimulator at_peak(m, tight(GetParam()));
+  at_peak.set_input(u);
+  at_peak.advance(tp);
+  const double overshoot = (at_peak.current() - K * u) / (K * u);
+  EXPECT_NEAR(overshoot / os, 1.0, 1e-4) << "overshoot " << overshoot << " expected " << os;
+}
+
+TEST_P(EachIntegrator, FirstOrderMechanicsReaches632PercentAtT) {
+  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::none, Mechanics::first_order});
+  m.set(Param::K, 2.0);
+  m.set(Param::k, 0.6);
+  m.set(Param::T, 0.539);
+  AxisSimulator sim(m, tight(GetParam()));
+  sim.set_input(10.0);
+  sim.advance(0.539);
+  EXPECT_NEAR(sim.velocity() / (2.0 * 0.6 * 10.0), 1 - std::exp(-1.0), 1e-7);
+}
+
+// Triangle input through a play of width h: the output follows at distance h/2 on both
+// branches and is flat while the input turns: a parallelogram of width h.
+TEST_P(EachIntegrator, PlayOperatorOnATriangleTracesAParallelogramOfWidthH) {
+  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::deadzone_hysteresis,
+                            Mechanics::first_order});
+  m.set(Param::h, 75.0);
+  m.set(Param::d, 0.0);
+  auto opt = tight(GetParam());
+  opt.hold = InputHold::foh;
+  const double dt = 1e-3, amp = 300.0, period = 1.2;
+  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(2401, 0.0, 2.4);
+  Eigen::VectorXd u(t.size());
+  for (Eigen::Index k = 0; k < t.size(); ++k) {
+    const double ph = std::fmod(t(k), period) / period;
+    u(k) = amp * (ph < 0.5 ? 4 * ph - 1 : 3 - 4 * ph);
+  }
+  AxisSimulator sim(m, opt);
+  int rising = 0, falling = 0, flat = 0;
+  double prev_p = 0;
+  for (Eigen::Index k = 0; k + 1 < t.size(); ++k) {
+    sim.set_input(u(k), (u(k + 1) - u(k)) / dt);
+    const double p = sim.force();
+    ASSERT_LE(std::abs(u(k) - p), 75.0 / 2 + 1e-9) << "play wider than h/2 at t=" << t(k);
+    if (k > 200) {  // after the first engagement
+      if (std::abs(p - (u(k) - 37.5)) < 1e-9) {
+        ++rising;
+      } else if (std::abs(p - (u(k) + 37.5)) < 1e-9) {
+        ++falling;
+      } else {
+        ++flat;
+        EXPECT_NEAR(p, prev_p, 1e-9) << "output moved inside the play at t=" << t(k);
+      }
+    }
+    prev_p = p;
+    sim.advance(dt);
+  }
+  EXPECT_GT(rising, 500);
+  EXPECT_GT(falling, 500);
+  EXPECT_GT(flat, 100);  // 75 mA of reversal at 1000 mA/s = 75 samples per turn
+}
+
+TEST_P(EachIntegrator, DeadZoneStaticMapIsZeroInsideAndShiftedOutside) {
+  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::deadzone_hysteresis,
+                            Mechanics::first_order});
+  m.set(Param::h, 0.0);
+  m.set(Param::d, 115.0);
+  AxisSimulator sim(m, tight(GetParam()));
+  for (double u = -300; u <= 300; u += 7.5) {
+    sim.set_input(u);
+    const double expected = u > 57.5 ? u - 57.5 : (u < -57.5 ? u + 57.5 : 0.0);
+    EXPECT_NEAR(sim.force(), expected, 1e-12) << "u = " << u;
+    sim.advance(1e-3);
+  }
+}
+
+TEST_P(EachIntegrator, CoulombAxisBelowBreakawayNeverMoves) {
+  AxisModel m(AxisStructure{Electronic::second_order, Nonlinearity::coulomb_viscous,
+                            Mechanics::inertia});
+  m.set(Param::Fc, 20.0);
+  m.set(Param::offset, -3.0);
+  m.set(Param::M, 95.0);
+  m.set(Param::Fv, 200.0);
+  m.set(Param::xi, 1.2);  // no overshoot, so |i - offset| < Fc holds along the way
+  AxisSimulator sim(m, tight(GetParam()));
+  std::uint32_t state = 12345;
+  for (int k = 0; k < 2000; ++k) {
+    state = state * 1664525u + 1013904223u;
+    const double r = (state >> 8) / double(1 << 24);  // [0, 1)
+    // |i - offset| < Fc  <=>  i in (-23, 17); stay inside with margin.
+    sim.set_input(-22.0 + 38.0 * r);
+    sim.advance(1e-3);
+    ASSERT_EQ(sim.velocity(), 0.0) << "moved at sample " << k;
+  }
+  EXPECT_EQ(sim.position(), 0.0);
+}
+
+// Ramp through a play and a dead zone: engagement at i = h/2, dead-zone edge at i = (h+d)/2.
+TEST_P(EachIntegrator, SwitchingTimesOfARampAreLocatedWithin1ns) {
+  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::deadzone_hysteresis,
+                            Mechanics::first_order});
+  m.set(Param::K, 0.9955);
+  m.set(Param::h, 75.0);
+  m.set(Param::d, 115.0);
+  const double slope = 1000.0;  // mA/s
+  auto opt = tight(GetParam());
+  AxisSimulator sim(m, opt);
+  for (int k = 0; k < 200; ++k) {
+    sim.set_input(slope * k * 1e-3, slope);
+    sim.advance(1e-3);
+  }
+  const double K = m[Param::K];
+  const double t_engage = 37.5 / (K * slope);
+  const double t_edge = (37.5 + 57.5) / (K * slope);
+  std::vector<SwitchEvent> ev = sim.event_log();
+  ASSERT_EQ(ev.size(), 2u);
+  EXPECT_EQ(ev[0].kind, SwitchKind::play_engage);
+  EXPECT_NEAR(ev[0].t, t_engage, 1e-9);
+  EXPECT_EQ(ev[1].kind, SwitchKind::deadzone_edge);
+  EXPECT_NEAR(ev[1].t, t_edge, 1e-9);
+}
+
+TEST_P(EachIntegrator, CoulombBreakawayOfARampIsLocatedWithin1ns) {
+  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::coulomb_viscous,
+                            Mechanics::inertia});
+  m.set(Param::K, 35.15);
+  m.set(Param::Fc, 20.39);
+  m.set(Param::offset, -3.16);
+  m.set(Param::M, 95.1);
+  m.set(Param::Fv, 203.5);
+  const double slope = 2.0;  // V/s
+  AxisSimulator sim(m, tight(GetParam()));
+  for (int k = 0; k < 400; ++k) {
+    sim.set_input(slope * k * 1e-3, slope);
+    sim.advance(1e-3);
+  }
+  // Slip when K u - offset = Fc.
+  const double t_slip = (20.39 - 3.16) / (35.15 * slope);
+  ASSERT_FALSE(sim.event_log().empty());
+  EXPECT_EQ(sim.event_log()[0].kind, SwitchKind::slip);
+  EXPECT_NEAR(sim.event_log()[0].t, t_slip, 1e-9);
+  EXPECT_GT(sim.velocity(), 0.0);
+}
+
+ControllerConfig paper_velocity_pi() {
+  ControllerConfig c;
+  c.type = ControllerType::velocity_pi;
+  c.Ts = 1e-3;
+  c.kp = 2.0;
+  c.ki = 20.0;
+  c.u_max = 1500.0;
+  return c;
+}
+
+// 5 s of the paper's axis in its velocity loop, reversing every 0.25 s: the play engages and
+// releases and both dead-zone edges are crossed at every reversal.
+SimulationResult five_second_run(IntegratorKind k) {
+  const int n = 5001;
+  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 5.0);
+  Eigen::VectorXd w_ref(n);
+  for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
+                                       (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
+  SimulationOptions o;
+  o.integrator = k;
+  o.rtol = 1e-10;
+  o.atol = 1e-10;
+  return simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
+                              Eigen::VectorXd(), o);
+}
+
+double rel_diff(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return (a - b).cwiseAbs().maxCoeff() / b.cwiseAbs().maxCoeff();
+}
+
+TEST(Integrators, CvodeOdeintAndExactAgreeOnAFiveSecondClosedLoopRun) {
+  const auto cv = five_second_run(IntegratorKind::cvode);
+  const auto od = five_second_run(IntegratorKind::odeint);
+  const auto ex = five_second_run(IntegratorKind::exact);
+  EXPECT_GT(cv.n_events, 40) << "the run should cross the switching points many times";
+  EXPECT_LT(rel_diff(od.w, cv.w), 1e-5);
+  EXPECT_LT(rel_diff(od.q, cv.q), 1e-5);
+  EXPECT_LT(rel_diff(od.u, cv.u), 1e-5);
+  EXPECT_LT(rel_diff(ex.w, cv.w), 1e-5);
+  EXPECT_LT(rel_diff(ex.q, cv.q), 1e-5);
+  EXPECT_LT(rel_diff(ex.i, cv.i), 1e-5);
+  EXPECT_EQ(ex.n_events, cv.n_events);
+}
+
+TEST(Simulator, ABadModelIsRefusedNamingTheParameter) {
+  AxisModel m = AxisModel::paper();
+  m.set(Param::xi, -0.1);
+  try {
+    AxisSimulator sim(m, SimulationOptions{});
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("'xi'"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Simulator, ADivergingModelIsReportedNotAborted) {
+  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::none, Mechanics::first_order});
+  m.set(Param::k, 1.0);
+  m.set(Param::T, 1.0);
+  SimulationOptions o;
+  o.blowup = 1e3;
+  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(100, 0.0, 0.099);
+  Eigen::VectorXd u = Eigen::VectorXd::Constant(100, 1e6);
+  EXPECT_THROW(simulate_open_loop(m, t, u, o), axisid::NumericalError);
+}
+
+}  // namespace
