@@ -1,0 +1,83 @@
+/// @file
+/// Reading and writing logs: CSV (BRIEF section 4) and MATLAB .mat (through libmatio).
+/// Every refusal throws axisid::InputError naming the file, the line (1-based, comment lines
+/// counted) or the .mat variable, the column, and the problem. Formats and every refusal are
+/// listed in docs/data-formats.md.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "axisid/ident/dataset.hpp"
+
+namespace axisid::ident {
+
+/// One `--map name=column` item: the canonical channel name and the log's column (or variable).
+struct ColumnMapping {
+  std::string channel;  ///< name in the Experiment ("u", "q", "t", ...)
+  std::string column;   ///< name in the file ("vir", "qm", ...)
+  friend bool operator==(const ColumnMapping&, const ColumnMapping&) = default;
+};
+
+/// Options of read_log(). Defaults accept a regular log with canonical column names.
+struct LogReadOptions {
+  /// Canonical name <- file column. Unmapped columns keep their own name. Default: none.
+  std::vector<ColumnMapping> column_map;
+  /// Sampling regularity: every interval t(k)-t(k-1) must lie within
+  /// Ts*(1 +- max_relative_jitter), Ts being `# sample_time` when given, otherwise
+  /// (t(N-1)-t(0))/(N-1). Default 1e-3 (0.1 %); range (0, 1).
+  double max_relative_jitter = 1e-3;
+  /// Accept irregular sampling (time must still strictly increase). Default false.
+  bool allow_irregular_sampling = false;
+  /// Largest accepted magnitude of any value; larger is refused as absurd. Default 1e12.
+  double max_abs_value = 1e12;
+  /// Name of the experiment; empty (default) means the file stem.
+  std::string experiment_name;
+
+  /// True when the options are usable; otherwise false with the reason in `why` (if given).
+  bool is_valid(std::string* why = nullptr) const;
+};
+
+/// Parses `--map` items: each "name=column", or several joined by commas ("u=vir,q=qm").
+/// @throws std::invalid_argument on an item without '=', an empty side, an invalid channel
+/// name, or a channel or column mapped twice.
+std::vector<ColumnMapping> parse_column_map(const std::vector<std::string>& items);
+
+/// Reads a log, by extension: ".mat" through libmatio, anything else as CSV (a file that starts
+/// with a MATLAB 5 header is read as .mat whatever its name).
+/// @throws axisid::InputError on bad content (see docs/data-formats.md),
+/// std::invalid_argument on invalid options.
+Experiment read_log(const std::filesystem::path& path, const LogReadOptions& options = {});
+
+/// Reads several logs into one data set (each with its own name: the file stem).
+DataSet read_logs(const std::vector<std::filesystem::path>& paths,
+                  const LogReadOptions& options = {});
+
+/// Parses CSV log text; `source` names it in error messages (and in Experiment::source()).
+Experiment parse_log_csv(std::string_view text, const std::string& source,
+                         const LogReadOptions& options = {});
+
+/// Reads a MATLAB level-5 .mat log: column (or row) vectors become channels, scalars become
+/// metadata, a char variable `units` is read like the CSV units line, a scalar `sample_time` sets
+/// Ts. Same checks as the CSV reader; locations are "variable 'x', element k" (1-based).
+Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions& options = {});
+
+/// Formats an experiment as a CSV log that read_log() reads back to the same values, bit for bit:
+/// `# units:`, `# sample_time:` and metadata comment lines, header `t,<channels>`, values as
+/// `%.17g`. @throws std::invalid_argument when a unit contains a comma or line break.
+std::string format_log_csv(const Experiment& experiment);
+
+/// Writes format_log_csv() atomically. @throws axisid::InputError when the file exists and
+/// `overwrite` is false, or cannot be written.
+void write_log_csv(const std::filesystem::path& path, const Experiment& experiment,
+                   bool overwrite);
+
+/// Writes a MATLAB level-5 .mat log (t, one N x 1 double per channel, metadata that parse as
+/// numbers as scalars and the others as char rows, `units` and `sample_time`), atomically.
+void write_log_mat(const std::filesystem::path& path, const Experiment& experiment,
+                   bool overwrite);
+
+}  // namespace axisid::ident

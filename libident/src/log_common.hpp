@@ -1,0 +1,51 @@
+// Private to libident: the checks shared by the CSV and .mat log readers.
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "axisid/ident/log_io.hpp"
+
+namespace axisid::ident::detail {
+
+/// A column as read from a file, before the column map is applied.
+struct RawColumn {
+  std::string file_name;  ///< name in the file
+  std::string unit;
+  std::vector<double> values;
+};
+
+/// Where sample `row` (0-based) of column `file_column` is, e.g. "line 12, column 'w'".
+using Locator = std::function<std::string(std::size_t row, const std::string& file_column)>;
+
+struct RawLog {
+  std::string source;
+  std::string name;
+  std::vector<RawColumn> columns;
+  std::vector<std::pair<std::string, std::string>> metadata;
+  std::optional<double> sample_time;
+  std::string header_location;  ///< where the column names are ("line 4"; "file" for .mat)
+  Locator locate;
+  /// Where a column (or variable) is named: "line 4, column 'w'" or "variable 'w'".
+  std::function<std::string(const std::string& file_column)> column_where;
+};
+
+/// Applies the column map, checks values (finite, not huge), time (present, strictly
+/// increasing, regular) and builds the Experiment. Throws InputError.
+Experiment finish_log(RawLog raw, const LogReadOptions& options);
+
+/// Parses a units specification "t s, u mA, w rad/s" into (column, unit) pairs; `where` locates
+/// it for errors. Throws InputError.
+std::vector<std::pair<std::string, std::string>> parse_units(const std::string& spec,
+                                                             const std::string& source,
+                                                             const std::string& where);
+
+/// Formats a double with %.17g.
+std::string format_double(double v);
+
+/// Throws std::invalid_argument unless the options are valid.
+void check_options(const LogReadOptions& options);
+
+}  // namespace axisid::ident::detail

@@ -1,0 +1,404 @@
+// Tests of libident/src/log_io.cpp, log_csv.cpp, log_mat.cpp: CSV and .mat logs, the column map,
+// round trips, and the table of bad inputs (tests/ident/bad_inputs/).
+#include "axisid/ident/log_io.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "axisid/axis/errors.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+using axisid::InputError;
+using namespace axisid::ident;
+namespace at = axisid::testing;
+
+std::filesystem::path bad_inputs_dir() {
+  return at::source_dir() / "tests" / "ident" / "bad_inputs";
+}
+
+/// The message of the InputError thrown by `f`, or a failure.
+template <typename F>
+std::string input_error_of(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "expected InputError, got another exception: " << e.what();
+    return {};
+  }
+  ADD_FAILURE() << "expected InputError, nothing was thrown";
+  return {};
+}
+
+/// True when `msg` names line `line` exactly (not line 12 for line 1).
+bool names_line(const std::string& msg, int line) {
+  const std::string key = "line " + std::to_string(line);
+  for (auto p = msg.find(key); p != std::string::npos; p = msg.find(key, p + 1)) {
+    const auto after = p + key.size();
+    if (after == msg.size() || !std::isdigit(static_cast<unsigned char>(msg[after]))) return true;
+  }
+  return false;
+}
+
+Experiment small_experiment() {
+  Eigen::VectorXd t(4);
+  t << 0.0, 0.001, 0.002, 0.003;
+  Experiment e("small", "<memory>", t, 0.001);
+  Eigen::VectorXd u(4), w(4);
+  u << 1.0 / 3.0, -2.5e-300, 1e11, 0.1;
+  w << std::nextafter(1.0, 2.0), -0.0, 123456789.123456789, -7.0;
+  e.add_channel({"u", "V", u});
+  e.add_channel({"w", "m/s", w});
+  e.set_metadata("kp", "160.18000000000001");
+  e.set_metadata("controller", "cascade_p_pd with a: colon");
+  return e;
+}
+
+void expect_same(const Experiment& a, const Experiment& b) {
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(a.Ts(), b.Ts());
+  for (Eigen::Index k = 0; k < a.size(); ++k) ASSERT_EQ(a.t()[k], b.t()[k]) << k;
+  ASSERT_EQ(a.channel_names(), b.channel_names());
+  for (const auto& c : a.channels()) {
+    EXPECT_EQ(c.unit, b.unit(c.name)) << c.name;
+    const auto& v = b.channel(c.name);
+    for (Eigen::Index k = 0; k < a.size(); ++k) {
+      ASSERT_EQ(std::signbit(c.values[k]), std::signbit(v[k])) << c.name << " " << k;
+      ASSERT_EQ(c.values[k], v[k]) << c.name << " " << k;
+    }
+  }
+  EXPECT_EQ(a.metadata(), b.metadata());
+}
+
+TEST(ParseColumnMap, AcceptsSeparateAndCommaJoinedItems) {
+  const auto m = parse_column_map({"u=vir,q = qm", "q_ref=qg"});
+  ASSERT_EQ(m.size(), 3u);
+  EXPECT_EQ(m[0], (ColumnMapping{"u", "vir"}));
+  EXPECT_EQ(m[1], (ColumnMapping{"q", "qm"}));
+  EXPECT_EQ(m[2], (ColumnMapping{"q_ref", "qg"}));
+  EXPECT_TRUE(parse_column_map({}).empty());
+}
+
+TEST(ParseColumnMap, RefusesMalformedItems) {
+  for (const std::string bad : {"u", "=vir", "u=", "u=vir=x", "u=vir,u=qm", "u=vir,i=vir",
+                                "u v=vir", "u=vir,"}) {
+    EXPECT_THROW(parse_column_map({bad}), std::invalid_argument) << bad;
+  }
+}
+
+TEST(ReadLogCsv, ReadsUnitsMetadataAndSampleTime) {
+  const auto e = parse_log_csv(
+      "# units: t s, u mA, w rad/s\n# sample_time: 0.001\n# controller: velocity_pi\n"
+      "t,u,w,q\n0,1,2,3\n0.001,4,5,6\n0.002,7,8,9\n",
+      "x.csv");
+  EXPECT_EQ(e.size(), 3);
+  EXPECT_EQ(e.Ts(), 0.001);
+  EXPECT_EQ(e.unit("u"), "mA");
+  EXPECT_EQ(e.unit("w"), "rad/s");
+  EXPECT_EQ(e.unit("q"), "");
+  EXPECT_EQ(e.channel("w")[2], 8.0);
+  ASSERT_NE(e.find_metadata("controller"), nullptr);
+  EXPECT_EQ(*e.find_metadata("controller"), "velocity_pi");
+  EXPECT_EQ(e.find_metadata("units"), nullptr);
+  EXPECT_EQ(e.source(), "x.csv");
+}
+
+TEST(ReadLogCsv, DerivesTheSampleTimeFromTheTimeVector) {
+  const auto e = parse_log_csv("t,u\n0,1\n0.002,1\n0.004,1\n0.006,1\n", "x.csv");
+  EXPECT_NEAR(e.Ts(), 0.002, 1e-15);
+}
+
+TEST(ReadLogCsv, JitterToleranceIsRelativeToTheSampleTime) {
+  // Intervals 1 ms +- 0.05 %: accepted at the default 0.1 %, refused at 0.01 %.
+  const std::string text = "# sample_time: 0.001\nt,u\n0,1\n0.0010005,1\n0.002,1\n0.003,1\n";
+  EXPECT_NO_THROW(parse_log_csv(text, "j.csv"));
+  LogReadOptions strict;
+  strict.max_relative_jitter = 1e-4;
+  const auto msg = input_error_of([&] { parse_log_csv(text, "j.csv", strict); });
+  EXPECT_NE(msg.find("irregular sampling"), std::string::npos) << msg;
+  EXPECT_TRUE(names_line(msg, 4)) << msg;
+  LogReadOptions irregular = strict;
+  irregular.allow_irregular_sampling = true;
+  EXPECT_NO_THROW(parse_log_csv(text, "j.csv", irregular));
+  // Time must increase even when irregular sampling is allowed.
+  EXPECT_THROW(parse_log_csv("t,u\n0,1\n0.001,1\n0.001,1\n", "d.csv", irregular), InputError);
+}
+
+TEST(ReadLogCsv, RefusesInvalidOptions) {
+  LogReadOptions o;
+  o.max_relative_jitter = 0.0;
+  EXPECT_THROW(parse_log_csv("t,u\n0,1\n1,1\n", "x.csv", o), std::invalid_argument);
+}
+
+TEST(ReadLogCsv, RoundTripsExactlyThroughFormat) {
+  const auto e = small_experiment();
+  const std::string text = format_log_csv(e);
+  const auto back = parse_log_csv(text, "rt.csv");
+  expect_same(e, back);
+  EXPECT_EQ(format_log_csv(back), text);
+}
+
+TEST(ReadLogCsv, WritesAtomicallyAndKeepsAnExistingFile) {
+  const auto dir = at::temp_dir("log-write");
+  const auto e = small_experiment();
+  write_log_csv(dir / "a.csv", e, false);
+  EXPECT_THROW(write_log_csv(dir / "a.csv", e, false), InputError);
+  EXPECT_NO_THROW(write_log_csv(dir / "a.csv", e, true));
+  const auto back = read_log(dir / "a.csv");
+  EXPECT_EQ(back.name(), "a");
+  expect_same(e, back);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ReadLogMat, RoundTripsThroughMatio) {
+  const auto dir = at::temp_dir("log-mat");
+  const auto e = small_experiment();
+  write_log_mat(dir / "a.mat", e, false);
+  EXPECT_THROW(write_log_mat(dir / "a.mat", e, false), InputError);
+  const auto back = read_log(dir / "a.mat");
+  expect_same(e, back);
+  // The same file under a .csv name is recognised by its MATLAB header.
+  std::filesystem::copy_file(dir / "a.mat", dir / "renamed.csv");
+  expect_same(e, read_log(dir / "renamed.csv"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ReadLogMat, RefusesBadValuesWithVariableAndElement) {
+  const auto dir = at::temp_dir("log-mat-bad");
+  auto e = small_experiment();
+  Eigen::VectorXd w = e.channel("w");
+  w[2] = std::nan("");
+  e.set_channel({"w", "m/s", w});
+  write_log_mat(dir / "nan.mat", e, false);
+  auto msg = input_error_of([&] { read_log(dir / "nan.mat"); });
+  EXPECT_NE(msg.find("nan.mat"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("variable 'w', element 3"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("NaN"), std::string::npos) << msg;
+
+  // Missing mapped variable, missing time.
+  write_log_mat(dir / "ok.mat", small_experiment(), false);
+  LogReadOptions o;
+  o.column_map = parse_column_map({"q=qm"});
+  msg = input_error_of([&] { read_log(dir / "ok.mat", o); });
+  EXPECT_NE(msg.find("variable 'qm'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("not found"), std::string::npos) << msg;
+  o.column_map = parse_column_map({"time=t"});
+  msg = input_error_of([&] { read_log(dir / "ok.mat", o); });
+  EXPECT_NE(msg.find("missing time column"), std::string::npos) << msg;
+
+  // Truncated file and garbage after a MATLAB header: refused, never a crash.
+  const std::string bytes = at::read_text(dir / "ok.mat");
+  at::write_text(dir / "truncated.mat", bytes.substr(0, bytes.size() - 40));
+  EXPECT_THROW(read_log(dir / "truncated.mat"), InputError);
+  std::string garbage = bytes.substr(0, 128);
+  for (int i = 0; i < 512; ++i) garbage.push_back(static_cast<char>((i * 73 + 11) & 0xFF));
+  at::write_text(dir / "garbage.mat", garbage);
+  EXPECT_THROW(read_log(dir / "garbage.mat"), InputError);
+  at::write_text(dir / "empty.mat", "");
+  msg = input_error_of([&] { read_log(dir / "empty.mat"); });
+  EXPECT_NE(msg.find("empty"), std::string::npos) << msg;
+  at::write_text(dir / "text.mat", "t,u\n0,1\n");
+  EXPECT_THROW(read_log(dir / "text.mat"), InputError);
+  EXPECT_THROW(read_log(dir / "missing.mat"), InputError);
+  std::filesystem::remove_all(dir);
+}
+
+// ---- EMPS, real data (../shared) ----------------------------------------------------------
+
+LogReadOptions emps_map() {
+  LogReadOptions o;
+  o.column_map = parse_column_map({"u=vir,q=qm,q_ref=qg"});
+  return o;
+}
+
+TEST(ReadLogEmps, MatFileLoadsWithCanonicalNames) {
+  AXISID_SHARED_FILE_OR_SKIP(path, "datasets/emps/DATA_EMPS.mat");
+  const auto e = read_log(path, emps_map());
+  EXPECT_EQ(e.name(), "DATA_EMPS");
+  EXPECT_EQ(e.size(), 24841);
+  EXPECT_NEAR(e.Ts(), 1e-3, 1e-7);
+  for (const char* c : {"u", "q", "q_ref"}) EXPECT_TRUE(e.has(c)) << c;
+  EXPECT_FALSE(e.has("vir"));
+  ASSERT_NE(e.find_metadata("kp"), nullptr);
+  EXPECT_NEAR(std::stod(*e.find_metadata("kp")), 160.18, 1e-9);
+  EXPECT_NEAR(std::stod(*e.find_metadata("kv")), 243.45, 1e-9);
+  EXPECT_NEAR(std::stod(*e.find_metadata("gtau")), 35.15, 1e-2);
+  // Controller output within its saturation, position within the axis' travel.
+  EXPECT_LE(e.channel("u").cwiseAbs().maxCoeff(), 10.0 + 1e-9);
+  EXPECT_LT(e.channel("q").cwiseAbs().maxCoeff(), 0.5);
+}
+
+TEST(ReadLogEmps, CsvExportEqualsTheMatFileBitForBit) {
+  AXISID_SHARED_FILE_OR_SKIP(mat, "datasets/emps/DATA_EMPS_PULSES.mat");
+  AXISID_SHARED_FILE_OR_SKIP(csv, "datasets/emps/emps_validation_pulses.csv");
+  const auto a = read_log(mat, emps_map());
+  const auto b = read_log(csv, emps_map());
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(a.Ts(), b.Ts());
+  EXPECT_TRUE((a.t().array() == b.t().array()).all());
+  for (const char* c : {"u", "q", "q_ref", "pulses_N"}) {
+    EXPECT_TRUE((a.channel(c).array() == b.channel(c).array()).all()) << c;
+  }
+  EXPECT_EQ(b.unit("u"), "V");
+  EXPECT_EQ(b.unit("q"), "m");
+  EXPECT_EQ(*a.find_metadata("kp"), *b.find_metadata("kp"));
+  // pulses_N is a 0/5 square wave.
+  const auto& p = a.channel("pulses_N");
+  EXPECT_TRUE(((p.array() == 0.0) || (p.array() == 5.0)).all());
+  EXPECT_EQ(p.maxCoeff(), 5.0);
+}
+
+TEST(ReadLogEmps, CsvRoundTripsExactly) {
+  AXISID_SHARED_FILE_OR_SKIP(csv, "datasets/emps/emps_estimation.csv");
+  const auto e = read_log(csv, emps_map());
+  const std::string text = format_log_csv(e);
+  const auto back = parse_log_csv(text, "emps-rt.csv");
+  expect_same(e, back);
+  EXPECT_EQ(format_log_csv(back), text);
+}
+
+TEST(ReadLogEmps, ReferenceClockIsRegularWithinTheDefaultTolerance) {
+  AXISID_SHARED_FILE_OR_SKIP(csv, "datasets/emps/emps_estimation.csv");
+  // The logged t has ~3e-8 s jitter (relative 3e-5): accepted by default, refused at 1e-6.
+  LogReadOptions o = emps_map();
+  o.max_relative_jitter = 1e-6;
+  const auto msg = input_error_of([&] { read_log(csv, o); });
+  EXPECT_NE(msg.find("irregular sampling"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("column 't'"), std::string::npos) << msg;
+}
+
+// ---- The table of bad (and odd but valid) inputs ---------------------------------------
+
+struct BadCase {
+  const char* file;
+  const char* map;      ///< --map items, comma-joined, or ""
+  int line;             ///< expected line (1-based, comment lines counted)
+  const char* where;    ///< expected "column 'x'" / "key 'x'" text, or ""
+  const char* keyword;  ///< expected words of the problem
+};
+
+const BadCase kBadCases[] = {
+    {"empty.csv", "", 1, "", "empty file"},
+    {"comments_only.csv", "", 2, "", "no header"},
+    {"header_only.csv", "", 2, "", "header only"},
+    {"truncated_last_row.csv", "", 5, "column 'w'", "truncated row"},
+    {"too_many_fields.csv", "", 3, "", "4 fields"},
+    {"binary_garbage.csv", "", 3, "", "binary data"},
+    {"binary_png.csv", "", 2, "", "binary data"},
+    {"missing_time_column.csv", "", 2, "column 't'", "missing time column"},
+    {"duplicate_column.csv", "", 1, "column 'u'", "duplicate column"},
+    {"non_numeric.csv", "", 3, "column 'u'", "non-numeric"},
+    {"trailing_garbage_number.csv", "", 3, "column 'u'", "non-numeric"},
+    {"nan_value.csv", "", 4, "column 'w'", "NaN"},
+    {"inf_value.csv", "", 3, "column 'u'", "NaN or infinite"},
+    {"huge_value.csv", "", 4, "column 'u'", "absurdly large"},
+    {"overflow_value.csv", "", 3, "column 'w'", "absurdly large"},
+    {"duplicate_time.csv", "", 4, "column 't'", "duplicate time"},
+    {"decreasing_time.csv", "", 5, "column 't'", "decreasing time"},
+    {"irregular_sampling.csv", "", 3, "column 't'", "irregular sampling"},
+    {"sample_time_mismatch.csv", "", 4, "column 't'", "irregular sampling"},
+    {"bad_sample_time.csv", "", 1, "key 'sample_time'", "not a positive number"},
+    {"negative_sample_time.csv", "", 1, "key 'sample_time'", "not a positive number"},
+    {"empty_field.csv", "", 3, "column 'u'", "empty field"},
+    {"units_item_without_unit.csv", "", 1, "key 'units'", "has no unit"},
+    {"units_unknown_column.csv", "", 1, "key 'units'", "not in the header"},
+    {"time_unit_not_seconds.csv", "", 1, "key 'units'", "is not 's'"},
+    {"duplicate_metadata.csv", "", 2, "key 'kp'", "duplicate metadata key"},
+    {"semicolon_separated.csv", "", 1, "", "separated by commas"},
+    {"empty_column_name.csv", "", 1, "column 2", "empty column name"},
+    {"single_sample_without_sample_time.csv", "", 1, "", "single sample"},
+    {"crlf_truncated.csv", "", 5, "column 'w'", "truncated row"},
+    {"bom_nan.csv", "", 4, "column 'u'", "NaN"},
+    {"mapped_column_not_found.csv", "u=vir", 2, "column 'vir'", "not found (--map u=vir)"},
+    {"mapped_collision.csv", "u=vir", 1, "column 'u'", "duplicate column"},
+    {"column_name_with_space.csv", "", 1, "column 'my col'", "invalid column name"},
+};
+
+class BadInput : public ::testing::TestWithParam<BadCase> {};
+
+TEST_P(BadInput, IsRefusedNamingFileLineColumnAndProblem) {
+  const BadCase& c = GetParam();
+  const auto path = bad_inputs_dir() / c.file;
+  ASSERT_TRUE(std::filesystem::exists(path)) << path;
+  LogReadOptions o;
+  if (*c.map) o.column_map = parse_column_map({c.map});
+  const std::string msg = input_error_of([&] { read_log(path, o); });
+  EXPECT_NE(msg.find(c.file), std::string::npos) << msg;
+  EXPECT_TRUE(names_line(msg, c.line)) << "expected line " << c.line << ": " << msg;
+  EXPECT_NE(msg.find(c.where), std::string::npos) << "expected " << c.where << ": " << msg;
+  EXPECT_NE(msg.find(c.keyword), std::string::npos) << "expected " << c.keyword << ": " << msg;
+}
+
+std::string case_name(const ::testing::TestParamInfo<BadCase>& info) {
+  std::string n = info.param.file;
+  n = n.substr(0, n.find('.'));
+  std::replace_if(n.begin(), n.end(), [](char ch) { return !std::isalnum(static_cast<unsigned char>(ch)); }, '_');
+  return n;
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, BadInput, ::testing::ValuesIn(kBadCases), case_name);
+
+struct OddCase {
+  const char* file;
+  Eigen::Index samples;
+  std::vector<std::string> channels;  ///< in file order
+  const char* channel;
+  Eigen::Index index;
+  double value;
+};
+
+const OddCase kOddCases[] = {
+    {"ok_bom.csv", 3, {"u", "w"}, "w", 1, 2.5},
+    {"ok_crlf.csv", 3, {"u", "w"}, "u", 2, 1.75},
+    {"ok_extra_columns_shuffled.csv", 3, {"w", "temperature", "u"}, "temperature", 2, 21.6},
+    {"ok_comments_blank_lines_no_final_newline.csv", 3, {"u", "w"}, "w", 2, 3.0},
+    {"ok_quoted_header_spaces_plus.csv", 3, {"u", "w"}, "u", 0, 1.0},
+    {"ok_underflow_is_zero.csv", 3, {"u", "w"}, "u", 1, 0.0},
+};
+
+class OddButValidInput : public ::testing::TestWithParam<OddCase> {};
+
+TEST_P(OddButValidInput, Loads) {
+  const OddCase& c = GetParam();
+  const auto e = read_log(bad_inputs_dir() / c.file);
+  EXPECT_EQ(e.size(), c.samples);
+  EXPECT_EQ(e.channel_names(), c.channels);
+  EXPECT_EQ(e.channel(c.channel)[c.index], c.value);
+  EXPECT_NEAR(e.Ts(), 0.001, 1e-15);
+  EXPECT_EQ(e.t()[0], 0.0);
+}
+
+std::string odd_name(const ::testing::TestParamInfo<OddCase>& info) {
+  std::string n = info.param.file;
+  n = n.substr(0, n.find('.'));
+  return n;
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, OddButValidInput, ::testing::ValuesIn(kOddCases), odd_name);
+
+TEST(BadInputTable, ListsEveryFileOfTheFolder) {
+  std::set<std::string> listed;
+  for (const auto& c : kBadCases) listed.insert(c.file);
+  for (const auto& c : kOddCases) listed.insert(c.file);
+  for (const auto& entry : std::filesystem::directory_iterator(bad_inputs_dir())) {
+    EXPECT_TRUE(listed.count(entry.path().filename().string()))
+        << entry.path().filename() << " is in bad_inputs/ but not in the table";
+  }
+}
+
+TEST(ReadLogCsv, OddCaseUnitsAreKept) {
+  const auto e = read_log(bad_inputs_dir() / "ok_extra_columns_shuffled.csv");
+  EXPECT_EQ(e.unit("w"), "rad/s");
+  EXPECT_EQ(e.unit("temperature"), "degC");
+  EXPECT_EQ(e.unit("u"), "");
+  const auto crlf = read_log(bad_inputs_dir() / "ok_crlf.csv");
+  EXPECT_EQ(*crlf.find_metadata("operator"), "jd");
+}
+
+}  // namespace
