@@ -1,6 +1,293 @@
-// Placeholder registration, replaced by the real subcommand.
+// `axisid wrist ...`: the wrist's geometry (issue 4). This file registers the subcommand, holds
+// the helpers shared by the wrist_*_command.cpp files (declared again at their top) and the
+// `fk` and `ik` sub-subcommands. Algorithms live in libaxis (axisid/wrist/*.hpp).
+#include <fmt/core.h>
+#include <fmt/format.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <numbers>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
+#include "axisid/wrist/geometry.hpp"
+#include "axisid/wrist/inverse_kinematics.hpp"
+#include "axisid/wrist/kinematics.hpp"
 #include "commands.hpp"
 
 namespace axisid::app {
-void add_wrist(CLI::App& app) { app.add_subcommand("wrist", "(under construction)"); }
+
+namespace wrist_cli {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+wrist::WristGeometry load_geometry_option(const std::string& path) {
+  if (path.empty()) return wrist::WristGeometry{};
+  return wrist::load_geometry(path);
+}
+
+std::vector<double> parse_numbers(const std::string& text, std::size_t count,
+                                  const std::string& option) {
+  std::vector<double> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    std::size_t used = 0;
+    double v = 0.0;
+    try {
+      v = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    while (used < item.size() && std::isspace(static_cast<unsigned char>(item[used]))) ++used;
+    if (item.empty() || used != item.size() || !std::isfinite(v)) {
+      throw UsageError(fmt::format("{}: '{}' is not a number", option, item));
+    }
+    out.push_back(v);
+  }
+  if (out.size() != count) {
+    throw UsageError(fmt::format("{} expects {} comma-separated numbers, got '{}'", option, count,
+                                 text));
+  }
+  return out;
+}
+
+wrist::Joints parse_joints_deg(const std::string& text, const std::string& option) {
+  const auto v = parse_numbers(text, 3, option);
+  return {v[0] * kDeg, v[1] * kDeg, v[2] * kDeg};
+}
+
+nlohmann::json joints_deg_json(const wrist::Joints& q) {
+  return nlohmann::json::array({q.theta4 / kDeg, q.theta5 / kDeg, q.theta6 / kDeg});
+}
+
+nlohmann::json vec_json(const Eigen::Vector3d& v) {
+  return nlohmann::json::array({v.x(), v.y(), v.z()});
+}
+
+void print_json(const nlohmann::json& j) { fmt::print("{}\n", j.dump()); }
+
+/// Renders a gnuplot script (terminal chosen from the extension, output to stdout) into
+/// `figure`, atomically. @throws UsageError for an unknown extension, std::runtime_error when
+/// gnuplot fails.
+void render_figure(const std::filesystem::path& figure, const std::string& script, bool force) {
+  const std::string ext = figure.extension().string();
+  std::string terminal;
+  if (ext == ".png") {
+    terminal = "set terminal pngcairo size 900,700 font 'sans,10'\n";
+  } else if (ext == ".svg") {
+    terminal = "set terminal svg size 900,700 dynamic font 'sans,10'\n";
+  } else {
+    throw UsageError("--figure must end in .png or .svg, got '" + figure.string() + "'");
+  }
+  if (!force && std::filesystem::exists(figure)) {
+    throw InputError(figure.string(), "", "output exists; pass --force to overwrite it");
+  }
+  const auto dir = std::filesystem::temp_directory_path();
+  const auto script_path = dir / fmt::format("axisid-wrist-{}-{}.gp", ::getpid(), std::rand());
+  write_file_atomic(script_path, terminal + script, true);
+  const std::string cmd = "gnuplot '" + script_path.string() + "' 2>&1";
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(::popen(cmd.c_str(), "r"), ::pclose);
+  if (!pipe) throw std::runtime_error("cannot run gnuplot");
+  std::string bytes;
+  char buf[65536];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, pipe.get())) > 0) bytes.append(buf, n);
+  const int status = ::pclose(pipe.release());
+  std::filesystem::remove(script_path);
+  const bool looks_ok = ext == ".png" ? bytes.rfind("\x89PNG", 0) == 0
+                                      : bytes.find("<svg") != std::string::npos;
+  if (status != 0 || !looks_ok) {
+    throw std::runtime_error("gnuplot failed to draw " + figure.string() + ": " +
+                             bytes.substr(0, 400));
+  }
+  write_file_atomic(figure, bytes, force);
+}
+
+}  // namespace wrist_cli
+
+void add_wrist_errormap(CLI::App& wrist);
+void add_wrist_workspace(CLI::App& wrist);
+
+
+namespace {
+
+using namespace wrist_cli;
+
+// ---- fk ----------------------------------------------------------------------------------
+struct FkOptions {
+  std::string geometry;
+  std::string joints;
+  bool json = false;
+};
+
+int run_wrist_fk(const FkOptions& o) {
+  const wrist::WristGeometry g = load_geometry_option(o.geometry);
+  const wrist::Joints q = parse_joints_deg(o.joints, "--joints");
+  const wrist::WristPose p = wrist::forward_kinematics(g, q);
+  if (o.json) {
+    print_json({{"axis", vec_json(p.axis)},
+                {"tip", vec_json(p.tip)},
+                {"effector", vec_json(p.effector)},
+                {"within_limits", g.limits().contains(q)}});
+  } else {
+    fmt::print("axis     {:.12f} {:.12f} {:.12f}\n", p.axis.x(), p.axis.y(), p.axis.z());
+    fmt::print("tip      {:.6f} {:.6f} {:.6f} mm\n", p.tip.x(), p.tip.y(), p.tip.z());
+    fmt::print("effector {:.6f} {:.6f} {:.6f} mm\n", p.effector.x(), p.effector.y(),
+               p.effector.z());
+    if (!g.limits().contains(q)) fmt::print("note: the joints are outside the joint limits\n");
+  }
+  return 0;
+}
+
+// ---- ik ----------------------------------------------------------------------------------
+struct IkOptions {
+  std::string geometry;
+  std::string axis;
+  std::optional<double> theta4_deg;
+  std::string current = "0,0,0";
+  std::string strategy = "least-motion";
+  bool json = false;
+};
+
+wrist::Theta4Strategy parse_strategy(const std::string& s) {
+  if (s == "paper") return wrist::Theta4Strategy::paper_step;
+  if (s == "least-motion") return wrist::Theta4Strategy::least_motion;
+  if (s == "largest-margin") return wrist::Theta4Strategy::largest_margin;
+  throw UsageError("--strategy must be one of paper, least-motion, largest-margin; got '" + s +
+                   "'");
+}
+
+const char* status_name(wrist::IkStatus s) {
+  switch (s) {
+    case wrist::IkStatus::two_solutions: return "two_solutions";
+    case wrist::IkStatus::singular: return "singular";
+    case wrist::IkStatus::unreachable: return "unreachable";
+  }
+  return "?";
+}
+
+int run_wrist_ik(const IkOptions& o) {
+  const wrist::WristGeometry g = load_geometry_option(o.geometry);
+  const auto a = parse_numbers(o.axis, 3, "--axis");
+  const Eigen::Vector3d axis(a[0], a[1], a[2]);
+  if (!(std::abs(axis.norm() - 1.0) <= 1e-9)) {
+    throw UsageError(fmt::format("--axis must be a unit vector; |({})| = {:.12g}", o.axis,
+                                 axis.norm()));
+  }
+  const wrist::Joints current = parse_joints_deg(o.current, "--current");
+  wrist::Theta4ChoiceOptions copt;
+  copt.strategy = parse_strategy(o.strategy);
+  double theta4 = 0.0;
+  std::string status;
+  if (o.theta4_deg) {
+    theta4 = *o.theta4_deg * kDeg;
+    if (!std::isfinite(theta4)) throw UsageError("--theta4 must be finite");
+  } else {
+    const wrist::Theta4Choice c = wrist::choose_theta4(g, axis, current, copt);
+    theta4 = c.found ? c.joints.theta4 : current.theta4;
+    if (!c.found) status = "unreachable_within_limits";
+  }
+  const wrist::IkResult r = wrist::inverse_kinematics(g, axis, theta4);
+  nlohmann::json sols = nlohmann::json::array();
+  nlohmann::json outside = nlohmann::json::array();
+  std::optional<wrist::Joints> chosen;
+  for (int k = 0; k < r.count; ++k) {
+    const auto& s = r.solutions[k];
+    (s.within_limits ? sols : outside).push_back(joints_deg_json(s.joints));
+    if (s.within_limits &&
+        (!chosen || wrist::joint_distance2(s.joints, current) <
+                        wrist::joint_distance2(*chosen, current))) {
+      chosen = s.joints;
+    }
+  }
+  if (status.empty()) {
+    status = r.count == 0 ? "unreachable" : !chosen ? "outside_limits" : status_name(r.status);
+  }
+  nlohmann::json feasible = nlohmann::json::array();
+  const wrist::FeasibleTheta4 set = wrist::feasible_theta4(g, axis);
+  for (int i = 0; i < set.count; ++i) {
+    feasible.push_back({set.intervals[i].lower / kDeg, set.intervals[i].upper / kDeg});
+  }
+  if (o.json) {
+    print_json({{"solutions", sols},
+                {"chosen", chosen ? joints_deg_json(*chosen) : nlohmann::json(nullptr)},
+                {"status", status},
+                {"theta4", theta4 / kDeg},
+                {"outside_limits", outside},
+                {"feasible_theta4", feasible},
+                {"strategy", o.theta4_deg ? "given" : o.strategy}});
+  } else {
+    fmt::print("status  {}\ntheta4  {:.9f} deg\n", status, theta4 / kDeg);
+    for (const auto& s : sols) {
+      fmt::print("solution  {:.9f} {:.9f} {:.9f} deg\n", s[0].get<double>(), s[1].get<double>(),
+                 s[2].get<double>());
+    }
+    for (const auto& s : outside) {
+      fmt::print("outside limits  {:.9f} {:.9f} {:.9f} deg\n", s[0].get<double>(),
+                 s[1].get<double>(), s[2].get<double>());
+    }
+    if (chosen) {
+      fmt::print("chosen    {:.9f} {:.9f} {:.9f} deg\n", chosen->theta4 / kDeg,
+                 chosen->theta5 / kDeg, chosen->theta6 / kDeg);
+    }
+    for (const auto& f : feasible) {
+      fmt::print("feasible theta4  [{:.6f}, {:.6f}] deg\n", f[0].get<double>(), f[1].get<double>());
+    }
+  }
+  if (!chosen) {
+    throw InputError("--axis " + o.axis, "", "no solution within the joint limits (" + status + ")");
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_wrist(CLI::App& app) {
+  CLI::App* wrist = app.add_subcommand(
+      "wrist", "Wrist geometry: forward and inverse kinematics, tolerance maps, workspace, "
+               "calibration (angles in degrees, lengths in mm)");
+  wrist->require_subcommand(1);
+
+  auto fk = std::make_shared<FkOptions>();
+  CLI::App* fkc = wrist->add_subcommand("fk", "Drill axis, tip and effector point of joints");
+  fkc->add_option("--geometry", fk->geometry, "Geometry file (JSON); default: built-in wrist");
+  fkc->add_option("--joints", fk->joints, "T4,T5,T6 in degrees")->required();
+  fkc->add_flag("--json", fk->json, "Print one JSON object {axis, tip, effector}");
+  fkc->callback([fk] {
+    run_wrist_fk(*fk);
+  });
+
+  auto ik = std::make_shared<IkOptions>();
+  CLI::App* ikc = wrist->add_subcommand(
+      "ik", "Joint solutions pointing the drill along an axis (closed form; theta4 given or "
+            "chosen)");
+  ikc->add_option("--geometry", ik->geometry, "Geometry file (JSON); default: built-in wrist");
+  ikc->add_option("--axis", ik->axis, "X,Y,Z unit drill axis in the flag frame")->required();
+  ikc->add_option("--theta4", ik->theta4_deg, "theta4 in degrees; chosen when absent");
+  ikc->add_option("--current", ik->current, "Current joints T4,T5,T6 in degrees")
+      ->capture_default_str();
+  ikc->add_option("--strategy", ik->strategy,
+                  "theta4 choice: paper (1-degree steps), least-motion, largest-margin")
+      ->capture_default_str();
+  ikc->add_flag("--json", ik->json, "Print one JSON object {solutions, chosen, status, ...}");
+  ikc->callback([ik] {
+    run_wrist_ik(*ik);
+  });
+
+  add_wrist_errormap(*wrist);
+  add_wrist_workspace(*wrist);
+
+}
+
 }  // namespace axisid::app

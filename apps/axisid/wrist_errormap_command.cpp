@@ -1,0 +1,207 @@
+// `axisid wrist errormap`: worst-case drill-tip error maps over two joints (paper Figs. 4-6),
+// or, with --at, the worst case and Monte-Carlo distributions at one configuration.
+#include <fmt/core.h>
+#include <fmt/format.h>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
+#include "axisid/wrist/geometry.hpp"
+#include "axisid/wrist/tolerance.hpp"
+#include "commands.hpp"
+
+namespace axisid::app {
+
+namespace wrist_cli {  // defined in wrist_command.cpp
+wrist::WristGeometry load_geometry_option(const std::string& path);
+std::vector<double> parse_numbers(const std::string& text, std::size_t count,
+                                  const std::string& option);
+wrist::Joints parse_joints_deg(const std::string& text, const std::string& option);
+nlohmann::json joints_deg_json(const wrist::Joints& q);
+void print_json(const nlohmann::json& j);
+void render_figure(const std::filesystem::path& figure, const std::string& script, bool force);
+}  // namespace wrist_cli
+
+namespace {
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+struct ErrorMapCliOptions {
+  std::string geometry;
+  std::string pair = "t4t5";
+  double step_deg = 2.0;
+  std::string range = "-180,180";
+  std::string out;
+  std::string figure;
+  std::string at;
+  int samples = 100000;
+  std::uint64_t seed = 1;
+  bool vertices = false;
+  double tol_mm = 0.1;
+  double tol_deg = 0.1;
+  bool force = false;
+  bool json = false;
+};
+
+nlohmann::json distribution_json(const wrist::TipErrorDistribution& d) {
+  return {{"mean_mm", d.mean_mm}, {"p99_mm", d.p99_mm}, {"max_mm", d.max_mm},
+          {"samples", d.samples}};
+}
+
+int run_at(const ErrorMapCliOptions& o, const wrist::WristGeometry& g,
+           const wrist::ToleranceBox& box) {
+  const wrist::Joints q = wrist_cli::parse_joints_deg(o.at, "--at");
+  if (o.samples < 1) throw UsageError("--samples must be >= 1");
+  const wrist::WorstCaseTipError w = wrist::worst_case_tip_error(g, box, q);
+  wrist::MonteCarloOptions mc;
+  mc.samples = o.samples;
+  mc.seed = o.seed;
+  const auto uni = wrist::monte_carlo_tip_error(g, box, q, mc);
+  mc.distribution = wrist::ToleranceDistribution::normal;
+  const auto nor = wrist::monte_carlo_tip_error(g, box, q, mc);
+  nlohmann::json errs;
+  for (int k = 0; k < wrist::kErrorCount; ++k) {
+    const std::string name(wrist::error_names()[k]);
+    errs[name] = wrist::is_length_error(k) ? w.worst_errors[k] : w.worst_errors[k] / kDeg;
+  }
+  nlohmann::json j = {{"joints_deg", wrist_cli::joints_deg_json(q)},
+                      {"worst_mm", w.attained_mm},
+                      {"linearised_mm", w.linearised_mm},
+                      {"upper_bound_mm", w.upper_bound_mm},
+                      {"worst_errors", errs},
+                      {"uniform", distribution_json(uni)},
+                      {"normal", distribution_json(nor)}};
+  if (o.vertices) j["vertex_max_mm"] = wrist::vertex_max_tip_error(g, box, q);
+  if (o.json) {
+    wrist_cli::print_json(j);
+  } else {
+    fmt::print("worst case  {:.6f} mm attained, bound {:.6f} mm (linearised {:.6f})\n",
+               w.attained_mm, w.upper_bound_mm, w.linearised_mm);
+    if (o.vertices) fmt::print("vertex max  {:.6f} mm (2^15 vertices, nonlinear)\n",
+                               j["vertex_max_mm"].get<double>());
+    fmt::print("uniform     mean {:.6f} mm, p99 {:.6f} mm, max {:.6f} mm ({} draws)\n",
+               uni.mean_mm, uni.p99_mm, uni.max_mm, uni.samples);
+    fmt::print("normal      mean {:.6f} mm, p99 {:.6f} mm, max {:.6f} mm (sigma = tol/3)\n",
+               nor.mean_mm, nor.p99_mm, nor.max_mm);
+  }
+  return 0;
+}
+
+int run_wrist_errormap(const ErrorMapCliOptions& o) {
+  const wrist::WristGeometry g = wrist_cli::load_geometry_option(o.geometry);
+  if (!(o.tol_mm >= 0) || !(o.tol_deg >= 0)) throw UsageError("tolerances must be >= 0");
+  wrist::ToleranceBox box;
+  box.length_mm = o.tol_mm;
+  box.angle_rad = o.tol_deg * kDeg;
+  if (!o.at.empty()) return run_at(o, g, box);
+  wrist::ErrorMapOptions mo;
+  if (o.pair == "t4t5") {
+    mo.pair = wrist::JointPair::t4t5;
+  } else if (o.pair == "t4t6") {
+    mo.pair = wrist::JointPair::t4t6;
+  } else if (o.pair == "t5t6") {
+    mo.pair = wrist::JointPair::t5t6;
+  } else {
+    throw UsageError("--pair must be one of t4t5, t4t6, t5t6; got '" + o.pair + "'");
+  }
+  const auto r = wrist_cli::parse_numbers(o.range, 2, "--range");
+  if (!(r[1] > r[0])) throw UsageError("--range LO,HI needs LO < HI");
+  if (!(o.step_deg > 0)) throw UsageError("--step must be > 0");
+  mo.lower = r[0] * kDeg;
+  mo.upper = r[1] * kDeg;
+  mo.step = o.step_deg * kDeg;
+  if (!o.out.empty() && !o.force && std::filesystem::exists(o.out)) {
+    throw InputError(o.out, "", "output exists; pass --force to overwrite it");
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const wrist::ErrorMap m = wrist::worst_case_error_map(g, box, mo);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const std::string a = std::string("theta") + o.pair[1], b = std::string("theta") + o.pair[3];
+  Eigen::Index imax = 0, jmax = 0, imin = 0, jmin = 0;
+  m.worst_mm.maxCoeff(&imax, &jmax);
+  m.worst_mm.minCoeff(&imin, &jmin);
+  if (!o.out.empty()) {
+    std::string csv = fmt::format("{}_deg,{}_deg,worst_mm,upper_bound_mm\n", a, b);
+    for (Eigen::Index i = 0; i < m.first.size(); ++i) {
+      for (Eigen::Index j = 0; j < m.second.size(); ++j) {
+        csv += fmt::format("{:.6f},{:.6f},{:.9f},{:.9f}\n", m.first[i] / kDeg, m.second[j] / kDeg,
+                           m.worst_mm(i, j), m.upper_bound_mm(i, j));
+      }
+    }
+    write_file_atomic(o.out, csv, o.force);
+  }
+  if (!o.figure.empty()) {
+    std::string s = "$map << EOD\n";
+    for (Eigen::Index i = 0; i < m.first.size(); ++i) {
+      for (Eigen::Index j = 0; j < m.second.size(); ++j) {
+        s += fmt::format("{:.4f} {:.4f} {:.6f}\n", m.first[i] / kDeg, m.second[j] / kDeg,
+                         m.worst_mm(i, j));
+      }
+      s += "\n";
+    }
+    s += "EOD\n";
+    const char third = o.pair == "t4t5" ? '6' : o.pair == "t4t6" ? '5' : '4';
+    s += fmt::format(
+        "set title 'Worst-case drill-tip error (mm) over the tolerance box, theta{} = 0'\n"
+        "set xlabel '{} (deg)'\nset ylabel '{} (deg)'\nset cblabel 'mm'\n"
+        "set palette rgbformulae 33,13,10\nset view map\nset size ratio -1\n"
+        "set xrange [{}:{}]\nset yrange [{}:{}]\n"
+        "plot $map using 1:2:3 with image notitle\n",
+        third, a, b, r[0], r[1], r[0], r[1]);
+    wrist_cli::render_figure(o.figure, s, o.force);
+  }
+  if (o.json) {
+    wrist_cli::print_json({{"min_mm", m.min_mm},
+                           {"max_mm", m.max_mm},
+                           {"pair", o.pair},
+                           {"points", m.first.size() * m.second.size()},
+                           {"step_deg", o.step_deg},
+                           {"argmax_deg", {m.first[imax] / kDeg, m.second[jmax] / kDeg}},
+                           {"argmin_deg", {m.first[imin] / kDeg, m.second[jmin] / kDeg}},
+                           {"max_gap_mm", m.max_gap_mm},
+                           {"seconds", seconds}});
+  } else {
+    fmt::print("{} x {} worst-case map over {}, {} in {:.3f} s\n", m.first.size(),
+               m.second.size(), a, b, seconds);
+    fmt::print("min {:.6f} mm at ({}, {}) deg, max {:.6f} mm at ({}, {}) deg\n", m.min_mm,
+               m.first[imin] / kDeg, m.second[jmin] / kDeg, m.max_mm, m.first[imax] / kDeg,
+               m.second[jmax] / kDeg);
+    fmt::print("proven upper bound exceeds the attained worst case by at most {:.6f} mm\n",
+               m.max_gap_mm);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_wrist_errormap(CLI::App& wrist) {
+  auto o = std::make_shared<ErrorMapCliOptions>();
+  CLI::App* c = wrist.add_subcommand(
+      "errormap", "Worst-case drill-tip error over the tolerance box on a grid of two joints "
+                  "(third at 0), or at one configuration with --at (plus Monte Carlo)");
+  c->add_option("--geometry", o->geometry, "Geometry file (JSON); default: built-in wrist");
+  c->add_option("--pair", o->pair, "Joints swept: t4t5, t4t6 or t5t6")->capture_default_str();
+  c->add_option("--step", o->step_deg, "Grid step, degrees")->capture_default_str();
+  c->add_option("--range", o->range, "LO,HI of both sweeps, degrees")->capture_default_str();
+  c->add_option("--out", o->out, "Write the map as CSV (long format)");
+  c->add_option("--figure", o->figure, "Write a heat map, .png or .svg (gnuplot)");
+  c->add_option("--at", o->at, "T4,T5,T6 degrees: one configuration instead of a map");
+  c->add_option("--samples", o->samples, "Monte-Carlo draws with --at")->capture_default_str();
+  c->add_option("--seed", o->seed, "Monte-Carlo seed")->capture_default_str();
+  c->add_flag("--vertices", o->vertices, "With --at: also enumerate the 2^15 box vertices");
+  c->add_option("--tolerance-mm", o->tol_mm, "Length tolerance, mm")->capture_default_str();
+  c->add_option("--tolerance-deg", o->tol_deg, "Orthogonality tolerance, degrees")
+      ->capture_default_str();
+  c->add_flag("--force", o->force, "Overwrite existing output files");
+  c->add_flag("--json", o->json, "Print one JSON object {min_mm, max_mm, ...}");
+  c->callback([o] { run_wrist_errormap(*o); });
+}
+
+}  // namespace axisid::app

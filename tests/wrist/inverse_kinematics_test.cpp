@@ -1,0 +1,207 @@
+#include "axisid/wrist/inverse_kinematics.hpp"
+
+#include <gtest/gtest.h>
+
+#include <numbers>
+#include <random>
+
+#include "axisid/wrist/kinematics.hpp"
+
+namespace axisid::wrist {
+namespace {
+
+using Eigen::Vector3d;
+constexpr double kPi = std::numbers::pi;
+constexpr double kDeg = kPi / 180.0;
+
+Joints random_joints_within(const JointLimits& L, std::mt19937_64& rng) {
+  auto draw = [&](const JointRange& r) {
+    return std::uniform_real_distribution<double>(r.lower, r.upper)(rng);
+  };
+  return {draw(L.theta4), draw(L.theta5), draw(L.theta6)};
+}
+
+Vector3d random_unit(std::mt19937_64& rng) {
+  std::normal_distribution<double> n;
+  Vector3d v(n(rng), n(rng), n(rng));
+  return v.normalized();
+}
+
+TEST(WristIK, FkOfEveryIkSolutionEqualsTheAxisOver100000RandomReachableAxes) {
+  const WristGeometry g;
+  std::mt19937_64 rng(7);
+  int with_two = 0;
+  for (int i = 0; i < 100000; ++i) {
+    const Joints q = random_joints_within(g.limits(), rng);
+    const Vector3d v = drill_axis(g, q);
+    const IkResult r = inverse_kinematics(g, v, q.theta4);
+    ASSERT_GE(r.count, 1);
+    bool found_original = false;
+    for (int k = 0; k < r.count; ++k) {
+      const Joints& s = r.solutions[k].joints;
+      ASSERT_LT((drill_axis(g, s) - v).norm(), 1e-12) << "sample " << i;
+      EXPECT_EQ(s.theta4, q.theta4);
+      EXPECT_EQ(r.solutions[k].within_limits, g.limits().contains(s));
+      found_original = found_original || joint_distance2(s, q) < 1e-14;
+    }
+    EXPECT_TRUE(found_original) << "sample " << i;
+    with_two += r.count == 2;
+  }
+  EXPECT_EQ(with_two, 100000);  // the double root has measure zero
+}
+
+TEST(WristIK, TheTwoSolutionsAreThetaSixAndItsSupplement) {
+  const WristGeometry g;
+  const Vector3d v = drill_axis(g, {0.3, -0.4, 0.7});
+  const IkResult r = inverse_kinematics(g, v, 0.3);
+  ASSERT_EQ(r.status, IkStatus::two_solutions);
+  EXPECT_NEAR(r.solutions[0].joints.theta6, 0.7, 1e-12);
+  EXPECT_NEAR(r.solutions[1].joints.theta6, kPi - 0.7, 1e-12);
+  EXPECT_NEAR(r.solutions[0].joints.theta5, -0.4, 1e-12);
+}
+
+TEST(WristIK, NonUnitOrZeroOrNanAxisIsRefusedWithAClearMessage) {
+  const WristGeometry g;
+  try {
+    inverse_kinematics(g, Vector3d(0, 0, 2), 0.0);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("unit vector"), std::string::npos);
+  }
+  EXPECT_THROW(inverse_kinematics(g, Vector3d::Zero(), 0.0), std::invalid_argument);
+  EXPECT_THROW(inverse_kinematics(g, Vector3d(std::nan(""), 0, 1), 0.0), std::invalid_argument);
+  EXPECT_THROW(feasible_theta4(g, Vector3d(1, 1, 0)), std::invalid_argument);
+  EXPECT_THROW(choose_theta4(g, Vector3d(1, 1, 0), {}), std::invalid_argument);
+}
+
+TEST(WristIK, AnAxisOutOfReachForThisThetaFourIsReportedAsUnreachable) {
+  const WristGeometry g;  // |w_x| must not exceed sin(20 deg)
+  const IkResult r = inverse_kinematics(g, Vector3d::UnitX(), 0.0);
+  EXPECT_EQ(r.status, IkStatus::unreachable);
+  EXPECT_EQ(r.count, 0);
+  // The same axis is reachable once theta4 turns it back: theta4 = 90 deg gives w_x = 0.
+  EXPECT_EQ(inverse_kinematics(g, Vector3d::UnitX(), kPi / 2).status, IkStatus::two_solutions);
+}
+
+TEST(WristIK, AnAxisOnTheEdgeGivesOneSingularSolutionAtThetaSixNinety) {
+  const WristGeometry g;
+  const Vector3d v(g.sin_alpha(), 0.0, g.cos_alpha());
+  const IkResult r = inverse_kinematics(g, v, 0.0);
+  ASSERT_EQ(r.status, IkStatus::singular);
+  ASSERT_EQ(r.count, 1);
+  EXPECT_NEAR(r.solutions[0].joints.theta6, kPi / 2, 1e-7);
+  EXPECT_LT((drill_axis(g, r.solutions[0].joints) - v).norm(), 1e-12);
+}
+
+/// Brute-force feasibility at one theta4: some branch exists within all limits.
+bool feasible_brute(const WristGeometry& g, const Vector3d& v, double t4) {
+  if (!g.limits().theta4.contains(t4)) return false;
+  const IkResult r = inverse_kinematics(g, v, t4);
+  for (int k = 0; k < r.count; ++k) {
+    if (r.solutions[k].within_limits) return true;
+  }
+  return false;
+}
+
+TEST(WristIK, FeasibleThetaFourSetAgreesWithDenseSamplingAwayFromItsEndPoints) {
+  WristDimensions d;
+  d.limits.theta6 = {-100 * kDeg, 150 * kDeg};
+  const WristGeometry g(d);
+  std::mt19937_64 rng(11);
+  for (int trial = 0; trial < 300; ++trial) {
+    const Vector3d v = random_unit(rng);
+    const FeasibleTheta4 set = feasible_theta4(g, v);
+    for (int i = 0; i < set.count; ++i) {
+      EXPECT_LE(set.intervals[i].lower, set.intervals[i].upper);
+    }
+    for (double t = -kPi; t <= kPi; t += 0.05 * kDeg) {
+      double dist = 1e9;  // distance to the nearest end point
+      bool inside = false;
+      for (int i = 0; i < set.count; ++i) {
+        const auto& iv = set.intervals[i];
+        dist = std::min({dist, std::abs(t - iv.lower), std::abs(t - iv.upper)});
+        inside = inside || (t >= iv.lower && t <= iv.upper);
+      }
+      if (dist < 1e-7) continue;
+      ASSERT_EQ(inside, feasible_brute(g, v, t)) << "trial " << trial << " theta4 " << t / kDeg;
+    }
+  }
+}
+
+TEST(WristIK, EveryStrategyReturnsAnExactSolutionWithinTheLimitsOrReportsNone) {
+  const WristGeometry g;
+  std::mt19937_64 rng(3);
+  for (const auto strategy : {Theta4Strategy::paper_step, Theta4Strategy::least_motion,
+                              Theta4Strategy::largest_margin}) {
+    Theta4ChoiceOptions o;
+    o.strategy = strategy;
+    for (int i = 0; i < 3000; ++i) {
+      const Vector3d v = random_unit(rng);
+      const Joints cur = random_joints_within(g.limits(), rng);
+      const Theta4Choice c = choose_theta4(g, v, cur, o);
+      const bool reachable = !feasible_theta4(g, v).empty();
+      if (strategy != Theta4Strategy::paper_step) {
+        EXPECT_EQ(c.found, reachable);
+      }
+      if (!c.found) continue;
+      EXPECT_TRUE(reachable);
+      EXPECT_TRUE(g.limits().contains(c.joints));
+      EXPECT_LT((drill_axis(g, c.joints) - v).norm(), 1e-12);
+    }
+  }
+}
+
+TEST(WristIK, LeastMotionStaysStillWhenTheCurrentPoseAlreadyPointsAtTheTarget) {
+  const WristGeometry g;
+  std::mt19937_64 rng(5);
+  for (int i = 0; i < 1000; ++i) {
+    const Joints cur = random_joints_within(g.limits(), rng);
+    const Theta4Choice c = choose_theta4(g, drill_axis(g, cur), cur);
+    ASSERT_TRUE(c.found);
+    EXPECT_LT(joint_distance2(c.joints, cur), 1e-16);
+  }
+}
+
+TEST(WristIK, LeastMotionNeverMovesMoreThanKeepingThetaFour) {
+  const WristGeometry g;
+  std::mt19937_64 rng(9);
+  for (int i = 0; i < 2000; ++i) {
+    const Joints cur = random_joints_within(g.limits(), rng);
+    Joints moved = cur;
+    moved.theta5 += 0.05;
+    moved.theta6 -= 0.05;
+    const Vector3d v = drill_axis(g, moved);
+    const Theta4Choice c = choose_theta4(g, v, cur);
+    if (!c.found) {
+      EXPECT_TRUE(feasible_theta4(g, v).empty());
+      continue;
+    }
+    const IkResult r = inverse_kinematics(g, v, cur.theta4);
+    for (int k = 0; k < r.count; ++k) {
+      if (!r.solutions[k].within_limits) continue;
+      EXPECT_LE(joint_distance2(c.joints, cur), joint_distance2(r.solutions[k].joints, cur) + 1e-15);
+    }
+  }
+}
+
+TEST(WristIK, PaperStrategyStepsThetaFourByOneDegreeFromTheCurrentValue) {
+  const WristGeometry g;
+  // Unreachable at theta4 = 0 (w_x = 1 > sin alpha); the first reachable 1-degree step is where
+  // cos(theta4) <= sin(20 deg), i.e. theta4 = 70 deg.
+  Theta4ChoiceOptions o;
+  o.strategy = Theta4Strategy::paper_step;
+  const Theta4Choice c = choose_theta4(g, Vector3d::UnitX(), {}, o);
+  ASSERT_TRUE(c.found);
+  EXPECT_NEAR(c.joints.theta4, 70 * kDeg, 1e-9);
+}
+
+TEST(WristIK, InvalidChoiceOptionsAreRefused) {
+  const WristGeometry g;
+  Theta4ChoiceOptions o;
+  o.strategy = Theta4Strategy::paper_step;
+  o.paper_step = 0.0;
+  EXPECT_THROW(choose_theta4(g, Vector3d::UnitZ(), {}, o), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace axisid::wrist
