@@ -1,0 +1,281 @@
+// gnuplot figures: script and data in a private temporary folder, gnuplot spawned without a shell.
+#include "axisid/ident/plot.hpp"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
+
+extern char** environ;
+
+namespace axisid::ident {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// A private temporary folder, removed with its content.
+class TempFolder {
+ public:
+  TempFolder() {
+    std::string tmpl = (fs::temp_directory_path() / "axisid-plot-XXXXXX").string();
+    if (::mkdtemp(tmpl.data()) == nullptr) {
+      throw PlotError(std::string("cannot create a temporary folder: ") + std::strerror(errno));
+    }
+    path_ = tmpl;
+  }
+  ~TempFolder() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  TempFolder(const TempFolder&) = delete;
+  TempFolder& operator=(const TempFolder&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+/// A gnuplot single-quoted string: no escapes inside except '' for a quote; line breaks and
+/// other control characters become spaces.
+std::string quoted(const std::string& s) {
+  std::string out = "'";
+  for (const char c : s) {
+    if (c == '\'') {
+      out += "''";
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      out += ' ';
+    } else {
+      out += c;
+    }
+  }
+  return out + "'";
+}
+
+std::string num(double v) {
+  if (!std::isfinite(v)) return "NaN";
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.10g", v);
+  return buf;
+}
+
+void write_plain(const fs::path& p, const std::string& text) {
+  std::ofstream out(p, std::ios::binary);
+  out << text;
+  if (!out) throw PlotError("cannot write the temporary file " + p.string());
+}
+
+/// Runs `gnuplot script` with stdin from /dev/null and stdout/stderr to `log`; returns the exit
+/// status, or -1 with errno set when gnuplot could not be started.
+int run_gnuplot(const fs::path& script, const fs::path& log) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+  posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  std::string prog = "gnuplot", arg = script.string();
+  char* argv[] = {prog.data(), arg.data(), nullptr};
+  pid_t pid = 0;
+  const int rc = ::posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) {
+    errno = rc;
+    return -1;
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) return -1;
+  }
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  return 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+}
+
+std::string read_log_text(const fs::path& log) {
+  std::ifstream in(log, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string s = ss.str();
+  if (s.size() > 600) s = s.substr(0, 600) + "...";
+  return s;
+}
+
+void check_options(const FigureOptions& o) {
+  if (o.width_px < 100 || o.width_px > 10000 || o.height_px < 100 || o.height_px > 10000) {
+    throw std::invalid_argument("figure size must be 100..10000 pixels");
+  }
+}
+
+/// Renders `body` (the gnuplot commands after the terminal and output lines, reading `data.txt`
+/// from the temporary folder) to STEM.svg and STEM.png.
+FigureFiles render(const fs::path& stem, const std::string& data, const std::string& body,
+                   const FigureOptions& o) {
+  check_options(o);
+  FigureFiles files{fs::path(stem.string() + ".svg"), fs::path(stem.string() + ".png")};
+  if (!o.overwrite) {
+    for (const auto& p : {files.svg, files.png}) {
+      if (fs::exists(p)) {
+        throw InputError(p.string(), "", "output exists; pass --force to overwrite it");
+      }
+    }
+  }
+  TempFolder tmp;
+  const fs::path data_path = tmp.path() / "data.txt";
+  const fs::path svg = tmp.path() / "figure.svg";
+  const fs::path png = tmp.path() / "figure.png";
+  const fs::path script = tmp.path() / "figure.gp";
+  const fs::path log = tmp.path() / "gnuplot.log";
+  write_plain(data_path, data);
+  const std::string size = std::to_string(o.width_px) + "," + std::to_string(o.height_px);
+  std::string labels = "set encoding utf8\nset datafile missing 'NaN'\n";
+  labels += "DATA = " + quoted(data_path.string()) + "\n";
+  if (!o.title.empty()) labels += "set title " + quoted(o.title) + "\n";
+  if (!o.xlabel.empty()) labels += "set xlabel " + quoted(o.xlabel) + "\n";
+  if (!o.ylabel.empty()) labels += "set ylabel " + quoted(o.ylabel) + "\n";
+  std::string s = labels;
+  s += "set terminal svg size " + size + " noenhanced background rgb 'white' font 'Sans,12'\n";
+  s += "set output " + quoted(svg.string()) + "\n" + body + "\nunset output\n";
+  s += "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n  set terminal pngcairo size " + size +
+       " noenhanced background rgb 'white' font 'Sans,11'\n} else {\n  set terminal png size " +
+       size + " noenhanced background rgb 'white'\n}\n";
+  s += "set output " + quoted(png.string()) + "\n" + body + "\nunset output\n";
+  write_plain(script, s);
+  const int status = run_gnuplot(script, log);
+  if (status < 0) {
+    if (errno == ENOENT) {
+      throw PlotError("gnuplot not found on PATH: install gnuplot (Debian: gnuplot-nox) to "
+                      "write figures");
+    }
+    throw PlotError(std::string("cannot run gnuplot: ") + std::strerror(errno));
+  }
+  if (status != 0) {
+    throw PlotError("gnuplot failed (exit " + std::to_string(status) + ") on " + stem.string() +
+                    ": " + read_log_text(log));
+  }
+  for (const auto& p : {svg, png}) {
+    std::error_code ec;
+    if (!fs::exists(p, ec) || fs::file_size(p, ec) == 0) {
+      throw PlotError("gnuplot wrote no " + p.extension().string() + " file for " +
+                      stem.string() + ": " + read_log_text(log));
+    }
+  }
+  axisid::write_file_atomic(files.svg, axisid::read_file(svg), true);
+  axisid::write_file_atomic(files.png, axisid::read_file(png), true);
+  return files;
+}
+
+void check_curves(const std::vector<Curve>& curves) {
+  if (curves.empty()) throw std::invalid_argument("plot: no curves");
+  for (const auto& c : curves) {
+    if (c.x.size() != c.y.size()) {
+      throw std::invalid_argument("plot: curve '" + c.title + "' has " +
+                                  std::to_string(c.x.size()) + " x and " +
+                                  std::to_string(c.y.size()) + " y values");
+    }
+    if (c.x.size() == 0) throw std::invalid_argument("plot: curve '" + c.title + "' is empty");
+  }
+}
+
+std::string curves_data(const std::vector<Curve>& curves) {
+  std::string d;
+  for (std::size_t i = 0; i < curves.size(); ++i) {
+    if (i > 0) d += "\n\n";
+    d += "# " + std::to_string(i) + "\n";
+    for (Eigen::Index k = 0; k < curves[i].x.size(); ++k) {
+      d += num(curves[i].x[k]) + " " + num(curves[i].y[k]) + "\n";
+    }
+  }
+  return d;
+}
+
+std::string curves_plot(const std::vector<Curve>& curves, bool all_points) {
+  std::string p = "set grid\nset key outside top center horizontal\nplot ";
+  for (std::size_t i = 0; i < curves.size(); ++i) {
+    if (i > 0) p += ", \\\n     ";
+    const bool points = all_points || curves[i].points;
+    p += "DATA index " + std::to_string(i) + " using 1:2 " +
+         (points ? "with points pt 7 ps 0.3" : "with lines lw 1.5") + " title " +
+         quoted(curves[i].title);
+  }
+  return p;
+}
+
+}  // namespace
+
+bool gnuplot_available() {
+  try {
+    TempFolder tmp;
+    const fs::path script = tmp.path() / "probe.gp";
+    write_plain(script, "exit\n");
+    return run_gnuplot(script, tmp.path() / "probe.log") == 0;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+FigureFiles plot_time_series(const fs::path& stem, const std::vector<Curve>& curves,
+                             const FigureOptions& options) {
+  check_curves(curves);
+  return render(stem, curves_data(curves), curves_plot(curves, false), options);
+}
+
+FigureFiles plot_xy(const fs::path& stem, const std::vector<Curve>& curves,
+                    const FigureOptions& options) {
+  check_curves(curves);
+  return render(stem, curves_data(curves), curves_plot(curves, true), options);
+}
+
+FigureFiles plot_correlation(const fs::path& stem, const CorrelationResult& r,
+                             const FigureOptions& options) {
+  if (r.lags.size() == 0 || r.lags.size() != r.values.size()) {
+    throw std::invalid_argument("plot_correlation: empty or inconsistent correlation");
+  }
+  std::string d;
+  for (Eigen::Index k = 0; k < r.lags.size(); ++k) {
+    d += std::to_string(r.lags[k]) + " " + num(r.values[k]) + "\n";
+  }
+  const std::string b = num(r.bound);
+  const std::string body =
+      "set grid\nset key outside top center horizontal\nset xrange [" +
+      std::to_string(r.lags[0] - 1) + ":" + std::to_string(r.lags[r.lags.size() - 1] + 1) +
+      "]\nplot DATA using 1:2 with impulses lw 2 title 'correlation', \\\n     " + b +
+      " with lines dt 2 lc rgb 'red' title " + quoted("99 % bound +-" + b) + ", \\\n     -" + b +
+      " with lines dt 2 lc rgb 'red' notitle";
+  return render(stem, d, body, options);
+}
+
+FigureFiles plot_heatmap(const fs::path& stem, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
+                         const Eigen::MatrixXd& z, const FigureOptions& options,
+                         const std::string& zlabel) {
+  if (x.size() < 2 || y.size() < 2 || z.rows() != x.size() || z.cols() != y.size()) {
+    throw std::invalid_argument("plot_heatmap: need x (n >= 2), y (m >= 2) and an n x m z; got " +
+                                std::to_string(x.size()) + ", " + std::to_string(y.size()) +
+                                " and " + std::to_string(z.rows()) + " x " +
+                                std::to_string(z.cols()));
+  }
+  std::string d;
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    for (Eigen::Index j = 0; j < y.size(); ++j) {
+      d += num(x[i]) + " " + num(y[j]) + " " + num(z(i, j)) + "\n";
+    }
+    d += "\n";
+  }
+  std::string body = "set view map\nset palette rgbformulae 33,13,10\n";
+  if (!zlabel.empty()) body += "set cblabel " + quoted(zlabel) + "\n";
+  body += "set xrange [" + num(x.minCoeff()) + ":" + num(x.maxCoeff()) + "]\nset yrange [" +
+          num(y.minCoeff()) + ":" + num(y.maxCoeff()) + "]\n";
+  body += "plot DATA using 1:2:3 with image notitle";
+  return render(stem, d, body, options);
+}
+
+}  // namespace axisid::ident
