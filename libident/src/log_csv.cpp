@@ -54,6 +54,12 @@ std::vector<std::string_view> split_fields(std::string_view line) {
   }
 }
 
+std::string short_number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
 std::string printable(std::string_view s) {
   std::string out(s.substr(0, 40));
   if (s.size() > 40) out += "...";
@@ -242,7 +248,7 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
             f.find("e-") == std::string_view::npos && f.find("E-") == std::string_view::npos) {
           throw InputError(src, where(line_no, col),
                            "value '" + printable(original) + "' is absurdly large (limit |x| <= " +
-                               detail::format_double(options.max_abs_value) + ")");
+                               short_number(options.max_abs_value) + ")");
         }
         v = 0.0;
       } else if (r.ec != std::errc() || r.ptr != f.data() + f.size()) {
