@@ -1,6 +1,79 @@
-// Placeholder registration, replaced by the real subcommand.
-#include "commands.hpp"
+// axisid generate: synthetic identification logs from a model file (see docs/datasets.md).
+#include <chrono>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "app_support.hpp"
+#include "axisid/axis/model_file.hpp"
+#include "axisid/ident/log_io.hpp"
+#include "axisid/ident/synthetic.hpp"
 
 namespace axisid::app {
-void add_generate(CLI::App& app) { app.add_subcommand("generate", "(under construction)"); }
+namespace {
+
+struct GenerateCmd {
+  std::string model, out, kind = "velocity_steps", integrator = "exact";
+  ident::GenerateOptions gen;
+  bool force = false, json = false;
+};
+
+int run_generate(GenerateCmd& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    o.gen.kind = ident::parse_excitation(o.kind);
+    o.gen.simulation.integrator = axis::parse_integrator(o.integrator);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  if (auto msg = o.gen.check(); !msg.empty()) throw UsageError(msg);
+  const auto mf = axis::load_model_file(o.model);
+  ident::Experiment e = ident::generate_log(mf, o.gen);
+  e.set_metadata("model", o.model);
+  e.set_metadata("command",
+                 fmt::format("axisid generate --model {} --kind {} --duration {} --rate {} "
+                             "--amplitude {} --step-period {} --noise-i {} --noise-w {} --seed {}",
+                             o.model, o.kind, o.gen.duration, 1.0 / e.Ts(), o.gen.amplitude,
+                             o.gen.step_period, o.gen.noise_i, o.gen.noise_w, o.gen.seed));
+  ident::write_log_csv(o.out, e, o.force);
+  if (o.json) {
+    print_json({{"out", o.out},
+                {"samples", e.size()},
+                {"sample_time", e.Ts()},
+                {"channels", e.channel_names()},
+                {"seconds", seconds_since(t0)}});
+  } else {
+    fmt::print(stderr, "axisid generate: {} samples at {} Hz ({}) -> {}\n", e.size(), 1.0 / e.Ts(),
+               o.kind, o.out);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_generate(CLI::App& app) {
+  auto o = std::make_shared<GenerateCmd>();
+  auto* c = app.add_subcommand("generate", "Generate a synthetic identification log from a model");
+  c->add_option("--model", o->model, "Model file (JSON); closed-loop kinds use its controller")
+      ->required()
+      ->check(CLI::ExistingFile);
+  c->add_option("--out", o->out, "Output CSV log")->required();
+  c->add_option("--kind", o->kind,
+                "current_steps (open loop, 10 kHz) | velocity_steps | prbs | chirp");
+  c->add_option("--duration", o->gen.duration, "Length in s");
+  c->add_option("--rate", o->gen.rate_hz, "Sample rate in Hz (default: 10 kHz for current_steps, "
+                                          "else the controller's 1/Ts)");
+  c->add_option("--amplitude", o->gen.amplitude, "Reference or command amplitude (0: default)");
+  c->add_option("--step-period", o->gen.step_period, "Step / PRBS hold length in s (0: default)");
+  c->add_option("--chirp-f0", o->gen.chirp_f0, "Chirp start frequency in Hz");
+  c->add_option("--chirp-f1", o->gen.chirp_f1, "Chirp end frequency in Hz");
+  c->add_option("--noise-i", o->gen.noise_i, "Standard deviation of the current noise");
+  c->add_option("--noise-w", o->gen.noise_w, "Standard deviation of the velocity noise");
+  c->add_option("--seed", o->gen.seed, "Random seed");
+  c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
+  c->add_flag("--force", o->force, "Overwrite an existing output");
+  c->add_flag("--json", o->json, "Print a JSON summary on stdout");
+  c->callback([o] { run_generate(*o); });
+}
+
 }  // namespace axisid::app

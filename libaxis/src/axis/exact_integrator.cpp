@@ -32,7 +32,7 @@ class ExactIntegrator final : public Integrator {
                  std::vector<SwitchEvent>* events) override {
     // Events are detected from the ends of a step: keep each step short against the fastest
     // dynamics (||M|| dt <= 2.5, i.e. well under half an oscillation of the current loop).
-    const double norm = plant_.data(m).M.cwiseAbs().rowwise().sum().maxCoeff();
+    const double norm = plant_.data(m).norm;
     const int chunks = std::max(1, static_cast<int>(std::ceil(norm * dt / 2.5)));
     const double h = dt / chunks;
     for (int c = 0; c < chunks; ++c) {
@@ -57,7 +57,7 @@ class ExactIntegrator final : public Integrator {
       } else {
         z1 = propagate_taylor(d.M, z, remaining);
       }
-      if (!suspect_event(d, z, z1)) {
+      if (!suspect_event(d, z, z1, remaining)) {
         z = z1;
         return;
       }
@@ -83,8 +83,14 @@ class ExactIntegrator final : public Integrator {
     const ModeData& d = plant_.data(m);
     if (d.phi_dt < 0) plant_.phi(m, dt);
     const double eps = dt - d.phi_dt;
-    if (eps == 0) return d.phi * z;
-    const double norm = d.M.cwiseAbs().rowwise().sum().maxCoeff();
+    if (eps == 0) {
+      // Rows U, S and the constant of exp(M dt) are trivial (u rises at the slope S).
+      Vec r = z;
+      r.head<5>() = d.phi.topRows<5>().lazyProduct(z);
+      r(U) += z(S) * dt;
+      return r;
+    }
+    const double norm = d.norm;
     if (std::abs(eps) * norm < 1e-3) {
       Vec term = z, sum = z;
       for (int k = 1; k <= 6; ++k) {
@@ -96,25 +102,31 @@ class ExactIntegrator final : public Integrator {
     return propagate_taylor(d.M, z, dt);
   }
 
-  static bool suspect_event(const ModeData& d, const Vec& z0, const Vec& z1) {
-    if (d.guards.empty()) return false;
-    const Vec dz0 = d.M * z0;
-    const Vec dz1 = d.M * z1;
+  // True when a guard may have crossed zero within the step: negative at the end, or with an
+  // interior minimum (decreasing at the start, increasing at the end) that the curvature
+  // could bring below zero. The curvature bound uses g'' at both ends with a safety factor;
+  // over a step ||M dt|| <= 2.5 the second derivative of an affine guard varies smoothly.
+  static bool suspect_event(const ModeData& d, const Vec& z0, const Vec& z1, double dt) {
     for (const Guard& g : d.guards) {
       const double g1 = g.row.dot(z1);
       if (g1 < 0) return true;
-      const double s0 = g.row.dot(dz0), s1 = g.row.dot(dz1);
-      // Decreasing at the start, increasing at the end: an interior minimum that may dip
-      // below zero and back within the step. The locator scans the exact solution.
-      if (s0 < 0 && s1 > 0) return true;
+      const double s0 = g.row_d.dot(z0);
+      if (s0 >= 0) continue;
+      const double s1 = g.row_d.dot(z1);
+      if (s1 > 0) {
+        const double g0 = g.row.dot(z0);
+        const double curv = std::max(std::abs(g.row_dd.dot(z0)), std::abs(g.row_dd.dot(z1)));
+        // Largest dip below the chord of a function with |g''| <= curv: curv dt^2 / 8.
+        if (std::min(g0, g1) - 4.0 * curv * dt * dt / 8.0 < 0) return true;
+      }
     }
     return false;
   }
 
   // Earliest guard crossing in (0, span]. On success: *tau, *gi and the state *ze there.
   bool locate(const ModeData& d, const Vec& z0, double span, double* tau, int* gi, Vec* ze) const {
-    const double norm = d.M.cwiseAbs().rowwise().sum().maxCoeff();
-    const int pieces = std::max(1, static_cast<int>(std::ceil(norm * span / 0.5)));
+    const double norm = d.norm;
+    const int pieces = std::max(1, static_cast<int>(std::ceil(norm * span / 1.0)));
     const double h = span / pieces;
     const int ng = static_cast<int>(d.guards.size());
     std::array<Vec, kTaylorTerms + 1> v;
@@ -125,7 +137,7 @@ class ExactIntegrator final : public Integrator {
       v[0] = x;
       int nk = kTaylorTerms;
       for (int k = 1; k <= kTaylorTerms; ++k) {
-        v[k] = (d.M * v[k - 1]) * (h / k);
+        v[k] = d.M.lazyProduct(v[k - 1]) * (h / k);
         if (v[k].cwiseAbs().maxCoeff() <= 1e-19 * x.cwiseAbs().maxCoeff()) {
           nk = k;
           break;

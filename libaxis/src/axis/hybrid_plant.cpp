@@ -81,9 +81,9 @@ HybridPlant::HybridPlant(const AxisModel& model) : model_(model) {
   tol_w_ = 1e-12 * i_scale * gain;
 }
 
-const ModeData& HybridPlant::data(const Mode& m) const {
+const ModeData& HybridPlant::build_slot(const Mode& m) const {
   auto& slot = cache_[m.key()];
-  if (!slot) slot = std::make_unique<ModeData>(build(m));
+  slot = std::make_unique<ModeData>(build(m));
   return *slot;
 }
 
@@ -151,7 +151,7 @@ ModeData HybridPlant::build(const Mode& m) const {
   d.M(Q, W) = 1.0;
 
   auto add = [&](const Row& g, double tol, std::uint8_t tr, SwitchKind kind) {
-    d.guards.push_back(Guard{g + const_row(tol), tr, kind});
+    d.guards.push_back(Guard{g + const_row(tol), Row::Zero(), Row::Zero(), tr, kind});
   };
   if (has_sat_) {
     switch (m.sat) {
@@ -205,6 +205,11 @@ ModeData HybridPlant::build(const Mode& m) const {
       case Fric::none: break;
     }
   }
+  for (Guard& g : d.guards) {
+    g.row_d = g.row * d.M;
+    g.row_dd = g.row_d * d.M;
+  }
+  d.norm = d.M.cwiseAbs().rowwise().sum().maxCoeff();
   return d;
 }
 

@@ -47,6 +47,8 @@ inline constexpr int kModeKeys = 3 * 4 * 4 * 4;
 // a crossing to G < 0 fires `transition`.
 struct Guard {
   Row row;
+  Row row_d;    // d G / dt  = row . M z
+  Row row_dd;   // d2 G / dt2 = row . M^2 z
   std::uint8_t transition;  // index into HybridPlant's transition handler
   SwitchKind kind;
 };
@@ -56,6 +58,7 @@ struct ModeData {
   Row row_i;                  // current after saturation, i = row_i . z
   Row row_force;              // force into the mechanics
   std::vector<Guard> guards;
+  double norm = 0;            // ||M||_inf
   // Cached exact propagator for the nominal sample time.
   double phi_dt = -1.0;
   Mat phi;
@@ -66,7 +69,11 @@ class HybridPlant {
   explicit HybridPlant(const AxisModel& model);
 
   const AxisModel& model() const noexcept { return model_; }
-  const ModeData& data(const Mode& m) const;
+  const ModeData& data(const Mode& m) const {
+    const auto& slot = cache_[m.key()];
+    if (slot) [[likely]] return *slot;
+    return build_slot(m);
+  }
 
   // Mode consistent with a state at rest or given (used once at the start).
   Mode initial_mode(const Vec& z) const;
@@ -86,6 +93,7 @@ class HybridPlant {
 
  private:
   ModeData build(const Mode& m) const;
+  const ModeData& build_slot(const Mode& m) const;
 
   AxisModel model_;
   double K_, w0_, xi_, tauz_, imax_, h_, dpos_, dneg_, fcpos_, fcneg_, off_;
