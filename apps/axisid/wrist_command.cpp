@@ -118,6 +118,7 @@ void render_figure(const std::filesystem::path& figure, const std::string& scrip
 
 void add_wrist_errormap(CLI::App& wrist);
 void add_wrist_workspace(CLI::App& wrist);
+void add_wrist_calibrate(CLI::App& wrist);
 
 
 namespace {
@@ -287,6 +288,7 @@ void add_wrist(CLI::App& app) {
 
   add_wrist_errormap(*wrist);
   add_wrist_workspace(*wrist);
+  add_wrist_calibrate(*wrist);
 
 }
 

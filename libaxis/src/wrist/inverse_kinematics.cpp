@@ -48,7 +48,8 @@ inline BranchValue eval_branch(double sa, double ca, const Rotated& w, int branc
   b.exists = true;
   const double s6 = r;
   const double c6 = (branch == 0 ? 1.0 : -1.0) * std::sqrt(std::max(0.0, 1.0 - r * r));
-  b.t6 = std::atan2(s6, c6);
+  const double a = std::asin(r);
+  b.t6 = branch == 0 ? a : (r >= 0.0 ? kPi - a : -kPi - a);
   // Rz(t6) Rx(alpha) e_z = (s6 sa, -c6 sa, ca) = u; Rx(t5) turns (uy, uz) onto (wy, wz).
   const double uy = -c6 * sa, uz = ca;
   b.t5 = std::atan2(uy * w.wz - uz * w.wy, uy * w.wy + uz * w.wz);
@@ -58,6 +59,37 @@ inline BranchValue eval_branch(double sa, double ca, const Rotated& w, int branc
     b.dt5 = (w.wy * w.wx + ca * sa * s6 * b.dt6) / rho2;
   }
   return b;
+}
+
+/// Both branches at once (shares the square root and the arcsine): feasibility of each.
+inline void feasible_branches(double sa, double ca, const Rotated& w, const JointLimits& L,
+                              bool full5, bool full6, bool ok[2]) {
+  ok[0] = ok[1] = false;
+  double r = w.wx / sa;
+  if (std::abs(r) > 1.0) {
+    if (std::abs(r) > 1.0 + 1e-12) return;
+    r = r > 0 ? 1.0 : -1.0;
+  }
+  const double c6 = std::sqrt(std::max(0.0, 1.0 - r * r));
+  double t6[2] = {0.0, 0.0};
+  if (!full6) {
+    const double a = std::asin(r);
+    t6[0] = a;
+    t6[1] = r >= 0.0 ? kPi - a : -kPi - a;
+  }
+  for (int b = 0; b < 2; ++b) {
+    if (!full6 && !L.theta6.contains(t6[b])) continue;
+    if (!full5) {
+      const double uy = (b == 0 ? -c6 : c6) * sa, uz = ca;
+      const double t5 = std::atan2(uy * w.wz - uz * w.wy, uy * w.wy + uz * w.wz);
+      if (!L.theta5.contains(t5)) continue;
+    }
+    ok[b] = true;
+  }
+}
+
+inline bool full_circle(const JointRange& r) {
+  return r.lower <= -kPi && r.upper >= kPi;
 }
 
 inline bool branch_feasible(const JointLimits& L, const BranchValue& b) {
@@ -98,21 +130,26 @@ double joint_distance2(const Joints& a, const Joints& b, const JointWeights& w) 
 
 IkResult inverse_kinematics(const WristGeometry& g, const Eigen::Vector3d& axis, double theta4) {
   check_axis(axis);
-  IkResult r;
+  IkResult res;
   const Rotated w = unrotate(axis, theta4);
   const double sa = g.sin_alpha(), ca = g.cos_alpha();
-  for (int branch = 0; branch < 2; ++branch) {
-    const BranchValue b = eval_branch(sa, ca, w, branch, false);
-    if (!b.exists) break;
-    IkSolution& s = r.solutions[r.count++];
-    s.joints = {theta4, b.t5, b.t6};
-    s.within_limits = g.limits().contains(s.joints);
-    if (std::abs(w.wx) >= sa) break;  // double root: one solution
+  double r = w.wx / sa;
+  if (std::abs(r) > 1.0) {
+    if (std::abs(r) > 1.0 + 1e-12) return res;  // unreachable
+    r = r > 0 ? 1.0 : -1.0;
   }
-  r.status = r.count == 2 ? IkStatus::two_solutions
-             : r.count == 1 ? IkStatus::singular
-                            : IkStatus::unreachable;
-  return r;
+  const double c6 = std::sqrt(std::max(0.0, 1.0 - r * r));
+  const double a = std::asin(r);
+  const double t6[2] = {a, r >= 0.0 ? kPi - a : -kPi - a};
+  res.count = std::abs(r) >= 1.0 ? 1 : 2;
+  for (int b = 0; b < res.count; ++b) {
+    const double uy = (b == 0 ? -c6 : c6) * sa, uz = ca;
+    IkSolution& s = res.solutions[b];
+    s.joints = {theta4, std::atan2(uy * w.wz - uz * w.wy, uy * w.wy + uz * w.wz), t6[b]};
+    s.within_limits = g.limits().contains(s.joints);
+  }
+  res.status = res.count == 2 ? IkStatus::two_solutions : IkStatus::singular;
+  return res;
 }
 
 double FeasibleTheta4::measure() const noexcept {
@@ -157,11 +194,15 @@ FeasibleTheta4 feasible_theta4(const WristGeometry& g, const Eigen::Vector3d& v)
   };
   add_wx(sa);
   add_wx(-sa);
-  add_wx(sa * std::sin(L.theta6.lower));
-  add_wx(sa * std::sin(L.theta6.upper));
+  const bool full5 = full_circle(L.theta5), full6 = full_circle(L.theta6);
+  if (!full6) {
+    add_wx(sa * std::sin(L.theta6.lower));
+    add_wx(sa * std::sin(L.theta6.upper));
+  }
   // theta5 limits: with theta5 = L5, v_y = -cos(L5) c6 sa - sin(L5) ca fixes c6; then theta4
   // turns (w_z, w_x) onto (v_z, v_x).
   for (const double L5 : {L.theta5.lower, L.theta5.upper}) {
+    if (full5) break;
     const double s5 = std::sin(L5), c5 = std::cos(L5);
     if (std::abs(c5) < 1e-12) continue;
     const double c6 = -(v.y() + s5 * ca) / (c5 * sa);
@@ -177,20 +218,20 @@ FeasibleTheta4 feasible_theta4(const WristGeometry& g, const Eigen::Vector3d& v)
   c[n++] = L.theta4.upper;
   std::sort(c.begin(), c.begin() + n);
   FeasibleTheta4 out;
-  for (int branch = 0; branch < 2; ++branch) {
-    bool open = false;
-    for (int i = 0; i + 1 < n; ++i) {
-      const double a = c[i], b = c[i + 1];
-      if (b - a <= 1e-13) continue;
-      const BranchValue bv = eval_branch(sa, ca, unrotate(v, 0.5 * (a + b)), branch, false);
-      const bool ok = branch_feasible(L, bv);
-      if (ok && open) {
-        out.intervals[out.count - 1].upper = b;
-      } else if (ok && out.count < static_cast<int>(out.intervals.size())) {
+  int open[2] = {-1, -1};  // index of the interval each branch is extending, or -1
+  for (int i = 0; i + 1 < n; ++i) {
+    const double a = c[i], b = c[i + 1];
+    if (b - a <= 1e-13) continue;
+    bool ok[2];
+    feasible_branches(sa, ca, unrotate(v, 0.5 * (a + b)), L, full5, full6, ok);
+    for (int branch = 0; branch < 2; ++branch) {
+      if (!ok[branch]) {
+        open[branch] = -1;
+      } else if (open[branch] >= 0) {
+        out.intervals[open[branch]].upper = b;
+      } else if (out.count < static_cast<int>(out.intervals.size())) {
+        open[branch] = out.count;
         out.intervals[out.count++] = {a, b, branch};
-        open = true;
-      } else {
-        open = false;
       }
     }
   }
@@ -231,8 +272,19 @@ Theta4Choice choose_theta4(const WristGeometry& g, const Eigen::Vector3d& v, con
   }
   const FeasibleTheta4 set = feasible_theta4(g, v);
   Candidate best;
+  // Visit the intervals nearest to the current theta4 (and theta6 branch) first, so that the
+  // lower bound below prunes the others.
+  std::array<std::pair<double, int>, 32> order;
   for (int i = 0; i < set.count; ++i) {
     const Theta4Interval& iv = set.intervals[i];
+    const double d4 = std::clamp(cur.theta4, iv.lower, iv.upper) - cur.theta4;
+    const double c6 = std::abs(wrap_angle(cur.theta6));
+    const double d6 = iv.branch == 0 ? std::max(0.0, c6 - kPi / 2) : std::max(0.0, kPi / 2 - c6);
+    order[i] = {wt.theta4 * d4 * d4 + wt.theta6 * d6 * d6, i};
+  }
+  std::sort(order.begin(), order.begin() + set.count);
+  for (int oi = 0; oi < set.count; ++oi) {
+    const Theta4Interval& iv = set.intervals[order[oi].second];
     const double eps = std::min(1e-9, 0.25 * (iv.upper - iv.lower));
     const double lo = iv.lower + eps, hi = iv.upper - eps;
     auto value = [&](double t, BranchValue& b) {
@@ -243,6 +295,9 @@ Theta4Choice choose_theta4(const WristGeometry& g, const Eigen::Vector3d& v, con
     if (o.strategy == Theta4Strategy::least_motion) {
       if (o.max_iterations < 1) throw std::invalid_argument("theta4 choice: max_iterations >= 1");
       double t = std::clamp(cur.theta4, lo, hi);
+      // Lower bound of the cost on this interval: theta4 moves at least to the interval, and
+      // theta6 stays in [-90, 90] deg (branch 0) or outside (branch 1).
+      if (order[oi].first >= best.cost) break;
       BranchValue b;
       if (!value(t, b)) continue;
       auto cost_of = [&](double tt, const BranchValue& bb) {
