@@ -45,3 +45,7 @@ if(AXISID_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+if(AXISID_BUILD_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

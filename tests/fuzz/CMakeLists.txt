@@ -1,0 +1,34 @@
+# libFuzzer harnesses, one per reader (issue 6). Built only with -DAXISID_BUILD_FUZZ=ON and clang:
+#   cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DAXISID_BUILD_FUZZ=ON \
+#         -DAXISID_BUILD_TESTS=OFF -DAXISID_BUILD_BENCH=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo
+#   cmake --build build-fuzz --target fuzz
+#   build-fuzz/tests/fuzz/fuzz_log_csv -max_total_time=60 <work dir> tests/fuzz/corpus/log_csv
+# The libraries are instrumented for coverage and built with AddressSanitizer (leaks included)
+# and UndefinedBehaviorSanitizer, which abort on the first error, so every finding is a crash
+# libFuzzer saves.
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "AXISID_BUILD_FUZZ needs clang's libFuzzer: configure with "
+                      "-DCMAKE_CXX_COMPILER=clang++ (Debian packages clang, libclang-rt-14-dev)")
+endif()
+
+set(AXISID_FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer -g)
+foreach(lib axisid_axis axisid_ident)
+  target_compile_options(${lib} PRIVATE ${AXISID_FUZZ_FLAGS})
+endforeach()
+
+set(AXISID_FUZZ_HARNESSES fuzz_log_csv fuzz_log_mat fuzz_model_file fuzz_geometry)
+add_custom_target(fuzz)
+foreach(h ${AXISID_FUZZ_HARNESSES})
+  add_executable(${h} ${h}.cpp)
+  target_link_libraries(${h} PRIVATE axisid::ident axisid::axis)
+  target_compile_features(${h} PRIVATE cxx_std_20)
+  target_compile_options(${h} PRIVATE -fsanitize=fuzzer,address,undefined
+                         -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -Wall -Wextra)
+  target_link_options(${h} PRIVATE -fsanitize=fuzzer,address,undefined)
+  add_dependencies(fuzz ${h})
+endforeach()
+
+# Writes the synthetic .mat seeds (corpus/log_mat) with libmatio; not instrumented.
+add_executable(make_mat_seeds make_mat_seeds.cpp)
+target_link_libraries(make_mat_seeds PRIVATE PkgConfig::MATIO)
