@@ -1,6 +1,187 @@
-// Placeholder registration, replaced by the real subcommand.
-#include "commands.hpp"
+// axisid fit: estimates a model's parameters from one or more logs (docs/identification.md).
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+#include <memory>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "app_support.hpp"
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
+#include "axisid/axis/model_file.hpp"
+#include "axisid/ident/fit.hpp"
+#include "axisid/ident/log_io.hpp"
+#include "axisid/ident/version.hpp"
+#include "fit_report.hpp"
 
 namespace axisid::app {
-void add_fit(CLI::App& app) { app.add_subcommand("fit", "(under construction)"); }
+namespace {
+
+struct FitCmd {
+  std::string tmpl, out, report, initial = "model", global = "crs2", local = "bobyqa",
+      integrator = "exact";
+  std::vector<std::string> logs, map, fix;
+  ident::FitOptions fit;
+  bool force = false, json = false, quiet = false, no_stages = false;
+};
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+int run_fit(FitCmd& o) {
+  using nlohmann::json;
+  try {
+    o.fit.initial_state = ident::parse_fit_initial_state_policy(o.initial);
+    o.fit.global = ident::parse_global_algorithm(o.global);
+    o.fit.local = ident::parse_local_algorithm(o.local);
+    o.fit.integrator = axis::parse_integrator(o.integrator);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  o.fit.staged = !o.no_stages;
+  if (auto msg = o.fit.check(); !msg.empty()) throw UsageError(msg);
+  if (!o.force && std::filesystem::exists(o.out)) {
+    throw InputError(o.out, "", "output exists; pass --force to overwrite it");
+  }
+  axis::ModelFile tmpl = axis::load_model_file(o.tmpl, /*partial=*/true);
+  for (const auto& item : o.fix) {
+    const auto eq = item.find('=');
+    if (eq == std::string::npos) throw UsageError(fmt::format("--fix '{}': expected name=value", item));
+    const std::string name = item.substr(0, eq);
+    const auto p = axis::parse_parameter(name);
+    if (!p) {
+      throw UsageError(fmt::format("--fix: unknown parameter '{}' (valid: {})", name,
+                                   axis::parameter_names_list()));
+    }
+    const auto v = parse_numbers(item.substr(eq + 1), "--fix " + name, 1);
+    tmpl.model.set(*p, v[0]);
+    tmpl.record(*p).fixed = true;
+    tmpl.record(*p).given = true;
+  }
+  if (auto msg = tmpl.model.check(); !msg.empty()) throw InputError(o.tmpl, "parameters", msg);
+
+  ident::LogReadOptions ro;
+  try {
+    ro.column_map = ident::parse_column_map(o.map);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(fmt::format("--map: {}", e.what()));
+  }
+  std::vector<std::filesystem::path> paths(o.logs.begin(), o.logs.end());
+  const ident::DataSet data = ident::read_logs(paths, ro);
+  if (!o.quiet) {
+    o.fit.progress = [](std::string_view msg) { fmt::print(stderr, "axisid fit: {}\n", msg); };
+  }
+  const ident::FitResult r = ident::fit(tmpl, data, o.fit);
+
+  axis::ModelFile out = r.model;
+  json prov = {{"tool", "axisid"},
+               {"version", axisid::version()},
+               {"date", utc_now()},
+               {"template", {{"path", o.tmpl}, {"sha256", sha256_hex(read_file(o.tmpl))}}},
+               {"logs", json::array()},
+               {"options",
+                {{"global", o.global},
+                 {"local", o.local},
+                 {"global_max_evaluations", o.fit.global_max_evaluations},
+                 {"local_max_evaluations", o.fit.local_max_evaluations},
+                 {"multistart", o.fit.multistart},
+                 {"staged", o.fit.staged},
+                 {"initial_state", o.initial},
+                 {"integrator", o.integrator},
+                 {"seed", o.fit.seed},
+                 {"weights", {{"u", o.fit.weight_u}, {"i", o.fit.weight_i}, {"w", o.fit.weight_w},
+                              {"q", o.fit.weight_q}}},
+                 {"map", o.map},
+                 {"fix", o.fix}}}};
+  for (const auto& l : o.logs) prov["logs"].push_back({{"path", l}, {"sha256", sha256_hex(read_file(l))}});
+  out.provenance_json = prov.dump();
+  json fitj = {{"cost", r.summary.final_cost},
+               {"initial_cost", r.summary.initial_cost},
+               {"evaluations", r.summary.evaluations},
+               {"seconds", r.summary.seconds},
+               {"converged", r.summary.converged},
+               {"termination", r.summary.termination},
+               {"warnings", r.summary.warnings},
+               {"free_parameters", r.free_names}};
+  json corr = json::array();
+  for (Eigen::Index a = 0; a < r.correlation.rows(); ++a) {
+    json row = json::array();
+    for (Eigen::Index b = 0; b < r.correlation.cols(); ++b) row.push_back(r.correlation(a, b));
+    corr.push_back(row);
+  }
+  fitj["correlation"] = corr;
+  out.fit_json = fitj.dump();
+  write_file_atomic(o.out, axis::format_model_file(out), o.force);
+
+  if (!o.report.empty()) write_fit_report(o.report, out, r, data, o.force);
+
+  if (o.json) {
+    json params = json::object(), stds = json::object();
+    for (const auto& p : r.parameters) {
+      params[p.name] = p.value;
+      stds[p.name] = p.std_error;
+    }
+    print_json({{"parameters", params},
+                {"std", stds},
+                {"cost", r.summary.final_cost},
+                {"seconds", r.summary.seconds},
+                {"evaluations", r.summary.evaluations},
+                {"converged", r.summary.converged},
+                {"warnings", r.summary.warnings},
+                {"out", o.out}});
+  } else {
+    fmt::print("{}", r.summary.full_report());
+    fmt::print("{:<8} {:>14} {:>12} {:>28}  {}\n", "param", "value", "std", "95 % interval", "unit");
+    for (const auto& p : r.parameters) {
+      fmt::print("{:<8} {:>14.7g} {:>12.4g} [{:>12.6g}, {:>12.6g}]  {}{}\n", p.name, p.value,
+                 p.std_error, p.ci_low, p.ci_high, p.unit, p.fixed ? " (fixed)" : "");
+    }
+    fmt::print("model written to {}\n", o.out);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_fit(CLI::App& app) {
+  auto o = std::make_shared<FitCmd>();
+  auto* c = app.add_subcommand("fit", "Estimate a model's parameters from logs (global + local "
+                                      "NLopt, staged as in the paper, with uncertainty)");
+  c->add_option("--template", o->tmpl,
+                "Model file whose parameters may be partial (starting values), with optional "
+                "\"fixed\" and \"bounds\"")
+      ->required()
+      ->check(CLI::ExistingFile);
+  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several experiments")
+      ->required()
+      ->check(CLI::ExistingFile);
+  c->add_option("--map", o->map, "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg)");
+  c->add_option("--fix", o->fix, "Fix a parameter: name=value (repeatable)");
+  c->add_option("--out", o->out, "Output model file (JSON)")->required();
+  c->add_option("--report", o->report, "Write an HTML report with figures into this folder");
+  c->add_option("--initial-state", o->initial, "model (default: the template's initial_state, else rest) | zero | log | estimate");
+  c->add_option("--global", o->global, "Global stage: crs2 (default) | isres | direct_l | none");
+  c->add_option("--local", o->local, "Local stage: bobyqa (default) | sbplx | neldermead");
+  c->add_option("--global-evals", o->fit.global_max_evaluations, "Global evaluations per stage");
+  c->add_option("--local-evals", o->fit.local_max_evaluations, "Local evaluations per start");
+  c->add_option("--multistart", o->fit.multistart, "Local starts per stage");
+  c->add_option("--seed", o->fit.seed, "Seed of the global stage");
+  c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
+  c->add_option("--weight-u", o->fit.weight_u, "Weight of the command residual (closed loop)");
+  c->add_option("--weight-i", o->fit.weight_i, "Weight of the current residual");
+  c->add_option("--weight-w", o->fit.weight_w, "Weight of the velocity residual");
+  c->add_option("--weight-q", o->fit.weight_q, "Weight of the position residual");
+  c->add_flag("--no-stages", o->no_stages, "Skip the electronic/electromechanical stages");
+  c->add_flag("--quiet", o->quiet, "No progress on stderr");
+  c->add_flag("--force", o->force, "Overwrite existing outputs");
+  c->add_flag("--json", o->json, "Print {parameters, std, cost, seconds} as JSON on stdout");
+  c->callback([o] { run_fit(*o); });
+}
+
 }  // namespace axisid::app

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <memory>
 #include <sstream>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "axisid/axis/errors.hpp"
@@ -30,6 +31,10 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
     throw InputError(path.string(), "", std::string("cannot create a temporary file: ") +
                                             std::strerror(errno));
   }
+  // mkstemp creates 0600; give the file the permissions a plain open() would (0666 & ~umask).
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  ::fchmod(fd, 0666 & ~mask);
   std::size_t written = 0;
   bool ok = true;
   while (written < content.size()) {
