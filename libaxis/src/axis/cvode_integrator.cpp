@@ -7,8 +7,6 @@
 #include <sunmatrix/sunmatrix_dense.h>
 
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <vector>
 
 #include <fmt/format.h>
@@ -78,16 +76,6 @@ class CvodeIntegrator final : public Integrator {
     check(CVodeSetMaxNumSteps(mem_, 100000), "CVodeSetMaxNumSteps");
   }
   ~CvodeIntegrator() override {
-    if (std::getenv("AXISID_CVODE_STATS") && mem_) {
-      long ns = 0, nf = 0, ne = 0, ng = 0, nsetup = 0;
-      CVodeGetNumSteps(mem_, &ns);
-      CVodeGetNumRhsEvals(mem_, &nf);
-      CVodeGetNumErrTestFails(mem_, &ne);
-      CVodeGetNumGEvals(mem_, &ng);
-      CVodeGetNumLinSolvSetups(mem_, &nsetup);
-      std::fprintf(stderr, "cvode total steps %ld max %ld at t=%g\n", total_steps_, max_steps_, max_t_);
-      std::fprintf(stderr, "cvode: steps %ld rhs %ld errfails %ld gevals %ld setups %ld\n", ns, nf, ne, ng, nsetup);
-    }
     if (mem_) CVodeFree(&mem_);
     if (LS_) SUNLinSolFree(LS_);
     if (A_) SUNMatDestroy(A_);
@@ -103,7 +91,6 @@ class CvodeIntegrator final : public Integrator {
     double t = t0;
     restart(z, m, t);
     check(CVodeSetStopTime(mem_, t_end), "CVodeSetStopTime");
-    if (const char* e = std::getenv("AXISID_CVODE_H0")) CVodeSetInitStep(mem_, dt * std::atof(e));
     for (int n = 0; n < 100000; ++n) {
       realtype tret = t;
       const int flag = CVode(mem_, t_end, y_, &tret, CV_NORMAL);
@@ -125,12 +112,6 @@ class CvodeIntegrator final : public Integrator {
         continue;
       }
       if (flag == CV_SUCCESS || flag == CV_TSTOP_RETURN) {
-        if (std::getenv("AXISID_CVODE_STATS")) {
-          long ns = 0;
-          CVodeGetNumSteps(mem_, &ns);
-          total_steps_ += ns;
-          if (ns > max_steps_) { max_steps_ = ns; max_t_ = t0; }
-        }
         return;
       }
       throw NumericalError(fmt::format("CVODE failed at t = {} s with flag {} ({}); tried rtol {}, "
@@ -170,8 +151,6 @@ class CvodeIntegrator final : public Integrator {
   SUNLinearSolver LS_ = nullptr;
   void* mem_ = nullptr;
   int n_roots_ = 0;
-  long total_steps_ = 0, max_steps_ = 0;
-  double max_t_ = 0;
 };
 
 }  // namespace
