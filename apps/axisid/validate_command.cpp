@@ -1,6 +1,222 @@
-// Placeholder registration, replaced by the real subcommand.
-#include "commands.hpp"
+// axisid validate: simulates a model on one or more logs (open loop on the logged u, or closed
+// loop with the model's controller on the logged reference) and reports fit %, relerr %, RMSE,
+// max |error| per channel, residual whiteness and input-residual cross-correlation; optionally
+// an HTML report with figures. Conventions: docs/validation.md.
+#include <chrono>
+#include <cmath>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "app_support.hpp"
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/model_file.hpp"
+#include "axisid/axis/simulator.hpp"
+#include "axisid/ident/log_io.hpp"
+#include "axisid/ident/validation.hpp"
 
 namespace axisid::app {
-void add_validate(CLI::App& app) { app.add_subcommand("validate", "(under construction)"); }
+namespace {
+
+struct ValidateOptions {
+  std::string model, integrator = "exact", initial = "model", outputs = "sensor", report;
+  std::vector<std::string> logs, map;
+  bool closed_loop = false, force = false, json = false, no_derived_velocity = false;
+  long skip = 0;
+  int max_lag = 25;
+  double velocity_cutoff = 100.0;
+};
+
+nlohmann::json number_or_null(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
+
+nlohmann::json correlation_json(const std::optional<ident::CorrelationResult>& c,
+                                const std::string& note) {
+  if (!c) return {{"computed", false}, {"note", note}};
+  return {{"computed", true},
+          {"passed", c->passed},
+          {"bound", c->bound},
+          {"lags_tested", c->lags_tested},
+          {"lags_outside", c->lags_outside},
+          {"fraction_outside", c->fraction_outside},
+          {"peak_lag", c->peak_lag},
+          {"peak_value", number_or_null(c->peak_value)}};
+}
+
+nlohmann::json result_json(const ident::ValidationResult& r, const std::string& path) {
+  nlohmann::json fit = nlohmann::json::object(), rel = nlohmann::json::object(),
+                 rms = nlohmann::json::object(), mx = nlohmann::json::object(),
+                 white = nlohmann::json::object(), cross = nlohmann::json::object(),
+                 units = nlohmann::json::object(), from = nlohmann::json::object();
+  for (const auto& c : r.channels) {
+    const auto& m = c.metrics;
+    fit[m.channel] = number_or_null(m.fit_percent);
+    rel[m.channel] = number_or_null(m.relerr_percent);
+    rms[m.channel] = number_or_null(m.rmse);
+    mx[m.channel] = number_or_null(m.max_abs_error);
+    units[m.channel] = m.unit;
+    from[m.channel] = {{"measured", c.measured_from}, {"model", c.simulated_from}};
+    white[m.channel] = correlation_json(c.whiteness, c.note);
+    auto x = correlation_json(c.cross, c.note);
+    x["input"] = c.cross_input;
+    cross[m.channel] = std::move(x);
+  }
+  return {{"log", path},
+          {"experiment", r.experiment},
+          {"samples", r.t.size()},
+          {"samples_compared", r.t.size() - r.skip},
+          {"skip", r.skip},
+          {"criterion", std::string(to_string(r.criterion))},
+          {"initial_state",
+           {{"policy", std::string(to_string(r.initial_policy))},
+            {"q", r.initial_state.q},
+            {"w", r.initial_state.w}}},
+          {"closed_loop", r.closed_loop},
+          {"input", r.input_name},
+          {"disturbance", r.disturbance},
+          {"model_outputs", std::string(to_string(r.outputs))},
+          {"fit_percent", fit},
+          {"relerr_percent", rel},
+          {"rmse", rms},
+          {"max_abs_error", mx},
+          {"units", units},
+          {"signals", from},
+          {"whiteness", white},
+          {"cross_correlation", cross},
+          {"notes", r.notes}};
+}
+
+std::string verdict(const std::optional<ident::CorrelationResult>& c) {
+  if (!c) return "-";
+  return fmt::format("{} {:.0f}%", c->passed ? "pass" : "FAIL", 100.0 * c->fraction_outside);
+}
+
+void print_table(const ident::ValidationResult& r, const std::string& path) {
+  fmt::print("{}: {} samples, {} ({}), criterion {}, initial state {} (q0 = {:g}, w0 = {:g}), "
+             "skip {}\n",
+             path, r.t.size(),
+             r.closed_loop ? fmt::format("closed loop on {}{}", r.input_name,
+                                         r.disturbance ? " + d" : "")
+                           : std::string("open loop on u"),
+             to_string(r.outputs), to_string(r.criterion), to_string(r.initial_policy),
+             r.initial_state.q, r.initial_state.w, r.skip);
+  fmt::print("  {:<3} {:>10} {:>12} {:>12} {:>12} {:<8}  {:>10} {:>10}\n", "ch", "fit %",
+             "relerr %", "RMSE", "max |err|", "unit", "white", "cross");
+  for (const auto& c : r.channels) {
+    const auto& m = c.metrics;
+    fmt::print("  {:<3} {:>10.3f} {:>12.5g} {:>12.5g} {:>12.5g} {:<8}  {:>10} {:>10}\n",
+               m.channel, m.fit_percent, m.relerr_percent, m.rmse, m.max_abs_error, m.unit,
+               verdict(c.whiteness), verdict(c.cross));
+  }
+  for (const auto& n : r.notes) fmt::print("  note: {}\n", n);
+}
+
+int run_validate(const ValidateOptions& o) {
+  using namespace axisid::axis;
+  const auto t_start = std::chrono::steady_clock::now();
+  ident::ValidationOptions vo;
+  try {
+    vo.simulation.integrator = parse_integrator(o.integrator);
+    vo.initial_state = ident::parse_initial_state_policy(o.initial);
+    vo.outputs = ident::parse_model_outputs(o.outputs);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  vo.closed_loop = o.closed_loop;
+  vo.skip = o.skip;
+  vo.derive_velocity = !o.no_derived_velocity;
+  vo.velocity_cutoff_hz = o.velocity_cutoff;
+  vo.correlation.max_lag = o.max_lag;
+  if (std::string why; !vo.is_valid(&why)) throw UsageError(why);
+  ident::LogReadOptions ro;
+  try {
+    ro.column_map = ident::parse_column_map(o.map);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(fmt::format("--map: {}", e.what()));
+  }
+  if (!o.report.empty() && !o.force && std::filesystem::exists(o.report + "/index.html")) {
+    throw InputError(o.report + "/index.html", "", "output exists; pass --force to overwrite it");
+  }
+
+  const ModelFile mf = load_model_file(o.model);
+  if (o.closed_loop && (!mf.controller || mf.controller->type == ControllerType::none)) {
+    throw InputError(o.model, "key 'controller'",
+                     "--closed-loop needs a controller in the model file");
+  }
+  std::vector<ident::ValidationResult> results;
+  for (const auto& path : o.logs) {
+    const ident::Experiment log = ident::read_log(path, ro);
+    results.push_back(ident::validate_model(mf, log, vo));
+  }
+  std::string index;
+  if (!o.report.empty()) {
+    ident::ValidationReportOptions rep;
+    rep.model_label = o.model;
+    rep.overwrite = o.force;
+    index = ident::write_validation_report(o.report, results, rep).string();
+  }
+  const double secs = seconds_since(t_start);
+  if (o.json) {
+    // Top-level metrics are those of the first log; "logs" lists every log's.
+    nlohmann::json j = result_json(results.front(), o.logs.front());
+    nlohmann::json all = nlohmann::json::array();
+    for (std::size_t k = 0; k < results.size(); ++k) all.push_back(result_json(results[k], o.logs[k]));
+    j["logs"] = std::move(all);
+    j["model"] = o.model;
+    j["integrator"] = std::string(to_string(vo.simulation.integrator));
+    j["seconds"] = secs;
+    if (!index.empty()) j["report"] = index;
+    print_json(j);
+  } else {
+    for (std::size_t k = 0; k < results.size(); ++k) print_table(results[k], o.logs[k]);
+    if (!index.empty()) fmt::print("report: {}\n", index);
+    fmt::print(stderr, "axisid validate: {} log(s), {} integrator, {:.3f} s\n", results.size(),
+               to_string(vo.simulation.integrator), secs);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_validate(CLI::App& app) {
+  auto o = std::make_shared<ValidateOptions>();
+  auto* c = app.add_subcommand(
+      "validate",
+      "Validate a model on logs: simulation (open loop on u, or --closed-loop with the model's "
+      "controller on the logged reference), fit %, relerr %, RMSE, max |error| per channel, "
+      "residual whiteness and cross-correlation; --report writes an HTML page with figures");
+  c->add_option("--model", o->model, "Model file (JSON)")->required()->check(CLI::ExistingFile);
+  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several logs")
+      ->required()
+      ->check(CLI::ExistingFile);
+  c->add_option("--map", o->map,
+                "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg,d=pulses_N)");
+  c->add_flag("--closed-loop", o->closed_loop,
+              "Run the model's controller on the logged reference (w_ref for velocity_pi, else "
+              "q_ref), adding a logged disturbance d after saturation; compares u too");
+  c->add_option("--initial-state", o->initial,
+                "zero | model (default: the model file's initial_state, else rest) | log (first "
+                "sample of q and w)");
+  c->add_option("--skip", o->skip,
+                "Samples left out of the metrics at the start (default 0; EMPS: 50)")
+      ->check(CLI::NonNegativeNumber);
+  c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
+  c->add_option("--outputs", o->outputs,
+                "Model signals compared with q and w: sensor (default: encoder q_m and velocity "
+                "estimate, or the same filter as the measurement) | state");
+  c->add_option("--velocity-cutoff", o->velocity_cutoff,
+                "Cut-off (Hz) of the zero-phase Butterworth that derives w from q when the log "
+                "has no w (default 100, EMPS)");
+  c->add_flag("--no-derived-velocity", o->no_derived_velocity,
+              "Do not derive w from q when the log has no w");
+  c->add_option("--max-lag", o->max_lag, "Lags of the residual tests (default 25)");
+  c->add_option("--report", o->report, "Folder for index.html and the figures (SVG and PNG)");
+  c->add_flag("--force", o->force, "Overwrite an existing report");
+  c->add_flag("--json", o->json,
+              "Print one JSON object: fit_percent, relerr_percent, rmse, max_abs_error by "
+              "channel for the first log, and \"logs\" with every log's");
+  c->callback([o] { run_validate(*o); });
+}
+
 }  // namespace axisid::app

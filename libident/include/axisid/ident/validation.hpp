@@ -1,0 +1,169 @@
+/// @file
+/// Validation of an axis model on a log: the model is simulated on the log's input (open loop:
+/// the logged command u; closed loop: the model's own controller on the logged reference, plus a
+/// logged command disturbance d) and compared with the measured channels by the metrics of
+/// BRIEF section 2, with residual whiteness and input-residual independence tests. Every result
+/// records the criterion and the initial-state policy that produced it. Definitions, conventions
+/// and measured figures: docs/validation.md.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "axisid/axis/model_file.hpp"
+#include "axisid/axis/simulator.hpp"
+#include "axisid/ident/dataset.hpp"
+#include "axisid/ident/metrics.hpp"
+#include "axisid/ident/residual_analysis.hpp"
+
+namespace axisid::ident {
+
+/// How the model output is produced from the log. Only simulation (the model runs on the
+/// log's input alone, never corrected by the measured outputs) is implemented.
+enum class ValidationCriterion {
+  simulation,  ///< free-run simulation over the whole log ("simulation" in reports)
+};
+std::string_view to_string(ValidationCriterion c) noexcept;
+
+/// Where the simulation starts.
+enum class InitialStatePolicy {
+  zero,   ///< q = 0, w = 0
+  model,  ///< the model file's `initial_state`, else at rest (zero)
+  log,    ///< the first sample of the log: q(0) and w(0) (w derived from q when the log has none)
+};
+std::string_view to_string(InitialStatePolicy p) noexcept;
+/// @throws std::invalid_argument listing "zero, model, log".
+InitialStatePolicy parse_initial_state_policy(std::string_view s);
+
+/// Which model signals are compared with the logged q and w.
+enum class ModelOutputs {
+  /// What the model's sensors report (default): the encoder position q_m (quantised by the
+  /// controller's SensorConfig, if any) and the velocity estimate w_m. When the log has no w and
+  /// the measured velocity is derived from q (EMPS convention), the model velocity is derived from
+  /// the model's q_m by the same filter, so both sides are processed alike.
+  sensor,
+  /// The plant states q and w themselves.
+  state,
+};
+std::string_view to_string(ModelOutputs o) noexcept;
+/// @throws std::invalid_argument listing "sensor, state".
+ModelOutputs parse_model_outputs(std::string_view s);
+
+/// Options of validate_model(). Every field has a usable default (open loop, model initial state,
+/// nothing skipped, EMPS velocity convention when the log has no w, 25 lags, exact integrator).
+struct ValidationOptions {
+  /// Run the model's controller on the logged reference (w_ref for velocity_pi, else q_ref) plus
+  /// the logged disturbance `d` (if present) added after saturation; compare u too.
+  /// Default false: replay the logged command u open loop.
+  bool closed_loop = false;
+  /// Initial state of the simulation. Default `model`.
+  InitialStatePolicy initial_state = InitialStatePolicy::model;
+  /// Samples left out of the metrics and correlations at the start (the simulation still starts
+  /// at sample 0). Default 0; the EMPS benchmark drops 50. Must be >= 0.
+  Eigen::Index skip = 0;
+  /// When the log has no `w` but has `q`: measured velocity = emps_velocity(q, Ts, cutoff) (zero-
+  /// phase 4th-order Butterworth + central differences, EMPS convention). Default true.
+  bool derive_velocity = true;
+  /// Cut-off of that filter in Hz, 0 < cutoff < 0.5/Ts. Default 100 (EMPS at 1 kHz). A log whose
+  /// Nyquist frequency is at or below the cut-off gets no derived velocity (a note says so).
+  double velocity_cutoff_hz = 100.0;
+  /// Model signals compared with q and w. Default `sensor`.
+  ModelOutputs outputs = ModelOutputs::sensor;
+  /// Residual whiteness and input-residual cross-correlation tests (max_lag = M, 99 % bound).
+  CorrelationOptions correlation{};
+  /// Integrator and its tolerances. Default: the exact (matrix exponential) path.
+  axis::SimulationOptions simulation{};
+
+  /// True when usable; otherwise false with the reason in `why` (if given).
+  bool is_valid(std::string* why = nullptr) const;
+};
+
+/// One compared channel: metrics, signals and residual tests.
+struct ChannelValidation {
+  /// fit %, relerr %, RMSE, max |error| over samples skip..N-1; `unit` is the log's unit of the
+  /// channel (or the model file's when the log gives none).
+  ChannelMetrics metrics;
+  Eigen::VectorXd measured;   ///< the measured signal, all N samples (derived velocity if so)
+  Eigen::VectorXd simulated;  ///< the model's signal, all N samples
+  /// Where `measured` comes from: "log", or "emps_velocity(q, 100 Hz)" when derived.
+  std::string measured_from;
+  /// Which model signal `simulated` is ("q_m", "w", "u", "emps_velocity(q_m, 100 Hz)", ...).
+  std::string simulated_from;
+  /// Autocorrelation of the residual measured - simulated (samples skip..N-1), lags 0..M.
+  /// Empty when it cannot be computed (zero residual or too few samples; see `note`).
+  std::optional<CorrelationResult> whiteness;
+  /// Cross-correlation of the residual with `cross_input` (the logged u in open loop, the
+  /// reference in closed loop), lags -M..M. Empty like `whiteness`.
+  std::optional<CorrelationResult> cross;
+  std::string cross_input;  ///< channel name of the input of `cross`
+  std::string note;         ///< why a correlation is missing; empty otherwise
+};
+
+/// Validation of one model on one log.
+struct ValidationResult {
+  std::string experiment;  ///< the log's experiment name
+  std::string source;      ///< the log's file
+  ValidationCriterion criterion = ValidationCriterion::simulation;
+  InitialStatePolicy initial_policy = InitialStatePolicy::model;  ///< the policy used
+  axis::InitialState initial_state{};  ///< the initial state it gave
+  ModelOutputs outputs = ModelOutputs::sensor;
+  bool closed_loop = false;
+  /// The simulation input: "u" in open loop, "w_ref" or "q_ref" in closed loop.
+  std::string input_name;
+  Eigen::VectorXd input;   ///< its logged values
+  bool disturbance = false;  ///< closed loop: the log's `d` was added after saturation
+  Eigen::Index skip = 0;     ///< samples left out at the start
+  double Ts = 0.0;           ///< the log's nominal sample time, s
+  Eigen::VectorXd t;         ///< the log's time instants, s
+  axis::SimulationResult simulation;  ///< all simulated trajectories
+  /// Compared channels, in the order w, q, u, i (those present; u in closed loop only).
+  std::vector<ChannelValidation> channels;
+  /// Remarks on what was done (derived velocity, missing channels, skipped tests).
+  std::vector<std::string> notes;
+  /// Units of the model file (for labels when the log gives none).
+  axis::Units units;
+
+  /// The channel's validation, or nullptr when it was not compared.
+  const ChannelValidation* find(std::string_view channel) const noexcept;
+};
+
+/// Simulates `model` on `log` and compares (see ValidationOptions).
+/// @throws std::invalid_argument on invalid options, an invalid model, or closed-loop validation
+/// of a model without controller; axisid::InputError naming the log when a needed channel is
+/// missing (u in open loop, the reference in closed loop), when it has neither q nor w (nothing
+/// to compare) or fewer samples than skip + 2; axisid::NumericalError when the simulation
+/// diverges.
+ValidationResult validate_model(const axis::ModelFile& model, const Experiment& log,
+                                const ValidationOptions& options = {});
+
+/// Layout of write_validation_report().
+struct ValidationReportOptions {
+  std::string title = "axisid validation report";
+  std::string model_label;  ///< e.g. the model file's path, shown on the page
+  bool overwrite = false;   ///< replace an existing index.html and figures
+  int width_px = 960;       ///< figure size, 100..10000
+  int height_px = 480;
+  /// Curves longer than this are reduced, per bucket of samples, to their minimum and maximum
+  /// (the envelope is kept exactly, the files stay small). Default 4000; >= 100.
+  Eigen::Index max_plot_points = 4000;
+};
+
+/// Writes DIR/index.html (an HtmlReport: model, criterion and initial-state notes, metrics and
+/// residual-test tables per log) and the figures, each as SVG and PNG, named
+/// `<k>_<experiment>_<figure>`: velocity measured vs model (paper Fig. 11), position (Fig. 12),
+/// command u measured vs simulated (closed loop), residual, its autocorrelation and its
+/// cross-correlation with the input per channel, the velocity-current signature (Fig. 9) when
+/// the log has i, and the current step (Fig. 10) for a fast current-loop log (u and i,
+/// Ts <= 2e-4 s). @return the path of index.html.
+/// @throws axisid::InputError when index.html exists and !overwrite, PlotError when gnuplot is
+/// missing or fails, std::invalid_argument when `results` is empty.
+std::filesystem::path write_validation_report(const std::filesystem::path& dir,
+                                              const std::vector<ValidationResult>& results,
+                                              const ValidationReportOptions& options = {});
+
+}  // namespace axisid::ident

@@ -1,0 +1,570 @@
+// Validation of an axis model on a log: simulation, metrics per channel, residual tests, and the
+// HTML report with its figures. Conventions: docs/validation.md.
+#include "axisid/ident/validation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/ident/plot.hpp"
+#include "axisid/ident/report.hpp"
+
+namespace axisid::ident {
+
+namespace fs = std::filesystem;
+using axis::ControllerType;
+
+std::string_view to_string(ValidationCriterion c) noexcept {
+  switch (c) {
+    case ValidationCriterion::simulation: return "simulation";
+  }
+  return "?";
+}
+
+std::string_view to_string(InitialStatePolicy p) noexcept {
+  switch (p) {
+    case InitialStatePolicy::zero: return "zero";
+    case InitialStatePolicy::model: return "model";
+    case InitialStatePolicy::log: return "log";
+  }
+  return "?";
+}
+
+InitialStatePolicy parse_initial_state_policy(std::string_view s) {
+  for (auto p : {InitialStatePolicy::zero, InitialStatePolicy::model, InitialStatePolicy::log}) {
+    if (to_string(p) == s) return p;
+  }
+  throw std::invalid_argument(
+      fmt::format("unknown initial-state policy '{}' (valid: zero, model, log)", s));
+}
+
+std::string_view to_string(ModelOutputs o) noexcept {
+  switch (o) {
+    case ModelOutputs::sensor: return "sensor";
+    case ModelOutputs::state: return "state";
+  }
+  return "?";
+}
+
+ModelOutputs parse_model_outputs(std::string_view s) {
+  for (auto o : {ModelOutputs::sensor, ModelOutputs::state}) {
+    if (to_string(o) == s) return o;
+  }
+  throw std::invalid_argument(fmt::format("unknown model outputs '{}' (valid: sensor, state)", s));
+}
+
+bool ValidationOptions::is_valid(std::string* why) const {
+  auto fail = [&](std::string m) {
+    if (why != nullptr) *why = std::move(m);
+    return false;
+  };
+  if (skip < 0) return fail(fmt::format("skip must be >= 0 (got {})", skip));
+  if (!(velocity_cutoff_hz > 0) || !std::isfinite(velocity_cutoff_hz)) {
+    return fail(fmt::format("velocity cut-off must be > 0 Hz (got {})", velocity_cutoff_hz));
+  }
+  std::string m;
+  if (!correlation.is_valid(&m)) return fail("correlation options: " + m);
+  if (m = simulation.check(); !m.empty()) return fail("simulation options: " + m);
+  return true;
+}
+
+const ChannelValidation* ValidationResult::find(std::string_view channel) const noexcept {
+  for (const auto& c : channels) {
+    if (c.metrics.channel == channel) return &c;
+  }
+  return nullptr;
+}
+
+namespace {
+
+// Both correlation tests of one channel's residual (samples skip..N-1). A test that cannot be
+// computed (zero residual, constant input, too few samples) is left empty with the reason.
+void residual_tests(ChannelValidation& cv, const Eigen::VectorXd& input,
+                    const std::string& input_name, Eigen::Index skip,
+                    const CorrelationOptions& copt) {
+  const Eigen::Index n = cv.measured.size() - skip;
+  const Eigen::VectorXd e = cv.measured.tail(n) - cv.simulated.tail(n);
+  cv.cross_input = input_name;
+  if (n < copt.max_lag + 2) {
+    cv.note = fmt::format("{} samples are too few for {} lags: no residual tests", n,
+                          copt.max_lag);
+    return;
+  }
+  if (!e.allFinite()) {
+    cv.note = "the residual is not finite: no residual tests";
+    return;
+  }
+  if ((e.array() - (copt.subtract_mean ? e.mean() : 0.0)).matrix().norm() == 0.0) {
+    cv.note = "the residual is zero (or constant): no residual tests";
+    return;
+  }
+  cv.whiteness = residual_autocorrelation(e, copt);
+  const Eigen::VectorXd x = input.tail(n);
+  if ((x.array() - (copt.subtract_mean ? x.mean() : 0.0)).matrix().norm() == 0.0) {
+    cv.note = fmt::format("the input {} is constant: no cross-correlation", input_name);
+    return;
+  }
+  cv.cross = input_residual_crosscorrelation(x, e, copt);
+}
+
+std::string unit_or(const Experiment& log, std::string_view name, const std::string& fallback) {
+  if (log.has(name)) {
+    const std::string& u = log.unit(name);
+    if (!u.empty()) return u;
+  }
+  return fallback;
+}
+
+}  // namespace
+
+ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log,
+                                const ValidationOptions& o) {
+  std::string why;
+  if (!o.is_valid(&why)) throw std::invalid_argument("validation options: " + why);
+  mf.model.validate();
+  const Eigen::Index n = log.size();
+  if (n < o.skip + 2) {
+    throw InputError(log.source(), "",
+                     fmt::format("the log has {} samples; validation needs at least skip + 2 = {}",
+                                 n, o.skip + 2));
+  }
+  ValidationResult r;
+  r.experiment = log.name();
+  r.source = log.source();
+  r.criterion = ValidationCriterion::simulation;
+  r.initial_policy = o.initial_state;
+  r.outputs = o.outputs;
+  r.closed_loop = o.closed_loop;
+  r.skip = o.skip;
+  r.Ts = log.Ts();
+  r.t = log.t();
+  r.units = mf.units;
+
+  // What the log measures: q, w (possibly derived from q), u, i.
+  const bool has_q = log.has(channel_names::position);
+  const bool has_w = log.has(channel_names::velocity);
+  std::optional<Eigen::VectorXd> w_meas;
+  std::string w_from = "log";
+  bool w_derived = false;
+  if (has_w) {
+    w_meas = log.channel(channel_names::velocity);
+  } else if (has_q && o.derive_velocity) {
+    if (o.velocity_cutoff_hz < 0.5 / log.Ts() && n > 12) {
+      w_meas = emps_velocity(log.channel(channel_names::position), log.Ts(), o.velocity_cutoff_hz);
+      w_derived = true;
+      w_from = fmt::format("emps_velocity(q, {:g} Hz)", o.velocity_cutoff_hz);
+      r.notes.push_back(fmt::format(
+          "The log has no w: measured velocity derived from q by a zero-phase 4th-order "
+          "Butterworth low-pass at {:g} Hz and central differences (EMPS convention).",
+          o.velocity_cutoff_hz));
+    } else {
+      r.notes.push_back(fmt::format(
+          "The log has no w, and a {:g} Hz cut-off is not below its Nyquist frequency {:g} Hz "
+          "(or it is too short): velocity not compared.",
+          o.velocity_cutoff_hz, 0.5 / log.Ts()));
+    }
+  }
+  if (!has_q && !w_meas && !log.has(channel_names::current) &&
+      !(o.closed_loop && log.has(channel_names::command))) {
+    throw InputError(log.source(), "",
+                     "nothing to compare: the log has none of the channels q, w, i" +
+                         std::string(o.closed_loop ? ", u" : ""));
+  }
+
+  // Initial state.
+  switch (o.initial_state) {
+    case InitialStatePolicy::zero: r.initial_state = {}; break;
+    case InitialStatePolicy::model:
+      r.initial_state = mf.initial_state.value_or(axis::InitialState{});
+      break;
+    case InitialStatePolicy::log:
+      r.initial_state = {};
+      if (has_q) r.initial_state.q = log.channel(channel_names::position)(0);
+      if (w_meas) r.initial_state.w = (*w_meas)(0);
+      break;
+  }
+
+  // Simulation.
+  if (o.closed_loop) {
+    if (!mf.controller || mf.controller->type == ControllerType::none) {
+      throw std::invalid_argument(
+          "closed-loop validation needs a controller in the model file (key 'controller')");
+    }
+    const auto& ctl = *mf.controller;
+    r.input_name = std::string(ctl.type == ControllerType::velocity_pi ? channel_names::velocity_ref
+                                                                       : channel_names::position_ref);
+    r.input = log.channel(r.input_name);
+    Eigen::VectorXd d;
+    if (log.has(channel_names::disturbance)) {
+      d = log.channel(channel_names::disturbance);
+      r.disturbance = true;
+    }
+    if (std::abs(log.Ts() - ctl.Ts) > 1e-3 * ctl.Ts) {
+      r.notes.push_back(fmt::format(
+          "The log's sample time {:g} s differs from the controller's Ts = {:g} s: the "
+          "controller runs at its own Ts, samples are labelled by the log's times.",
+          log.Ts(), ctl.Ts));
+    }
+    r.simulation = axis::simulate_closed_loop(mf.model, ctl, log.t(), r.input, d, o.simulation,
+                                              r.initial_state);
+  } else {
+    r.input_name = std::string(channel_names::command);
+    r.input = log.channel(r.input_name);
+    const axis::SensorConfig sensor = mf.controller ? mf.controller->sensor : axis::SensorConfig{};
+    r.simulation = axis::simulate_open_loop(mf.model, log.t(), r.input, o.simulation,
+                                            r.initial_state, sensor);
+  }
+  const auto& s = r.simulation;
+  const bool sensor_out = o.outputs == ModelOutputs::sensor;
+
+  auto add = [&](std::string name, Eigen::VectorXd meas, std::string meas_from, Eigen::VectorXd sim,
+                 std::string sim_from, const std::string& unit) {
+    ChannelValidation cv;
+    cv.metrics = channel_metrics(name, meas, sim, o.skip);
+    cv.metrics.unit = unit;
+    cv.measured = std::move(meas);
+    cv.simulated = std::move(sim);
+    cv.measured_from = std::move(meas_from);
+    cv.simulated_from = std::move(sim_from);
+    residual_tests(cv, r.input, r.input_name, o.skip, o.correlation);
+    r.channels.push_back(std::move(cv));
+  };
+
+  if (w_meas) {
+    Eigen::VectorXd w_sim;
+    std::string from;
+    if (!sensor_out) {
+      w_sim = s.w;
+      from = "w";
+    } else if (w_derived) {
+      w_sim = emps_velocity(s.q_m, log.Ts(), o.velocity_cutoff_hz);
+      from = fmt::format("emps_velocity(q_m, {:g} Hz)", o.velocity_cutoff_hz);
+    } else {
+      w_sim = s.w_m;
+      from = "w_m";
+    }
+    add("w", *w_meas, w_from, std::move(w_sim), from,
+        has_w ? unit_or(log, channel_names::velocity, mf.units.w)
+              : (log.unit(channel_names::position).empty()
+                     ? mf.units.w
+                     : log.unit(channel_names::position) + "/s"));
+  }
+  if (has_q) {
+    add("q", log.channel(channel_names::position), "log", sensor_out ? s.q_m : s.q,
+        sensor_out ? "q_m" : "q", unit_or(log, channel_names::position, mf.units.q));
+  }
+  if (o.closed_loop && log.has(channel_names::command)) {
+    add("u", log.channel(channel_names::command), "log", s.u,
+        r.disturbance ? "u (controller output after saturation, + d)"
+                      : "u (controller output after saturation)",
+        unit_or(log, channel_names::command, mf.units.u));
+  } else if (o.closed_loop) {
+    r.notes.push_back("The log has no u: the controller output is not compared.");
+  }
+  if (log.has(channel_names::current)) {
+    add("i", log.channel(channel_names::current), "log", s.i, "i",
+        unit_or(log, channel_names::current, mf.units.i));
+  }
+  return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Report
+
+namespace {
+
+// Curve of y(x), reduced to at most about `max_points`: per bucket of consecutive samples its
+// minimum and maximum, in time order (the envelope and every peak survive).
+Curve envelope_curve(std::string title, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
+                     Eigen::Index max_points) {
+  Curve c;
+  c.title = std::move(title);
+  const Eigen::Index n = x.size();
+  if (n <= max_points) {
+    c.x = x;
+    c.y = y;
+    return c;
+  }
+  const Eigen::Index buckets = std::max<Eigen::Index>(1, max_points / 2);
+  std::vector<double> xs, ys;
+  xs.reserve(2 * buckets + 2);
+  ys.reserve(2 * buckets + 2);
+  for (Eigen::Index b = 0; b < buckets; ++b) {
+    const Eigen::Index lo = b * n / buckets, hi = (b + 1) * n / buckets;
+    if (hi <= lo) continue;
+    Eigen::Index imin = lo, imax = lo;
+    for (Eigen::Index k = lo; k < hi; ++k) {
+      if (y(k) < y(imin)) imin = k;
+      if (y(k) > y(imax)) imax = k;
+    }
+    const Eigen::Index a = std::min(imin, imax), z = std::max(imin, imax);
+    xs.push_back(x(a));
+    ys.push_back(y(a));
+    if (z != a) {
+      xs.push_back(x(z));
+      ys.push_back(y(z));
+    }
+  }
+  c.x = Eigen::Map<Eigen::VectorXd>(xs.data(), static_cast<Eigen::Index>(xs.size()));
+  c.y = Eigen::Map<Eigen::VectorXd>(ys.data(), static_cast<Eigen::Index>(ys.size()));
+  return c;
+}
+
+// Points (x, y), every k-th sample so that at most about `max_points` remain.
+Curve thinned_points(std::string title, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
+                     Eigen::Index max_points) {
+  Curve c;
+  c.title = std::move(title);
+  c.points = true;
+  const Eigen::Index step = std::max<Eigen::Index>(1, (x.size() + max_points - 1) / max_points);
+  const Eigen::Index m = (x.size() + step - 1) / step;
+  c.x.resize(m);
+  c.y.resize(m);
+  for (Eigen::Index k = 0; k < m; ++k) {
+    c.x(k) = x(k * step);
+    c.y(k) = y(k * step);
+  }
+  return c;
+}
+
+std::string with_unit(const std::string& what, const std::string& unit) {
+  return unit.empty() ? what : what + " [" + unit + "]";
+}
+
+std::string file_token(const std::string& s) {
+  std::string out;
+  for (const char c : s) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '-' || c == '_';
+    out += ok ? c : '_';
+  }
+  return out.empty() ? std::string("log") : out;
+}
+
+std::string fmt_num(double v) {
+  if (!std::isfinite(v)) return "-";
+  return fmt::format("{:.6g}", v);
+}
+
+std::string channel_label(const std::string& ch) {
+  if (ch == "w") return "velocity w";
+  if (ch == "q") return "position q";
+  if (ch == "u") return "command u";
+  if (ch == "i") return "current i";
+  return ch;
+}
+
+std::string policy_text(const ValidationResult& r) {
+  return fmt::format("{} (q0 = {:g}, w0 = {:g})", to_string(r.initial_policy), r.initial_state.q,
+                     r.initial_state.w);
+}
+
+std::string correlation_cell(const std::optional<CorrelationResult>& c) {
+  if (!c) return "-";
+  return fmt::format("{} ({}/{} lags outside +-{:.3g}, peak {:.3g} at lag {})",
+                     c->passed ? "pass" : "FAIL", c->lags_outside, c->lags_tested, c->bound,
+                     c->peak_value, c->peak_lag);
+}
+
+// First command step of a fast current-loop log: from a little before the first change of u
+// to the next change (at most 2000 samples).
+std::pair<Eigen::Index, Eigen::Index> first_step_window(const Eigen::VectorXd& u) {
+  const Eigen::Index n = u.size();
+  const double scale = std::max(1e-300, u.cwiseAbs().maxCoeff());
+  auto changes = [&](Eigen::Index k) { return std::abs(u(k) - u(k - 1)) > 1e-9 * scale; };
+  Eigen::Index k0 = 1;
+  while (k0 < n && !changes(k0)) ++k0;
+  if (k0 >= n) return {0, std::min<Eigen::Index>(n, 2000)};
+  Eigen::Index k1 = k0 + 1;
+  while (k1 < n && !changes(k1)) ++k1;
+  const Eigen::Index pre = std::max<Eigen::Index>(2, (k1 - k0) / 10);
+  const Eigen::Index lo = std::max<Eigen::Index>(0, k0 - pre);
+  const Eigen::Index hi = std::min<Eigen::Index>({n, k1, lo + 2000});
+  return {lo, hi};
+}
+
+}  // namespace
+
+fs::path write_validation_report(const fs::path& dir, const std::vector<ValidationResult>& results,
+                                 const ValidationReportOptions& ro) {
+  if (results.empty()) throw std::invalid_argument("validation report: no results");
+  if (ro.max_plot_points < 100) {
+    throw std::invalid_argument("validation report: max_plot_points must be >= 100");
+  }
+  const fs::path index = dir / "index.html";
+  if (!ro.overwrite && fs::exists(index)) {
+    throw InputError(index.string(), "", "output exists; pass --force to overwrite it");
+  }
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw InputError(dir.string(), "", "cannot create the report folder: " + ec.message());
+
+  HtmlReport page(ro.title);
+  page.add_paragraph(
+      (ro.model_label.empty() ? std::string() : "Model: " + ro.model_label + ". ") +
+      fmt::format("Criterion: {} (the model runs on the log's input alone, never corrected by "
+                  "the measured outputs). Metrics: fit% = 100 (1 - ||y - y_sim|| / "
+                  "||y - mean(y)||), relerr% = 100 ||y - y_sim|| / ||y||, RMSE, max |error|; "
+                  "residual tests with 99 % bounds. See docs/validation.md.",
+                  to_string(results.front().criterion)));
+
+  FigureOptions base;
+  base.width_px = ro.width_px;
+  base.height_px = ro.height_px;
+  base.overwrite = ro.overwrite;
+  const auto P = ro.max_plot_points;
+
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    const ValidationResult& r = results[k];
+    const std::string prefix = fmt::format("{}_{}_", k + 1, file_token(r.experiment));
+    auto stem = [&](const std::string& what) { return dir / (prefix + what); };
+    auto opts = [&](std::string title, std::string xlabel, std::string ylabel) {
+      FigureOptions f = base;
+      f.title = std::move(title);
+      f.xlabel = std::move(xlabel);
+      f.ylabel = std::move(ylabel);
+      return f;
+    };
+    const std::string tag =
+        fmt::format("{}, {}, initial state {}", r.experiment, to_string(r.criterion),
+                    to_string(r.initial_policy));
+
+    page.add_section(fmt::format("Log {}: {} ({})", k + 1, r.experiment, r.source));
+    std::string mode =
+        r.closed_loop
+            ? fmt::format("Closed loop: the model's controller on the logged {}{}.", r.input_name,
+                          r.disturbance ? ", plus the logged disturbance d added after saturation"
+                                        : "")
+            : "Open loop: the logged command u replayed (zero-order hold).";
+    page.add_paragraph(fmt::format(
+        "{} Criterion: {}. Initial state: {}. Model outputs compared: {}. Samples compared: "
+        "{} to {} (first {} skipped), Ts = {:g} s.",
+        mode, to_string(r.criterion), policy_text(r), to_string(r.outputs), r.skip,
+        r.t.size() - 1, r.skip, r.Ts));
+    for (const auto& note : r.notes) page.add_paragraph(note);
+
+    std::vector<ChannelMetrics> rows;
+    for (const auto& c : r.channels) rows.push_back(c.metrics);
+    page.add_metrics_table(fmt::format("Metrics ({}, initial state {})", to_string(r.criterion),
+                                       policy_text(r)),
+                           rows);
+    std::vector<std::vector<std::string>> tests;
+    for (const auto& c : r.channels) {
+      tests.push_back({c.metrics.channel, c.measured_from, c.simulated_from,
+                       correlation_cell(c.whiteness), c.cross_input,
+                       correlation_cell(c.cross), c.note.empty() ? "-" : c.note});
+    }
+    page.add_table("Signals compared and residual tests (99 % bounds)",
+                   {"channel", "measured", "model", "whiteness (lags 1..M)", "cross with",
+                    "input-residual cross-correlation (lags -M..M)", "note"},
+                   tests);
+
+    const Eigen::VectorXd& t = r.t;
+    auto series = [&](const ChannelValidation& c, const std::string& fig, const std::string& what,
+                      const std::string& caption, const std::string& model_title) {
+      const std::vector<Curve> curves{
+          envelope_curve("measured (" + c.measured_from + ")", t, c.measured, P),
+          envelope_curve(model_title, t, c.simulated, P)};
+      page.add_figure(
+          plot_time_series(stem(fig), curves,
+                           opts(fmt::format("{}: measured vs model ({})", what, tag), "time [s]",
+                                with_unit(channel_label(c.metrics.channel), c.metrics.unit))),
+          caption);
+    };
+    if (const auto* c = r.find("w")) {
+      series(*c, "velocity", "Velocity",
+             fmt::format("Velocity, measured vs model (cf. the paper's Fig. 11): fit {:.2f} %, "
+                         "relerr {:.4g} %.",
+                         c->metrics.fit_percent, c->metrics.relerr_percent),
+             "model (" + c->simulated_from + ")");
+    }
+    if (const auto* c = r.find("q")) {
+      series(*c, "position", "Position",
+             fmt::format("Position, measured vs model (cf. the paper's Fig. 12): fit {:.2f} %, "
+                         "relerr {:.4g} %.",
+                         c->metrics.fit_percent, c->metrics.relerr_percent),
+             "model (" + c->simulated_from + ")");
+    }
+    if (const auto* c = r.find("u")) {
+      series(*c, "command", "Command u",
+             fmt::format("Controller output: logged u vs the model's controller in the loop: fit "
+                         "{:.2f} %, relerr {:.4g} %.",
+                         c->metrics.fit_percent, c->metrics.relerr_percent),
+             "simulated (" + c->simulated_from + ")");
+    }
+    const ChannelValidation* ci = r.find("i");
+    if (ci != nullptr && r.input_name == "u" && r.Ts <= 2e-4) {
+      const auto [lo, hi] = first_step_window(r.input);
+      const Eigen::Index m = hi - lo;
+      if (m >= 3) {
+        const Eigen::VectorXd tt = t.segment(lo, m).array() - t(lo);
+        // u is drawn when it is in the unit of i (the paper's desired current in mA).
+        std::vector<Curve> curves;
+        if (r.units.u == ci->metrics.unit) {
+          curves.push_back(envelope_curve("command u", tt * 1e3, r.input.segment(lo, m), P));
+        }
+        curves.push_back(envelope_curve("measured i", tt * 1e3, ci->measured.segment(lo, m), P));
+        curves.push_back(envelope_curve("model i", tt * 1e3, ci->simulated.segment(lo, m), P));
+        page.add_figure(
+            plot_time_series(stem("current_step"), curves,
+                             opts(fmt::format("Current-loop step response ({})", tag),
+                                  fmt::format("time from t = {:.4g} s [ms]", t(lo)),
+                                  with_unit("u, i", ci->metrics.unit))),
+            "First command step of the fast current-loop log, measured current vs model (cf. "
+            "the paper's Fig. 10).");
+      }
+    }
+    if (ci != nullptr && r.find("w") != nullptr) {
+      const auto* cw = r.find("w");
+      const std::vector<Curve> curves{
+          thinned_points("measured", ci->measured, cw->measured, P),
+          thinned_points("model", ci->simulated, cw->simulated, P)};
+      page.add_figure(
+          plot_xy(stem("signature"), curves,
+                  opts(fmt::format("Velocity-current signature ({})", tag),
+                       with_unit("current i", ci->metrics.unit),
+                       with_unit("velocity w", cw->metrics.unit))),
+          "Velocity against current, measured and model (cf. the paper's Fig. 9): the dead "
+          "zone and the play show as the flat band and the loop around i = 0.");
+    }
+    for (const auto& c : r.channels) {
+      const Eigen::Index n = c.measured.size() - r.skip;
+      const Eigen::VectorXd e = c.measured.tail(n) - c.simulated.tail(n);
+      const std::vector<Curve> curves{
+          envelope_curve("measured - model", t.tail(n), e, P)};
+      page.add_figure(
+          plot_time_series(stem("residual_" + c.metrics.channel), curves,
+                           opts(fmt::format("Residual of {} ({})", channel_label(c.metrics.channel),
+                                            tag),
+                                "time [s]", with_unit("residual", c.metrics.unit))),
+          fmt::format("Residual of {}: RMSE {} {}, max |error| {} {}.", c.metrics.channel,
+                      fmt_num(c.metrics.rmse), c.metrics.unit, fmt_num(c.metrics.max_abs_error),
+                      c.metrics.unit));
+      if (c.whiteness) {
+        page.add_figure(
+            plot_correlation(stem("autocorrelation_" + c.metrics.channel), *c.whiteness,
+                             opts(fmt::format("Autocorrelation of the {} residual ({})",
+                                              c.metrics.channel, tag),
+                                  "lag [samples]", "normalised autocorrelation")),
+            fmt::format("Whiteness of the {} residual, 99 % bounds: {}.", c.metrics.channel,
+                        correlation_cell(c.whiteness)));
+      }
+      if (c.cross) {
+        page.add_figure(
+            plot_correlation(stem("crosscorrelation_" + c.metrics.channel), *c.cross,
+                             opts(fmt::format("Cross-correlation of {} with the {} residual ({})",
+                                              c.cross_input, c.metrics.channel, tag),
+                                  "lag [samples] (> 0: residual after input)",
+                                  "normalised cross-correlation")),
+            fmt::format("Independence of the {} residual from {}, 99 % bounds: {}.",
+                        c.metrics.channel, c.cross_input, correlation_cell(c.cross)));
+      }
+    }
+  }
+  return page.write(dir, ro.overwrite);
+}
+
+}  // namespace axisid::ident
