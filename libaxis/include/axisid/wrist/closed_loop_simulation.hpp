@@ -1,0 +1,126 @@
+/// @file
+/// The closed loop of issue 5: a scenario (arm and jaw motion, navigation quality, planned
+/// axis) run with the orientation controller at its rate commanding three joint servos at the
+/// axis rate, each driving an axis model whose continuous dynamics AxisSimulator integrates
+/// between samples. Produces a time log and metrics: drill-axis angular error (RMS, max, time
+/// to within the threshold after each disturbance), peak joint speeds and currents, safety
+/// events. Joint angle = the axis model's q (rad, no gear ratio): docs/closed_loop.md.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "axisid/axis/model_file.hpp"
+#include "axisid/axis/simulator.hpp"
+#include "axisid/wrist/geometry.hpp"
+#include "axisid/wrist/orientation_controller.hpp"
+#include "axisid/wrist/scenario.hpp"
+
+namespace axisid::wrist {
+
+/// Bound on sup|i| / sup|u| of the axis' electronic device over every input and time: the L1
+/// norm of its impulse response, K * integral |g(t)| dt (|K| for the static variant), times
+/// nothing else (the current is formed before the drive nonlinearity). A command limited to
+/// I / gain can therefore never make |i| exceed I from rest.
+double current_peak_gain(const axis::AxisModel& model);
+
+/// The position_p_velocity_pi loop of one joint at period Ts: gains placed from the model
+/// (docs/closed_loop.md, "Servo design") or taken from `tuning`, command limit
+/// current_limit / current_peak_gain, velocity-reference clamp speed_margin * speed_limit,
+/// encoder resolution from the model file's controller (else 2 pi / 200000).
+/// @throws std::invalid_argument when the model's mechanics cannot be tuned (k <= 0 or a gain
+/// would not be positive).
+axis::ControllerConfig design_joint_loop(const axis::ModelFile& model, const ServoTuning& tuning,
+                                         double speed_limit, double speed_margin,
+                                         double current_limit, double Ts);
+
+enum class SafetyEventKind : std::uint8_t {
+  navigation_stale,     ///< hold and flag
+  navigation_restored,  ///< tracking resumes
+  target_unreachable,   ///< refused, hold; detail says why
+  target_reachable,     ///< the target is reachable again
+  encoder_jump,         ///< a servo or the controller saw an implausible encoder change
+  stopped,              ///< drives disabled
+};
+std::string_view to_string(SafetyEventKind k) noexcept;
+
+struct SafetyEvent {
+  double time = 0.0;  ///< s
+  SafetyEventKind kind = SafetyEventKind::stopped;
+  int joint = -1;       ///< 0..2 when one joint is concerned
+  std::string detail;   ///< a sentence
+};
+
+/// One disturbance of the scenario and how the loop recovered from it.
+struct DisturbanceMetric {
+  std::string kind;   ///< "arm_motion", "jaw_motion", "navigation_dropout", "encoder_fault"
+  int index = 0;      ///< position in its list in the scenario file
+  double start = 0.0; ///< s
+  double end = 0.0;   ///< s, when the disturbance stops
+  /// Time from `end` until the error is within the threshold and stays there until the next
+  /// disturbance starts (or the run ends); empty when it never is. 0 if it never left.
+  std::optional<double> time_to_within;
+  double max_error = 0.0;  ///< rad, from start to the next disturbance (or the end)
+};
+
+struct ClosedLoopMetrics {
+  double rms_error = 0.0;    ///< rad, drill-axis angular error over the run
+  double max_error = 0.0;    ///< rad
+  double final_error = 0.0;  ///< rad, at the last sample
+  std::vector<DisturbanceMetric> disturbances;
+  std::array<double, 3> peak_speed{};    ///< rad/s, max |w| per joint
+  std::array<double, 3> peak_current{};  ///< max |i| per joint (axis current units)
+  std::array<double, 3> peak_command{};  ///< max |u| per joint
+  std::array<double, 3> joint_min{}, joint_max{};  ///< rad, true joint angles' range
+  bool joint_limits_respected = true;
+  bool speed_limits_respected = true;
+  bool current_limits_respected = true;
+  long controller_steps = 0;
+  long stale_steps = 0;        ///< controller steps holding for stale navigation
+  long unreachable_steps = 0;  ///< controller steps refusing an unreachable target
+  long rate_limited_steps = 0; ///< controller steps where a servo ramp was speed-limited
+  long saturated_samples = 0;  ///< axis samples where a command was saturated
+  long switching_events = 0;   ///< located by the integrators, all axes
+  ControllerState final_state = ControllerState::waiting_for_navigation;
+  std::vector<SafetyEvent> events;
+};
+
+/// The time log, one row per logged axis sample (every `log_every`-th).
+struct ClosedLoopLog {
+  std::vector<double> t;      ///< s
+  std::vector<double> error;  ///< rad, true drill-axis angular error
+  std::vector<std::uint8_t> state;   ///< ControllerState
+  std::vector<std::uint32_t> flags;  ///< controller_flag bits (controller and servos)
+  std::array<std::vector<double>, 3> setpoint, reference, q, q_m, w, i, u;
+  std::size_t size() const noexcept { return t.size(); }
+};
+
+struct ClosedLoopOptions {
+  axis::IntegratorKind integrator = axis::IntegratorKind::exact;
+  int log_every = 1;  ///< >= 0; 0: no time log, metrics only
+};
+
+struct ClosedLoopResult {
+  ClosedLoopLog log;
+  ClosedLoopMetrics metrics;
+  std::array<axis::ControllerConfig, 3> joint_loops;  ///< what the servos ran
+  Joints initial_joints;
+};
+
+/// Runs a scenario. @param axes theta4, theta5, theta6 axis models (rad, rad/s; any current
+/// unit). @throws std::invalid_argument for an inconsistent scenario/options or an axis that
+/// cannot be tuned, axisid::NumericalError when an axis simulation diverges.
+ClosedLoopResult run_closed_loop(const Scenario& scenario, const WristGeometry& geometry,
+                                 const std::array<axis::ModelFile, 3>& axes,
+                                 const ClosedLoopOptions& options = {});
+
+/// The log as CSV: `# key: value` lines (scenario, units, flag bits), then a header row
+/// t,error_deg,state,flags,nav_stale,unreachable,stopped,sp4..,ref4..,q4..,qm4..,w4..,i4..,u4..
+/// (angles in degrees, speeds rad/s, currents in the axis units).
+std::string format_log_csv(const ClosedLoopResult& result, const Scenario& scenario);
+
+}  // namespace axisid::wrist

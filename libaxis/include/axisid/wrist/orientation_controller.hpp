@@ -1,0 +1,186 @@
+/// @file
+/// The paper's geometric orientation controller (section 5.2) and the joint servos it commands.
+///
+/// OrientationController runs at a configurable rate (paper: 20 Hz). Inputs: the navigation
+/// system's newest poses of the robot's flag frame F and of the jaw marker J in the camera frame
+/// C (each with its capture time), the planned implant axis a_I in the jaw's image frame, and
+/// the encoder angles. It forms the desired drill axis in the flag frame,
+/// v_F = R_CF^T R_CJ R_JI a_I (the paper's V_x0, V_y0, V_z0), chooses theta4 and solves for
+/// theta5, theta6 in closed form (choose_theta4 on limits shrunk by a margin), and outputs joint
+/// set-points. Safety: navigation stale for more than `stale_periods` periods -> hold and flag;
+/// no solution within the limits -> refuse, hold, and say which limits block; an implausible
+/// encoder change -> stop (latched). Conventions: docs/closed_loop.md.
+///
+/// JointServo is one axis's position loop at the axis rate (e.g. 1 kHz): it ramps its reference
+/// to each new set-point over one controller period with the slope limited to the speed limit,
+/// feeds the slope forward, runs a position_p_velocity_pi axis::Controller whose command is
+/// saturated, and stops (zero command) on an encoder jump.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <array>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include "axisid/axis/controllers.hpp"
+#include "axisid/wrist/geometry.hpp"
+#include "axisid/wrist/inverse_kinematics.hpp"
+
+namespace axisid::wrist {
+
+/// One marker pose measured by the navigation system, in the camera frame.
+struct MarkerMeasurement {
+  double capture_time = 0.0;  ///< s, when the camera saw it
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  ///< R_C<marker>
+  Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();   ///< mm
+};
+
+/// What the navigation delivered since the previous controller step (newest of each marker);
+/// an empty optional means nothing new arrived for that marker.
+struct NavigationInput {
+  std::optional<MarkerMeasurement> flag;  ///< the robot's flag frame F
+  std::optional<MarkerMeasurement> jaw;   ///< the jaw marker J
+};
+
+enum class ControllerState : std::uint8_t {
+  waiting_for_navigation,  ///< no pose of both markers yet: holding
+  tracking,                ///< set-points follow the planned axis
+  holding_stale_navigation,///< a marker unseen for more than stale_periods periods: holding
+  holding_unreachable,     ///< the planned axis has no solution within the limits: holding
+  stopped,                 ///< encoder jump: drives disabled, latched until reset()
+};
+std::string_view to_string(ControllerState s) noexcept;
+
+/// Bits of ControllerOutput::flags (and of the closed-loop log's `flags` column).
+namespace controller_flag {
+inline constexpr std::uint32_t nav_stale = 1u << 0;           ///< navigation stale -> hold
+inline constexpr std::uint32_t target_unreachable = 1u << 1;  ///< refused -> hold
+inline constexpr std::uint32_t encoder_jump = 1u << 2;        ///< implausible encoder change
+inline constexpr std::uint32_t stopped = 1u << 3;             ///< drives disabled
+inline constexpr std::uint32_t setpoint_clamped = 1u << 4;    ///< a set-point was clamped
+inline constexpr std::uint32_t flag_unseen = 1u << 5;         ///< no new flag pose this step
+inline constexpr std::uint32_t jaw_unseen = 1u << 6;          ///< no new jaw pose this step
+inline constexpr std::uint32_t rate_limited = 1u << 7;        ///< (servos) set-point ramp limited
+inline constexpr std::uint32_t saturated = 1u << 8;           ///< (servos) command saturated
+}  // namespace controller_flag
+
+struct OrientationControllerOptions {
+  double rate_hz = 20.0;  ///< controller rate, Hz, > 0 (paper: 20 Hz)
+  /// Planned implant axis in the jaw's image frame, unit vector.
+  Eigen::Vector3d planned_axis = Eigen::Vector3d::UnitZ();
+  /// Registration of the image frame in the jaw-marker frame (rotation).
+  Eigen::Matrix3d image_to_jaw = Eigen::Matrix3d::Identity();
+  Theta4ChoiceOptions theta4;  ///< how theta4 is chosen (paper: paper_step)
+  /// Set-points stay this far inside the geometry's joint limits, rad, >= 0.
+  double joint_margin = 0.017453292519943295;
+  /// Joint speed limits, rad/s, > 0: an encoder change between two steps larger than
+  /// encoder_jump_factor * speed * period + encoder_tolerance is a jump.
+  std::array<double, 3> speed_limit = {1.0, 1.0, 1.5};
+  double encoder_jump_factor = 3.0;  ///< > 1
+  double encoder_tolerance = 1e-4;   ///< rad, >= 0 (a few encoder counts)
+  /// Navigation is stale when a marker has not been seen for more than this many periods.
+  int stale_periods = 2;
+  /// Empty when valid, else the problem naming the field.
+  std::string check() const;
+};
+
+struct ControllerOutput {
+  ControllerState state = ControllerState::waiting_for_navigation;
+  std::uint32_t flags = 0;  ///< controller_flag bits
+  Joints setpoint;          ///< rad, within the limits shrunk by the margin
+  /// Desired drill axis in the flag frame from the newest poses (NaN before any).
+  Eigen::Vector3d target_axis = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  /// Holding unreachable: bit j set when relaxing joint j's limits alone would reach the axis.
+  std::uint8_t blocking_joints = 0;
+  int jump_joint = -1;           ///< stopped by an encoder jump of this joint (0..2)
+  double jump_size = 0.0;        ///< rad, the implausible change
+  int ik_evaluations = 0;        ///< IK branch evaluations of this step
+};
+
+class OrientationController {
+ public:
+  /// @throws std::invalid_argument when the options are invalid or a joint range is narrower
+  /// than twice the margin.
+  OrientationController(const WristGeometry& geometry, const OrientationControllerOptions& options);
+
+  /// Starts holding the present encoder angles at time t (s); clears a stop.
+  void reset(const Joints& encoders, double t);
+
+  /// One controller period at time t (s). Never throws for finite inputs.
+  ControllerOutput step(double t, const NavigationInput& navigation, const Joints& encoders);
+
+  /// Stops from outside (a servo saw an encoder jump): latched until reset().
+  void stop(int joint, double jump_size);
+
+  const ControllerOutput& last() const noexcept { return out_; }
+  const OrientationControllerOptions& options() const noexcept { return opt_; }
+  double period() const noexcept { return period_; }
+  /// The geometry whose limits are shrunk by the margin (what the set-points respect).
+  const WristGeometry& safe_geometry() const noexcept { return safe_; }
+
+ private:
+  WristGeometry geometry_;
+  WristGeometry safe_;
+  std::array<WristGeometry, 3> relaxed_;  ///< safe_ with one joint's limits opened
+  OrientationControllerOptions opt_;
+  Eigen::Vector3d planned_jaw_;  ///< R_JI a_I
+  double period_ = 0.05;
+  std::optional<MarkerMeasurement> flag_, jaw_;
+  double flag_seen_ = 0.0, jaw_seen_ = 0.0;  ///< step time of the newest arrival (or reset)
+  std::optional<Joints> prev_encoders_;
+  ControllerOutput out_;
+};
+
+/// A sentence saying why a held output was refused (holding_unreachable) or stopped, for logs;
+/// empty for other states.
+std::string explain(const ControllerOutput& out, const WristGeometry& safe_geometry);
+
+/// One axis's position loop (see the file comment).
+struct JointServoOptions {
+  /// position_p_velocity_pi at the axis period Ts: kpos, kp, ki, u_max (the command limit),
+  /// w_max (velocity-reference clamp), encoder sensor.
+  axis::ControllerConfig loop;
+  JointRange limits;          ///< set-points are clamped into this range, rad
+  double max_setpoint_speed = 0.8;  ///< rad/s, > 0: slope limit of the reference ramp
+  double jump_threshold = 0.01;     ///< rad per axis sample, > 0: larger encoder changes stop
+  bool velocity_feedforward = true; ///< add the ramp slope to the velocity reference
+  std::string check() const;
+};
+
+class JointServo {
+ public:
+  /// @throws std::invalid_argument when the options are invalid.
+  explicit JointServo(const JointServoOptions& options);
+  /// Reference and encoder memory at q_m; clears a stop.
+  void reset(double q_m);
+  /// A new set-point: clamped into the limits, reached by a ramp over `period` s whose slope is
+  /// limited to max_setpoint_speed (rate_limited() tells).
+  void set_target(double q_target, double period);
+  /// One axis sample with encoder reading q_m: the command to hold until the next sample
+  /// (0 when stopped). Detects encoder jumps.
+  double step(double q_m);
+  /// Disables the drive: step() returns 0 until reset().
+  void stop() noexcept { stopped_ = true; }
+  bool stopped() const noexcept { return stopped_; }
+  bool jump_detected() const noexcept { return jumped_; }
+  double jump_size() const noexcept { return jump_size_; }
+  double reference() const noexcept { return ref_; }
+  double target() const noexcept { return target_; }
+  bool rate_limited() const noexcept { return rate_limited_; }
+  bool saturated() const noexcept { return ctl_.saturated(); }
+  bool clamped() const noexcept { return clamped_; }
+  const JointServoOptions& options() const noexcept { return opt_; }
+
+ private:
+  JointServoOptions opt_;
+  axis::Controller ctl_;
+  double ref_ = 0.0, target_ = 0.0, slope_ = 0.0, q_prev_ = 0.0;
+  bool stopped_ = false, jumped_ = false, rate_limited_ = false, clamped_ = false;
+  double jump_size_ = 0.0;
+};
+
+}  // namespace axisid::wrist

@@ -1,0 +1,157 @@
+/// @file
+/// A closed-loop scenario (issue 5): how the surgeon moves the passive arm (the robot's flag
+/// frame) and how the patient moves (the jaw marker), both in the camera frame; the quality of
+/// the navigation; the planned implant axis in the jaw's image frame; rates, duration, limits,
+/// servo tuning and injected faults. Read from a JSON scenario file (docs/closed_loop.md,
+/// "Scenario files"). Angles are rad and lengths mm inside the library; the file uses degrees
+/// (keys ending in `_deg`), seconds and mm.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "axisid/wrist/geometry.hpp"
+#include "axisid/wrist/inverse_kinematics.hpp"
+
+namespace axisid::wrist {
+
+/// Time law of one rotation segment, s = (t - start) / duration clipped to [0, 1].
+enum class MotionProfile {
+  ramp,    ///< angle * s: constant angular speed angle/duration ("rotates 10 deg in 1 s")
+  smooth,  ///< angle * (1 - cos(pi s)) / 2: starts and stops at zero speed
+  sine,    ///< angle * sin(2 pi f (t - start)) while start <= t <= start + duration, else 0
+};
+
+/// A rotation about a fixed axis of the camera frame, applied about the marker's origin.
+struct RotationSegment {
+  double start = 0.0;     ///< s, >= 0
+  double duration = 1.0;  ///< s, > 0
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  ///< unit axis, camera frame
+  double angle = 0.0;     ///< rad (sine: amplitude)
+  MotionProfile profile = MotionProfile::ramp;
+  double frequency_hz = 1.0;  ///< sine only, > 0
+  /// Rotation angle at time t, rad.
+  double angle_at(double t) const noexcept;
+  /// End of the segment's motion, s.
+  double end() const noexcept { return start + duration; }
+};
+
+/// Pose history of one marker in the camera frame: R(t) = S_n(t) ... S_1(t) R0 (segments in
+/// file order, each a rotation about a camera-frame axis); the position stays at p0.
+struct MarkerMotion {
+  Eigen::Matrix3d initial_rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();
+  std::vector<RotationSegment> segments;
+  Eigen::Matrix3d rotation_at(double t) const;
+};
+
+/// A marker hidden from the camera during [start, start + duration).
+struct Dropout {
+  double start = 0.0;     ///< s
+  double duration = 0.0;  ///< s, > 0
+  bool flag = true;       ///< the robot's flag marker is hidden
+  bool jaw = true;        ///< the jaw marker is hidden
+};
+
+/// Optical navigation: camera frames at `rate_hz`, each delivered `latency` after capture, with
+/// Gaussian noise (rotation: a random rotation vector with `rotation_noise` std per component;
+/// position: `position_noise_mm` per component), random frame losses and dropouts.
+struct NavigationQuality {
+  double rate_hz = 20.0;               ///< camera frames per second, > 0
+  double latency = 0.03;               ///< s, >= 0
+  double rotation_noise = 0.0;         ///< rad, std per rotation-vector component, >= 0
+  double position_noise_mm = 0.0;      ///< mm, std per component, >= 0
+  double frame_loss_probability = 0.0; ///< probability a frame (both markers) is lost, [0, 1)
+  std::vector<Dropout> dropouts;
+};
+
+/// An encoder fault: from `time` on, joint `joint` (0: theta4, 1: theta5, 2: theta6) reads
+/// `offset` more than the truth (a miscount or a slipped code wheel).
+struct EncoderFault {
+  int joint = 0;
+  double time = 0.0;    ///< s
+  double offset = 0.0;  ///< rad, != 0
+};
+
+/// Safety limits of the closed loop. The controller keeps set-points `joint_margin` inside the
+/// geometry's joint limits, rate-limits them and the velocity references to `speed_margin`
+/// times the speed limit, and saturates each command so that the current can never exceed
+/// the current limit (docs/closed_loop.md, "Safety").
+struct SafetyLimits {
+  std::array<double, 3> speed = {1.0, 1.0, 1.5};            ///< rad/s, > 0, per joint
+  std::array<double, 3> current = {1000.0, 1000.0, 1000.0};  ///< axis current units, > 0
+  double joint_margin = 0.017453292519943295;  ///< rad, >= 0 (1 deg)
+  double speed_margin = 0.8;                   ///< (0, 1]: set-point speed / speed limit
+  /// An encoder change between two axis samples larger than this factor times
+  /// speed limit * Ts (and than 4 counts) is a jump, > 1.
+  double encoder_jump_factor = 3.0;
+  /// Navigation is stale when a marker has not been seen for more than this many controller
+  /// periods (issue 5: two), >= 1.
+  int stale_periods = 2;
+};
+
+/// Tuning of the three axis position loops (position_p_velocity_pi at the axis rate). By
+/// default the gains are placed from each axis model: velocity loop characteristic polynomial
+/// s^2 + 2 zeta wv s + wv^2 with the model's inertia and viscous friction, position gain kpos.
+/// Explicit gains replace the designed ones for every axis.
+struct ServoTuning {
+  double velocity_bandwidth = 60.0;  ///< wv, rad/s, > 0
+  double damping = 0.8;              ///< zeta, > 0
+  double position_gain = 15.0;       ///< kpos, 1/s, > 0
+  std::optional<double> kp;          ///< mA/(rad/s) (command units per velocity unit), > 0
+  std::optional<double> ki;          ///< mA/rad, >= 0
+  bool velocity_feedforward = true;  ///< feed the set-point ramp's slope forward
+};
+
+struct Scenario {
+  std::string name;         ///< file stem, for reports
+  std::string description;  ///< free text
+  double duration = 5.0;        ///< s, > 0
+  double controller_hz = 20.0;  ///< orientation controller rate (paper: 20 Hz)
+  double axis_hz = 1000.0;      ///< axis loops' rate; an integer multiple of controller_hz
+  std::uint64_t seed = 1;       ///< navigation noise and frame losses
+  /// Planned implant axis in the jaw's image frame (unit vector).
+  Eigen::Vector3d planned_axis = Eigen::Vector3d::UnitZ();
+  /// Registration of the image frame in the jaw-marker frame: a_jaw = R * a_image.
+  Eigen::Matrix3d image_to_jaw = Eigen::Matrix3d::Identity();
+  MarkerMotion arm;  ///< the robot's flag frame in the camera frame
+  MarkerMotion jaw;  ///< the jaw marker in the camera frame
+  NavigationQuality navigation;
+  /// Joints at t = 0; default: the chosen IK solution of the target at t = 0 (the robot starts
+  /// aligned), or zero when the target is unreachable.
+  std::optional<Joints> initial_joints;
+  Theta4Strategy theta4_strategy = Theta4Strategy::least_motion;
+  SafetyLimits limits;
+  ServoTuning servo;
+  std::vector<EncoderFault> faults;
+  double settle_threshold = 0.008726646259971648;  ///< rad (0.5 deg), for the metrics
+
+  /// Empty when consistent, else the problem naming the field (file key names).
+  std::string check() const;
+};
+
+/// Parses a scenario file's text. Unknown keys are refused (a typo must not go unnoticed).
+/// @param source file name used in messages.
+/// @throws axisid::InputError naming `source`, the key (e.g. "key 'arm.motions[0].duration'")
+/// or the JSON syntax position, and the problem.
+Scenario parse_scenario(std::string_view json_text, const std::string& source);
+
+/// Reads and parses a scenario file; the name defaults to the file stem.
+/// @throws axisid::InputError as parse_scenario, or when the file cannot be read.
+Scenario load_scenario(const std::filesystem::path& path);
+
+/// Rotation about a unit axis by an angle (Rodrigues), rad.
+Eigen::Matrix3d axis_angle_rotation(const Eigen::Vector3d& unit_axis, double angle);
+/// R = Rz(yaw) Ry(pitch) Rx(roll), rad.
+Eigen::Matrix3d rpy_rotation(double roll, double pitch, double yaw);
+
+std::string_view to_string(MotionProfile p) noexcept;
+
+}  // namespace axisid::wrist

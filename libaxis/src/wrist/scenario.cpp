@@ -1,0 +1,405 @@
+#include "axisid/wrist/scenario.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <fmt/format.h>
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <initializer_list>
+#include <numbers>
+#include <set>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
+
+namespace axisid::wrist {
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kDeg = kPi / 180.0;
+
+using nlohmann::json;
+
+/// Reads one JSON object of the scenario, remembering its key path for messages and refusing
+/// keys nobody asked for.
+class Reader {
+ public:
+  Reader(const json& j, std::string path, const std::string& source)
+      : j_(j), path_(std::move(path)), source_(source) {
+    if (!j_.is_object()) fail("", "must be a JSON object, got " + j_.dump());
+  }
+
+  [[noreturn]] void fail(const std::string& key, const std::string& problem) const {
+    const std::string where = key.empty() ? path_ : join(key);
+    throw InputError(source_, where.empty() ? "" : "key '" + where + "'", problem);
+  }
+  std::string join(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+
+  bool has(const std::string& key) {
+    allowed_.insert(key);
+    return j_.contains(key);
+  }
+  const json& at(const std::string& key) {
+    allowed_.insert(key);
+    if (!j_.contains(key)) fail(key, "is required");
+    return j_.at(key);
+  }
+  double number(const std::string& key, const json& v) const {
+    if (!v.is_number()) fail(key, "must be a number, got " + v.dump());
+    const double x = v.get<double>();
+    if (!std::isfinite(x)) fail(key, "must be finite");
+    return x;
+  }
+  double number(const std::string& key) { return number(key, at(key)); }
+  double number_or(const std::string& key, double fallback) {
+    return has(key) ? number(key) : fallback;
+  }
+  double positive_or(const std::string& key, double fallback) {
+    const double v = number_or(key, fallback);
+    if (!(v > 0)) fail(key, fmt::format("must be > 0, got {}", v));
+    return v;
+  }
+  double nonnegative_or(const std::string& key, double fallback) {
+    const double v = number_or(key, fallback);
+    if (!(v >= 0)) fail(key, fmt::format("must be >= 0, got {}", v));
+    return v;
+  }
+  std::string string_or(const std::string& key, const std::string& fallback) {
+    if (!has(key)) return fallback;
+    const json& v = j_.at(key);
+    if (!v.is_string()) fail(key, "must be a string, got " + v.dump());
+    return v.get<std::string>();
+  }
+  bool bool_or(const std::string& key, bool fallback) {
+    if (!has(key)) return fallback;
+    const json& v = j_.at(key);
+    if (!v.is_boolean()) fail(key, "must be true or false, got " + v.dump());
+    return v.get<bool>();
+  }
+  Eigen::Vector3d vector3(const std::string& key) {
+    const json& v = at(key);
+    if (!v.is_array() || v.size() != 3) fail(key, "must be an array of 3 numbers, got " + v.dump());
+    Eigen::Vector3d out;
+    for (int k = 0; k < 3; ++k) out(k) = number(key, v[static_cast<std::size_t>(k)]);
+    return out;
+  }
+  Eigen::Vector3d unit_vector3(const std::string& key) {
+    const Eigen::Vector3d v = vector3(key);
+    const double n = v.norm();
+    if (!(n > 1e-9)) fail(key, "must be a non-zero vector");
+    return v / n;
+  }
+  /// A number or an array of three numbers (one per joint), each > 0.
+  std::array<double, 3> per_joint_positive(const std::string& key, std::array<double, 3> fallback,
+                                           double scale) {
+    if (!has(key)) return fallback;
+    const json& v = j_.at(key);
+    std::array<double, 3> out{};
+    if (v.is_number()) {
+      out.fill(number(key, v) * scale);
+    } else if (v.is_array() && v.size() == 3) {
+      for (int k = 0; k < 3; ++k) out[k] = number(key, v[static_cast<std::size_t>(k)]) * scale;
+    } else {
+      fail(key, "must be a number or an array of 3 numbers (theta4, theta5, theta6), got " +
+                    v.dump());
+    }
+    for (double x : out) {
+      if (!(x > 0)) fail(key, "every value must be > 0");
+    }
+    return out;
+  }
+  Reader object(const std::string& key) { return Reader(at(key), join(key), source_); }
+  const json& array(const std::string& key) {
+    const json& v = at(key);
+    if (!v.is_array()) fail(key, "must be an array, got " + v.dump());
+    return v;
+  }
+  /// Call last: refuses keys not read.
+  void finish() const {
+    for (auto it = j_.begin(); it != j_.end(); ++it) {
+      if (!allowed_.count(it.key())) {
+        std::string valid;
+        for (const auto& k : allowed_) valid += (valid.empty() ? "" : ", ") + k;
+        fail(it.key(), "unknown key (valid here: " + valid + ")");
+      }
+    }
+  }
+  const std::string& path() const { return path_; }
+  const std::string& source() const { return source_; }
+
+ private:
+  const json& j_;
+  std::string path_;
+  const std::string& source_;
+  std::set<std::string> allowed_;
+};
+
+MotionProfile parse_profile(Reader& r, const std::string& key) {
+  const std::string s = r.string_or(key, "ramp");
+  for (auto p : {MotionProfile::ramp, MotionProfile::smooth, MotionProfile::sine}) {
+    if (to_string(p) == s) return p;
+  }
+  r.fail(key, "unknown profile '" + s + "' (valid: ramp, smooth, sine)");
+}
+
+Eigen::Matrix3d read_rpy(Reader& r, const std::string& key) {
+  if (!r.has(key)) return Eigen::Matrix3d::Identity();
+  const Eigen::Vector3d v = r.vector3(key) * kDeg;
+  return rpy_rotation(v.x(), v.y(), v.z());
+}
+
+MarkerMotion read_motion(Reader& parent, const std::string& key) {
+  MarkerMotion m;
+  if (!parent.has(key)) return m;
+  Reader r = parent.object(key);
+  m.initial_rotation = read_rpy(r, "rpy_deg");
+  if (r.has("position_mm")) m.position_mm = r.vector3("position_mm");
+  if (r.has("motions")) {
+    const json& a = r.array("motions");
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      Reader s(a[i], r.join(fmt::format("motions[{}]", i)), r.source());
+      RotationSegment seg;
+      seg.start = s.nonnegative_or("start", 0.0);
+      seg.duration = s.positive_or("duration", 1.0);
+      seg.axis = s.unit_vector3("axis");
+      seg.angle = s.number("angle_deg") * kDeg;
+      seg.profile = parse_profile(s, "profile");
+      seg.frequency_hz = s.positive_or("frequency_hz", 1.0);
+      s.finish();
+      m.segments.push_back(seg);
+    }
+  }
+  r.finish();
+  return m;
+}
+
+int parse_joint(Reader& r, const std::string& key) {
+  const std::string s = r.string_or(key, "");
+  if (s == "theta4") return 0;
+  if (s == "theta5") return 1;
+  if (s == "theta6") return 2;
+  r.fail(key, "must be one of theta4, theta5, theta6, got '" + s + "'");
+}
+
+Theta4Strategy parse_strategy(Reader& r, const std::string& key) {
+  const std::string s = r.string_or(key, "least_motion");
+  if (s == "paper_step") return Theta4Strategy::paper_step;
+  if (s == "least_motion") return Theta4Strategy::least_motion;
+  if (s == "largest_margin") return Theta4Strategy::largest_margin;
+  r.fail(key, "unknown strategy '" + s + "' (valid: paper_step, least_motion, largest_margin)");
+}
+
+}  // namespace
+
+std::string_view to_string(MotionProfile p) noexcept {
+  switch (p) {
+    case MotionProfile::ramp: return "ramp";
+    case MotionProfile::smooth: return "smooth";
+    case MotionProfile::sine: return "sine";
+  }
+  return "?";
+}
+
+Eigen::Matrix3d axis_angle_rotation(const Eigen::Vector3d& unit_axis, double angle) {
+  return Eigen::AngleAxisd(angle, unit_axis).toRotationMatrix();
+}
+
+Eigen::Matrix3d rpy_rotation(double roll, double pitch, double yaw) {
+  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+double RotationSegment::angle_at(double t) const noexcept {
+  if (t <= start) return 0.0;
+  const double s = std::min((t - start) / duration, 1.0);
+  switch (profile) {
+    case MotionProfile::ramp: return angle * s;
+    case MotionProfile::smooth: return angle * 0.5 * (1.0 - std::cos(kPi * s));
+    case MotionProfile::sine:
+      return s >= 1.0 ? 0.0 : angle * std::sin(2.0 * kPi * frequency_hz * (t - start));
+  }
+  return 0.0;
+}
+
+Eigen::Matrix3d MarkerMotion::rotation_at(double t) const {
+  Eigen::Matrix3d r = initial_rotation;
+  for (const auto& s : segments) {
+    const double a = s.angle_at(t);
+    if (a != 0.0) r = axis_angle_rotation(s.axis, a) * r;
+  }
+  return r;
+}
+
+std::string Scenario::check() const {
+  if (!(duration > 0) || !std::isfinite(duration)) return "duration must be > 0";
+  if (!(controller_hz > 0) || !(axis_hz > 0)) return "rates must be > 0";
+  const double ratio = axis_hz / controller_hz;
+  if (std::abs(ratio - std::round(ratio)) > 1e-9 || std::round(ratio) < 1) {
+    return fmt::format("rates.axis_hz ({}) must be an integer multiple of rates.controller_hz "
+                       "({})", axis_hz, controller_hz);
+  }
+  if (!(navigation.rate_hz > 0)) return "navigation.rate_hz must be > 0";
+  if (!(navigation.latency >= 0)) return "navigation.latency must be >= 0";
+  if (!(navigation.frame_loss_probability >= 0 && navigation.frame_loss_probability < 1)) {
+    return "navigation.frame_loss_probability must lie in [0, 1)";
+  }
+  if (!(std::abs(planned_axis.norm() - 1.0) < 1e-9)) return "planned_axis must be a unit vector";
+  if (!(limits.speed_margin > 0 && limits.speed_margin <= 1)) {
+    return "limits.speed_margin must lie in (0, 1]";
+  }
+  if (!(limits.encoder_jump_factor > 1)) return "limits.encoder_jump_factor must be > 1";
+  if (limits.stale_periods < 1) return "limits.stale_periods must be >= 1";
+  if (!(limits.joint_margin >= 0)) return "limits.joint_margin_deg must be >= 0";
+  for (int k = 0; k < 3; ++k) {
+    if (!(limits.speed[k] > 0) || !(limits.current[k] > 0)) {
+      return "limits.speed_deg_s and limits.current must be > 0";
+    }
+  }
+  if (!(servo.velocity_bandwidth > 0) || !(servo.damping > 0) || !(servo.position_gain > 0)) {
+    return "servo.velocity_bandwidth, servo.damping and servo.position_gain must be > 0";
+  }
+  if (servo.kp && !(*servo.kp > 0)) return "servo.kp must be > 0";
+  if (servo.ki && !(*servo.ki >= 0)) return "servo.ki must be >= 0";
+  for (const auto& f : faults) {
+    if (f.joint < 0 || f.joint > 2) return "faults: joint must be theta4, theta5 or theta6";
+    if (!(f.offset != 0) || !std::isfinite(f.offset)) return "faults: offset_deg must be != 0";
+  }
+  if (!(settle_threshold > 0)) return "metrics.settle_threshold_deg must be > 0";
+  return {};
+}
+
+Scenario parse_scenario(std::string_view json_text, const std::string& source) {
+  json j;
+  try {
+    j = json::parse(json_text);
+  } catch (const json::parse_error& e) {
+    throw InputError(source, fmt::format("byte {}", e.byte), "not valid JSON");
+  }
+  Reader r(j, "", source);
+  Scenario s;
+  s.name = r.string_or("name", "");
+  s.description = r.string_or("description", "");
+  s.duration = r.positive_or("duration", 5.0);
+  s.seed = static_cast<std::uint64_t>(r.nonnegative_or("seed", 1.0));
+  if (r.has("rates")) {
+    Reader q = r.object("rates");
+    s.controller_hz = q.positive_or("controller_hz", 20.0);
+    s.axis_hz = q.positive_or("axis_hz", 1000.0);
+    if (s.axis_hz > 100000) q.fail("axis_hz", "must be <= 100000");
+    const double ratio = s.axis_hz / s.controller_hz;
+    if (std::abs(ratio - std::round(ratio)) > 1e-9 || ratio < 1) {
+      q.fail("axis_hz", fmt::format("must be an integer multiple of controller_hz ({} / {} = {})",
+                                    s.axis_hz, s.controller_hz, ratio));
+    }
+    q.finish();
+  }
+  {
+    Reader p = r.object("planned_axis");
+    s.planned_axis = p.unit_vector3("direction");
+    s.image_to_jaw = read_rpy(p, "image_to_jaw_rpy_deg");
+    p.finish();
+  }
+  s.arm = read_motion(r, "arm");
+  s.jaw = read_motion(r, "jaw");
+  if (r.has("navigation")) {
+    Reader n = r.object("navigation");
+    auto& nav = s.navigation;
+    nav.rate_hz = n.positive_or("rate_hz", 20.0);
+    nav.latency = n.nonnegative_or("latency", 0.03);
+    nav.rotation_noise = n.nonnegative_or("rotation_noise_deg", 0.0) * kDeg;
+    nav.position_noise_mm = n.nonnegative_or("position_noise_mm", 0.0);
+    nav.frame_loss_probability = n.nonnegative_or("frame_loss_probability", 0.0);
+    if (!(nav.frame_loss_probability < 1)) n.fail("frame_loss_probability", "must be < 1");
+    if (n.has("dropouts")) {
+      const json& a = n.array("dropouts");
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        Reader d(a[i], n.join(fmt::format("dropouts[{}]", i)), source);
+        Dropout dr;
+        dr.start = d.nonnegative_or("start", 0.0);
+        dr.duration = d.positive_or("duration", 1.0);
+        const std::string m = d.string_or("marker", "both");
+        if (m == "flag") {
+          dr.jaw = false;
+        } else if (m == "jaw") {
+          dr.flag = false;
+        } else if (m != "both") {
+          d.fail("marker", "must be one of flag, jaw, both, got '" + m + "'");
+        }
+        d.finish();
+        nav.dropouts.push_back(dr);
+      }
+    }
+    n.finish();
+  }
+  if (r.has("initial_joints_deg")) {
+    const Eigen::Vector3d q = r.vector3("initial_joints_deg") * kDeg;
+    s.initial_joints = Joints{q.x(), q.y(), q.z()};
+  }
+  if (r.has("controller")) {
+    Reader c = r.object("controller");
+    s.theta4_strategy = parse_strategy(c, "theta4_strategy");
+    c.finish();
+  }
+  if (r.has("limits")) {
+    Reader l = r.object("limits");
+    auto& lim = s.limits;
+    lim.speed = l.per_joint_positive("speed_deg_s", lim.speed, kDeg);
+    lim.current = l.per_joint_positive("current", lim.current, 1.0);
+    lim.joint_margin = l.nonnegative_or("joint_margin_deg", 1.0) * kDeg;
+    lim.speed_margin = l.positive_or("speed_margin", 0.8);
+    if (lim.speed_margin > 1) l.fail("speed_margin", "must be <= 1");
+    lim.encoder_jump_factor = l.positive_or("encoder_jump_factor", 3.0);
+    if (!(lim.encoder_jump_factor > 1)) l.fail("encoder_jump_factor", "must be > 1");
+    const double sp = l.positive_or("stale_periods", 2.0);
+    if (sp != std::floor(sp)) l.fail("stale_periods", "must be a whole number >= 1");
+    lim.stale_periods = static_cast<int>(sp);
+    l.finish();
+  }
+  if (r.has("servo")) {
+    Reader v = r.object("servo");
+    s.servo.velocity_bandwidth = v.positive_or("velocity_bandwidth", 60.0);
+    s.servo.damping = v.positive_or("damping", 0.8);
+    s.servo.position_gain = v.positive_or("position_gain", 15.0);
+    if (v.has("kp")) s.servo.kp = v.positive_or("kp", 1.0);
+    if (v.has("ki")) s.servo.ki = v.nonnegative_or("ki", 0.0);
+    s.servo.velocity_feedforward = v.bool_or("velocity_feedforward", true);
+    v.finish();
+  }
+  if (r.has("faults")) {
+    const json& a = r.array("faults");
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      Reader f(a[i], fmt::format("faults[{}]", i), source);
+      const std::string type = f.string_or("type", "");
+      if (type != "encoder_jump") f.fail("type", "must be 'encoder_jump', got '" + type + "'");
+      EncoderFault ef;
+      ef.joint = parse_joint(f, "joint");
+      ef.time = f.nonnegative_or("time", 0.0);
+      ef.offset = f.number("offset_deg") * kDeg;
+      if (ef.offset == 0) f.fail("offset_deg", "must be != 0");
+      f.finish();
+      s.faults.push_back(ef);
+    }
+  }
+  if (r.has("metrics")) {
+    Reader m = r.object("metrics");
+    s.settle_threshold = m.positive_or("settle_threshold_deg", 0.5) * kDeg;
+    m.finish();
+  }
+  r.finish();
+  if (auto msg = s.check(); !msg.empty()) throw InputError(source, "", msg);
+  return s;
+}
+
+Scenario load_scenario(const std::filesystem::path& path) {
+  const std::string text = read_file(path);
+  Scenario s = parse_scenario(text, path.string());
+  if (s.name.empty()) s.name = path.stem().string();
+  return s;
+}
+
+}  // namespace axisid::wrist
