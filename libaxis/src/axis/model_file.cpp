@@ -5,8 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <vector>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
@@ -18,7 +20,8 @@ using nlohmann::json;
 
 std::string line_col(std::string_view text, std::size_t byte) {
   std::size_t line = 1, col = 1;
-  for (std::size_t k = 0; k < std::min(byte, text.size()); ++k) {
+  // `byte` is 1-based (nlohmann: the last character read, the offending one).
+  for (std::size_t k = 0; k + 1 < byte && k < text.size(); ++k) {
     if (text[k] == '\n') {
       ++line;
       col = 1;
@@ -55,6 +58,52 @@ struct Ctx {
     return r;
   }
 };
+
+/// Parses JSON text, refusing what nlohmann accepts silently or cannot survive: duplicate keys
+/// (it keeps the last), nesting deeper than kMaxDepth (its serialiser recurses: a stack overflow
+/// on hostile files), numbers out of the range of a double (it throws out_of_range).
+json parse_json(std::string_view text, const std::string& source) {
+  constexpr int kMaxDepth = 64;
+  if (text.find_first_not_of(" \t\r\n") == std::string_view::npos ||
+      (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF" &&
+       text.find_first_not_of(" \t\r\n", 3) == std::string_view::npos)) {
+    throw InputError(source, "", "empty file: not valid JSON");
+  }
+  std::vector<std::vector<std::string>> keys;  // keys seen in each open object
+  const json::parser_callback_t check = [&](int depth, json::parse_event_t event, json& parsed) {
+    if (depth > kMaxDepth) {
+      throw InputError(source, "", fmt::format("JSON nested deeper than {} levels", kMaxDepth));
+    }
+    if (event == json::parse_event_t::object_start) {
+      keys.emplace_back();
+    } else if (event == json::parse_event_t::object_end && !keys.empty()) {
+      keys.pop_back();
+    } else if (event == json::parse_event_t::key && !keys.empty()) {
+      std::string k = parsed.get<std::string>();
+      auto& seen = keys.back();
+      if (std::find(seen.begin(), seen.end(), k) != seen.end()) {
+        throw InputError(source, fmt::format("key '{}'", k), "duplicate key");
+      }
+      seen.push_back(std::move(k));
+    }
+    return true;
+  };
+  try {
+    return json::parse(text.begin(), text.end(), check);
+  } catch (const json::parse_error& e) {
+    throw InputError(source, line_col(text, e.byte), "not valid JSON");
+  } catch (const json::out_of_range& e) {
+    // "number overflow parsing '<literal>'": locate the literal.
+    const std::string what = e.what();
+    const auto b = what.find('\''), end = what.rfind('\'');
+    const std::string lit =
+        b != std::string::npos && end > b ? what.substr(b + 1, end - b - 1) : "";
+    const auto at = lit.empty() ? std::string_view::npos : text.find(lit);
+    const std::string shown = lit.size() > 40 ? lit.substr(0, 40) + "..." : lit;
+    throw InputError(source, at == std::string_view::npos ? "" : line_col(text, at + 1),
+                     fmt::format("number {} is out of range (must be a finite number)", shown));
+  }
+}
 
 template <typename F>
 auto wrap(const Ctx& c, const std::string& key, F&& f) {
@@ -95,6 +144,22 @@ ControllerConfig parse_controller(const Ctx& c, const json& j) {
   if (!j.contains("type")) c.fail("controller.type", "missing");
   cfg.type = wrap(c, "controller.type",
                   [&] { return parse_controller_type(c.string(j["type"], "controller.type")); });
+  const auto required = [&]() -> std::vector<const char*> {
+    switch (cfg.type) {
+      case ControllerType::none: return {};
+      case ControllerType::velocity_pi: return {"Ts", "kp", "ki"};
+      case ControllerType::position_p_velocity_pi: return {"Ts", "kpos", "kp", "ki"};
+      case ControllerType::cascade_p_pd: return {"Ts", "kp", "kv"};
+    }
+    return {};
+  }();
+  for (const char* k : required) {
+    if (!j.contains(k)) {
+      c.fail(std::string("controller.") + k,
+             fmt::format("missing (a {} controller needs {})", to_string(cfg.type),
+                         fmt::join(required, ", ")));
+    }
+  }
   auto num = [&](const char* k, double& out) {
     if (j.contains(k)) out = c.number(j[k], std::string("controller.") + k);
   };
@@ -125,12 +190,7 @@ ControllerConfig parse_controller(const Ctx& c, const json& j) {
 
 ModelFile parse_model_file(std::string_view text, const std::string& source, bool partial) {
   const Ctx c{source};
-  json j;
-  try {
-    j = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
-    throw InputError(source, line_col(text, e.byte), "not valid JSON");
-  }
+  const json j = parse_json(text, source);
   c.object(j, "");
   static const char* kTop[] = {"structure", "parameters", "std", "ci95", "fixed", "bounds",
                                "controller", "units", "initial_state", "provenance", "fit"};
@@ -184,8 +244,8 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
   }
   if (auto msg = f.model.check(); !msg.empty()) {
     const auto q = msg.find('\'');
-    std::string key = "parameters";
-    if (q != std::string::npos) {
+    std::string key = msg.rfind("parameter '", 0) == 0 ? "parameters" : "structure";
+    if (key == "parameters" && q != std::string::npos) {
       key += "." + msg.substr(q + 1, msg.find('\'', q + 1) - q - 1);
     }
     c.fail(key, msg);
@@ -226,6 +286,9 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
                          : k == "q" ? &f.units.q : nullptr;
       if (!dst) c.fail("units." + k, "unknown signal (valid: u, i, w, q)");
       *dst = c.string(v, "units." + k);
+      if (dst->find_first_of(",\r\n") != std::string::npos) {
+        c.fail("units." + k, "a unit must not contain a comma or a line break");
+      }
     }
   }
   if (j.contains("initial_state")) {
