@@ -65,6 +65,14 @@ std::string with(json base, const std::string& path, const json& value) {
   return base.dump();
 }
 
+/// `base` with `path` set to the raw JSON text `literal` (numbers a double cannot hold).
+std::string with_raw(json base, const std::string& path, const std::string& literal) {
+  base[json::json_pointer(path)] = "@@raw@@";
+  std::string text = base.dump();
+  text.replace(text.find("\"@@raw@@\""), 9, literal);
+  return text;
+}
+
 /// `base` without `path` (a JSON pointer).
 std::string without(json base, const std::string& path) {
   const json::json_pointer p(path);
@@ -79,6 +87,8 @@ struct BadCase {
   std::string where;  ///< expected location in the message ("key 'parameters.xi'", "line 2")
   std::vector<std::string> problem;  ///< expected fragments of the problem
 };
+
+void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name; }
 
 std::vector<BadCase> bad_cases() {
   const std::string deep_nesting =
@@ -102,7 +112,8 @@ std::vector<BadCase> bad_cases() {
        {"not valid JSON"}},
       {"invalid_utf8_in_string", "{\"units\": {\"u\": \"m\xff\xfe\"}}", false, "line 1",
        {"not valid JSON"}},
-      {"two_documents", std::string(kBriefExample) + std::string(kBriefExample), false, "line 6",
+      {"two_documents", std::string(kBriefExample) + std::string(kBriefExample), false,
+       "line 7, column 1",
        {"not valid JSON"}},
       {"deeply_nested", deep_nesting, false, "", {"nested"}},
       {"duplicate_parameter_key",
@@ -230,23 +241,23 @@ std::vector<BadCase> bad_cases() {
       // --- NaN-like and huge values
       {"huge_exponent", R"({"structure": {"electronic": "static", "nonlinearity": "none",
                           "mechanics": "inertia"}, "parameters": {"K": 1, "M": 1e400, "Fv": 0}})",
-       false, "key 'parameters.M'", {"finite"}},
+       false, "line 2, column 80", {"1e400", "finite number"}},
       {"huge_negative_exponent", R"({"structure": {"electronic": "static", "nonlinearity": "none",
                           "mechanics": "inertia"}, "parameters": {"K": -1e999, "M": 1, "Fv": 0}})",
-       false, "key 'parameters.K'", {"finite"}},
+       false, "line 2, column", {"-1e999", "finite number"}},
       {"huge_integer_literal",
        R"({"structure": {"electronic": "static", "nonlinearity": "none", "mechanics": "inertia"},
            "parameters": {"K": 1, "M": )" + std::string("1") + std::string(400, '0') +
            R"(, "Fv": 0}})",
-       false, "key 'parameters.M'", {"finite"}},
+       false, "line 2, column", {"finite number", "10000000000"}},
       {"huge_std", R"({"structure": {"electronic": "static", "nonlinearity": "none",
                       "mechanics": "inertia"}, "parameters": {"K": 1, "M": 1, "Fv": 0},
                       "std": {"M": 1e309}})",
-       false, "key 'std.M'", {"finite"}},
+       false, "line 3, column", {"1e309", "finite number"}},
       {"huge_initial_state", R"({"structure": {"electronic": "static", "nonlinearity": "none",
                                 "mechanics": "inertia"}, "parameters": {"K": 1, "M": 1, "Fv": 0},
                                 "initial_state": {"q": 0, "w": -1e400}})",
-       false, "key 'initial_state.w'", {"finite"}},
+       false, "line 3, column", {"-1e400", "finite number"}},
       // --- controller
       {"controller_not_object", with(brief(), "/controller", "velocity_pi"), false,
        "key 'controller'", {"must be an object"}},
@@ -275,8 +286,8 @@ std::vector<BadCase> bad_cases() {
        "key 'controller", {"ki >= 0"}},
       {"controller_u_max_zero", with(brief(), "/controller/u_max", 0.0), false,
        "key 'controller", {"u_max", "> 0"}},
-      {"controller_huge_gain", with(brief(), "/controller/kp", 1e999), false,
-       "key 'controller.kp'", {"finite"}},
+      {"controller_huge_gain", with_raw(brief(), "/controller/kp", "1e999"), false,
+       "line 1", {"1e999", "finite"}},
       {"controller_unknown_key", with(brief(), "/controller/kd", 0.1), false,
        "key 'controller.kd'", {"unknown controller key", "kp", "ki"}},
       {"controller_encoder_counts_zero", with(brief(), "/controller/encoder_counts_per_rev", 0),
@@ -301,8 +312,8 @@ std::vector<BadCase> bad_cases() {
        "key 'bounds.T'", {"two numbers"}},
       {"bounds_string", with(brief(), "/bounds", json{{"T", {"0.1", 1.0}}}), true,
        "key 'bounds.T[0]'", {"must be a number"}},
-      {"bounds_huge", with(brief(), "/bounds", json::parse(R"({"T": [0.1, 1e999]})")), true,
-       "key 'bounds.T[1]'", {"finite"}},
+      {"bounds_huge", with_raw(brief(), "/bounds/T", "[0.1, 1e999]"), true,
+       "line 1", {"1e999", "finite"}},
       {"bounds_unknown_parameter", with(brief(), "/bounds", json{{"Q", {0.0, 1.0}}}), true,
        "key 'bounds.Q'", {"unknown parameter"}},
       {"bounds_unused_parameter", with(brief(), "/bounds", json{{"Fc", {0.0, 1.0}}}), true,
@@ -332,7 +343,9 @@ TEST_P(BadModelFile, RefusedWithFileKeyAndProblem) {
     const std::string msg = e.what();
     EXPECT_EQ(e.source(), kSource);
     EXPECT_EQ(msg.rfind(kSource, 0), 0u) << msg;
-    if (!c.where.empty()) EXPECT_NE(e.location().find(c.where), std::string::npos) << msg;
+    if (!c.where.empty()) {
+      EXPECT_NE(e.location().find(c.where), std::string::npos) << msg;
+    }
     for (const auto& p : c.problem) EXPECT_NE(msg.find(p), std::string::npos) << p << " | " << msg;
     EXPECT_FALSE(e.problem().empty()) << msg;
   } catch (const std::exception& e) {
@@ -506,12 +519,16 @@ TEST(GoodModelFile, RoundTripIsExact) {
     EXPECT_EQ(g.controller->type, type);
     EXPECT_EQ(g.controller->Ts, f.controller->Ts);
     EXPECT_EQ(g.controller->kp, f.controller->kp);
-    if (type != ControllerType::cascade_p_pd) EXPECT_EQ(g.controller->ki, f.controller->ki);
+    if (type != ControllerType::cascade_p_pd) {
+      EXPECT_EQ(g.controller->ki, f.controller->ki);
+    }
     if (type == ControllerType::position_p_velocity_pi) {
       EXPECT_EQ(g.controller->kpos, f.controller->kpos);
       EXPECT_EQ(g.controller->w_max, f.controller->w_max);
     }
-    if (type == ControllerType::cascade_p_pd) EXPECT_EQ(g.controller->kv, f.controller->kv);
+    if (type == ControllerType::cascade_p_pd) {
+      EXPECT_EQ(g.controller->kv, f.controller->kv);
+    }
     EXPECT_EQ(g.controller->u_max, f.controller->u_max);
     EXPECT_EQ(g.controller->sensor.resolution, f.controller->sensor.resolution);
     EXPECT_EQ(g.controller->sensor.velocity, f.controller->sensor.velocity);
