@@ -119,6 +119,7 @@ void render_figure(const std::filesystem::path& figure, const std::string& scrip
 void add_wrist_errormap(CLI::App& wrist);
 void add_wrist_workspace(CLI::App& wrist);
 void add_wrist_calibrate(CLI::App& wrist);
+void add_wrist_simulate(CLI::App& wrist);  // wrist_simulate_command.cpp (issue 5)
 
 
 namespace {
@@ -289,6 +290,7 @@ void add_wrist(CLI::App& app) {
   add_wrist_errormap(*wrist);
   add_wrist_workspace(*wrist);
   add_wrist_calibrate(*wrist);
+  add_wrist_simulate(*wrist);
 
 }
 
