@@ -19,7 +19,7 @@ namespace axisid::app {
 namespace {
 
 struct ValidateOptions {
-  std::string model, integrator = "exact", initial = "model", outputs = "sensor", report;
+  std::string model, integrator = "exact", initial = "model", outputs = "sensor", derived = "state", report;
   std::vector<std::string> logs, map;
   bool closed_loop = false, force = false, json = false, no_derived_velocity = false;
   long skip = 0;
@@ -120,6 +120,7 @@ int run_validate(const ValidateOptions& o) {
     vo.simulation.integrator = parse_integrator(o.integrator);
     vo.initial_state = ident::parse_initial_state_policy(o.initial);
     vo.outputs = ident::parse_model_outputs(o.outputs);
+    vo.derived_velocity_model = ident::parse_derived_velocity_model(o.derived);
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
@@ -203,8 +204,12 @@ void add_validate(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
   c->add_option("--outputs", o->outputs,
-                "Model signals compared with q and w: sensor (default: encoder q_m and velocity "
-                "estimate, or the same filter as the measurement) | state");
+                "Model signals compared with the logged q and w: sensor (default: encoder q_m "
+                "and velocity estimate w_m) | state (plant q and w)");
+  c->add_option("--derived-velocity-model", o->derived,
+                "Model velocity against a velocity derived from q: state (default, EMPS "
+                "benchmark: the simulated velocity) | filtered (the model's q through the same "
+                "filter)");
   c->add_option("--velocity-cutoff", o->velocity_cutoff,
                 "Cut-off (Hz) of the zero-phase Butterworth that derives w from q when the log "
                 "has no w (default 100, EMPS)");

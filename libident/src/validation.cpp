@@ -56,6 +56,22 @@ ModelOutputs parse_model_outputs(std::string_view s) {
   throw std::invalid_argument(fmt::format("unknown model outputs '{}' (valid: sensor, state)", s));
 }
 
+std::string_view to_string(DerivedVelocityModel v) noexcept {
+  switch (v) {
+    case DerivedVelocityModel::state: return "state";
+    case DerivedVelocityModel::filtered: return "filtered";
+  }
+  return "?";
+}
+
+DerivedVelocityModel parse_derived_velocity_model(std::string_view s) {
+  for (auto v : {DerivedVelocityModel::state, DerivedVelocityModel::filtered}) {
+    if (to_string(v) == s) return v;
+  }
+  throw std::invalid_argument(
+      fmt::format("unknown derived-velocity model '{}' (valid: state, filtered)", s));
+}
+
 bool ValidationOptions::is_valid(std::string* why) const {
   auto fail = [&](std::string m) {
     if (why != nullptr) *why = std::move(m);
@@ -236,15 +252,20 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
   if (w_meas) {
     Eigen::VectorXd w_sim;
     std::string from;
-    if (!sensor_out) {
-      w_sim = s.w;
-      from = "w";
-    } else if (w_derived) {
-      w_sim = emps_velocity(s.q_m, log.Ts(), o.velocity_cutoff_hz);
-      from = fmt::format("emps_velocity(q_m, {:g} Hz)", o.velocity_cutoff_hz);
-    } else {
+    if (w_derived) {
+      if (o.derived_velocity_model == DerivedVelocityModel::filtered) {
+        w_sim = emps_velocity(s.q_m, log.Ts(), o.velocity_cutoff_hz);
+        from = fmt::format("emps_velocity(q_m, {:g} Hz)", o.velocity_cutoff_hz);
+      } else {
+        w_sim = s.w;
+        from = "w";
+      }
+    } else if (sensor_out) {
       w_sim = s.w_m;
       from = "w_m";
+    } else {
+      w_sim = s.w;
+      from = "w";
     }
     add("w", *w_meas, w_from, std::move(w_sim), from,
         has_w ? unit_or(log, channel_names::velocity, mf.units.w)

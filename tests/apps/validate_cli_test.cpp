@@ -132,7 +132,8 @@ TEST_F(ValidateCli, AMissingReferenceExitsOneNamingTheChannel) {
 
 TEST_F(ValidateCli, BadOptionsExitTwo) {
   for (const char* extra : {"--initial-state first", "--integrator rk4", "--skip -3",
-                            "--no-such-option", "--outputs both", "--max-lag 0"}) {
+                            "--no-such-option", "--outputs both", "--max-lag 0",
+                            "--derived-velocity-model raw"}) {
     const auto r = run_axisid(args(extra));
     EXPECT_EQ(r.exit_code, 2) << extra << ": " << r.err;
     EXPECT_FALSE(r.err.empty()) << extra;
@@ -154,8 +155,8 @@ TEST_F(ValidateCli, ReportFolderHasTheHtmlPageAndFigures) {
   }
   EXPECT_GE(svg, 5);
   EXPECT_EQ(svg, png);
-  EXPECT_TRUE(fs::exists(rep / "1_velocity_steps_velocity.png"));
-  EXPECT_TRUE(fs::exists(rep / "1_velocity_steps_position.svg"));
+  EXPECT_TRUE(fs::exists(rep / "1_steps_velocity.png"));
+  EXPECT_TRUE(fs::exists(rep / "1_steps_position.svg"));
   EXPECT_EQ(nlohmann::json::parse(r.out)["report"], (rep / "index.html").string());
 
   // A second run keeps the page unless --force is given.

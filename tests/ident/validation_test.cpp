@@ -190,6 +190,7 @@ TEST(Validation, ALogWithoutVelocityGetsTheEmpsDerivedVelocityOnBothSides) {
   const Experiment log = emps_like_log(mf, false);
   ValidationOptions o;
   o.closed_loop = true;
+  o.derived_velocity_model = DerivedVelocityModel::filtered;
   const ValidationResult r = validate_model(mf, log, o);
   const auto* w = r.find("w");
   ASSERT_NE(w, nullptr);
@@ -198,15 +199,19 @@ TEST(Validation, ALogWithoutVelocityGetsTheEmpsDerivedVelocityOnBothSides) {
   EXPECT_EQ(w->metrics.unit, "m/s");
   const Eigen::VectorXd expected = emps_velocity(log.channel("q"), 1e-3, 100.0);
   EXPECT_LT((w->measured - expected).cwiseAbs().maxCoeff(), 1e-15);
-  EXPECT_NEAR(w->metrics.relerr_percent, 0.0, 1e-9);
+  EXPECT_NEAR(w->metrics.relerr_percent, 0.0, 1e-9) << "both sides filtered alike";
   EXPECT_FALSE(r.notes.empty());
 
-  // Plant state instead: the filtered measurement against the true velocity differs slightly.
-  o.outputs = ModelOutputs::state;
+  // Default (EMPS benchmark): the filtered measurement against the plant velocity, which
+  // differs by the filter's smoothing only.
+  o.derived_velocity_model = DerivedVelocityModel::state;
   const ValidationResult s = validate_model(mf, log, o);
   EXPECT_EQ(s.find("w")->simulated_from, "w");
+  EXPECT_LT((s.find("w")->simulated - s.simulation.w).norm(), 1e-300);
   EXPECT_GT(s.find("w")->metrics.relerr_percent, 1e-6);
   EXPECT_LT(s.find("w")->metrics.relerr_percent, 5.0);
+  EXPECT_EQ(parse_derived_velocity_model("filtered"), DerivedVelocityModel::filtered);
+  EXPECT_THROW(parse_derived_velocity_model("raw"), std::invalid_argument);
 
   // Switched off: no velocity is compared.
   o.derive_velocity = false;
@@ -350,9 +355,10 @@ TEST(ValidationEmps, IdimLsParametersReproduceTheCleanLoopCrossTestFigures) {
   o.closed_loop = true;
   o.skip = 50;
   o.initial_state = InitialStatePolicy::log;
-  o.outputs = ModelOutputs::state;
-  const ValidationResult r = validate_model(mf, log, o);
+  const ValidationResult r = validate_model(mf, log, o);  // default: EMPS conventions
   ASSERT_TRUE(r.disturbance);
+  EXPECT_EQ(r.find("w")->measured_from, "emps_velocity(q, 100 Hz)");
+  EXPECT_EQ(r.find("w")->simulated_from, "w");
   ASSERT_NE(r.find("q"), nullptr);
   ASSERT_NE(r.find("w"), nullptr);
   ASSERT_NE(r.find("u"), nullptr);

@@ -43,9 +43,8 @@ InitialStatePolicy parse_initial_state_policy(std::string_view s);
 /// Which model signals are compared with the logged q and w.
 enum class ModelOutputs {
   /// What the model's sensors report (default): the encoder position q_m (quantised by the
-  /// controller's SensorConfig, if any) and the velocity estimate w_m. When the log has no w and
-  /// the measured velocity is derived from q (EMPS convention), the model velocity is derived from
-  /// the model's q_m by the same filter, so both sides are processed alike.
+  /// controller's SensorConfig, if any) and the velocity estimate w_m (what synthetic logs
+  /// record as w).
   sensor,
   /// The plant states q and w themselves.
   state,
@@ -53,6 +52,19 @@ enum class ModelOutputs {
 std::string_view to_string(ModelOutputs o) noexcept;
 /// @throws std::invalid_argument listing "sensor, state".
 ModelOutputs parse_model_outputs(std::string_view s);
+
+/// The model velocity compared with a measured velocity derived from q (log without w).
+enum class DerivedVelocityModel {
+  /// The plant velocity w (default): the EMPS benchmark's convention (filtered measurement
+  /// against the simulated velocity); reproduces the README's clean-loop figures.
+  state,
+  /// The model's encoder position q_m through the same filter and differences as the
+  /// measurement: both sides processed alike (filter lag and attenuation cancel).
+  filtered,
+};
+std::string_view to_string(DerivedVelocityModel v) noexcept;
+/// @throws std::invalid_argument listing "state, filtered".
+DerivedVelocityModel parse_derived_velocity_model(std::string_view s);
 
 /// Options of validate_model(). Every field has a usable default (open loop, model initial state,
 /// nothing skipped, EMPS velocity convention when the log has no w, 25 lags, exact integrator).
@@ -72,8 +84,10 @@ struct ValidationOptions {
   /// Cut-off of that filter in Hz, 0 < cutoff < 0.5/Ts. Default 100 (EMPS at 1 kHz). A log whose
   /// Nyquist frequency is at or below the cut-off gets no derived velocity (a note says so).
   double velocity_cutoff_hz = 100.0;
-  /// Model signals compared with q and w. Default `sensor`.
+  /// Model signals compared with the logged q and w. Default `sensor`.
   ModelOutputs outputs = ModelOutputs::sensor;
+  /// Model velocity compared with a velocity derived from q. Default `state` (EMPS benchmark).
+  DerivedVelocityModel derived_velocity_model = DerivedVelocityModel::state;
   /// Residual whiteness and input-residual cross-correlation tests (max_lag = M, 99 % bound).
   CorrelationOptions correlation{};
   /// Integrator and its tolerances. Default: the exact (matrix exponential) path.
@@ -92,7 +106,7 @@ struct ChannelValidation {
   Eigen::VectorXd simulated;  ///< the model's signal, all N samples
   /// Where `measured` comes from: "log", or "emps_velocity(q, 100 Hz)" when derived.
   std::string measured_from;
-  /// Which model signal `simulated` is ("q_m", "w", "u", "emps_velocity(q_m, 100 Hz)", ...).
+  /// Which model signal `simulated` is ("q_m", "w_m", "w", "u", "emps_velocity(q_m, 100 Hz)").
   std::string simulated_from;
   /// Autocorrelation of the residual measured - simulated (samples skip..N-1), lags 0..M.
   /// Empty when it cannot be computed (zero residual or too few samples; see `note`).
