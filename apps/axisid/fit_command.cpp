@@ -122,13 +122,18 @@ int run_fit(FitCmd& o) {
   if (!o.report.empty()) write_fit_report(o.report, out, r, data, o.force);
 
   if (o.json) {
-    json params = json::object(), stds = json::object();
+    json params = json::object(), stds = json::object(), stat = json::object(),
+         num = json::object();
     for (const auto& p : r.parameters) {
       params[p.name] = p.value;
       stds[p.name] = p.std_error;
+      stat[p.name] = p.std_statistical;
+      num[p.name] = p.std_numerical;
     }
     print_json({{"parameters", params},
                 {"std", stds},
+                {"std_statistical", stat},
+                {"std_numerical", num},
                 {"cost", r.summary.final_cost},
                 {"seconds", r.summary.seconds},
                 {"evaluations", r.summary.evaluations},
@@ -137,10 +142,12 @@ int run_fit(FitCmd& o) {
                 {"out", o.out}});
   } else {
     fmt::print("{}", r.summary.full_report());
-    fmt::print("{:<8} {:>14} {:>12} {:>28}  {}\n", "param", "value", "std", "95 % interval", "unit");
+    fmt::print("{:<8} {:>14} {:>11} {:>11} {:>11} {:>28}  {}\n", "param", "value", "std",
+               "(statist.", "numeric.)", "95 % interval", "unit");
     for (const auto& p : r.parameters) {
-      fmt::print("{:<8} {:>14.7g} {:>12.4g} [{:>12.6g}, {:>12.6g}]  {}{}\n", p.name, p.value,
-                 p.std_error, p.ci_low, p.ci_high, p.unit, p.fixed ? " (fixed)" : "");
+      fmt::print("{:<8} {:>14.7g} {:>11.4g} {:>11.4g} {:>11.4g} [{:>12.6g}, {:>12.6g}]  {}{}\n",
+                 p.name, p.value, p.std_error, p.std_statistical, p.std_numerical, p.ci_low,
+                 p.ci_high, p.unit, p.fixed ? " (fixed)" : "");
     }
     fmt::print("model written to {}\n", o.out);
   }

@@ -70,6 +70,7 @@ std::string FitOptions::check() const {
   if (global_max_evaluations < 0) return "global_max_evaluations must be >= 0";
   if (local_max_evaluations < 1) return "local_max_evaluations must be >= 1";
   if (multistart < 1) return "multistart must be >= 1";
+  if (dispersion_starts < 0) return "dispersion_starts must be >= 0";
   if (!(xtol_rel > 0) || !(ftol_rel > 0)) return "xtol_rel and ftol_rel must be > 0";
   if (!(box_factor > 1)) return "box_factor must be > 1";
   for (double w : {weight_u, weight_i, weight_w, weight_q})
@@ -295,8 +296,11 @@ void report(const FitOptions& o, const std::string& msg) {
 }
 
 // Global then local (multi-start) minimisation of the configured problem; applies the best.
+// Ends of the local runs of a stage, in physical units, with their costs.
+using Ends = std::vector<std::pair<double, Eigen::VectorXd>>;
+
 StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions& o,
-                       bool global) {
+                       bool global, Ends* ends = nullptr, int extra_starts = 0) {
   const auto t0 = std::chrono::steady_clock::now();
   StageSummary st;
   st.name = name;
@@ -322,6 +326,16 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
     for (const auto& s : starts) distinct = distinct && (s - x).cwiseAbs().maxCoeff() > 0.05;
     if (distinct) starts.push_back(x);
   }
+  // Extra starts around the first one (deterministic offsets of 5 %, 10 %, ... of the box): the spread
+  // of their ends measures how precisely the optimiser can settle on this cost surface.
+  for (int k = 0; k < extra_starts; ++k) {
+    Eigen::VectorXd x = starts.front();
+    for (Eigen::Index j = 0; j < x.size(); ++j) {
+      const double sign = ((j + k) % 2 == 0) ? 1.0 : -1.0;
+      x(j) = std::clamp(x(j) + sign * 0.05 * (k + 1), 0.0, 1.0);
+    }
+    starts.push_back(x);
+  }
   detail::MinimizeResult best;
   best.f = std::numeric_limits<double>::infinity();
   for (std::size_t k = 0; k < starts.size(); ++k) {
@@ -331,6 +345,7 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
     report(o, fmt::format("{}: local start {}/{} ({}): cost {:.6g}, {} evaluations, {}", name,
                           k + 1, starts.size(), to_string(o.local), r.f, r.evaluations,
                           r.termination));
+    if (ends) ends->emplace_back(r.f, prob.to_phys(r.x));
     if (r.f < best.f) best = r;
   }
   prob.apply(prob.to_phys(best.x));
@@ -603,7 +618,9 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
     }
   }
   prob.configure(Stage::joint, all);
-  res.summary.stages.push_back(run_stage(prob, "joint", o, !prepared));
+  Ends ends;
+  res.summary.stages.push_back(
+      run_stage(prob, "joint", o, !prepared, &ends, o.dispersion_starts));
   const auto& last = res.summary.stages.back();
   res.summary.termination = last.termination;
   res.summary.iterations = last.evaluations;
@@ -680,7 +697,24 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
   }
   const Eigen::MatrixXd Ainv = svd.matrixV() * inv.asDiagonal() * svd.matrixV().transpose();
   const Eigen::MatrixXd cov = Ainv * B * Ainv;
-  Eigen::VectorXd sd = cov.diagonal().cwiseMax(0).cwiseSqrt();
+  Eigen::VectorXd sd_stat = cov.diagonal().cwiseMax(0).cwiseSqrt();
+  // Numerical part: spread of the local ends whose cost is within 1 % of the best.
+  Eigen::VectorXd sd_num = Eigen::VectorXd::Zero(np);
+  {
+    double fbest = std::numeric_limits<double>::infinity();
+    for (const auto& [f, x] : ends) fbest = std::min(fbest, f);
+    std::vector<Eigen::VectorXd> good;
+    for (const auto& [f, x] : ends)
+      if (f <= fbest * (1 + 1e-2) + 1e-300) good.push_back(x);
+    if (good.size() >= 2) {
+      Eigen::VectorXd mean = Eigen::VectorXd::Zero(np);
+      for (const auto& x : good) mean += x;
+      mean /= static_cast<double>(good.size());
+      for (const auto& x : good) sd_num += (x - mean).cwiseAbs2();
+      sd_num = (sd_num / static_cast<double>(good.size() - 1)).cwiseSqrt();
+    }
+  }
+  const Eigen::VectorXd sd = (sd_stat.cwiseAbs2() + sd_num.cwiseAbs2()).cwiseSqrt();
   res.correlation = Eigen::MatrixXd::Identity(np, np);
   for (Eigen::Index a = 0; a < np; ++a)
     for (Eigen::Index b = 0; b < np; ++b)
@@ -714,6 +748,8 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
         pe.lower = u.lo;
         pe.upper = u.hi;
         pe.std_error = sd(k);
+        pe.std_statistical = sd_stat(k);
+        pe.std_numerical = sd_num(k);
         const double span = 1e-6 * (u.hi - u.lo);
         pe.at_bound = pe.value <= u.lo + span || pe.value >= u.hi - span;
         if (pe.at_bound && !(p == Param::tau_z && u.lo == 0 && pe.value <= span)) {

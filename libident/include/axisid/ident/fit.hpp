@@ -56,6 +56,10 @@ struct FitOptions {
   int global_max_evaluations = 400;  ///< per stage, >= 0
   int local_max_evaluations = 1500;  ///< per start, >= 1
   int multistart = 3;                ///< local starts from the best distinct points, >= 1
+  /// Extra local starts of the joint stage, offset from its start, whose spread gives the
+  /// numerical part of the standard errors (the cost of a closed loop with a quantising encoder
+  /// is rough at small scales), >= 0.
+  int dispersion_starts = 2;
   double xtol_rel = 1e-7;            ///< local stopping tolerance on the (scaled) parameters, > 0
   double ftol_rel = 1e-10;           ///< local stopping tolerance on the cost, > 0
   /// Width of the global search box around the initial guess when the template gives no bounds
@@ -80,7 +84,10 @@ struct ParameterEstimate {
   double value = 0.0;
   double lower = 0.0, upper = 0.0;  ///< search bounds
   bool fixed = false;
-  double std_error = 0.0;           ///< from the Jacobian at the optimum (0 for fixed)
+  /// Standard error, sqrt(std_statistical^2 + std_numerical^2) (0 for fixed).
+  double std_error = 0.0;
+  double std_statistical = 0.0;  ///< sandwich covariance from the Jacobian at the optimum
+  double std_numerical = 0.0;    ///< spread of the joint stage's local ends
   double ci_low = 0.0, ci_high = 0.0;  ///< 95 % interval (value -+ 1.96 std, clipped to bounds)
   bool at_bound = false;            ///< the optimum lies on a bound
 };
