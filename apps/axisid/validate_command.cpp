@@ -93,8 +93,8 @@ std::string verdict(const std::optional<ident::CorrelationResult>& c) {
 }
 
 void print_table(const ident::ValidationResult& r, const std::string& path) {
-  fmt::print("{}: {} samples, {} ({}), criterion {}, initial state {} (q0 = {:g}, w0 = {:g}), "
-             "skip {}\n",
+  fmt::print("{}: {} samples, {}, model outputs {}, criterion {}, initial state {} (q0 = {:g}, "
+             "w0 = {:g}), skip {}\n",
              path, r.t.size(),
              r.closed_loop ? fmt::format("closed loop on {}{}", r.input_name,
                                          r.disturbance ? " + d" : "")

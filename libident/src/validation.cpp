@@ -484,37 +484,61 @@ fs::path write_validation_report(const fs::path& dir, const std::vector<Validati
                    tests);
 
     const Eigen::VectorXd& t = r.t;
+    // The whole run, then a zoom on the window around the largest residual (after the skipped
+    // samples), where a difference between the curves can be seen.
     auto series = [&](const ChannelValidation& c, const std::string& fig, const std::string& what,
-                      const std::string& caption, const std::string& model_title) {
-      const std::vector<Curve> curves{
-          envelope_curve("measured (" + c.measured_from + ")", t, c.measured, P),
-          envelope_curve(model_title, t, c.simulated, P)};
+                      const std::string& caption, const std::string& meas_title,
+                      const std::string& model_title) {
+      const std::string ylabel = with_unit(channel_label(c.metrics.channel), c.metrics.unit);
       page.add_figure(
-          plot_time_series(stem(fig), curves,
+          plot_time_series(stem(fig),
+                           {envelope_curve(meas_title, t, c.measured, P),
+                            envelope_curve(model_title, t, c.simulated, P)},
                            opts(fmt::format("{}: measured vs model ({})", what, tag), "time [s]",
-                                with_unit(channel_label(c.metrics.channel), c.metrics.unit))),
+                                ylabel)),
           caption);
+      const Eigen::Index n = t.size();
+      const Eigen::Index width = std::clamp<Eigen::Index>(n / 20, std::min<Eigen::Index>(n, 200),
+                                                          std::min<Eigen::Index>(n, 2000));
+      if (width >= n) return;
+      Eigen::Index peak = 0;
+      (c.measured.tail(n - r.skip) - c.simulated.tail(n - r.skip)).cwiseAbs().maxCoeff(&peak);
+      peak += r.skip;
+      const Eigen::Index lo = std::clamp<Eigen::Index>(peak - width / 2, 0, n - width);
+      page.add_figure(
+          plot_time_series(stem(fig + "_zoom"),
+                           {envelope_curve(meas_title, t.segment(lo, width),
+                                           c.measured.segment(lo, width), P),
+                            envelope_curve(model_title, t.segment(lo, width),
+                                           c.simulated.segment(lo, width), P)},
+                           opts(fmt::format("{}, zoom on the largest error at t = {:.4g} s ({})",
+                                            what, t(peak), tag),
+                                "time [s]", ylabel)),
+          fmt::format("{}: {:.4g} s around the largest error ({} {}).", what,
+                      static_cast<double>(width) * r.Ts, fmt_num(c.metrics.max_abs_error),
+                      c.metrics.unit));
     };
     if (const auto* c = r.find("w")) {
       series(*c, "velocity", "Velocity",
-             fmt::format("Velocity, measured vs model (cf. the paper's Fig. 11): fit {:.2f} %, "
-                         "relerr {:.4g} %.",
-                         c->metrics.fit_percent, c->metrics.relerr_percent),
-             "model (" + c->simulated_from + ")");
+             fmt::format("Velocity, measured ({}) vs model ({}), cf. the paper's Fig. 11: fit "
+                         "{:.2f} %, relerr {:.4g} %.",
+                         c->measured_from, c->simulated_from, c->metrics.fit_percent,
+                         c->metrics.relerr_percent),
+             c->measured_from == "log" ? "measured w" : "measured (w from q)", "model w");
     }
     if (const auto* c = r.find("q")) {
       series(*c, "position", "Position",
-             fmt::format("Position, measured vs model (cf. the paper's Fig. 12): fit {:.2f} %, "
-                         "relerr {:.4g} %.",
-                         c->metrics.fit_percent, c->metrics.relerr_percent),
-             "model (" + c->simulated_from + ")");
+             fmt::format("Position, measured vs model ({}), cf. the paper's Fig. 12: fit {:.2f} "
+                         "%, relerr {:.4g} %.",
+                         c->simulated_from, c->metrics.fit_percent, c->metrics.relerr_percent),
+             "measured q", "model q");
     }
     if (const auto* c = r.find("u")) {
       series(*c, "command", "Command u",
-             fmt::format("Controller output: logged u vs the model's controller in the loop: fit "
-                         "{:.2f} %, relerr {:.4g} %.",
-                         c->metrics.fit_percent, c->metrics.relerr_percent),
-             "simulated (" + c->simulated_from + ")");
+             fmt::format("Controller output: logged u vs the model's controller in the loop ({}): "
+                         "fit {:.2f} %, relerr {:.4g} %.",
+                         c->simulated_from, c->metrics.fit_percent, c->metrics.relerr_percent),
+             "logged u", r.disturbance ? "model loop u (+ d)" : "model loop u");
     }
     const ChannelValidation* ci = r.find("i");
     if (ci != nullptr && r.input_name == "u" && r.Ts <= 2e-4) {
