@@ -12,5 +12,7 @@ if(AXISID_BUILD_BENCH)
   add_executable(axisid-bench ${AXISID_BENCH_SOURCES})
   target_link_libraries(axisid-bench PRIVATE axisid::ident axisid::axis axisid_warnings
                         benchmark::benchmark benchmark::benchmark_main)
+  target_compile_definitions(axisid-bench PRIVATE AXISID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             AXISID_SHARED_DIR="${AXISID_SHARED_DIR}")
   set_target_properties(axisid-bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endif()

@@ -150,11 +150,11 @@ std::optional<FrictionGuess> guess_friction(const std::vector<Eigen::VectorXd>& 
     g.Fv_neg = th(2);
     g.Fc_pos = th(3);
     g.Fc_neg = th(4);
-    g.offset = -th(5);
+    g.offset = th(5);
   } else {
     g.Fv_pos = g.Fv_neg = th(1);
     g.Fc_pos = g.Fc_neg = th(2);
-    g.offset = -th(3);  // the plant sees force - offset
+    g.offset = th(3);  // force = M a + Fv w + Fc sign(w) + offset
   }
   if (!(g.M > 0)) return std::nullopt;
   g.Fv_pos = std::max(g.Fv_pos, 0.0);

@@ -20,7 +20,7 @@ axis::ModelFile paper_axis() {
 
 // A template with the structure and controller of the paper's axis and no parameter values.
 axis::ModelFile empty_template() {
-  return axis::load_model_file(axisid::testing::source_dir() / "datasets/models/paper_template.json",
+  return axis::load_model_file(axisid::testing::source_dir() / "datasets/templates/theta4.json",
                                /*partial=*/true);
 }
 
