@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <numbers>
 #include <random>
 
 #include "axisid/axis/errors.hpp"
@@ -73,7 +74,7 @@ Experiment emps_like_log(const ModelFile& mf, bool with_w) {
   Eigen::VectorXd t(n), q_ref(n), d(n);
   for (Eigen::Index k = 0; k < n; ++k) {
     t(k) = 1e-3 * static_cast<double>(k);
-    q_ref(k) = 0.05 * (1.0 - std::cos(2.0 * M_PI * 0.5 * t(k)));
+    q_ref(k) = 0.05 * (1.0 - std::cos(2.0 * std::numbers::pi * 0.5 * t(k)));
     d(k) = ((k / 250) % 2 == 1) ? 2.0 : 0.0;
   }
   const auto r = axis::simulate_closed_loop(mf.model, *mf.controller, t, q_ref, d);
