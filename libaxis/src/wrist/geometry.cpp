@@ -88,6 +88,8 @@ WristGeometry parse_geometry(std::string_view json_text, const std::string& sour
     j = nlohmann::json::parse(json_text);
   } catch (const nlohmann::json::parse_error& e) {
     throw InputError(source, "byte " + std::to_string(e.byte), "not valid JSON");
+  } catch (const nlohmann::json::out_of_range&) {  // a number beyond a double, e.g. 1e400
+    throw InputError(source, "", "a number is out of range (must be a finite number)");
   }
   if (!j.is_object()) throw InputError(source, "", "a geometry file must be a JSON object");
   WristDimensions d;
