@@ -233,6 +233,61 @@ TEST(Integrators, CvodeOdeintAndExactAgreeOnAFiveSecondClosedLoopRun) {
   EXPECT_EQ(ex.n_events, cv.n_events);
 }
 
+// The fused closed loop of the exact path gives what stepping an AxisSimulator gives.
+TEST(Integrators, FusedExactClosedLoopEqualsSteppingTheSimulator) {
+  const int n = 3001;
+  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 3.0);
+  Eigen::VectorXd w_ref(n);
+  for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
+                                       (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
+  ControllerConfig c = paper_velocity_pi();
+  c.sensor.resolution = 2 * std::numbers::pi / 200000;
+  SimulationOptions o;
+  o.integrator = IntegratorKind::exact;
+  o.record_events = true;
+  const auto fused = simulate_closed_loop(AxisModel::paper(), c, t, w_ref, Eigen::VectorXd(), o);
+  AxisSimulator sim(AxisModel::paper(), o);
+  Controller ctl(c);
+  ctl.reset(c.sensor.quantize(sim.position()));
+  for (int k = 0; k < n; ++k) {
+    const double qm = c.sensor.quantize(sim.position());
+    const double u = ctl.step(w_ref(k), qm);
+    sim.set_input(u);
+    ASSERT_EQ(fused.u(k), u) << "sample " << k;
+    ASSERT_EQ(fused.i(k), sim.current()) << "sample " << k;
+    ASSERT_EQ(fused.w(k), sim.velocity()) << "sample " << k;
+    ASSERT_EQ(fused.q(k), sim.position()) << "sample " << k;
+    if (k + 1 < n) sim.advance(c.Ts);
+  }
+  EXPECT_GT(fused.n_events, 40);
+  EXPECT_EQ(fused.n_events, sim.events());
+  ASSERT_EQ(fused.events.size(), sim.event_log().size());
+  for (std::size_t j = 0; j < fused.events.size(); ++j) {
+    EXPECT_EQ(fused.events[j].t, sim.event_log()[j].t);
+    EXPECT_EQ(fused.events[j].kind, sim.event_log()[j].kind);
+  }
+}
+
+// CVODE at the default tolerances (what callers get) meets the agreement the tests demand.
+TEST(Integrators, CvodeAtDefaultTolerancesAgreesWithExact) {
+  const int n = 5001;
+  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 5.0);
+  Eigen::VectorXd w_ref(n);
+  for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
+                                       (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
+  SimulationOptions o;
+  o.integrator = IntegratorKind::cvode;
+  const auto cv = simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
+                                       Eigen::VectorXd(), o);
+  o.integrator = IntegratorKind::exact;
+  const auto ex = simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
+                                       Eigen::VectorXd(), o);
+  EXPECT_LT(rel_diff(cv.w, ex.w), 1e-5);
+  EXPECT_LT(rel_diff(cv.q, ex.q), 1e-5);
+  EXPECT_LT(rel_diff(cv.i, ex.i), 1e-5);
+  EXPECT_EQ(cv.n_events, ex.n_events);
+}
+
 TEST(Simulator, ABadModelIsRefusedNamingTheParameter) {
   AxisModel m = AxisModel::paper();
   m.set(Param::xi, -0.1);

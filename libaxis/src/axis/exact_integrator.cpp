@@ -4,6 +4,7 @@
 // then located on the Taylor polynomial of the exact solution.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "integrator.hpp"
 
@@ -19,6 +20,135 @@ void handle_event(const HybridPlant& plant, Vec& z, Mode& m, const Guard& g, dou
   if (events) *n_events += static_cast<long>(events->size()) - before;
 }
 
+// The event test of one guard over a step of length h, from its value g, slope s and curvature
+// c at both ends: an event when the guard is negative at the end, or when it has an interior
+// minimum (decreasing at the start, increasing at the end) that the curvature could bring below
+// zero. The curvature bound is 4 max(|c0|, |c1|); the largest dip below the chord of a function
+// with |g''| <= C is C h^2 / 8. Over a step with ||M h|| <= 2.5 the curvature of a guard (a
+// combination of the mode's exponentials) varies smoothly. Not covered: a guard with more than
+// one interior extremum in the step (slope pattern -,+,- or +,-,+) dipping below zero and back.
+inline bool guard_suspect_inline(double g0, double s0, double c0, double g1, double s1, double c1,
+                                 double h) {
+  if (g1 < 0) return true;
+  if (s0 >= 0 || s1 <= 0) return false;
+  const double bend = 4.0 * std::max(std::abs(c0), std::abs(c1)) * h * h / 8.0;
+  return std::min(g0, g1) - bend < 0;
+}
+
+bool guard_suspect(double g0, double s0, double c0, double g1, double s1, double c1, double h) {
+  return guard_suspect_inline(g0, s0, c0, g1, s1, c1, h);
+}
+
+ExactFastStep::ExactFastStep(const HybridPlant& plant) : plant_(plant) {}
+
+const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
+  auto& slot = cache_[m.key()];
+  if (slot && slot->dt == dt) [[likely]] return slot->ok ? slot.get() : nullptr;
+  if (!slot) slot = std::make_unique<Fast>();
+  Fast& f = *slot;
+  f.dt = dt;
+  const ModeData& d = plant_.data(m);
+  f.ok = d.norm * dt <= 2.5 && d.guards.size() <= static_cast<std::size_t>(kMaxGuards);
+  if (!f.ok) return nullptr;
+  const Mat& phi = plant_.phi(m, dt);
+  if (d.phi_dt != dt) {
+    f.ok = false;
+    return nullptr;
+  }
+  std::memset(f.phi, 0, sizeof f.phi);
+  std::memset(f.g, 0, sizeof f.g);
+  f.ncol_phi = f.ncol_g = 0;
+  f.ng = static_cast<int>(d.guards.size());
+  for (int c = 0; c < kAug; ++c) {
+    bool nz = false;
+    for (int r = 0; r < 5; ++r) {
+      f.phi[c][r] = phi(r, c);
+      nz = nz || phi(r, c) != 0;
+    }
+    if (nz) f.col_phi[f.ncol_phi++] = c;
+    nz = false;
+    for (int j = 0; j < f.ng; ++j) {
+      const Guard& g = d.guards[j];
+      f.g[c][j] = g.row(c);
+      f.g[c][kMaxGuards + j] = g.row_d(c);
+      f.g[c][2 * kMaxGuards + j] = g.row_dd(c);
+      nz = nz || g.row(c) != 0 || g.row_d(c) != 0 || g.row_dd(c) != 0;
+    }
+    if (nz) f.col_g[f.ncol_g++] = c;
+    f.row_i[c] = d.row_i(c);
+  }
+  return &f;
+}
+
+template <bool kCheckStart>
+int ExactFastStep::run(Vec& z, const Fast& f, double dt, double* i0) {
+  // Rows of f.g: values of the guards in [0, kMaxGuards), slopes in [kMaxGuards, 2 kMaxGuards),
+  // curvatures after; the curvatures are only needed for a guard with an interior minimum.
+  constexpr int kVS = 2 * kMaxGuards;
+  const double* x = z.data();
+  alignas(64) double a0[kVS] = {}, a1[kVS] = {};
+  for (int k = 0; k < f.ncol_g; ++k) {
+    const int c = f.col_g[k];
+    const double xc = x[c];
+    for (int r = 0; r < kVS; ++r) a0[r] += f.g[c][r] * xc;
+  }
+  if constexpr (kCheckStart) {
+    for (int j = 0; j < f.ng; ++j)
+      if (a0[j] < 0) return 1;
+    double i = 0;
+    for (int c = 0; c < kAug; ++c) i += f.row_i[c] * x[c];
+    *i0 = i;
+  }
+  alignas(64) double x1[kAug];
+  {
+    double v[6] = {};
+    for (int k = 0; k < f.ncol_phi; ++k) {
+      const int c = f.col_phi[k];
+      const double xc = x[c];
+      for (int r = 0; r < 6; ++r) v[r] += f.phi[c][r] * xc;
+    }
+    for (int r = 0; r < 5; ++r) x1[r] = v[r];
+  }
+  x1[U] = x[U] + x[S] * dt;  // rows U, S and the constant of exp(M dt) are trivial
+  x1[S] = x[S];
+  x1[ONE] = 1.0;
+  for (int k = 0; k < f.ncol_g; ++k) {
+    const int c = f.col_g[k];
+    const double xc = x1[c];
+    for (int r = 0; r < kVS; ++r) a1[r] += f.g[c][r] * xc;
+  }
+  for (int j = 0; j < f.ng; ++j) {
+    const double s0 = a0[kMaxGuards + j], s1 = a1[kMaxGuards + j];
+    if (a1[j] < 0) return 2;
+    if (s0 >= 0 || s1 <= 0) continue;
+    double c0 = 0, c1 = 0;
+    for (int k = 0; k < f.ncol_g; ++k) {
+      const int c = f.col_g[k];
+      c0 += f.g[c][kVS + j] * x[c];
+      c1 += f.g[c][kVS + j] * x1[c];
+    }
+    if (guard_suspect_inline(a0[j], s0, c0, a1[j], s1, c1, dt)) return 2;
+  }
+  for (int k = 0; k < kAug; ++k) z(k) = x1[k];
+  return 0;
+}
+
+bool ExactFastStep::step(Vec& z, const Mode& m, double dt) {
+  const Fast* f = fast(m, dt);
+  return f && run<false>(z, *f, dt, nullptr) == 0;
+}
+
+int ExactFastStep::sample(Vec& z, const Mode& m, double dt, double* i0) {
+  const Fast* f = fast(m, dt);
+  if (!f) {
+    for (const Guard& g : plant_.data(m).guards)
+      if (g.row.dot(z) < 0) return 1;
+    *i0 = plant_.current(z, m);
+    return 2;
+  }
+  return run<true>(z, *f, dt, i0);
+}
+
 namespace {
 
 constexpr int kTaylorTerms = 22;
@@ -26,10 +156,11 @@ constexpr int kSamplesPerPiece = 8;
 
 class ExactIntegrator final : public Integrator {
  public:
-  explicit ExactIntegrator(const HybridPlant& plant) : plant_(plant) {}
+  explicit ExactIntegrator(const HybridPlant& plant) : plant_(plant), fast_(plant) {}
 
   void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
                  std::vector<SwitchEvent>* events) override {
+    if (fast_.step(z, m, dt)) return;
     // Events are detected from the ends of a step: keep each step short against the fastest
     // dynamics (||M|| dt <= 2.5, i.e. well under half an oscillation of the current loop).
     const double norm = plant_.data(m).norm;
@@ -102,23 +233,11 @@ class ExactIntegrator final : public Integrator {
     return propagate_taylor(d.M, z, dt);
   }
 
-  // True when a guard may have crossed zero within the step: negative at the end, or with an
-  // interior minimum (decreasing at the start, increasing at the end) that the curvature
-  // could bring below zero. The curvature bound uses g'' at both ends with a safety factor;
-  // over a step ||M dt|| <= 2.5 the second derivative of an affine guard varies smoothly.
   static bool suspect_event(const ModeData& d, const Vec& z0, const Vec& z1, double dt) {
     for (const Guard& g : d.guards) {
-      const double g1 = g.row.dot(z1);
-      if (g1 < 0) return true;
-      const double s0 = g.row_d.dot(z0);
-      if (s0 >= 0) continue;
-      const double s1 = g.row_d.dot(z1);
-      if (s1 > 0) {
-        const double g0 = g.row.dot(z0);
-        const double curv = std::max(std::abs(g.row_dd.dot(z0)), std::abs(g.row_dd.dot(z1)));
-        // Largest dip below the chord of a function with |g''| <= curv: curv dt^2 / 8.
-        if (std::min(g0, g1) - 4.0 * curv * dt * dt / 8.0 < 0) return true;
-      }
+      if (guard_suspect(g.row.dot(z0), g.row_d.dot(z0), g.row_dd.dot(z0), g.row.dot(z1),
+                        g.row_d.dot(z1), g.row_dd.dot(z1), dt))
+        return true;
     }
     return false;
   }
@@ -209,6 +328,7 @@ class ExactIntegrator final : public Integrator {
   }
 
   const HybridPlant& plant_;
+  ExactFastStep fast_;
 };
 
 }  // namespace

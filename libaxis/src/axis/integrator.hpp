@@ -2,6 +2,7 @@
 // input, locating every switching event. Private to libaxis.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <vector>
 
@@ -19,6 +20,45 @@ class Integrator {
   virtual void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
                          std::vector<SwitchEvent>* events) = 0;
 };
+
+// The exact path's fast sample step: one product with the cached exp(M dt) of the mode (only
+// its five non-trivial rows) and the event test of every guard, from plain per-mode arrays.
+// step() returns false, leaving z untouched, when the step needs the general path: a guard
+// may cross zero, the step is long against the mode's dynamics, or dt is not the cached one.
+class ExactFastStep {
+ public:
+  explicit ExactFastStep(const HybridPlant& plant);
+  // One step of dt from a consistent state. Returns false, leaving z untouched, when the step
+  // needs the general path.
+  bool step(Vec& z, const Mode& m, double dt);
+  // A closed-loop sample after the held input was set (and restart_fixup applied):
+  // 0 = done (z advanced, *i0 the current at the start); 1 = a guard is negative at the start
+  // (nothing done: restore consistency first); 2 = consistent (*i0 valid) but the step needs
+  // the general path (z untouched).
+  int sample(Vec& z, const Mode& m, double dt, double* i0);
+
+ private:
+  static constexpr int kMaxGuards = 4;
+  static constexpr int kRows = 3 * kMaxGuards;
+  struct Fast {
+    double dt = -1;
+    bool ok = false;
+    int ng = 0;
+    int ncol_phi = 0, ncol_g = 0;
+    std::array<int, kAug> col_phi{}, col_g{};    // columns with a non-zero entry
+    alignas(64) double phi[kAug][6];             // column-major, rows X1..Q (+ padding)
+    alignas(64) double g[kAug][kRows];  // column-major: guard values, slopes, curvatures
+    double row_i[kAug];
+  };
+  const Fast* fast(const Mode& m, double dt);
+  template <bool kCheckStart>
+  int run(Vec& z, const Fast& f, double dt, double* i0);
+  const HybridPlant& plant_;
+  std::array<std::unique_ptr<Fast>, kModeKeys> cache_;
+};
+
+// Event test of one guard over a step h from g, g', g'' at both ends (see exact_integrator.cpp).
+bool guard_suspect(double g0, double s0, double c0, double g1, double s1, double c1, double h);
 
 std::unique_ptr<Integrator> make_exact_integrator(const HybridPlant& plant,
                                                   const SimulationOptions& opt);

@@ -137,6 +137,84 @@ void resize(SimulationResult& r, Eigen::Index n) {
   for (auto* v : {&r.t, &r.u, &r.i, &r.w, &r.q, &r.q_m, &r.w_m}) v->resize(n);
 }
 
+// The closed loop on the exact path, fused: per sample the controller, the input update, the
+// consistency check and the step share the guard values of the fast stepper; any sample that
+// needs more (a negative guard after the input jump, a possible event within the step) takes
+// the same general route as AxisSimulator::set_input / advance. Same results as stepping an
+// AxisSimulator, without its per-sample bookkeeping.
+SimulationResult closed_loop_exact(const AxisModel& model, const ControllerConfig& cfg,
+                                   const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
+                                   const Eigen::VectorXd& disturbance,
+                                   const SimulationOptions& opt, const InitialState& x0) {
+  using namespace detail;
+  if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
+  const HybridPlant plant(model);
+  auto general = make_exact_integrator(plant, opt);
+  ExactFastStep fast(plant);
+  std::vector<SwitchEvent> log;
+  std::vector<SwitchEvent>* ev = opt.record_events ? &log : nullptr;
+  long n_events = 0;
+  Vec z = Vec::Zero();
+  z(ONE) = 1.0;
+  z(Q) = x0.q;
+  z(W) = x0.w;
+  Mode mode = plant.initial_mode(z);
+  plant.make_consistent(z, mode, 0.0, ev);
+
+  Controller ctl(cfg);
+  ctl.reset(cfg.sensor.quantize(z(Q)));
+  SimulationResult r;
+  const Eigen::Index n = t.size();
+  resize(r, n);
+  const double Ts = cfg.Ts;
+  const bool has_d = disturbance.size() != 0;
+  double time = 0.0;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const double qm = cfg.sensor.quantize(z(Q));
+    double u = ctl.step(reference(k), qm);
+    if (has_d) u += disturbance(k);
+    if (!std::isfinite(u)) {
+      throw NumericalError(fmt::format("input is not finite at t = {} s (u = {})", time, u));
+    }
+    z(U) = u;
+    z(S) = 0.0;
+    plant.restart_fixup(z, mode);
+    const bool last = k + 1 == n;
+    double i0 = 0;
+    double w0 = z(W), q0 = z(Q);  // the sample's state (a fast sample advances z at once)
+    int state = last ? 1 : fast.sample(z, mode, Ts, &i0);
+    if (state == 1) {
+      const auto before = log.size();
+      plant.make_consistent(z, mode, time, ev);
+      n_events += static_cast<long>(log.size() - before);
+      i0 = plant.current(z, mode);
+      w0 = z(W);
+      q0 = z(Q);
+      state = last ? 0 : 2;
+    }
+    r.t(k) = t(k);
+    r.u(k) = u;
+    r.i(k) = i0;
+    r.w(k) = w0;
+    r.q(k) = q0;
+    r.q_m(k) = qm;
+    r.w_m(k) = ctl.measured_velocity();
+    if (last) break;
+    if (state == 2) general->integrate(z, mode, time, Ts, &n_events, ev);
+    time += Ts;
+    if (!(std::abs(z(W)) < opt.blowup) || !(std::abs(plant.current(z, mode)) < opt.blowup) ||
+        !std::isfinite(z(Q))) {
+      throw NumericalError(fmt::format(
+          "simulation diverged at t = {} s (|w| = {}, |i| = {}; limit {}); integrator {}", time,
+          std::abs(z(W)), std::abs(plant.current(z, mode)), opt.blowup,
+          to_string(opt.integrator)));
+    }
+  }
+  r.n_events = n_events;
+  r.events = std::move(log);
+  return r;
+}
+
 }  // namespace
 
 SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorXd& t,
@@ -189,6 +267,9 @@ SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerCo
   if (disturbance.size() != 0 && disturbance.size() != t.size()) {
     throw std::invalid_argument(fmt::format("disturbance has {} samples but t has {}",
                                             disturbance.size(), t.size()));
+  }
+  if (opt.integrator == IntegratorKind::exact) {
+    return closed_loop_exact(model, cfg, t, reference, disturbance, opt, x0);
   }
   AxisSimulator sim(model, opt, x0);
   Controller ctl(cfg);
