@@ -102,9 +102,12 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
   nlohmann::json servo = nlohmann::json::object();
   for (int k = 0; k < 3; ++k) {
     range[kJoint[k]] = {m.joint_min[k] / kDeg, m.joint_max[k] / kDeg};
-    const auto& c = r.joint_loops[k];
-    servo[kJoint[k]] = {{"kpos", c.kpos}, {"kp", c.kp}, {"ki", c.ki}, {"u_max", c.u_max},
-                        {"w_max", c.w_max}, {"Ts", c.Ts}};
+    const auto& c = r.servos[k].loop;
+    const auto& comp = r.servos[k].compensation;
+    servo[kJoint[k]] = {{"kpos", c.kpos}, {"kp", c.kp}, {"ki", c.ki}, {"u_max_pi", c.u_max},
+                        {"command_limit", r.servos[k].command_limit}, {"w_max", c.w_max},
+                        {"Ts", c.Ts}, {"play_half", comp.play_half},
+                        {"dead_pos", comp.dead_pos}, {"dead_neg", comp.dead_neg}};
   }
   return {
       {"scenario", sc.name},

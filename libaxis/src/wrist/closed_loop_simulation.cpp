@@ -164,9 +164,10 @@ double current_peak_gain(const axis::AxisModel& m) {
   return std::abs(K) * integral * 1.001;
 }
 
-axis::ControllerConfig design_joint_loop(const axis::ModelFile& file, const ServoTuning& tuning,
-                                         double speed_limit, double speed_margin,
-                                         double current_limit, double Ts) {
+JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTuning& tuning,
+                                     double speed_limit, double speed_margin,
+                                     double current_limit, double jump_factor,
+                                     const JointRange& limits, double Ts) {
   const axis::AxisModel& m = file.model;
   const double K = m[axis::Param::K];
   double M = 0, Fv = 0;
@@ -204,17 +205,63 @@ axis::ControllerConfig design_joint_loop(const axis::ModelFile& file, const Serv
   }
   c.kpos = tuning.position_gain;
   c.w_max = speed_margin * speed_limit;
-  c.u_max = current_limit / current_peak_gain(m);
-  if (file.controller && std::isfinite(file.controller->u_max)) {
-    c.u_max = std::min(c.u_max, file.controller->u_max);
-  }
   if (file.controller) {
     c.sensor = file.controller->sensor;
   } else {
     c.sensor.resolution = 2 * kPi / 200000.0;
   }
+
+  JointServoOptions so;
+  // Compensation of the identified static nonlinearity (a fraction of it).
+  NonlinearityCompensation& comp = so.compensation;
+  comp.gain = K;
+  comp.smoothing = tuning.compensation_smoothing;
+  const double f = tuning.compensation;
+  using axis::Nonlinearity;
+  using axis::Param;
+  switch (m.structure().nonlinearity) {
+    case Nonlinearity::none: break;
+    case Nonlinearity::deadzone_hysteresis:
+      comp.play_half = f * 0.5 * m[Param::h];
+      comp.dead_pos = comp.dead_neg = f * 0.5 * m[Param::d];
+      break;
+    case Nonlinearity::deadzone_hysteresis_asymmetric:
+      comp.play_half = f * 0.5 * m[Param::h];
+      comp.dead_pos = f * m[Param::d_pos];
+      comp.dead_neg = f * m[Param::d_neg];
+      break;
+    case Nonlinearity::coulomb_viscous:
+      comp.dead_pos = comp.dead_neg = f * m[Param::Fc];
+      comp.offset = f * m[Param::offset];
+      break;
+    case Nonlinearity::coulomb_viscous_asymmetric:
+      comp.dead_pos = f * m[Param::Fc_pos];
+      comp.dead_neg = f * m[Param::Fc_neg];
+      comp.offset = f * m[Param::offset];
+      break;
+  }
+  // |i| <= current_limit for every command within command_limit (current_peak_gain); the PI
+  // keeps what the compensation leaves.
+  so.command_limit = current_limit / current_peak_gain(m);
+  if (file.controller && std::isfinite(file.controller->u_max)) {
+    so.command_limit = std::min(so.command_limit, file.controller->u_max);
+  }
+  const double reserve =
+      (comp.play_half + std::max(comp.dead_pos, comp.dead_neg) + std::abs(comp.offset)) / K;
+  c.u_max = so.command_limit - reserve;
+  if (!(c.u_max > 0.05 * so.command_limit)) {
+    throw std::invalid_argument(fmt::format(
+        "joint servo design: the current limit {} leaves a command of {:.4g} after the {:.4g} "
+        "the play and dead-zone compensation needs; raise the current limit", current_limit,
+        so.command_limit, reserve));
+  }
   if (auto msg = c.check(); !msg.empty()) throw std::invalid_argument("joint servo: " + msg);
-  return c;
+  so.loop = c;
+  so.limits = limits;
+  so.max_setpoint_speed = speed_margin * speed_limit;
+  so.jump_threshold = std::max(jump_factor * speed_limit * Ts, 4.0 * c.sensor.resolution);
+  so.velocity_feedforward = tuning.velocity_feedforward;
+  return so;
 }
 
 ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
@@ -263,21 +310,17 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   sims.reserve(3);
   servos.reserve(3);
   for (int j = 0; j < 3; ++j) {
-    res.joint_loops[j] = design_joint_loop(axes[j], sc.servo, sc.limits.speed[j],
-                                           sc.limits.speed_margin, sc.limits.current[j], Ts);
+    res.servos[j] = design_joint_servo(axes[j], sc.servo, sc.limits.speed[j],
+                                       sc.limits.speed_margin, sc.limits.current[j],
+                                       sc.limits.encoder_jump_factor, range_of(safe.limits(), j),
+                                       Ts);
     sims.emplace_back(axes[j].model, simopt, axis::InitialState{joint_of(q0, j), 0.0});
-    JointServoOptions so;
-    so.loop = res.joint_loops[j];
-    so.limits = range_of(safe.limits(), j);
-    so.max_setpoint_speed = sc.limits.speed_margin * sc.limits.speed[j];
-    so.jump_threshold = std::max(sc.limits.encoder_jump_factor * sc.limits.speed[j] * Ts,
-                                 4.0 * so.loop.sensor.resolution);
-    so.velocity_feedforward = sc.servo.velocity_feedforward;
+    const JointServoOptions& so = res.servos[j];
     servos.emplace_back(so);
   }
 
   auto encoder = [&](int j, double t) {
-    double q = res.joint_loops[j].sensor.quantize(sims[j].position());
+    double q = res.servos[j].loop.sensor.quantize(sims[j].position());
     for (const EncoderFault& f : sc.faults) {
       if (f.joint == j && t >= f.time) q += f.offset;
     }

@@ -266,6 +266,14 @@ std::string JointServoOptions::check() const {
     return "max_setpoint_speed must be > 0";
   }
   if (!(jump_threshold > 0)) return "jump_threshold must be > 0";
+  const auto& c = compensation;
+  if (!(c.gain > 0) || !(c.play_half >= 0) || !(c.dead_pos >= 0) || !(c.dead_neg >= 0) ||
+      !std::isfinite(c.offset) || !(c.smoothing > 0)) {
+    return "compensation needs gain > 0, play_half, dead_pos, dead_neg >= 0, smoothing > 0";
+  }
+  if (!(command_limit >= loop.u_max) || !std::isfinite(command_limit)) {
+    return "command_limit must be finite and >= loop.u_max";
+  }
   return {};
 }
 
@@ -285,6 +293,9 @@ void JointServo::reset(double q_m) {
   slope_ = 0.0;
   stopped_ = jumped_ = rate_limited_ = clamped_ = false;
   jump_size_ = 0.0;
+  play_state_ = 0.0;
+  current_cmd_ = 0.0;
+  direction_ = 0;
 }
 
 void JointServo::set_target(double q_target, double period) {
@@ -315,10 +326,39 @@ double JointServo::step(double q_m) {
   const double ff = opt_.velocity_feedforward ? slope_now : 0.0;
   // position_p_velocity_pi: w_ref = clamp(kpos (q_ref - q_m), w_max); the feedforward enters as
   // an offset of the position reference, ff / kpos, so that w_ref = kpos (ref - q_m) + ff.
-  const double u = ctl_.step(ref_ + ff / opt_.loop.kpos, q_m);
+  double u = ctl_.step(ref_ + ff / opt_.loop.kpos, q_m);
   ref_ += slope_now * Ts;
   if (slope_now != slope_) slope_ = 0.0;
-  return u;
+  const NonlinearityCompensation& c = opt_.compensation;
+  if (c.enabled()) {
+    // Desired force -> play output p* through the inverse dead zone (linear within
+    // +-smoothing), then the current that moves the play operator to p*.
+    const double force = c.gain * u;
+    const double s = std::clamp(force / c.smoothing, -1.0, 1.0);
+    const double p_star = force + (s > 0 ? c.dead_pos * s : c.dead_neg * s) + c.offset;
+    // Follow continuously in the engaged direction; reverse (a jump of 2 play_half) only
+    // when p* falls back by more than the smoothing width, so noise does not chatter.
+    if (direction_ >= 0) {
+      if (p_star >= play_state_) {
+        current_cmd_ = p_star + c.play_half;
+        direction_ = 1;
+      } else if (p_star < play_state_ - c.smoothing) {
+        current_cmd_ = p_star - c.play_half;
+        direction_ = -1;
+      }
+    } else {
+      if (p_star <= play_state_) {
+        current_cmd_ = p_star - c.play_half;
+      } else if (p_star > play_state_ + c.smoothing) {
+        current_cmd_ = p_star + c.play_half;
+        direction_ = 1;
+      }
+    }
+    if (current_cmd_ - play_state_ > c.play_half) play_state_ = current_cmd_ - c.play_half;
+    if (current_cmd_ - play_state_ < -c.play_half) play_state_ = current_cmd_ + c.play_half;
+    u = current_cmd_ / c.gain;
+  }
+  return std::clamp(u, -opt_.command_limit, opt_.command_limit);
 }
 
 }  // namespace axisid::wrist

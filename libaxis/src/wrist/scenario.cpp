@@ -265,6 +265,9 @@ std::string Scenario::check() const {
   }
   if (servo.kp && !(*servo.kp > 0)) return "servo.kp must be > 0";
   if (servo.ki && !(*servo.ki >= 0)) return "servo.ki must be >= 0";
+  if (!(servo.compensation >= 0 && servo.compensation <= 1)) {
+    return "servo.compensation must lie in [0, 1]";
+  }
   for (const auto& f : faults) {
     if (f.joint < 0 || f.joint > 2) return "faults: joint must be theta4, theta5 or theta6";
     if (!(f.offset != 0) || !std::isfinite(f.offset)) return "faults: offset_deg must be != 0";
@@ -362,12 +365,15 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
   }
   if (r.has("servo")) {
     Reader v = r.object("servo");
-    s.servo.velocity_bandwidth = v.positive_or("velocity_bandwidth", 60.0);
+    s.servo.velocity_bandwidth = v.positive_or("velocity_bandwidth", 100.0);
     s.servo.damping = v.positive_or("damping", 0.8);
     s.servo.position_gain = v.positive_or("position_gain", 15.0);
     if (v.has("kp")) s.servo.kp = v.positive_or("kp", 1.0);
     if (v.has("ki")) s.servo.ki = v.nonnegative_or("ki", 0.0);
     s.servo.velocity_feedforward = v.bool_or("velocity_feedforward", true);
+    s.servo.compensation = v.nonnegative_or("compensation", 0.9);
+    if (s.servo.compensation > 1) v.fail("compensation", "must lie in [0, 1]");
+    s.servo.compensation_smoothing = v.positive_or("compensation_smoothing", 5.0);
     v.finish();
   }
   if (r.has("faults")) {

@@ -28,15 +28,19 @@ namespace axisid::wrist {
 /// I / gain can therefore never make |i| exceed I from rest.
 double current_peak_gain(const axis::AxisModel& model);
 
-/// The position_p_velocity_pi loop of one joint at period Ts: gains placed from the model
-/// (docs/closed_loop.md, "Servo design") or taken from `tuning`, command limit
-/// current_limit / current_peak_gain, velocity-reference clamp speed_margin * speed_limit,
+/// The servo of one joint at period Ts: position_p_velocity_pi gains placed from the model
+/// (docs/closed_loop.md, "Servo design") or taken from `tuning`; compensation of the model's
+/// play and dead zone (or Coulomb friction and offset) by `tuning.compensation`; final command
+/// limit current_limit / current_peak_gain (so |i| <= current_limit), the PI's own limit that
+/// less the compensation; velocity-reference clamp and set-point slope speed_margin *
+/// speed_limit; encoder jump threshold jump_factor * speed_limit * Ts (at least 4 counts);
 /// encoder resolution from the model file's controller (else 2 pi / 200000).
-/// @throws std::invalid_argument when the model's mechanics cannot be tuned (k <= 0 or a gain
-/// would not be positive).
-axis::ControllerConfig design_joint_loop(const axis::ModelFile& model, const ServoTuning& tuning,
-                                         double speed_limit, double speed_margin,
-                                         double current_limit, double Ts);
+/// @throws std::invalid_argument when the model cannot be tuned (k <= 0, K <= 0, a gain would
+/// not be positive) or the current limit leaves nothing beyond the compensation.
+JointServoOptions design_joint_servo(const axis::ModelFile& model, const ServoTuning& tuning,
+                                     double speed_limit, double speed_margin,
+                                     double current_limit, double jump_factor,
+                                     const JointRange& limits, double Ts);
 
 enum class SafetyEventKind : std::uint8_t {
   navigation_stale,     ///< hold and flag
@@ -107,7 +111,7 @@ struct ClosedLoopOptions {
 struct ClosedLoopResult {
   ClosedLoopLog log;
   ClosedLoopMetrics metrics;
-  std::array<axis::ControllerConfig, 3> joint_loops;  ///< what the servos ran
+  std::array<JointServoOptions, 3> servos;  ///< what the servos ran
   Joints initial_joints;
 };
 

@@ -139,6 +139,21 @@ class OrientationController {
 /// empty for other states.
 std::string explain(const ControllerOutput& out, const WristGeometry& safe_geometry);
 
+/// Model-based compensation of the axis' static drive nonlinearity (the identified play and
+/// dead zone, or Coulomb friction and offset), applied to the velocity PI's output: the PI asks
+/// for a force, the compensation commands the current that produces it through the model's
+/// play operator and dead zone (an inverse with an internal play-state estimate). Fractions
+/// below 1 under-compensate, which cannot cause the limit cycles over-compensation does.
+struct NonlinearityCompensation {
+  double gain = 1.0;         ///< electronic DC gain K (current per command unit), > 0
+  double play_half = 0.0;    ///< compensated play half-width, current units, >= 0
+  double dead_pos = 0.0;     ///< compensated upper dead-zone edge (or Coulomb + offset), >= 0
+  double dead_neg = 0.0;     ///< compensated lower dead-zone edge magnitude, >= 0
+  double offset = 0.0;       ///< force offset added to every command (coulomb: the model's)
+  double smoothing = 5.0;    ///< current units: the dead-zone inverse is linear below this
+  bool enabled() const noexcept { return play_half > 0 || dead_pos > 0 || dead_neg > 0 || offset != 0; }
+};
+
 /// One axis's position loop (see the file comment).
 struct JointServoOptions {
   /// position_p_velocity_pi at the axis period Ts: kpos, kp, ki, u_max (the command limit),
@@ -148,6 +163,9 @@ struct JointServoOptions {
   double max_setpoint_speed = 0.8;  ///< rad/s, > 0: slope limit of the reference ramp
   double jump_threshold = 0.01;     ///< rad per axis sample, > 0: larger encoder changes stop
   bool velocity_feedforward = true; ///< add the ramp slope to the velocity reference
+  NonlinearityCompensation compensation;  ///< none by default
+  /// Final command limit after compensation, command units, > 0 (>= loop.u_max).
+  double command_limit = 1000.0;
   std::string check() const;
 };
 
@@ -181,6 +199,9 @@ class JointServo {
   double ref_ = 0.0, target_ = 0.0, slope_ = 0.0, q_prev_ = 0.0;
   bool stopped_ = false, jumped_ = false, rate_limited_ = false, clamped_ = false;
   double jump_size_ = 0.0;
+  double play_state_ = 0.0;  ///< estimate of the plant's play output p
+  double current_cmd_ = 0.0; ///< the compensated current command
+  int direction_ = 0;        ///< +1 / -1: direction the play is engaged in, 0: not yet
 };
 
 }  // namespace axisid::wrist

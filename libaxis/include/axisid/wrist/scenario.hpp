@@ -102,12 +102,18 @@ struct SafetyLimits {
 /// s^2 + 2 zeta wv s + wv^2 with the model's inertia and viscous friction, position gain kpos.
 /// Explicit gains replace the designed ones for every axis.
 struct ServoTuning {
-  double velocity_bandwidth = 60.0;  ///< wv, rad/s, > 0
+  double velocity_bandwidth = 100.0;  ///< wv, rad/s, > 0
   double damping = 0.8;              ///< zeta, > 0
   double position_gain = 15.0;       ///< kpos, 1/s, > 0
   std::optional<double> kp;          ///< mA/(rad/s) (command units per velocity unit), > 0
   std::optional<double> ki;          ///< mA/rad, >= 0
   bool velocity_feedforward = true;  ///< feed the set-point ramp's slope forward
+  /// Fraction of the identified play and dead zone (or Coulomb friction) compensated, [0, 1];
+  /// 0 disables the compensation.
+  double compensation = 0.9;
+  /// Current units, > 0: the dead-zone inverse is linear for forces below this, and the play
+  /// inverse reverses only when the wanted play output falls back by more than this.
+  double compensation_smoothing = 5.0;
 };
 
 struct Scenario {
