@@ -1,0 +1,73 @@
+// The real EMPS axis (../shared): fit static + coulomb_viscous + inertia with the cascade_p_pd
+// controller on DATA_EMPS only, validate in closed loop on DATA_EMPS_PULSES (pulses_N as a
+// command disturbance), and compare with the published IDIM-LS parameters run through the same
+// clean 1 ms loop (docs/identification.md).
+#include <gtest/gtest.h>
+
+#include "axisid/axis/model_file.hpp"
+#include "axisid/ident/fit.hpp"
+#include "axisid/ident/log_io.hpp"
+#include "axisid/ident/validation.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+using namespace axisid;
+
+struct CrossTest {
+  double q, w, u;
+};
+
+CrossTest cross_test(const axis::ModelFile& m, const std::filesystem::path& pulses) {
+  ident::LogReadOptions ro;
+  ro.column_map = ident::parse_column_map({"u=vir,q=qm,q_ref=qg,d=pulses_N"});
+  const auto log = ident::read_log(pulses, ro);
+  ident::ValidationOptions vo;
+  vo.closed_loop = true;
+  vo.skip = 50;
+  const auto r = ident::validate_model(m, log, vo);
+  return {r.find("q")->metrics.relerr_percent, r.find("w")->metrics.relerr_percent,
+          r.find("u")->metrics.relerr_percent};
+}
+
+ident::FitResult fit_emps(const std::string& tmpl_name, const std::filesystem::path& mat) {
+  const auto tmpl =
+      axis::load_model_file(axisid::testing::source_dir() / "datasets/emps" / tmpl_name, true);
+  ident::LogReadOptions ro;
+  ro.column_map = ident::parse_column_map({"u=vir,q=qm,q_ref=qg"});
+  return ident::fit(tmpl, ident::read_logs({mat}, ro), ident::FitOptions{});
+}
+
+TEST(EmpsFit, SymmetricFrictionFitBeatsIdimLsOnTheCrossTest) {
+  AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
+  AXISID_SHARED_FILE_OR_SKIP(val, "datasets/emps/DATA_EMPS_PULSES.mat");
+  const auto r = fit_emps("fit_template.json", est);
+  using axis::Param;
+  // Physically the same axis as the published IDIM-LS estimate (M 95.1, Fv 203.5, Fc 20.4).
+  EXPECT_NEAR(r.model.model[Param::M], 95.11, 2.0);
+  EXPECT_NEAR(r.model.model[Param::Fv], 203.5, 15.0);
+  EXPECT_NEAR(r.model.model[Param::Fc], 20.39, 2.0);
+  EXPECT_NEAR(r.model.model[Param::offset], -3.16, 1.0);
+  const auto ours = cross_test(r.model, val);
+  const auto idim = cross_test(
+      axis::load_model_file(axisid::testing::source_dir() / "datasets/emps/idim_ls_reference.json"),
+      val);
+  EXPECT_LT(ours.q, idim.q * 1.02);
+  EXPECT_LT(ours.w, idim.w);
+  EXPECT_LT(ours.u, idim.u);
+  // And the absolute level of the README's clean-loop figures (0.0016 %, 0.187 %, 5.44 %).
+  EXPECT_LT(ours.q, 0.0017);
+  EXPECT_LT(ours.w, 0.19);
+  EXPECT_LT(ours.u, 5.5);
+}
+
+TEST(EmpsFit, AsymmetricFrictionFitImprovesTheCrossTestForce) {
+  AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
+  AXISID_SHARED_FILE_OR_SKIP(val, "datasets/emps/DATA_EMPS_PULSES.mat");
+  const auto sym = cross_test(fit_emps("fit_template.json", est).model, val);
+  const auto asym = cross_test(fit_emps("fit_template_asymmetric.json", est).model, val);
+  EXPECT_LT(asym.u, sym.u);
+  EXPECT_LT(asym.w, sym.w * 1.01);
+}
+
+}  // namespace
