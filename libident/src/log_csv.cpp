@@ -217,7 +217,8 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
   const std::size_t ncol = raw.columns.size();
   std::vector<std::size_t> row_lines;
   const std::size_t estimate = static_cast<std::size_t>(
-      std::count(text.begin() + static_cast<std::ptrdiff_t>(pos), text.end(), '\n') + 1);
+      std::count(text.begin() + static_cast<std::ptrdiff_t>(std::min(pos, text.size())),
+                 text.end(), '\n') + 1);
   for (auto& c : raw.columns) c.values.reserve(estimate);
   row_lines.reserve(estimate);
   while (next_line(line)) {
