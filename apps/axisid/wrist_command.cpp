@@ -182,11 +182,14 @@ const char* status_name(wrist::IkStatus s) {
 int run_wrist_ik(const IkOptions& o) {
   const wrist::WristGeometry g = load_geometry_option(o.geometry);
   const auto a = parse_numbers(o.axis, 3, "--axis");
-  const Eigen::Vector3d axis(a[0], a[1], a[2]);
-  if (!(std::abs(axis.norm() - 1.0) <= 1e-9)) {
-    throw UsageError(fmt::format("--axis must be a unit vector; |({})| = {:.12g}", o.axis,
-                                 axis.norm()));
+  Eigen::Vector3d axis(a[0], a[1], a[2]);
+  // Typed directions carry rounding (0.3420, 0.9397): within 1e-3 of unit length they are
+  // normalised; anything else is refused rather than silently reinterpreted.
+  if (!(std::abs(axis.norm() - 1.0) <= 1e-3)) {
+    throw UsageError(fmt::format("--axis must be a unit vector (within 1e-3); |({})| = {:.12g}",
+                                 o.axis, axis.norm()));
   }
+  axis.normalize();
   const wrist::Joints current = parse_joints_deg(o.current, "--current");
   wrist::Theta4ChoiceOptions copt;
   copt.strategy = parse_strategy(o.strategy);
