@@ -354,7 +354,7 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
     lim.speed = l.per_joint_positive("speed_deg_s", lim.speed, kDeg);
     lim.current = l.per_joint_positive("current", lim.current, 1.0);
     lim.joint_margin = l.nonnegative_or("joint_margin_deg", 1.0) * kDeg;
-    lim.speed_margin = l.positive_or("speed_margin", 0.8);
+    lim.speed_margin = l.positive_or("speed_margin", 0.6);
     if (lim.speed_margin > 1) l.fail("speed_margin", "must be <= 1");
     lim.encoder_jump_factor = l.positive_or("encoder_jump_factor", 3.0);
     if (!(lim.encoder_jump_factor > 1)) l.fail("encoder_jump_factor", "must be > 1");

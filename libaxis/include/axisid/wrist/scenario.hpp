@@ -88,7 +88,7 @@ struct SafetyLimits {
   std::array<double, 3> speed = {1.0, 1.0, 1.5};            ///< rad/s, > 0, per joint
   std::array<double, 3> current = {1000.0, 1000.0, 1000.0};  ///< axis current units, > 0
   double joint_margin = 0.017453292519943295;  ///< rad, >= 0 (1 deg)
-  double speed_margin = 0.8;                   ///< (0, 1]: set-point speed / speed limit
+  double speed_margin = 0.6;                   ///< (0, 1]: set-point speed / speed limit
   /// An encoder change between two axis samples larger than this factor times
   /// speed limit * Ts (and than 4 counts) is a jump, > 1.
   double encoder_jump_factor = 3.0;
