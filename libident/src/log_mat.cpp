@@ -1,10 +1,12 @@
 // MATLAB .mat logs through libmatio. matio types never leave this file.
 #include <matio.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -81,16 +83,54 @@ std::string to_text(const matvar_t& v, std::size_t n) {
   std::string s;
   if (v.data == nullptr) return s;
   if (v.data_type == MAT_T_UINT16 || v.data_type == MAT_T_UTF16) {
+    n = std::min(n, v.nbytes / 2);  // never past the data matio read
     const auto* p = static_cast<const std::uint16_t*>(v.data);
     for (std::size_t i = 0; i < n; ++i) s.push_back(p[i] < 128 ? static_cast<char>(p[i]) : '?');
   } else {
     const auto* p = static_cast<const char*>(v.data);
-    s.assign(p, n);
+    s.assign(p, std::min(n, v.nbytes));
   }
   return s;
 }
 
 std::string var_where(const std::string& name) { return "variable '" + name + "'"; }
+
+/// libmatio sizes allocations from tag fields it does not check against the file (a 679-byte
+/// file whose dimensions tag declared 2.7 GB made it malloc 5.5 GB). For a level-5 file, every
+/// top-level element, and the flags, dimensions and name sub-elements of an uncompressed matrix,
+/// must fit in what holds them. Returns the problem, or empty (v7.3/HDF5 files are not checked).
+std::string mat5_layout_problem(const std::string& b) {
+  if (b.size() < 136 || b[124] != 0 || b[125] != 1 || b[126] != 'I' || b[127] != 'M') return {};
+  auto u32 = [&](std::size_t at) {
+    std::uint32_t v;
+    std::memcpy(&v, b.data() + at, 4);
+    return static_cast<std::size_t>(v);
+  };
+  auto too_big = [](std::size_t at, std::size_t n, std::size_t room) {
+    return "element at byte " + std::to_string(at) + " declares " + std::to_string(n) +
+           " bytes, but only " + std::to_string(room) + " remain (truncated or corrupt file)";
+  };
+  for (std::size_t pos = 128; pos + 8 <= b.size();) {
+    const std::size_t type = u32(pos), n = u32(pos + 4), room = b.size() - pos - 8;
+    if ((type >> 16) != 0) return {};  // not a regular tag: left to matio
+    if (n > room) return too_big(pos, n, room);
+    const std::size_t end = pos + 8 + n;
+    if (type == 14) {  // miMATRIX: array flags, dimensions, name
+      std::size_t sub = pos + 8;
+      for (int k = 0; k < 3 && sub + 8 <= end; ++k) {
+        const std::size_t sn = u32(sub + 4);
+        if ((u32(sub) >> 16) != 0) {  // small data element: data inside the tag
+          sub += 8;
+          continue;
+        }
+        if (sn > end - sub - 8) return too_big(sub, sn, end - sub - 8);
+        sub += 8 + (sn + 7) / 8 * 8;
+      }
+    }
+    pos = end;
+  }
+  return {};
+}
 
 }  // namespace
 
@@ -105,6 +145,10 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
   }
   if (std::filesystem::file_size(path, ec) == 0) {
     throw InputError(src, "", "empty file: not a MATLAB .mat file");
+  }
+  const std::string bytes = axisid::read_file(path);
+  if (const auto problem = mat5_layout_problem(bytes); !problem.empty()) {
+    throw InputError(src, "", problem);
   }
   MatFile mat(Mat_Open(src.c_str(), MAT_ACC_RDONLY));
   if (!mat) {
@@ -148,9 +192,21 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
                            " matrix; a log holds column vectors (one per channel)");
     }
     const std::size_t n = rows * cols;
+    // Deflate expands at most ~1032:1: more elements than that cannot be in this file.
+    if (static_cast<double>(n) > 1100.0 * static_cast<double>(bytes.size())) {
+      throw InputError(src, where, "declares " + std::to_string(n) +
+                                       " elements, more than the file can hold (corrupt file)");
+    }
     MatVar var(Mat_VarRead(mat.get(), name.c_str()));
     if (!var || var->data == nullptr) {
       throw InputError(src, where, "cannot read its data (truncated or corrupt file)");
+    }
+    if (var->rank != 2 || var->dims == nullptr || var->dims[0] != rows || var->dims[1] != cols) {
+      // Mat_VarRead finds the first variable of that name: a second one of another size.
+      throw InputError(src, where, "appears twice with different sizes (corrupt file)");
+    }
+    if (var->class_type != MAT_C_CHAR && var->nbytes < n * Mat_SizeOf(var->data_type)) {
+      throw InputError(src, where, "holds fewer values than its dimensions (corrupt file)");
     }
     if (var->class_type == MAT_C_CHAR) {
       const std::string text = to_text(*var, n);
