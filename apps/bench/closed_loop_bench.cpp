@@ -39,6 +39,10 @@ void ControllerStep(benchmark::State& state, Theta4Strategy strategy) {
   o.planned_axis = s.planned_axis;
   o.theta4.strategy = strategy;
   o.speed_limit = s.limits.speed;
+  // The bench feeds the set-point back as the encoders (the joints "arrive" within a period);
+  // largest_margin may move theta4 far in one step, which the plausibility test would call a
+  // jump, so it is switched off here (it costs the same either way).
+  o.encoder_jump_factor = 1e12;
   OrientationController c(WristGeometry{}, o);
   std::mt19937_64 rng(3);
   std::normal_distribution<double> n(0, 0.02 * kDeg);
@@ -53,6 +57,8 @@ void ControllerStep(benchmark::State& state, Theta4Strategy strategy) {
   }
   c.reset({}, 0.0);
   Joints enc = c.step(0.0, inputs[0], {}).setpoint;
+  c.reset(enc, 0.0);  // start at the solution, as the servos would have brought the joints
+  enc = c.step(0.0, inputs[0], enc).setpoint;
   std::size_t k = 1;
   double t = 0.0;
   for (auto _ : state) {
@@ -61,6 +67,10 @@ void ControllerStep(benchmark::State& state, Theta4Strategy strategy) {
     in.flag->capture_time = in.jaw->capture_time = t;
     const ControllerOutput out = c.step(t, in, enc);
     benchmark::DoNotOptimize(out.setpoint);
+    if (out.state != ControllerState::tracking) {
+      state.SkipWithError("the controller left the tracking state");
+      break;
+    }
     enc = out.setpoint;  // the servos reach the set-point within a period
     if (++k == inputs.size()) k = 0;
   }
@@ -92,16 +102,13 @@ void ClosedLoop(benchmark::State& state, int log_every) {
   const auto axes = paper_axes();
   ClosedLoopOptions o;
   o.log_every = log_every;
-  double rms = 0;
   for (auto _ : state) {
     const ClosedLoopResult r = run_closed_loop(s, WristGeometry{}, axes, o);
-    rms = r.metrics.rms_error;
-    benchmark::DoNotOptimize(rms);
+    benchmark::DoNotOptimize(r.metrics.rms_error);
   }
   state.counters["sim_seconds"] = s.duration;
   state.counters["realtime_x"] = benchmark::Counter(
       s.duration * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
-  state.counters["rms_deg"] = rms / kDeg;
   state.SetLabel(log_every ? "60 s, 3 axes at 1 kHz, controller 20 Hz, exact, full log"
                            : "60 s, 3 axes at 1 kHz, controller 20 Hz, exact, metrics only");
 }
