@@ -111,7 +111,7 @@ TEST_F(BadInputCli, ModelSyntaxErrorExitsOneWithLine) {
   const auto r = simulate(bad, log());
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("broken.json"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("line 5"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("line 4, column 27"), std::string::npos) << r.err;
   expect_unchanged_folder(before);
 }
 
@@ -163,13 +163,13 @@ TEST_F(BadInputCli, MissingLogColumnExitsOneNamingLogAndColumn) {
 TEST_F(BadInputCli, BadLogExitsOneNamingLine) {
   const fs::path bad = dir_ / "bad_row.csv";
   std::string text = log_csv({"u"}, 100);
-  text.replace(text.find("0.050000,300"), 12, "0.050000,3O0");
+  text.replace(text.find("0.049000,300"), 12, "0.049000,3O0");  // row 50
   at::write_text(bad, text);
   const auto before = listing(dir_);
   const auto r = simulate(model(), bad);
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("bad_row.csv"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("line 53"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("line 52"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("3O0"), std::string::npos) << r.err;
   expect_unchanged_folder(before);
 }
