@@ -67,3 +67,27 @@ BENCHMARK(BM_cvode)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode")->Unit
 BENCHMARK(BM_odeint)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/odeint")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_cvode6)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-6")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_cvode4)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-4")->Unit(benchmark::kMillisecond);
+
+namespace {
+
+// Open loop: the logged command of the closed-loop run replayed (what a fit's electromechanical
+// stage and open-loop logs cost per evaluation).
+void BM_open_loop(benchmark::State& state) {
+  const Run run = paper_run(20.0);
+  const AxisModel model = AxisModel::paper();
+  SimulationOptions opt;
+  const auto cl = simulate_closed_loop(model, run.cfg, run.t, run.w_ref, Eigen::VectorXd(), opt);
+  long events = 0;
+  for (auto _ : state) {
+    auto r = simulate_open_loop(model, run.t, cl.u, opt, {}, run.cfg.sensor);
+    events = r.n_events;
+    benchmark::DoNotOptimize(r.q.data());
+  }
+  state.counters["events"] = static_cast<double>(events);
+  state.counters["x_realtime"] =
+      benchmark::Counter(20.0, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+}  // namespace
+
+BENCHMARK(BM_open_loop)->Name("Simulate/PaperAxisOpenLoop/20s_1kHz/exact")->Unit(benchmark::kMillisecond);

@@ -43,7 +43,7 @@ ExactFastStep::ExactFastStep(const HybridPlant& plant) : plant_(plant) {}
 
 const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
   auto& slot = cache_[m.key()];
-  if (slot && slot->dt == dt) [[likely]] return slot->ok ? slot.get() : nullptr;
+  if (slot && same_step(slot->dt, dt)) [[likely]] return slot->ok ? slot.get() : nullptr;
   if (!slot) slot = std::make_unique<Fast>();
   Fast& f = *slot;
   f.dt = dt;
@@ -51,7 +51,7 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
   f.ok = d.norm * dt <= 2.5 && d.guards.size() <= static_cast<std::size_t>(kMaxGuards);
   if (!f.ok) return nullptr;
   const Mat& phi = plant_.phi(m, dt);
-  if (d.phi_dt != dt) {
+  if (!same_step(d.phi_dt, dt)) {
     f.ok = false;
     return nullptr;
   }

@@ -302,7 +302,7 @@ void HybridPlant::make_consistent(Vec& z, Mode& m, double t,
 const Mat& HybridPlant::phi(const Mode& m, double dt) const {
   const ModeData& d = data(m);
   auto& dm = const_cast<ModeData&>(d);
-  if (dm.phi_dt != dt) {
+  if (!same_step(dm.phi_dt, dt)) {
     dm.phi = (d.M * dt).exp();
     dm.phi_dt = dt;
   }

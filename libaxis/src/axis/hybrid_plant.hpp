@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -101,6 +102,12 @@ class HybridPlant {
   double tol_i_, tol_di_, tol_w_;
   mutable std::array<std::unique_ptr<ModeData>, kModeKeys> cache_;
 };
+
+// Two step lengths within 1e-9 (relative) share one cached propagator: a log's clock
+// t(k+1) - t(k) differs from sample to sample by the rounding of t (about 4e-15 s at t = 20 s,
+// 4e-12 relative at 1 kHz), and recomputing exp(M dt) for each would cost microseconds per
+// sample for a change of the state of order |z'| 1e-9 dt, far below any tolerance.
+inline bool same_step(double a, double b) noexcept { return std::abs(a - b) <= 1e-9 * std::abs(b); }
 
 // exp(M t) z by a Taylor series on sub-steps with ||M dt_sub||_inf <= 0.5.
 Vec propagate_taylor(const Mat& M, const Vec& z, double t);

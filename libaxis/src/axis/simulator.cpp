@@ -137,15 +137,17 @@ void resize(SimulationResult& r, Eigen::Index n) {
   for (auto* v : {&r.t, &r.u, &r.i, &r.w, &r.q, &r.q_m, &r.w_m}) v->resize(n);
 }
 
-// The closed loop on the exact path, fused: per sample the controller, the input update, the
-// consistency check and the step share the guard values of the fast stepper; any sample that
-// needs more (a negative guard after the input jump, a possible event within the step) takes
-// the same general route as AxisSimulator::set_input / advance. Same results as stepping an
-// AxisSimulator, without its per-sample bookkeeping.
-SimulationResult closed_loop_exact(const AxisModel& model, const ControllerConfig& cfg,
-                                   const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
-                                   const Eigen::VectorXd& disturbance,
-                                   const SimulationOptions& opt, const InitialState& x0) {
+// The exact path, fused: per sample the command, the input update, the consistency check and
+// the step share the guard values of the fast stepper; any sample that needs more (a negative
+// guard after the input jump, a possible event within the step) takes the same general route
+// as AxisSimulator::set_input / advance. Same results as stepping an AxisSimulator, without its
+// per-sample bookkeeping. `command(k, q_m)` returns the held input of sample k and its slope;
+// `measured_w(k, q_m)` the velocity the sensors report; `step(k)` the length of sample k.
+template <typename Command, typename MeasuredW, typename Step>
+SimulationResult fused_exact(const AxisModel& model, const Eigen::VectorXd& t,
+                             const SensorConfig& sensor, const SimulationOptions& opt,
+                             const InitialState& x0, Command&& command, MeasuredW&& measured_w,
+                             Step&& step) {
   using namespace detail;
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
@@ -161,28 +163,24 @@ SimulationResult closed_loop_exact(const AxisModel& model, const ControllerConfi
   Mode mode = plant.initial_mode(z);
   plant.make_consistent(z, mode, 0.0, ev);
 
-  Controller ctl(cfg);
-  ctl.reset(cfg.sensor.quantize(z(Q)));
   SimulationResult r;
   const Eigen::Index n = t.size();
   resize(r, n);
-  const double Ts = cfg.Ts;
-  const bool has_d = disturbance.size() != 0;
   double time = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
-    const double qm = cfg.sensor.quantize(z(Q));
-    double u = ctl.step(reference(k), qm);
-    if (has_d) u += disturbance(k);
-    if (!std::isfinite(u)) {
+    const double qm = sensor.quantize(z(Q));
+    const auto [u, slope] = command(k, qm);
+    if (!std::isfinite(u) || !std::isfinite(slope)) {
       throw NumericalError(fmt::format("input is not finite at t = {} s (u = {})", time, u));
     }
     z(U) = u;
-    z(S) = 0.0;
+    z(S) = slope;
     plant.restart_fixup(z, mode);
     const bool last = k + 1 == n;
+    const double dt = last ? 0.0 : step(k);
     double i0 = 0;
     double w0 = z(W), q0 = z(Q);  // the sample's state (a fast sample advances z at once)
-    int state = last ? 1 : fast.sample(z, mode, Ts, &i0);
+    int state = (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
     if (state == 1) {
       const auto before = log.size();
       plant.make_consistent(z, mode, time, ev);
@@ -198,10 +196,10 @@ SimulationResult closed_loop_exact(const AxisModel& model, const ControllerConfi
     r.w(k) = w0;
     r.q(k) = q0;
     r.q_m(k) = qm;
-    r.w_m(k) = ctl.measured_velocity();
+    r.w_m(k) = measured_w(k, qm);
     if (last) break;
-    if (state == 2) general->integrate(z, mode, time, Ts, &n_events, ev);
-    time += Ts;
+    if (state == 2) general->integrate(z, mode, time, dt, &n_events, ev);
+    time += dt;
     if (!(std::abs(z(W)) < opt.blowup) || !(std::abs(plant.current(z, mode)) < opt.blowup) ||
         !std::isfinite(z(Q))) {
       throw NumericalError(fmt::format(
@@ -215,6 +213,44 @@ SimulationResult closed_loop_exact(const AxisModel& model, const ControllerConfi
   return r;
 }
 
+SimulationResult closed_loop_exact(const AxisModel& model, const ControllerConfig& cfg,
+                                   const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
+                                   const Eigen::VectorXd& disturbance,
+                                   const SimulationOptions& opt, const InitialState& x0) {
+  Controller ctl(cfg);
+  ctl.reset(cfg.sensor.quantize(x0.q));
+  const bool has_d = disturbance.size() != 0;
+  return fused_exact(
+      model, t, cfg.sensor, opt, x0,
+      [&](Eigen::Index k, double qm) {
+        double u = ctl.step(reference(k), qm);
+        if (has_d) u += disturbance(k);
+        return std::pair<double, double>(u, 0.0);
+      },
+      [&](Eigen::Index, double) { return ctl.measured_velocity(); },
+      [&](Eigen::Index) { return cfg.Ts; });
+}
+
+SimulationResult open_loop_exact(const AxisModel& model, const Eigen::VectorXd& t,
+                                 const Eigen::VectorXd& u, const SimulationOptions& opt,
+                                 const InitialState& x0, const SensorConfig& sensor) {
+  const Eigen::Index n = t.size();
+  const bool foh = opt.hold == InputHold::foh;
+  double qm_prev = sensor.quantize(x0.q);
+  return fused_exact(
+      model, t, sensor, opt, x0,
+      [&](Eigen::Index k, double) {
+        const double slope = (foh && k + 1 < n) ? (u(k + 1) - u(k)) / (t(k + 1) - t(k)) : 0.0;
+        return std::pair<double, double>(u(k), slope);
+      },
+      [&](Eigen::Index k, double qm) {
+        const double w = k == 0 ? 0.0 : (qm - qm_prev) / (t(k) - t(k - 1));
+        qm_prev = qm;
+        return w;
+      },
+      [&](Eigen::Index k) { return t(k + 1) - t(k); });
+}
+
 }  // namespace
 
 SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorXd& t,
@@ -225,6 +261,7 @@ SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorX
     throw std::invalid_argument(
         fmt::format("u has {} samples but t has {}", u.size(), t.size()));
   }
+  if (opt.integrator == IntegratorKind::exact) return open_loop_exact(model, t, u, opt, x0, sensor);
   AxisSimulator sim(model, opt, x0);
   SimulationResult r;
   const Eigen::Index n = t.size();
