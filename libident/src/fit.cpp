@@ -643,12 +643,15 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
   // B = J' diag(W_b sigma_b^2 c_b) J, cov = A^-1 B A^-1, where sigma_b is the residual RMS of
   // block b at the optimum and c_b = 1 + 2 sum (1 - l/(L+1)) rho_l (Bartlett) corrects for the
   // residual's autocorrelation. It reduces to the classical s^2 (J'J)^-1 for one white block.
+  // The difference step is large against the cost's small-scale roughness (an encoder edge
+  // moving by one count), so J holds the sensitivities of the smooth part of the response.
+  constexpr double kJacobianStep = 1e-3;
   const Eigen::VectorXd r0 = prob.residuals(p_opt);
   const auto np = p_opt.size();
   Eigen::MatrixXd J(r0.size(), np);
   for (Eigen::Index k = 0; k < np; ++k) {
     const auto& u = prob.unknowns()[k];
-    const double h = 1e-5 * std::max(std::abs(p_opt(k)), 1e-3 * (u.hi - u.lo));
+    const double h = kJacobianStep * std::max(std::abs(p_opt(k)), 1e-2 * (u.hi - u.lo));
     // Central differences, one-sided at a bound (the model is invalid beyond some bounds).
     Eigen::VectorXd pp = p_opt, pm = p_opt;
     pp(k) = std::min(p_opt(k) + h, std::max(u.hi, p_opt(k)));

@@ -59,7 +59,7 @@ struct FitOptions {
   /// Extra local starts of the joint stage, offset from its start, whose spread gives the
   /// numerical part of the standard errors (the cost of a closed loop with a quantising encoder
   /// is rough at small scales), >= 0.
-  int dispersion_starts = 2;
+  int dispersion_starts = 4;
   double xtol_rel = 1e-7;            ///< local stopping tolerance on the (scaled) parameters, > 0
   double ftol_rel = 1e-10;           ///< local stopping tolerance on the cost, > 0
   /// Width of the global search box around the initial guess when the template gives no bounds
