@@ -78,7 +78,8 @@ void ControllerStep(benchmark::State& state, Theta4Strategy strategy) {
 }
 BENCHMARK_CAPTURE(ControllerStep, least_motion, Theta4Strategy::least_motion);
 BENCHMARK_CAPTURE(ControllerStep, paper_step, Theta4Strategy::paper_step);
-BENCHMARK_CAPTURE(ControllerStep, largest_margin, Theta4Strategy::largest_margin);
+// largest_margin is left out: its jumps of theta4 leave the tracking state in this feedback
+// (set-point as encoders) set-up; its IK cost is measured by WristIK/choose_theta4_largest_margin.
 
 std::array<axisid::axis::ModelFile, 3> paper_axes() {
   std::array<axisid::axis::ModelFile, 3> a;
