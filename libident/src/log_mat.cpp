@@ -1,5 +1,6 @@
 // MATLAB .mat logs through libmatio. matio types never leave this file.
 #include <matio.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -96,27 +97,75 @@ std::string to_text(const matvar_t& v, std::size_t n) {
 std::string var_where(const std::string& name) { return "variable '" + name + "'"; }
 
 /// libmatio sizes allocations from tag fields it does not check against the file (a 679-byte
-/// file whose dimensions tag declared 2.7 GB made it malloc 5.5 GB). For a level-5 file, every
-/// top-level element, and the flags, dimensions and name sub-elements of an uncompressed matrix,
-/// must fit in what holds them. Returns the problem, or empty (v7.3/HDF5 files are not checked).
-std::string mat5_layout_problem(const std::string& b) {
-  if (b.size() < 136 || b[124] != 0 || b[125] != 1 || b[126] != 'I' || b[127] != 'M') return {};
+/// file whose dimensions tag declared 2.7 GB made it malloc 5.5 GB; a 405-byte compressed
+/// variable did the same from inside its zlib stream). For a level-5 file, every element, and
+/// the flags, dimensions and name sub-elements of a matrix, must fit in what holds them, and a
+/// matrix may not declare more values than it has bytes; compressed elements are inflated
+/// (at most kMaxInflated bytes) and checked the same way. Returns the problem, or empty
+/// (v7.3/HDF5 files are not checked).
+constexpr std::size_t kMaxInflated = std::size_t{1} << 30;
+
+std::string check_elements(const std::string& b, std::size_t begin, std::size_t stop, int depth,
+                           const std::string& where);
+
+std::string inflate_element(const std::string& b, std::size_t at, std::size_t n,
+                            std::string* out) {
+  z_stream zs{};
+  if (inflateInit(&zs) != Z_OK) return "cannot start zlib";
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(b.data() + at));
+  zs.avail_in = static_cast<uInt>(n);
+  out->clear();
+  char chunk[1 << 15];
+  int rc = Z_OK;
+  while (rc == Z_OK) {
+    zs.next_out = reinterpret_cast<Bytef*>(chunk);
+    zs.avail_out = sizeof chunk;
+    rc = inflate(&zs, Z_NO_FLUSH);
+    if (rc != Z_OK && rc != Z_STREAM_END) break;
+    out->append(chunk, sizeof chunk - zs.avail_out);
+    if (out->size() > kMaxInflated) {
+      inflateEnd(&zs);
+      return "compressed element at byte " + std::to_string(at - 8) + " inflates beyond " +
+             std::to_string(kMaxInflated) + " bytes";
+    }
+    if (zs.avail_in == 0 && rc == Z_OK && zs.avail_out != 0) break;  // input exhausted
+  }
+  inflateEnd(&zs);
+  if (rc != Z_STREAM_END && rc != Z_OK) {
+    return "compressed element at byte " + std::to_string(at - 8) + " is not a valid zlib stream";
+  }
+  return {};
+}
+
+std::string check_elements(const std::string& b, std::size_t begin, std::size_t stop, int depth,
+                           const std::string& where) {
   auto u32 = [&](std::size_t at) {
     std::uint32_t v;
     std::memcpy(&v, b.data() + at, 4);
     return static_cast<std::size_t>(v);
   };
-  auto too_big = [](std::size_t at, std::size_t n, std::size_t room) {
-    return "element at byte " + std::to_string(at) + " declares " + std::to_string(n) +
+  auto too_big = [&](std::size_t at, std::size_t n, std::size_t room) {
+    return "element at byte " + std::to_string(at) + where + " declares " + std::to_string(n) +
            " bytes, but only " + std::to_string(room) + " remain (truncated or corrupt file)";
   };
-  for (std::size_t pos = 128; pos + 8 <= b.size();) {
-    const std::size_t type = u32(pos), n = u32(pos + 4), room = b.size() - pos - 8;
+  for (std::size_t pos = begin; pos + 8 <= stop;) {
+    const std::size_t type = u32(pos), n = u32(pos + 4), room = stop - pos - 8;
     if ((type >> 16) != 0) return {};  // not a regular tag: left to matio
     if (n > room) return too_big(pos, n, room);
     const std::size_t end = pos + 8 + n;
-    if (type == 14) {  // miMATRIX: array flags, dimensions, name
+    if (type == 15) {  // miCOMPRESSED: one zlib stream holding further elements
+      if (depth > 0) return "nested compressed element at byte " + std::to_string(pos) + where;
+      std::string inner;
+      if (auto p = inflate_element(b, pos + 8, n, &inner); !p.empty()) return p;
+      if (auto p = check_elements(inner, 0, inner.size(), depth + 1,
+                                  " (inside the compressed element at byte " +
+                                      std::to_string(pos) + ")");
+          !p.empty()) {
+        return p;
+      }
+    } else if (type == 14) {  // miMATRIX: array flags, dimensions, name, then data
       std::size_t sub = pos + 8;
+      bool dense = false;  // char or numeric class: one stored value per element at least
       for (int k = 0; k < 3 && sub + 8 <= end; ++k) {
         const std::size_t sn = u32(sub + 4);
         if ((u32(sub) >> 16) != 0) {  // small data element: data inside the tag
@@ -124,12 +173,35 @@ std::string mat5_layout_problem(const std::string& b) {
           continue;
         }
         if (sn > end - sub - 8) return too_big(sub, sn, end - sub - 8);
+        if (k == 0 && sn >= 4) {
+          const std::size_t cls = u32(sub + 8) & 0xFF;
+          dense = cls == 4 || (cls >= 6 && cls <= 15);
+        }
+        if (k == 1 && dense && u32(sub) == 5) {  // dimensions (miINT32): values <= bytes of the matrix
+          double count = 1;
+          for (std::size_t d = 0; d + 4 <= sn; d += 4) {
+            std::int32_t v;
+            std::memcpy(&v, b.data() + sub + 8 + d, 4);
+            if (v < 0) return "matrix at byte " + std::to_string(pos) + where + " has a negative dimension";
+            count *= v;
+          }
+          if (count > static_cast<double>(n)) {
+            return "matrix at byte " + std::to_string(pos) + where + " declares " +
+                   std::to_string(static_cast<long double>(count)) + " values in " +
+                   std::to_string(n) + " bytes (corrupt file)";
+          }
+        }
         sub += 8 + (sn + 7) / 8 * 8;
       }
     }
     pos = end;
   }
   return {};
+}
+
+std::string mat5_layout_problem(const std::string& b) {
+  if (b.size() < 136 || b[124] != 0 || b[125] != 1 || b[126] != 'I' || b[127] != 'M') return {};
+  return check_elements(b, 128, b.size(), 0, "");
 }
 
 }  // namespace
