@@ -137,6 +137,70 @@ std::string inflate_element(const std::string& b, std::size_t at, std::size_t n,
   return {};
 }
 
+// The sub-elements of the miMATRIX element [pos, end): every tag fits in the matrix, nested
+// matrices (struct fields, cell elements) are checked the same way, and a char or numeric matrix
+// may not declare more values than it has bytes.
+std::string check_matrix(const std::string& b, std::size_t pos, std::size_t end, int depth,
+                         const std::string& where) {
+  if (depth > 16) return "matrices nested more than 16 deep at byte " + std::to_string(pos) + where;
+  auto u32 = [&](std::size_t at) {
+    std::uint32_t v;
+    std::memcpy(&v, b.data() + at, 4);
+    return static_cast<std::size_t>(v);
+  };
+  const std::size_t n = end - pos - 8;
+  // Least bytes one element of the matrix takes: 1 for char and numeric classes (matio may store
+  // doubles as int8), 8 (a tag) for cell, struct and object; 0 (not checked) for sparse.
+  double least = 0;
+  std::size_t sub = pos + 8;
+  auto corrupt = [&](const char* what) {
+    return "matrix at byte " + std::to_string(pos) + where + ": " + what + " (corrupt file)";
+  };
+  for (int k = 0; sub + 8 <= end; ++k) {
+    const std::size_t st = u32(sub), sn = u32(sub + 4);
+    const std::size_t small_bytes = st >> 16, small_type = st & 0xFFFF;
+    if (small_bytes != 0) {  // small data element: type and up to 4 bytes inside the tag
+      if (small_bytes > 4 || small_type == 0 || small_type > 18) return corrupt("bad small element");
+      if (k < 2) return corrupt("the array flags and dimensions must be full elements");
+      sub += 8;
+      continue;
+    }
+    if (st == 0 || st > 18) return corrupt("unknown element type");
+    if (k == 0 && (st != 6 || sn != 8)) return corrupt("array flags must be 8 bytes of miUINT32");
+    if (k == 1 && (st != 5 || sn < 8 || sn % 4 != 0)) {
+      return corrupt("dimensions must be at least two miINT32 values");
+    }
+    if (sn > end - sub - 8) {
+      return "element at byte " + std::to_string(sub) + where + " declares " + std::to_string(sn) +
+             " bytes, but only " + std::to_string(end - sub - 8) +
+             " remain (truncated or corrupt file)";
+    }
+    if (k == 0 && sn >= 4) {
+      const std::size_t cls = u32(sub + 8) & 0xFF;
+      least = (cls == 4 || (cls >= 6 && cls <= 15)) ? 1.0 : (cls >= 1 && cls <= 3) ? 8.0 : 0.0;
+    }
+    if (k == 1 && least > 0 && st == 5) {  // dimensions (miINT32) against the matrix's bytes
+      double count = 1;
+      for (std::size_t d = 0; d + 4 <= sn; d += 4) {
+        std::int32_t v;
+        std::memcpy(&v, b.data() + sub + 8 + d, 4);
+        if (v < 0) return "matrix at byte " + std::to_string(pos) + where + " has a negative dimension";
+        count *= v;
+      }
+      if (count * least > static_cast<double>(n)) {
+        return "matrix at byte " + std::to_string(pos) + where + " declares " +
+               std::to_string(static_cast<long double>(count)) + " values in " +
+               std::to_string(n) + " bytes (corrupt file)";
+      }
+    }
+    if (st == 14) {
+      if (auto p = check_matrix(b, sub, sub + 8 + sn, depth + 1, where); !p.empty()) return p;
+    }
+    sub += 8 + (sn + 7) / 8 * 8;
+  }
+  return {};
+}
+
 std::string check_elements(const std::string& b, std::size_t begin, std::size_t stop, int depth,
                            const std::string& where) {
   auto u32 = [&](std::size_t at) {
@@ -163,36 +227,8 @@ std::string check_elements(const std::string& b, std::size_t begin, std::size_t 
           !p.empty()) {
         return p;
       }
-    } else if (type == 14) {  // miMATRIX: array flags, dimensions, name, then data
-      std::size_t sub = pos + 8;
-      bool dense = false;  // char or numeric class: one stored value per element at least
-      for (int k = 0; k < 3 && sub + 8 <= end; ++k) {
-        const std::size_t sn = u32(sub + 4);
-        if ((u32(sub) >> 16) != 0) {  // small data element: data inside the tag
-          sub += 8;
-          continue;
-        }
-        if (sn > end - sub - 8) return too_big(sub, sn, end - sub - 8);
-        if (k == 0 && sn >= 4) {
-          const std::size_t cls = u32(sub + 8) & 0xFF;
-          dense = cls == 4 || (cls >= 6 && cls <= 15);
-        }
-        if (k == 1 && dense && u32(sub) == 5) {  // dimensions (miINT32): values <= bytes of the matrix
-          double count = 1;
-          for (std::size_t d = 0; d + 4 <= sn; d += 4) {
-            std::int32_t v;
-            std::memcpy(&v, b.data() + sub + 8 + d, 4);
-            if (v < 0) return "matrix at byte " + std::to_string(pos) + where + " has a negative dimension";
-            count *= v;
-          }
-          if (count > static_cast<double>(n)) {
-            return "matrix at byte " + std::to_string(pos) + where + " declares " +
-                   std::to_string(static_cast<long double>(count)) + " values in " +
-                   std::to_string(n) + " bytes (corrupt file)";
-          }
-        }
-        sub += 8 + (sn + 7) / 8 * 8;
-      }
+    } else if (type == 14) {  // miMATRIX: array flags, dimensions, name, then data or fields
+      if (auto p = check_matrix(b, pos, end, depth, where); !p.empty()) return p;
     }
     pos = end;
   }
@@ -219,6 +255,17 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
     throw InputError(src, "", "empty file: not a MATLAB .mat file");
   }
   const std::string bytes = axisid::read_file(path);
+  // Level 5 and 7.3 files start with a 128-byte header ending in the version (0x0100 or
+  // 0x0200) and the endian mark "IM"/"MI". Anything else would be tried by libmatio as a
+  // MATLAB 4 file, whose header fields it trusts (a 59-byte file made it clear gigabytes).
+  const bool v5_header =
+      bytes.size() >= 128 &&
+      ((bytes[126] == 'I' && bytes[127] == 'M' && bytes[124] == 0 && (bytes[125] == 1 || bytes[125] == 2)) ||
+       (bytes[126] == 'M' && bytes[127] == 'I' && bytes[125] == 0 && (bytes[124] == 1 || bytes[124] == 2)));
+  if (!v5_header) {
+    throw InputError(src, "", "not a MATLAB level-5 or 7.3 .mat file (no 128-byte MAT header; "
+                              "MATLAB 4 files are not read)");
+  }
   if (const auto problem = mat5_layout_problem(bytes); !problem.empty()) {
     throw InputError(src, "", problem);
   }
