@@ -15,13 +15,9 @@
 #include "axisid/axis/file_io.hpp"
 #include "axisid/wrist/calibration.hpp"
 #include "commands.hpp"
+#include "wrist_support.hpp"
 
 namespace axisid::app {
-
-namespace wrist_cli {  // defined in wrist_command.cpp
-wrist::WristGeometry load_geometry_option(const std::string& path);
-void print_json(const nlohmann::json& j);
-}  // namespace wrist_cli
 
 namespace {
 

@@ -24,6 +24,7 @@
 #include "axisid/wrist/inverse_kinematics.hpp"
 #include "axisid/wrist/kinematics.hpp"
 #include "commands.hpp"
+#include "wrist_support.hpp"
 
 namespace axisid::app {
 

@@ -25,13 +25,9 @@
 #include "axisid/wrist/closed_loop_simulation.hpp"
 #include "axisid/wrist/scenario.hpp"
 #include "commands.hpp"
+#include "wrist_support.hpp"
 
 namespace axisid::app {
-
-namespace wrist_cli {  // defined in wrist_command.cpp
-wrist::WristGeometry load_geometry_option(const std::string& path);
-void print_json(const nlohmann::json& j);
-}  // namespace wrist_cli
 
 namespace {
 
