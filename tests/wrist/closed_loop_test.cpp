@@ -80,43 +80,7 @@ TEST(Scenario, RampSegmentRotatesAtConstantSpeedAboutItsCameraAxis) {
   EXPECT_NEAR(std::abs(aa.axis().x()), 1.0, 1e-12);
 }
 
-void expect_refused(const std::string& text, const std::string& key, const std::string& problem) {
-  try {
-    parse_scenario(text, "bad.json");
-    ADD_FAILURE() << "accepted: " << text;
-  } catch (const axisid::InputError& e) {
-    const std::string m = e.what();
-    EXPECT_NE(m.find("bad.json"), std::string::npos) << m;
-    EXPECT_NE(m.find(key), std::string::npos) << m;
-    EXPECT_NE(m.find(problem), std::string::npos) << m;
-  }
-}
-
-TEST(Scenario, BadFilesAreRefusedNamingTheFileTheKeyAndTheProblem) {
-  const std::string axis = R"("planned_axis": {"direction": [0, 0, 1]})";
-  expect_refused("{", "byte", "not valid JSON");
-  expect_refused("{}", "planned_axis", "is required");
-  expect_refused("{" + axis + R"(, "durration": 3})", "durration", "unknown key");
-  expect_refused("{" + axis + R"(, "duration": -1})", "duration", "must be > 0");
-  expect_refused(R"({"planned_axis": {"direction": [0, 0, 0]}})", "planned_axis.direction",
-                 "non-zero");
-  expect_refused("{" + axis + R"(, "rates": {"controller_hz": 30, "axis_hz": 1000}})",
-                 "rates.axis_hz", "integer multiple");
-  expect_refused("{" + axis +
-                     R"(, "arm": {"motions": [{"axis": [1, 0, 0], "angle_deg": 5, "duration": 0}]}})",
-                 "arm.motions[0].duration", "must be > 0");
-  expect_refused("{" + axis +
-                     R"(, "jaw": {"motions": [{"axis": [1, 0, 0], "angle_deg": 5, "profile": "step"}]}})",
-                 "jaw.motions[0].profile", "valid: ramp, smooth, sine");
-  expect_refused("{" + axis + R"(, "navigation": {"dropouts": [{"marker": "nose"}]}})",
-                 "navigation.dropouts[0].marker", "flag, jaw, both");
-  expect_refused("{" + axis + R"(, "faults": [{"type": "encoder_jump", "joint": "theta7", "offset_deg": 1}]})",
-                 "faults[0].joint", "theta4, theta5, theta6");
-  expect_refused("{" + axis + R"(, "controller": {"theta4_strategy": "random"}})",
-                 "controller.theta4_strategy", "paper_step");
-  expect_refused("{" + axis + R"(, "limits": {"speed_deg_s": [10, 10]}})", "limits.speed_deg_s",
-                 "3 numbers");
-}
+// The refusals of bad scenario files are a table in scenario_file_test.cpp (issue 6).
 
 // ---- pieces --------------------------------------------------------------------------------
 

@@ -12,25 +12,12 @@
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
+#include "json_input.hpp"
 
 namespace axisid::axis {
 namespace {
 
 using nlohmann::json;
-
-std::string line_col(std::string_view text, std::size_t byte) {
-  std::size_t line = 1, col = 1;
-  // `byte` is 1-based (nlohmann: the last character read, the offending one).
-  for (std::size_t k = 0; k + 1 < byte && k < text.size(); ++k) {
-    if (text[k] == '\n') {
-      ++line;
-      col = 1;
-    } else {
-      ++col;
-    }
-  }
-  return fmt::format("line {}, column {}", line, col);
-}
 
 struct Ctx {
   const std::string& source;
@@ -59,50 +46,10 @@ struct Ctx {
   }
 };
 
-/// Parses JSON text, refusing what nlohmann accepts silently or cannot survive: duplicate keys
-/// (it keeps the last), nesting deeper than kMaxDepth (its serialiser recurses: a stack overflow
-/// on hostile files), numbers out of the range of a double (it throws out_of_range).
+/// The shared strict JSON reader (json_input.hpp): duplicate keys, nesting deeper than 64 levels,
+/// numbers beyond a double, empty text refused. Duplicate keys are named by the key alone.
 json parse_json(std::string_view text, const std::string& source) {
-  constexpr int kMaxDepth = 64;
-  if (text.find_first_not_of(" \t\r\n") == std::string_view::npos ||
-      (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF" &&
-       text.find_first_not_of(" \t\r\n", 3) == std::string_view::npos)) {
-    throw InputError(source, "", "empty file: not valid JSON");
-  }
-  std::vector<std::vector<std::string>> keys;  // keys seen in each open object
-  const json::parser_callback_t check = [&](int depth, json::parse_event_t event, json& parsed) {
-    if (depth > kMaxDepth) {
-      throw InputError(source, "", fmt::format("JSON nested deeper than {} levels", kMaxDepth));
-    }
-    if (event == json::parse_event_t::object_start) {
-      keys.emplace_back();
-    } else if (event == json::parse_event_t::object_end && !keys.empty()) {
-      keys.pop_back();
-    } else if (event == json::parse_event_t::key && !keys.empty()) {
-      std::string k = parsed.get<std::string>();
-      auto& seen = keys.back();
-      if (std::find(seen.begin(), seen.end(), k) != seen.end()) {
-        throw InputError(source, fmt::format("key '{}'", k), "duplicate key");
-      }
-      seen.push_back(std::move(k));
-    }
-    return true;
-  };
-  try {
-    return json::parse(text.begin(), text.end(), check);
-  } catch (const json::parse_error& e) {
-    throw InputError(source, line_col(text, e.byte), "not valid JSON");
-  } catch (const json::out_of_range& e) {
-    // "number overflow parsing '<literal>'": locate the literal.
-    const std::string what = e.what();
-    const auto b = what.find('\''), end = what.rfind('\'');
-    const std::string lit =
-        b != std::string::npos && end > b ? what.substr(b + 1, end - b - 1) : "";
-    const auto at = lit.empty() ? std::string_view::npos : text.find(lit);
-    const std::string shown = lit.size() > 40 ? lit.substr(0, 40) + "..." : lit;
-    throw InputError(source, at == std::string_view::npos ? "" : line_col(text, at + 1),
-                     fmt::format("number {} is out of range (must be a finite number)", shown));
-  }
+  return json_input::parse(text, source, {.max_depth = 64, .full_key_paths = false});
 }
 
 template <typename F>

@@ -2,12 +2,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
+#include "json_input.hpp"
 
 namespace axisid::wrist {
 
@@ -44,9 +47,12 @@ constexpr LengthKey kLengthKeys[] = {
     {"Lzca", &WristDimensions::Lzca}, {"Lztool", &WristDimensions::Lztool},
 };
 
+constexpr double kMaxLength = 10000.0;  // mm: a larger wrist is a unit mistake (um for mm)
+
 double number_at(const nlohmann::json& j, const std::string& source, const std::string& key) {
   if (!j.is_number()) {
-    throw InputError(source, "key '" + key + "'", "must be a number, got " + j.dump());
+    throw InputError(source, "key '" + key + "'",
+                     "must be a number, got " + json_input::describe(j));
   }
   const double v = j.get<double>();
   if (!std::isfinite(v)) throw InputError(source, "key '" + key + "'", "must be finite");
@@ -83,21 +89,19 @@ WristGeometry::WristGeometry(const WristDimensions& d) : d_(d) {
 }
 
 WristGeometry parse_geometry(std::string_view json_text, const std::string& source) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(json_text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw InputError(source, "byte " + std::to_string(e.byte), "not valid JSON");
-  } catch (const nlohmann::json::out_of_range&) {  // a number beyond a double, e.g. 1e400
-    throw InputError(source, "", "a number is out of range (must be a finite number)");
+  // Strict JSON: empty text, syntax errors (line, column), duplicate keys, nesting deeper than
+  // 64 levels and numbers beyond a double are refused (json_input.hpp).
+  const nlohmann::json j = json_input::parse(json_text, source);
+  if (!j.is_object()) {
+    throw InputError(source, "",
+                     "a geometry file must be a JSON object, got " + json_input::describe(j));
   }
-  if (!j.is_object()) throw InputError(source, "", "a geometry file must be a JSON object");
   WristDimensions d;
   for (const auto& [key, value] : j.items()) {
     bool known = key == "alpha" || key == "limits" || key == "description";
     for (const auto& k : kLengthKeys) known = known || key == k.key;
     if (!known) {
-      throw InputError(source, "key '" + key + "'",
+      throw InputError(source, "key '" + json_input::printable(key) + "'",
                        "unknown key (valid: Lx0, Ly0, Lz0, Lx5, Lz6, Lyca, Lzca, Lztool, alpha, "
                        "limits, description)");
     }
@@ -105,34 +109,47 @@ WristGeometry parse_geometry(std::string_view json_text, const std::string& sour
   for (const auto& k : kLengthKeys) {
     if (!j.contains(k.key)) throw InputError(source, std::string("key '") + k.key + "'", "missing (mm)");
     d.*k.field = number_at(j[k.key], source, k.key);
+    if (!(std::abs(d.*k.field) <= kMaxLength)) {
+      throw InputError(source, std::string("key '") + k.key + "'",
+                       fmt::format("length {} mm is out of range (must lie in [-{}, {}] mm)",
+                                   d.*k.field, kMaxLength, kMaxLength));
+    }
   }
   if (d.Lztool < 0.0) throw InputError(source, "key 'Lztool'", "drill length must be >= 0 mm");
   if (!j.contains("alpha")) throw InputError(source, "key 'alpha'", "missing (contra angle, deg)");
   const double alpha_deg = number_at(j["alpha"], source, "alpha");
   if (!(alpha_deg > 0.0 && alpha_deg < 90.0)) {
-    throw InputError(source, "key 'alpha'", "contra angle must lie in (0, 90) deg");
+    throw InputError(source, "key 'alpha'",
+                     fmt::format("contra angle must lie in (0, 90) deg, got {}", alpha_deg));
   }
   d.alpha = alpha_deg * kDeg;
   if (j.contains("description") && !j["description"].is_string()) {
-    throw InputError(source, "key 'description'", "must be a string");
+    throw InputError(source, "key 'description'",
+                     "must be a string, got " + json_input::describe(j["description"]));
   }
   if (j.contains("limits")) {
     const auto& lim = j["limits"];
-    if (!lim.is_object()) throw InputError(source, "key 'limits'", "must be an object");
+    if (!lim.is_object()) {
+      throw InputError(source, "key 'limits'",
+                       "must be an object, got " + json_input::describe(lim));
+    }
     for (const auto& [key, value] : lim.items()) {
       JointRange* r = key == "theta4"   ? &d.limits.theta4
                       : key == "theta5" ? &d.limits.theta5
                       : key == "theta6" ? &d.limits.theta6
                                         : nullptr;
-      const std::string where = "key 'limits." + key + "'";
+      const std::string where = "key 'limits." + json_input::printable(key) + "'";
       if (r == nullptr) throw InputError(source, where, "unknown joint (valid: theta4, theta5, theta6)");
       if (!value.is_array() || value.size() != 2) {
-        throw InputError(source, where, "must be [lower, upper] in degrees");
+        throw InputError(source, where, "must be [lower, upper] in degrees, got " +
+                                            json_input::describe(value));
       }
-      const double lo = number_at(value[0], source, "limits." + key);
-      const double hi = number_at(value[1], source, "limits." + key);
+      const double lo = number_at(value[0], source, "limits." + key + "[0]");
+      const double hi = number_at(value[1], source, "limits." + key + "[1]");
       if (!(lo < hi) || lo < -180.0 || hi > 180.0) {
-        throw InputError(source, where, "must satisfy -180 <= lower < upper <= 180 (deg)");
+        throw InputError(source, where,
+                         fmt::format("must satisfy -180 <= lower < upper <= 180 (deg), got "
+                                     "[{}, {}]", lo, hi));
       }
       r->lower = lo * kDeg;
       r->upper = hi * kDeg;
@@ -141,7 +158,13 @@ WristGeometry parse_geometry(std::string_view json_text, const std::string& sour
   try {
     return WristGeometry(d);
   } catch (const std::invalid_argument& e) {
-    throw InputError(source, "", e.what());
+    // Only reachable through rounding of the degree conversion; name the field it is about.
+    const std::string m = e.what();
+    std::string key;
+    for (const char* k : {"alpha", "theta4", "theta5", "theta6"}) {
+      if (m.find(k) != std::string::npos) key = k[0] == 't' ? std::string("limits.") + k : k;
+    }
+    throw InputError(source, key.empty() ? "" : "key '" + key + "'", m);
   }
 }
 

@@ -8,11 +8,13 @@
 
 #include <cmath>
 #include <initializer_list>
+#include <limits>
 #include <numbers>
 #include <set>
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
+#include "json_input.hpp"
 
 namespace axisid::wrist {
 
@@ -23,13 +25,22 @@ constexpr double kDeg = kPi / 180.0;
 
 using nlohmann::json;
 
+/// Longest time accepted anywhere in a scenario (duration, starts, segment and dropout
+/// durations, latency, fault times), s: keeps every sample index within range of the
+/// simulator's integers and a run within reach (an hour at 100 kHz is 3.6e8 axis samples).
+constexpr double kMaxSeconds = 3600.0;
+constexpr double kMaxAxisHz = 100000.0;
+constexpr double kMaxCameraHz = 1000.0;
+constexpr double kMaxRatio = 100000.0;  // axis samples per controller period
+constexpr int kMaxStalePeriods = 1000000;
+
 /// Reads one JSON object of the scenario, remembering its key path for messages and refusing
 /// keys nobody asked for.
 class Reader {
  public:
   Reader(const json& j, std::string path, const std::string& source)
       : j_(j), path_(std::move(path)), source_(source) {
-    if (!j_.is_object()) fail("", "must be a JSON object, got " + j_.dump());
+    if (!j_.is_object()) fail("", "must be a JSON object, got " + json_input::describe(j_));
   }
 
   [[noreturn]] void fail(const std::string& key, const std::string& problem) const {
@@ -48,7 +59,7 @@ class Reader {
     return j_.at(key);
   }
   double number(const std::string& key, const json& v) const {
-    if (!v.is_number()) fail(key, "must be a number, got " + v.dump());
+    if (!v.is_number()) fail(key, "must be a number, got " + json_input::describe(v));
     const double x = v.get<double>();
     if (!std::isfinite(x)) fail(key, "must be finite");
     return x;
@@ -57,40 +68,65 @@ class Reader {
   double number_or(const std::string& key, double fallback) {
     return has(key) ? number(key) : fallback;
   }
-  double positive_or(const std::string& key, double fallback) {
+  /// A number in (0, max], or `fallback` when absent.
+  double positive_or(const std::string& key, double fallback,
+                     double max = std::numeric_limits<double>::infinity(),
+                     const char* unit = "") {
     const double v = number_or(key, fallback);
     if (!(v > 0)) fail(key, fmt::format("must be > 0, got {}", v));
+    if (!(v <= max)) fail(key, fmt::format("must be <= {}{}, got {}", max, unit, v));
     return v;
   }
-  double nonnegative_or(const std::string& key, double fallback) {
+  /// A number in [0, max], or `fallback` when absent.
+  double nonnegative_or(const std::string& key, double fallback,
+                        double max = std::numeric_limits<double>::infinity(),
+                        const char* unit = "") {
     const double v = number_or(key, fallback);
     if (!(v >= 0)) fail(key, fmt::format("must be >= 0, got {}", v));
+    if (!(v <= max)) fail(key, fmt::format("must be <= {}{}, got {}", max, unit, v));
     return v;
+  }
+  /// A time or duration in s: (0, kMaxSeconds] or [0, kMaxSeconds].
+  double seconds_or(const std::string& key, double fallback, bool zero_allowed) {
+    return zero_allowed ? nonnegative_or(key, fallback, kMaxSeconds, " s")
+                        : positive_or(key, fallback, kMaxSeconds, " s");
   }
   std::string string_or(const std::string& key, const std::string& fallback) {
     if (!has(key)) return fallback;
-    const json& v = j_.at(key);
-    if (!v.is_string()) fail(key, "must be a string, got " + v.dump());
+    return string(key);
+  }
+  std::string string(const std::string& key) {
+    const json& v = at(key);
+    if (!v.is_string()) fail(key, "must be a string, got " + json_input::describe(v));
     return v.get<std::string>();
   }
   bool bool_or(const std::string& key, bool fallback) {
     if (!has(key)) return fallback;
     const json& v = j_.at(key);
-    if (!v.is_boolean()) fail(key, "must be true or false, got " + v.dump());
+    if (!v.is_boolean()) fail(key, "must be true or false, got " + json_input::describe(v));
     return v.get<bool>();
   }
   Eigen::Vector3d vector3(const std::string& key) {
     const json& v = at(key);
-    if (!v.is_array() || v.size() != 3) fail(key, "must be an array of 3 numbers, got " + v.dump());
+    if (!v.is_array() || v.size() != 3) {
+      fail(key, "must be an array of 3 numbers, got " + json_input::describe(v) +
+                    (v.is_array() ? fmt::format(" of {}", v.size()) : ""));
+    }
     Eigen::Vector3d out;
-    for (int k = 0; k < 3; ++k) out(k) = number(key, v[static_cast<std::size_t>(k)]);
+    for (int k = 0; k < 3; ++k) {
+      out(k) = number(fmt::format("{}[{}]", key, k), v[static_cast<std::size_t>(k)]);
+    }
     return out;
   }
+  /// A direction: any non-zero vector (longer than 1e-9), returned normalised. Scaled by its
+  /// largest component first, so that huge or tiny components neither overflow nor underflow.
   Eigen::Vector3d unit_vector3(const std::string& key) {
     const Eigen::Vector3d v = vector3(key);
-    const double n = v.norm();
-    if (!(n > 1e-9)) fail(key, "must be a non-zero vector");
-    return v / n;
+    const double m = v.cwiseAbs().maxCoeff();
+    const Eigen::Vector3d u = m > 0 ? Eigen::Vector3d(v / m) : v;
+    const double n = u.norm();
+    if (!(m > 0) || !(m * n > 1e-9)) fail(key, "must be a non-zero vector (length > 1e-9)");
+    return u / n;
   }
   /// A number or an array of three numbers (one per joint), each > 0.
   std::array<double, 3> per_joint_positive(const std::string& key, std::array<double, 3> fallback,
@@ -101,10 +137,13 @@ class Reader {
     if (v.is_number()) {
       out.fill(number(key, v) * scale);
     } else if (v.is_array() && v.size() == 3) {
-      for (int k = 0; k < 3; ++k) out[k] = number(key, v[static_cast<std::size_t>(k)]) * scale;
+      for (int k = 0; k < 3; ++k) {
+        out[k] = number(fmt::format("{}[{}]", key, k), v[static_cast<std::size_t>(k)]) * scale;
+      }
     } else {
       fail(key, "must be a number or an array of 3 numbers (theta4, theta5, theta6), got " +
-                    v.dump());
+                    json_input::describe(v) +
+                    (v.is_array() ? fmt::format(" of {}", v.size()) : ""));
     }
     for (double x : out) {
       if (!(x > 0)) fail(key, "every value must be > 0");
@@ -114,7 +153,7 @@ class Reader {
   Reader object(const std::string& key) { return Reader(at(key), join(key), source_); }
   const json& array(const std::string& key) {
     const json& v = at(key);
-    if (!v.is_array()) fail(key, "must be an array, got " + v.dump());
+    if (!v.is_array()) fail(key, "must be an array, got " + json_input::describe(v));
     return v;
   }
   /// Call last: refuses keys not read.
@@ -123,7 +162,7 @@ class Reader {
       if (!allowed_.count(it.key())) {
         std::string valid;
         for (const auto& k : allowed_) valid += (valid.empty() ? "" : ", ") + k;
-        fail(it.key(), "unknown key (valid here: " + valid + ")");
+        fail(json_input::printable(it.key()), "unknown key (valid here: " + valid + ")");
       }
     }
   }
@@ -142,7 +181,7 @@ MotionProfile parse_profile(Reader& r, const std::string& key) {
   for (auto p : {MotionProfile::ramp, MotionProfile::smooth, MotionProfile::sine}) {
     if (to_string(p) == s) return p;
   }
-  r.fail(key, "unknown profile '" + s + "' (valid: ramp, smooth, sine)");
+  r.fail(key, "unknown profile '" + json_input::printable(s) + "' (valid: ramp, smooth, sine)");
 }
 
 Eigen::Matrix3d read_rpy(Reader& r, const std::string& key) {
@@ -162,8 +201,8 @@ MarkerMotion read_motion(Reader& parent, const std::string& key) {
     for (std::size_t i = 0; i < a.size(); ++i) {
       Reader s(a[i], r.join(fmt::format("motions[{}]", i)), r.source());
       RotationSegment seg;
-      seg.start = s.nonnegative_or("start", 0.0);
-      seg.duration = s.positive_or("duration", 1.0);
+      seg.start = s.seconds_or("start", 0.0, true);
+      seg.duration = s.seconds_or("duration", 1.0, false);
       seg.axis = s.unit_vector3("axis");
       seg.angle = s.number("angle_deg") * kDeg;
       seg.profile = parse_profile(s, "profile");
@@ -177,11 +216,12 @@ MarkerMotion read_motion(Reader& parent, const std::string& key) {
 }
 
 int parse_joint(Reader& r, const std::string& key) {
-  const std::string s = r.string_or(key, "");
+  if (!r.has(key)) r.fail(key, "is required (valid: theta4, theta5, theta6)");
+  const std::string s = r.string(key);
   if (s == "theta4") return 0;
   if (s == "theta5") return 1;
   if (s == "theta6") return 2;
-  r.fail(key, "must be one of theta4, theta5, theta6, got '" + s + "'");
+  r.fail(key, "unknown joint '" + json_input::printable(s) + "' (valid: theta4, theta5, theta6)");
 }
 
 Theta4Strategy parse_strategy(Reader& r, const std::string& key) {
@@ -189,7 +229,21 @@ Theta4Strategy parse_strategy(Reader& r, const std::string& key) {
   if (s == "paper_step") return Theta4Strategy::paper_step;
   if (s == "least_motion") return Theta4Strategy::least_motion;
   if (s == "largest_margin") return Theta4Strategy::largest_margin;
-  r.fail(key, "unknown strategy '" + s + "' (valid: paper_step, least_motion, largest_margin)");
+  r.fail(key, "unknown strategy '" + json_input::printable(s) +
+                  "' (valid: paper_step, least_motion, largest_margin)");
+}
+
+/// The noise seed: a whole number in [0, 2^64).
+std::uint64_t parse_seed(Reader& r, const std::string& key) {
+  if (!r.has(key)) return 1;
+  const json& v = r.at(key);
+  if (v.is_number_unsigned()) return v.get<std::uint64_t>();
+  if (v.is_number_integer() && v.get<std::int64_t>() >= 0) return v.get<std::uint64_t>();
+  const double x = r.number(key, v);  // refuses non-numbers
+  if (!(x >= 0 && x == std::floor(x) && x < 18446744073709551616.0)) {
+    r.fail(key, fmt::format("must be a whole number >= 0 (below 2^64), got {}", x));
+  }
+  return static_cast<std::uint64_t>(x);
 }
 
 }  // namespace
@@ -237,13 +291,18 @@ Eigen::Matrix3d MarkerMotion::rotation_at(double t) const {
 
 std::string Scenario::check() const {
   if (!(duration > 0) || !std::isfinite(duration)) return "duration must be > 0";
+  if (!(duration <= kMaxSeconds)) return fmt::format("duration must be <= {} s", kMaxSeconds);
   if (!(controller_hz > 0) || !(axis_hz > 0)) return "rates must be > 0";
+  if (!(axis_hz <= kMaxAxisHz)) return fmt::format("rates.axis_hz must be <= {}", kMaxAxisHz);
   const double ratio = axis_hz / controller_hz;
-  if (std::abs(ratio - std::round(ratio)) > 1e-9 || std::round(ratio) < 1) {
+  if (std::abs(ratio - std::round(ratio)) > 1e-9 || std::round(ratio) < 1 ||
+      !(ratio <= kMaxRatio)) {
     return fmt::format("rates.axis_hz ({}) must be an integer multiple of rates.controller_hz "
                        "({})", axis_hz, controller_hz);
   }
-  if (!(navigation.rate_hz > 0)) return "navigation.rate_hz must be > 0";
+  if (!(navigation.rate_hz > 0) || !(navigation.rate_hz <= kMaxCameraHz)) {
+    return fmt::format("navigation.rate_hz must lie in (0, {}]", kMaxCameraHz);
+  }
   if (!(navigation.latency >= 0)) return "navigation.latency must be >= 0";
   if (!(navigation.frame_loss_probability >= 0 && navigation.frame_loss_probability < 1)) {
     return "navigation.frame_loss_probability must lie in [0, 1)";
@@ -253,7 +312,9 @@ std::string Scenario::check() const {
     return "limits.speed_margin must lie in (0, 1]";
   }
   if (!(limits.encoder_jump_factor > 1)) return "limits.encoder_jump_factor must be > 1";
-  if (limits.stale_periods < 1) return "limits.stale_periods must be >= 1";
+  if (limits.stale_periods < 1 || limits.stale_periods > kMaxStalePeriods) {
+    return fmt::format("limits.stale_periods must lie in [1, {}]", kMaxStalePeriods);
+  }
   if (!(limits.joint_margin >= 0)) return "limits.joint_margin_deg must be >= 0";
   for (int k = 0; k < 3; ++k) {
     if (!(limits.speed[k] > 0) || !(limits.current[k] > 0)) {
@@ -273,31 +334,53 @@ std::string Scenario::check() const {
     if (!(f.offset != 0) || !std::isfinite(f.offset)) return "faults: offset_deg must be != 0";
   }
   if (!(settle_threshold > 0)) return "metrics.settle_threshold_deg must be > 0";
+  // Times index samples (simulator integers): each within [0, kMaxSeconds].
+  const auto time_ok = [](double t) { return t >= 0 && t <= kMaxSeconds; };
+  for (const MarkerMotion* m : {&arm, &jaw}) {
+    for (const auto& seg : m->segments) {
+      if (!time_ok(seg.start) || !(seg.duration > 0) || !time_ok(seg.duration)) {
+        return fmt::format("motions: start and duration must lie in [0, {}] s (duration > 0)",
+                           kMaxSeconds);
+      }
+    }
+  }
+  for (const auto& d : navigation.dropouts) {
+    if (!time_ok(d.start) || !(d.duration > 0) || !time_ok(d.duration)) {
+      return fmt::format("navigation.dropouts: start and duration must lie in [0, {}] s",
+                         kMaxSeconds);
+    }
+  }
+  if (!time_ok(navigation.latency)) {
+    return fmt::format("navigation.latency must lie in [0, {}] s", kMaxSeconds);
+  }
+  for (const auto& f : faults) {
+    if (!time_ok(f.time)) return fmt::format("faults: time must lie in [0, {}] s", kMaxSeconds);
+  }
   return {};
 }
 
 Scenario parse_scenario(std::string_view json_text, const std::string& source) {
-  json j;
-  try {
-    j = json::parse(json_text);
-  } catch (const json::parse_error& e) {
-    throw InputError(source, fmt::format("byte {}", e.byte), "not valid JSON");
-  }
+  // Strict JSON: empty text, syntax errors (line, column), duplicate keys (with their key path),
+  // nesting deeper than 64 levels and numbers beyond a double are refused (json_input.hpp).
+  const json j = json_input::parse(json_text, source);
   Reader r(j, "", source);
   Scenario s;
   s.name = r.string_or("name", "");
+  if (s.name.find_first_of("\r\n") != std::string::npos) {
+    r.fail("name", "must not contain a line break (it heads the log's comment lines)");
+  }
   s.description = r.string_or("description", "");
-  s.duration = r.positive_or("duration", 5.0);
-  s.seed = static_cast<std::uint64_t>(r.nonnegative_or("seed", 1.0));
+  s.duration = r.seconds_or("duration", 5.0, false);
+  s.seed = parse_seed(r, "seed");
   if (r.has("rates")) {
     Reader q = r.object("rates");
-    s.controller_hz = q.positive_or("controller_hz", 20.0);
-    s.axis_hz = q.positive_or("axis_hz", 1000.0);
-    if (s.axis_hz > 100000) q.fail("axis_hz", "must be <= 100000");
+    s.controller_hz = q.positive_or("controller_hz", 20.0, kMaxAxisHz, " Hz");
+    s.axis_hz = q.positive_or("axis_hz", 1000.0, kMaxAxisHz, " Hz");
     const double ratio = s.axis_hz / s.controller_hz;
-    if (std::abs(ratio - std::round(ratio)) > 1e-9 || ratio < 1) {
-      q.fail("axis_hz", fmt::format("must be an integer multiple of controller_hz ({} / {} = {})",
-                                    s.axis_hz, s.controller_hz, ratio));
+    if (std::abs(ratio - std::round(ratio)) > 1e-9 || ratio < 1 || ratio > kMaxRatio) {
+      q.fail("axis_hz", fmt::format("must be an integer multiple of controller_hz, from 1 to {} "
+                                    "times ({} / {} = {})",
+                                    kMaxRatio, s.axis_hz, s.controller_hz, ratio));
     }
     q.finish();
   }
@@ -312,26 +395,31 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
   if (r.has("navigation")) {
     Reader n = r.object("navigation");
     auto& nav = s.navigation;
-    nav.rate_hz = n.positive_or("rate_hz", 20.0);
-    nav.latency = n.nonnegative_or("latency", 0.03);
-    nav.rotation_noise = n.nonnegative_or("rotation_noise_deg", 0.0) * kDeg;
-    nav.position_noise_mm = n.nonnegative_or("position_noise_mm", 0.0);
+    nav.rate_hz = n.positive_or("rate_hz", 20.0, kMaxCameraHz, " Hz");
+    nav.latency = n.seconds_or("latency", 0.03, true);
+    nav.rotation_noise = n.nonnegative_or("rotation_noise_deg", 0.0, 180.0, " deg") * kDeg;
+    nav.position_noise_mm = n.nonnegative_or("position_noise_mm", 0.0, 1000.0, " mm");
     nav.frame_loss_probability = n.nonnegative_or("frame_loss_probability", 0.0);
-    if (!(nav.frame_loss_probability < 1)) n.fail("frame_loss_probability", "must be < 1");
+    if (!(nav.frame_loss_probability < 1)) {
+      n.fail("frame_loss_probability",
+             fmt::format("must be < 1 (a probability in [0, 1)), got {}",
+                         nav.frame_loss_probability));
+    }
     if (n.has("dropouts")) {
       const json& a = n.array("dropouts");
       for (std::size_t i = 0; i < a.size(); ++i) {
         Reader d(a[i], n.join(fmt::format("dropouts[{}]", i)), source);
         Dropout dr;
-        dr.start = d.nonnegative_or("start", 0.0);
-        dr.duration = d.positive_or("duration", 1.0);
+        dr.start = d.seconds_or("start", 0.0, true);
+        dr.duration = d.seconds_or("duration", 1.0, false);
         const std::string m = d.string_or("marker", "both");
         if (m == "flag") {
           dr.jaw = false;
         } else if (m == "jaw") {
           dr.flag = false;
         } else if (m != "both") {
-          d.fail("marker", "must be one of flag, jaw, both, got '" + m + "'");
+          d.fail("marker",
+                 "unknown marker '" + json_input::printable(m) + "' (valid: flag, jaw, both)");
         }
         d.finish();
         nav.dropouts.push_back(dr);
@@ -340,8 +428,14 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
     n.finish();
   }
   if (r.has("initial_joints_deg")) {
-    const Eigen::Vector3d q = r.vector3("initial_joints_deg") * kDeg;
-    s.initial_joints = Joints{q.x(), q.y(), q.z()};
+    const Eigen::Vector3d q = r.vector3("initial_joints_deg");
+    for (int k = 0; k < 3; ++k) {
+      if (!(std::abs(q(k)) <= 180.0)) {
+        r.fail(fmt::format("initial_joints_deg[{}]", k),
+               fmt::format("must lie in [-180, 180] deg, got {}", q(k)));
+      }
+    }
+    s.initial_joints = Joints{q.x() * kDeg, q.y() * kDeg, q.z() * kDeg};
   }
   if (r.has("controller")) {
     Reader c = r.object("controller");
@@ -353,13 +447,19 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
     auto& lim = s.limits;
     lim.speed = l.per_joint_positive("speed_deg_s", lim.speed, kDeg);
     lim.current = l.per_joint_positive("current", lim.current, 1.0);
+    // A joint range is at most 360 deg wide, so a margin of 180 deg or more leaves nothing.
     lim.joint_margin = l.nonnegative_or("joint_margin_deg", 1.0) * kDeg;
-    lim.speed_margin = l.positive_or("speed_margin", 0.6);
-    if (lim.speed_margin > 1) l.fail("speed_margin", "must be <= 1");
+    if (!(lim.joint_margin < kPi)) l.fail("joint_margin_deg", "must be < 180 deg");
+    lim.speed_margin = l.positive_or("speed_margin", 0.6, 1.0);
     lim.encoder_jump_factor = l.positive_or("encoder_jump_factor", 3.0);
-    if (!(lim.encoder_jump_factor > 1)) l.fail("encoder_jump_factor", "must be > 1");
+    if (!(lim.encoder_jump_factor > 1)) {
+      l.fail("encoder_jump_factor", fmt::format("must be > 1, got {}", lim.encoder_jump_factor));
+    }
     const double sp = l.positive_or("stale_periods", 2.0);
-    if (sp != std::floor(sp)) l.fail("stale_periods", "must be a whole number >= 1");
+    if (sp != std::floor(sp) || sp > kMaxStalePeriods) {
+      l.fail("stale_periods",
+             fmt::format("must be a whole number from 1 to {}, got {}", kMaxStalePeriods, sp));
+    }
     lim.stale_periods = static_cast<int>(sp);
     l.finish();
   }
@@ -371,8 +471,7 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
     if (v.has("kp")) s.servo.kp = v.positive_or("kp", 1.0);
     if (v.has("ki")) s.servo.ki = v.nonnegative_or("ki", 0.0);
     s.servo.velocity_feedforward = v.bool_or("velocity_feedforward", true);
-    s.servo.compensation = v.nonnegative_or("compensation", 0.9);
-    if (s.servo.compensation > 1) v.fail("compensation", "must lie in [0, 1]");
+    s.servo.compensation = v.nonnegative_or("compensation", 0.9, 1.0);
     s.servo.compensation_smoothing = v.positive_or("compensation_smoothing", 5.0);
     v.finish();
   }
@@ -380,11 +479,15 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
     const json& a = r.array("faults");
     for (std::size_t i = 0; i < a.size(); ++i) {
       Reader f(a[i], fmt::format("faults[{}]", i), source);
-      const std::string type = f.string_or("type", "");
-      if (type != "encoder_jump") f.fail("type", "must be 'encoder_jump', got '" + type + "'");
+      if (!f.has("type")) f.fail("type", "is required (valid: encoder_jump)");
+      const std::string type = f.string("type");
+      if (type != "encoder_jump") {
+        f.fail("type",
+               "unknown fault type '" + json_input::printable(type) + "' (valid: encoder_jump)");
+      }
       EncoderFault ef;
       ef.joint = parse_joint(f, "joint");
-      ef.time = f.nonnegative_or("time", 0.0);
+      ef.time = f.seconds_or("time", 0.0, true);
       ef.offset = f.number("offset_deg") * kDeg;
       if (ef.offset == 0) f.fail("offset_deg", "must be != 0");
       f.finish();
@@ -393,10 +496,11 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
   }
   if (r.has("metrics")) {
     Reader m = r.object("metrics");
-    s.settle_threshold = m.positive_or("settle_threshold_deg", 0.5) * kDeg;
+    s.settle_threshold = m.positive_or("settle_threshold_deg", 0.5, 180.0, " deg") * kDeg;
     m.finish();
   }
   r.finish();
+  // A safety net: every rule of check() is enforced above with the key, so this never fires.
   if (auto msg = s.check(); !msg.empty()) throw InputError(source, "", msg);
   return s;
 }
