@@ -8,7 +8,6 @@ target_include_directories(axisid_axis PUBLIC
 target_link_libraries(axisid_axis
   PUBLIC Eigen3::Eigen
   PRIVATE axisid_warnings SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
-          SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
           Boost::headers nlohmann_json::nlohmann_json fmt::fmt OpenSSL::Crypto)
 target_compile_definitions(axisid_axis PRIVATE AXISID_VERSION="${PROJECT_VERSION}")
 set_target_properties(axisid_axis PROPERTIES OUTPUT_NAME axisid-axis POSITION_INDEPENDENT_CODE ON)

@@ -43,15 +43,19 @@ void closed_loop(benchmark::State& state, IntegratorKind kind, double rtol = 1e-
   opt.integrator = kind;
   opt.rtol = rtol;
   opt.atol = rtol * 1e-2;
-  long events = 0;
+  long events = 0, steps = 0;
   for (auto _ : state) {
     auto r = simulate_closed_loop(model, run.cfg, run.t, run.w_ref, Eigen::VectorXd(), opt);
     events = r.n_events;
+    steps = r.integrator_steps;
     benchmark::DoNotOptimize(r.q.data());
   }
   state.counters["x_realtime"] = benchmark::Counter(20.0, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["events"] = static_cast<double>(events);
   state.counters["samples"] = static_cast<double>(run.t.size());
+  if (steps > 0)
+    state.counters["steps_per_sample"] =
+        static_cast<double>(steps) / static_cast<double>(run.t.size() - 1);
 }
 
 void BM_exact(benchmark::State& s) { closed_loop(s, IntegratorKind::exact); }
@@ -59,6 +63,7 @@ void BM_cvode(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode); }
 void BM_odeint(benchmark::State& s) { closed_loop(s, IntegratorKind::odeint); }
 void BM_cvode6(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-6); }
 void BM_cvode4(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-4); }
+void BM_cvode3(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-3); }
 
 }  // namespace
 
@@ -67,6 +72,7 @@ BENCHMARK(BM_cvode)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode")->Unit
 BENCHMARK(BM_odeint)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/odeint")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_cvode6)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-6")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_cvode4)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-4")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_cvode3)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-3")->Unit(benchmark::kMillisecond);
 
 namespace {
 

@@ -55,6 +55,32 @@ TEST_P(EachIntegrator, SecondOrderStepHasTheAnalyticOvershootAndPeakTime) {
   EXPECT_NEAR(overshoot / os, 1.0, 1e-4) << "overshoot " << overshoot << " expected " << os;
 }
 
+// The same step, sampled at 1 kHz (a restart at every sample): each integrator must locate the
+// events the exact path locates, one engagement and one release per current-loop swing, at the
+// same times. The variable-step integrators carry the play output p as a state of its own, and
+// their integration error once let i - p drift off h/2 while the play followed, which fired
+// spurious zero-length release/engage pairs at sample boundaries and, with CVODE free to change
+// its step at every step, in the middle of a sample.
+TEST_P(EachIntegrator, SampledStepLocatesTheSameEventsAsTheExactPath) {
+  AxisModel m = AxisModel::paper();
+  m.set(Param::h, 1e-6);
+  m.set(Param::d, 0.0);
+  auto events = [&](IntegratorKind k) {
+    AxisSimulator sim(m, tight(k));
+    sim.set_input(1000.0);
+    for (int j = 0; j < 20; ++j) sim.advance(1e-3);
+    return sim.event_log();
+  };
+  const auto want = events(IntegratorKind::exact);
+  const auto got = events(GetParam());
+  ASSERT_GE(want.size(), 8u) << "the step should engage and release the play several times";
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t j = 0; j < want.size(); ++j) {
+    EXPECT_EQ(got[j].kind, want[j].kind) << "event " << j;
+    EXPECT_NEAR(got[j].t, want[j].t, 1e-8) << "event " << j;
+  }
+}
+
 TEST_P(EachIntegrator, FirstOrderMechanicsReaches632PercentAtT) {
   AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::none, Mechanics::first_order});
   m.set(Param::K, 2.0);

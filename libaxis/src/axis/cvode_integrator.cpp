@@ -1,5 +1,5 @@
-// SUNDIALS CVODE back-end (BDF, dense direct linear solver with the exact Jacobian of the mode),
-// root finding on the guards of the present mode. Every SUNDIALS object lives here, behind RAII.
+// SUNDIALS CVODE back-end (BDF), root finding on the guards of the present mode. Every SUNDIALS
+// object lives here, behind RAII.
 //
 // Only the five dynamic states (x1, x2, p, w, q) are integrated: the held input u and its slope
 // are parameters of the interval (u(t) = u0 + slope (t - t0)), so they enter the right-hand side
@@ -8,11 +8,21 @@
 // every located event; each restart starts BDF again at order 1, so the first step is chosen
 // from the exact second derivative of the mode's affine dynamics rather than by CVODE's
 // finite-difference heuristic.
+//
+// The corrector equation. Within a mode the right-hand side is affine, f(t, y) = A y + b(t), so
+// BDF's implicit equation  ycor - gamma f(t, ypred + ycor) + rl1 zn1 = 0  is linear in the
+// correction ycor and (I - gamma A) ycor = -F(0) solves it exactly. nls_solve below is a
+// SUNNonlinearSolver (the SUNDIALS interface for exactly this) that does that solve with a 5 x 5
+// LU of I - gamma A for the step's own gamma: one right-hand side evaluation per step, no stale
+// Jacobian, no SUNMatrix and no linear-solver setup heuristics. CVODE's own convergence test
+// still judges every iterate (and sets the correction norm its error test uses); a second
+// iterate, whose correction is rounding, is taken when the first correction is too large for
+// the test (the step then usually fails CVODE's error test and is retried shorter).
+
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
-#include <sunlinsol/sunlinsol_dense.h>
-#include <sunmatrix/sunmatrix_dense.h>
+#include <sundials/sundials_nonlinearsolver.h>
 
 #include <algorithm>
 #include <array>
@@ -36,8 +46,9 @@ struct Interval {
   double t0 = 0, u0 = 0, slope = 0;
   std::array<double, kN * kN> A{};
   std::array<double, kN> b{}, c{};
-  int ng = 0;
+  int ng = 0;                       // guards given to the root finder
   std::vector<double> gr, ge, gf;  // ng x kN, ng, ng
+  std::vector<int> guard;          // their indices in mode->guards
 };
 
 int rhs(realtype t, N_Vector y, N_Vector ydot, void* user) {
@@ -55,14 +66,6 @@ int rhs(realtype t, N_Vector y, N_Vector ydot, void* user) {
   return 0;
 }
 
-int jacobian(realtype, N_Vector, N_Vector, SUNMatrix J, void* user, N_Vector, N_Vector,
-             N_Vector) {
-  const Interval& iv = *static_cast<const Interval*>(user);
-  for (int r = 0; r < kN; ++r)
-    for (int c = 0; c < kN; ++c) SM_ELEMENT_D(J, r, c) = iv.A[r * kN + c];
-  return 0;
-}
-
 int roots(realtype t, N_Vector y, realtype* g, void* user) {
   const Interval& iv = *static_cast<const Interval*>(user);
   const double* x = N_VGetArrayPointer(y);
@@ -75,6 +78,134 @@ int roots(realtype t, N_Vector y, realtype* g, void* user) {
   return 0;
 }
 
+// ---- the corrector solver for affine modes ---------------------------------------------------
+
+struct AffineNlsContent {
+  const Interval* iv = nullptr;
+  SUNNonlinSolSysFn sys = nullptr;
+  SUNNonlinSolConvTestFn ctest = nullptr;
+  void* ctest_data = nullptr;
+  N_Vector res = nullptr, delta = nullptr;
+  int max_iters = 3, cur_iter = 0;
+  long n_iters = 0, n_conv_fails = 0;
+  // LU of I - gamma A (row-major, unit lower triangle below the diagonal), for lu_gamma and
+  // the interval's A (lu_mode).
+  double lu_gamma = 0;
+  const ModeData* lu_mode = nullptr;
+  std::array<double, kN * kN> lu{};
+  std::array<int, kN> piv{};
+};
+
+AffineNlsContent& content(SUNNonlinearSolver nls) {
+  return *static_cast<AffineNlsContent*>(nls->content);
+}
+
+// Gaussian elimination with partial pivoting. Returns false when I - gamma A is singular (a
+// step so long that gamma is an inverse eigenvalue of A: CVODE then retries shorter).
+bool factor(AffineNlsContent& c, double gamma) {
+  const auto& A = c.iv->A;
+  auto& a = c.lu;
+  for (int i = 0; i < kN * kN; ++i) a[i] = -gamma * A[i];
+  for (int i = 0; i < kN; ++i) a[i * kN + i] += 1.0;
+  for (int k = 0; k < kN; ++k) {
+    int p = k;
+    for (int i = k + 1; i < kN; ++i)
+      if (std::abs(a[i * kN + k]) > std::abs(a[p * kN + k])) p = i;
+    c.piv[k] = p;
+    if (!(std::abs(a[p * kN + k]) > 0)) return false;
+    if (p != k)
+      for (int j = 0; j < kN; ++j) std::swap(a[k * kN + j], a[p * kN + j]);
+    const double inv = 1.0 / a[k * kN + k];
+    for (int i = k + 1; i < kN; ++i) {
+      const double l = a[i * kN + k] * inv;
+      a[i * kN + k] = l;
+      if (l != 0)
+        for (int j = k + 1; j < kN; ++j) a[i * kN + j] -= l * a[k * kN + j];
+    }
+  }
+  c.lu_gamma = gamma;
+  c.lu_mode = c.iv->mode;
+  return true;
+}
+
+// x = -(I - gamma A)^-1 r, with the factors of factor().
+void solve_negated(const AffineNlsContent& c, const double* r, double* x) {
+  const auto& a = c.lu;
+  for (int i = 0; i < kN; ++i) x[i] = -r[i];
+  for (int k = 0; k < kN; ++k) {
+    if (c.piv[k] != k) std::swap(x[k], x[c.piv[k]]);
+    for (int i = k + 1; i < kN; ++i) x[i] -= a[i * kN + k] * x[k];
+  }
+  for (int i = kN - 1; i >= 0; --i) {
+    double v = x[i];
+    for (int j = i + 1; j < kN; ++j) v -= a[i * kN + j] * x[j];
+    x[i] = v / a[i * kN + i];
+  }
+}
+
+SUNNonlinearSolver_Type nls_type(SUNNonlinearSolver) { return SUNNONLINEARSOLVER_ROOTFIND; }
+
+int nls_solve(SUNNonlinearSolver nls, N_Vector, N_Vector ycor, N_Vector w, realtype tol,
+              booleantype, void* mem) {
+  AffineNlsContent& c = content(nls);
+  c.n_iters = 0;  // CVODE adds these counts up after every solve
+  c.n_conv_fails = 0;
+  double gamma = 0;
+  if (CVodeGetCurrentGamma(mem, &gamma) != CV_SUCCESS) return SUN_NLS_MEM_NULL;
+  if (gamma != c.lu_gamma || c.iv->mode != c.lu_mode) {
+    if (!factor(c, gamma)) {
+      c.lu_mode = nullptr;
+      ++c.n_conv_fails;
+      return SUN_NLS_CONV_RECVR;
+    }
+  }
+  for (c.cur_iter = 0; c.cur_iter < c.max_iters; ++c.cur_iter) {
+    const int r = c.sys(ycor, c.res, mem);
+    if (r != 0) {
+      ++c.n_conv_fails;
+      return r;  // CVODE's own codes: > 0 recoverable (a non-finite right-hand side), < 0 fatal
+    }
+    solve_negated(c, N_VGetArrayPointer(c.res), N_VGetArrayPointer(c.delta));
+    N_VLinearSum(1.0, ycor, 1.0, c.delta, ycor);
+    ++c.n_iters;
+    const int t = c.ctest(nls, ycor, c.delta, tol, w, c.ctest_data);
+    if (t == SUN_NLS_SUCCESS) return SUN_NLS_SUCCESS;
+    if (t != SUN_NLS_CONTINUE) {
+      ++c.n_conv_fails;
+      return t;
+    }
+  }
+  ++c.n_conv_fails;
+  return SUN_NLS_CONV_RECVR;
+}
+
+int nls_set_sys(SUNNonlinearSolver nls, SUNNonlinSolSysFn f) {
+  content(nls).sys = f;
+  return SUN_NLS_SUCCESS;
+}
+int nls_set_ctest(SUNNonlinearSolver nls, SUNNonlinSolConvTestFn f, void* data) {
+  content(nls).ctest = f;
+  content(nls).ctest_data = data;
+  return SUN_NLS_SUCCESS;
+}
+int nls_set_max_iters(SUNNonlinearSolver nls, int n) {
+  if (n < 1) return SUN_NLS_ILL_INPUT;
+  content(nls).max_iters = n;
+  return SUN_NLS_SUCCESS;
+}
+int nls_num_iters(SUNNonlinearSolver nls, long* n) {
+  *n = content(nls).n_iters;
+  return SUN_NLS_SUCCESS;
+}
+int nls_cur_iter(SUNNonlinearSolver nls, int* m) {
+  *m = content(nls).cur_iter;
+  return SUN_NLS_SUCCESS;
+}
+int nls_conv_fails(SUNNonlinearSolver nls, long* n) {
+  *n = content(nls).n_conv_fails;
+  return SUN_NLS_SUCCESS;
+}
+
 void silent_error_handler(int, const char*, const char*, char*, void*) {}
 
 class CvodeIntegrator final : public Integrator {
@@ -83,30 +214,49 @@ class CvodeIntegrator final : public Integrator {
       : plant_(plant), opt_(opt) {
     check(SUNContext_Create(nullptr, &ctx_), "SUNContext_Create");
     y_ = N_VNew_Serial(kN, ctx_);
-    A_ = SUNDenseMatrix(kN, kN, ctx_);
     mem_ = CVodeCreate(CV_BDF, ctx_);
-    if (!y_ || !A_ || !mem_) throw NumericalError("CVODE: cannot allocate the solver");
+    nls_ = SUNNonlinSolNewEmpty(ctx_);
+    if (!y_ || !mem_ || !nls_) throw NumericalError("CVODE: cannot allocate the solver");
     N_VConst(0.0, y_);
     // Fused vector kernels: one loop for CVODE's multi-vector updates of the Nordsieck array.
     N_VEnableFusedOps_Serial(y_, SUNTRUE);
+    nls_content_.iv = &iv_;
+    nls_content_.res = N_VClone(y_);
+    nls_content_.delta = N_VClone(y_);
+    if (!nls_content_.res || !nls_content_.delta)
+      throw NumericalError("CVODE: cannot allocate the solver");
+    nls_->content = &nls_content_;
+    nls_->ops->gettype = nls_type;
+    nls_->ops->solve = nls_solve;
+    nls_->ops->setsysfn = nls_set_sys;
+    nls_->ops->setctestfn = nls_set_ctest;
+    nls_->ops->setmaxiters = nls_set_max_iters;
+    nls_->ops->getnumiters = nls_num_iters;
+    nls_->ops->getcuriter = nls_cur_iter;
+    nls_->ops->getnumconvfails = nls_conv_fails;
     check(CVodeInit(mem_, rhs, 0.0, y_), "CVodeInit");
     check(CVodeSetErrHandlerFn(mem_, silent_error_handler, nullptr), "CVodeSetErrHandlerFn");
     check(CVodeSStolerances(mem_, opt.rtol, opt.atol), "CVodeSStolerances");
-    LS_ = SUNLinSol_Dense(y_, A_, ctx_);
-    if (!LS_) throw NumericalError("CVODE: cannot create the dense linear solver");
-    check(CVodeSetLinearSolver(mem_, LS_, A_), "CVodeSetLinearSolver");
-    check(CVodeSetJacFn(mem_, jacobian), "CVodeSetJacFn");
+    check(CVodeSetNonlinearSolver(mem_, nls_), "CVodeSetNonlinearSolver");
     check(CVodeSetUserData(mem_, &iv_), "CVodeSetUserData");
     check(CVodeSetMaxNumSteps(mem_, 100000), "CVodeSetMaxNumSteps");
-    // The corrector equation of an affine mode is linear and the Jacobian exact, so a Newton
-    // iterate is exact up to a stale gamma: accept the first one whose correction passes the
-    // error test's own bound (CVODE's default 0.1 forces a second iteration on most steps).
+    // The corrector is solved exactly, so CVODE's convergence test on it only has to agree with
+    // its error test: accept a correction the error test can accept (CVODE's default 0.1 would
+    // demand a second, rounding-sized iterate on most steps).
     check(CVodeSetNonlinConvCoef(mem_, 1.0), "CVodeSetNonlinConvCoef");
+    // CVODE keeps the step size unless it may grow by 1.5 or more (its default), to save
+    // Jacobian and factorisation work; here a new factorisation is a 5 x 5 LU, so let every
+    // step take the size the error estimate allows (about 15 % fewer steps per sample).
+    check(CVodeSetEtaFixedStepBounds(mem_, 0.0, 1.01), "CVodeSetEtaFixedStepBounds");
   }
   ~CvodeIntegrator() override {
     if (mem_) CVodeFree(&mem_);
-    if (LS_) SUNLinSolFree(LS_);
-    if (A_) SUNMatDestroy(A_);
+    if (nls_) {
+      nls_->content = nullptr;
+      SUNNonlinSolFreeEmpty(nls_);
+    }
+    if (nls_content_.res) N_VDestroy(nls_content_.res);
+    if (nls_content_.delta) N_VDestroy(nls_content_.delta);
     if (y_) N_VDestroy(y_);
     if (ctx_) SUNContext_Free(&ctx_);
   }
@@ -132,13 +282,17 @@ class CvodeIntegrator final : public Integrator {
       z(U) = u0 + slope * (tret - t0);
       z(S) = slope;
       z(ONE) = 1.0;
+      plant_.project(z, m);
+      long nst = 0;
+      check(CVodeGetNumSteps(mem_, &nst), "CVodeGetNumSteps");
+      steps_ += nst;  // since the last restart
       if (flag == CV_ROOT_RETURN) {
         check(CVodeGetRootInfo(mem_, found_.data()), "CVodeGetRootInfo");
         int j = 0;
         while (j < iv_.ng && found_[j] == 0) ++j;
         if (j == iv_.ng) throw NumericalError("CVODE reported a root but no guard");
         t = tret;
-        const Guard g = iv_.mode->guards[j];
+        const Guard g = iv_.mode->guards[iv_.guard[j]];
         handle_event(plant_, z, m, g, t, n_events, events);
         if (t_end - t <= 1e-15 * std::max(1.0, std::abs(t_end))) {
           z(U) = u0 + slope * dt;
@@ -152,6 +306,8 @@ class CvodeIntegrator final : public Integrator {
     }
     throw NumericalError("CVODE: too many switching events in one sample");
   }
+
+  long steps() const noexcept override { return steps_; }
 
  private:
   // Loads the mode and the interval's input, copies the state in and restarts CVODE at t.
@@ -170,7 +326,12 @@ class CvodeIntegrator final : public Integrator {
         iv_.b[r] = d.M(r, ONE) + d.M(r, U) * u0 + d.M(r, S) * slope;
         iv_.c[r] = d.M(r, U) * slope;
       }
-      const int ng = static_cast<int>(d.guards.size());
+      if (new_mode) {
+        iv_.guard.clear();
+        for (int j = 0; j < static_cast<int>(d.guards.size()); ++j)
+          if (!d.guards[j].flow_invariant) iv_.guard.push_back(j);
+      }
+      const int ng = static_cast<int>(iv_.guard.size());
       if (new_mode) {
         iv_.gr.resize(static_cast<std::size_t>(ng) * kN);
         iv_.ge.resize(ng);
@@ -178,7 +339,7 @@ class CvodeIntegrator final : public Integrator {
       }
       iv_.ng = ng;
       for (int j = 0; j < ng; ++j) {
-        const Row& row = d.guards[j].row;
+        const Row& row = d.guards[iv_.guard[j]].row;
         if (new_mode)
           for (int c = 0; c < kN; ++c) iv_.gr[j * kN + c] = row(c);
         iv_.ge[j] = row(ONE) + row(U) * u0 + row(S) * slope;
@@ -228,9 +389,10 @@ class CvodeIntegrator final : public Integrator {
   Interval iv_;
   SUNContext ctx_ = nullptr;
   N_Vector y_ = nullptr;
-  SUNMatrix A_ = nullptr;
-  SUNLinearSolver LS_ = nullptr;
   void* mem_ = nullptr;
+  SUNNonlinearSolver nls_ = nullptr;
+  AffineNlsContent nls_content_;
+  long steps_ = 0;
   int n_roots_ = 0;
   std::vector<int> dirs_, found_;
 };

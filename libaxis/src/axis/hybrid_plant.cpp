@@ -150,8 +150,10 @@ ModeData HybridPlant::build(const Mode& m) const {
   }
   d.M(Q, W) = 1.0;
 
-  auto add = [&](const Row& g, double tol, std::uint8_t tr, SwitchKind kind) {
-    d.guards.push_back(Guard{g + const_row(tol), Row::Zero(), Row::Zero(), tr, kind});
+  auto add = [&](const Row& g, double tol, std::uint8_t tr, SwitchKind kind,
+                 bool flow_invariant = false) {
+    d.guards.push_back(
+        Guard{g + const_row(tol), Row::Zero(), Row::Zero(), tr, kind, flow_invariant});
   };
   if (has_sat_) {
     switch (m.sat) {
@@ -172,11 +174,11 @@ ModeData HybridPlant::build(const Mode& m) const {
         break;
       case Play::up:
         add(row_di, tol_di_, kPlayToHold, SwitchKind::play_release);
-        add(r - const_row(h_ / 2), tol_i_, kPlayToHold, SwitchKind::play_release);
+        add(r - const_row(h_ / 2), tol_i_, kPlayToHold, SwitchKind::play_release, true);
         break;
       case Play::down:
         add(-row_di, tol_di_, kPlayToHold, SwitchKind::play_release);
-        add(-r - const_row(h_ / 2), tol_i_, kPlayToHold, SwitchKind::play_release);
+        add(-r - const_row(h_ / 2), tol_i_, kPlayToHold, SwitchKind::play_release, true);
         break;
       case Play::direct: break;
     }
@@ -242,6 +244,16 @@ void HybridPlant::restart_fixup(Vec& z, const Mode& m) const {
     case Play::direct: z(P) = i; break;
     case Play::up: z(P) = std::max(z(P), i - h_ / 2); break;
     case Play::down: z(P) = std::min(z(P), i + h_ / 2); break;
+    case Play::hold: break;
+  }
+}
+
+void HybridPlant::project(Vec& z, const Mode& m) const {
+  if (!deadzone_) return;
+  switch (m.play) {
+    case Play::direct: z(P) = current(z, m); break;
+    case Play::up: z(P) = current(z, m) - h_ / 2; break;
+    case Play::down: z(P) = current(z, m) + h_ / 2; break;
     case Play::hold: break;
   }
 }

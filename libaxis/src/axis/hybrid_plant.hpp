@@ -52,6 +52,11 @@ struct Guard {
   Row row_dd;   // d2 G / dt2 = row . M^2 z
   std::uint8_t transition;  // index into HybridPlant's transition handler
   SwitchKind kind;
+  // True for a guard the mode's own flow keeps at its tolerance (i - p = h/2 while the play
+  // follows): it can only turn negative at a restart (an input jump with static electronics),
+  // so make_consistent checks it, but the variable-step integrators leave it out of their root
+  // finding, where their integration error alone would make it cross (see HybridPlant::project).
+  bool flow_invariant = false;
 };
 
 struct ModeData {
@@ -80,6 +85,10 @@ class HybridPlant {
   Mode initial_mode(const Vec& z) const;
   // Before a restart where the held input changed: follow-mode play states snap to the input.
   void restart_fixup(Vec& z, const Mode& m) const;
+  // Restores the invariant of a follow mode, p = i -+ h/2, which the exact flow keeps (p' = i')
+  // but a variable-step integrator, carrying p as a state of its own, lets drift by its local
+  // errors. CVODE and Odeint call it on every state they hand back.
+  void project(Vec& z, const Mode& m) const;
   // Applies transitions while a guard is negative. Throws NumericalError on chattering.
   // Appends the switching events to `events` when it is non-null.
   void make_consistent(Vec& z, Mode& m, double t, std::vector<SwitchEvent>* events) const;

@@ -19,6 +19,8 @@ class Integrator {
   // Each located event is counted in *n_events and, if `events` is non-null, logged.
   virtual void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
                          std::vector<SwitchEvent>* events) = 0;
+  // Internal steps taken so far (CVODE, Odeint); 0 for the exact path, which has none.
+  virtual long steps() const noexcept { return 0; }
 };
 
 // The exact path's fast sample step: one product with the cached exp(M dt) of the mode (only

@@ -36,6 +36,7 @@ class OdeintIntegrator final : public Integrator {
     stepper_.initialize(x, t, std::min(h_, dt));
     for (int n = 0; n < 1000000; ++n) {
       const auto [ta, tb_full] = stepper_.do_step(sys);
+      ++steps_;
       const double tb = std::min(tb_full, t_end);
       h_ = stepper_.current_time_step();
       // Scan the step for the earliest guard crossing (8 points on the dense output).
@@ -47,6 +48,7 @@ class OdeintIntegrator final : public Integrator {
         const double tq = ta + (tb - ta) * q / kScan;
         stepper_.calc_state(tq, xs);
         for (std::size_t j = 0; j < d->guards.size(); ++j) {
+          if (d->guards[j].flow_invariant) continue;  // see HybridPlant::project
           if (guard(d->guards[j], xs) < 0) {
             gi = static_cast<int>(j);
             lo = ta + (tb - ta) * (q - 1) / kScan;
@@ -61,7 +63,7 @@ class OdeintIntegrator final : public Integrator {
         int g_ev = gi;
         stepper_.calc_state(hi, xs);
         for (std::size_t j = 0; j < d->guards.size(); ++j) {
-          if (guard(d->guards[j], xs) >= 0) continue;
+          if (d->guards[j].flow_invariant || guard(d->guards[j], xs) >= 0) continue;
           double a = lo, b = hi;
           State xa;
           stepper_.calc_state(a, xa);
@@ -81,6 +83,7 @@ class OdeintIntegrator final : public Integrator {
         }
         stepper_.calc_state(t_ev, x);
         z = to_vec(x);
+        plant_.project(z, m);
         t = t_ev;
         const Guard g = d->guards[g_ev];
         handle_event(plant_, z, m, g, t, n_events, events);
@@ -93,6 +96,7 @@ class OdeintIntegrator final : public Integrator {
       if (tb_full >= t_end) {
         stepper_.calc_state(t_end, x);
         z = to_vec(x);
+        plant_.project(z, m);
         return;
       }
       if (!std::isfinite(stepper_.current_state()[W])) {
@@ -101,6 +105,8 @@ class OdeintIntegrator final : public Integrator {
     }
     throw NumericalError("Odeint: too many steps in one sample");
   }
+
+  long steps() const noexcept override { return steps_; }
 
  private:
   static State to_state(const Vec& z) {
@@ -123,6 +129,7 @@ class OdeintIntegrator final : public Integrator {
   const HybridPlant& plant_;
   odeint::result_of::make_dense_output<odeint::runge_kutta_dopri5<State>>::type stepper_;
   double h_ = 1e-5;
+  long steps_ = 0;
 };
 
 }  // namespace

@@ -119,6 +119,7 @@ double AxisSimulator::current() const noexcept {
 }
 double AxisSimulator::force() const noexcept { return impl_->plant.force(impl_->z, impl_->mode); }
 long AxisSimulator::events() const noexcept { return impl_->n_events; }
+long AxisSimulator::integrator_steps() const noexcept { return impl_->integrator->steps(); }
 const std::vector<SwitchEvent>& AxisSimulator::event_log() const noexcept { return impl_->log; }
 
 namespace {
@@ -284,6 +285,7 @@ SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorX
     if (k + 1 < n) sim.advance(t(k + 1) - t(k));
   }
   r.n_events = sim.events();
+  r.integrator_steps = sim.integrator_steps();
   r.events = sim.event_log();
   return r;
 }
@@ -330,6 +332,7 @@ SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerCo
     if (k + 1 < n) sim.advance(cfg.Ts);
   }
   r.n_events = sim.events();
+  r.integrator_steps = sim.integrator_steps();
   r.events = sim.event_log();
   return r;
 }

@@ -75,6 +75,9 @@ struct SimulationResult {
   Eigen::VectorXd t, u, i, w, q, q_m, w_m;
   std::vector<SwitchEvent> events;
   long n_events = 0;  ///< number of switching events located
+  /// Internal steps of the variable-step integrators (cvode, odeint) over the whole run; 0 for
+  /// `exact`, which advances each sample in one product.
+  long integrator_steps = 0;
 };
 
 /// Open loop: replays the command u(k) given at times t(k) (increasing).
@@ -112,6 +115,7 @@ class AxisSimulator {
   double current() const noexcept;  ///< i after saturation, with the present held input
   double force() const noexcept;    ///< the force into the mechanics
   long events() const noexcept;
+  long integrator_steps() const noexcept;  ///< see SimulationResult::integrator_steps
   const std::vector<SwitchEvent>& event_log() const noexcept;
 
  private:
