@@ -119,7 +119,7 @@ int run_fit(FitCmd& o) {
   out.fit_json = fitj.dump();
   write_file_atomic(o.out, axis::format_model_file(out), o.force);
 
-  if (!o.report.empty()) write_fit_report(o.report, out, r, data, o.force);
+  if (!o.report.empty()) write_fit_report(o.report, out, o.out, r, data, o.force);
 
   if (o.json) {
     json params = json::object(), stds = json::object(), stat = json::object(),

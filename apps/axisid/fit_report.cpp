@@ -1,19 +1,20 @@
 #include "fit_report.hpp"
 
-#include <cmath>
-
 #include <fmt/format.h>
 
-#include "axisid/axis/simulator.hpp"
-#include "axisid/ident/metrics.hpp"
-#include "axisid/ident/plot.hpp"
+#include "axisid/axis/errors.hpp"
 #include "axisid/ident/report.hpp"
+#include "axisid/ident/validation.hpp"
 
 namespace axisid::app {
 
 void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& mf,
-                      const ident::FitResult& r, const ident::DataSet& data, bool overwrite) {
-  std::filesystem::create_directories(dir);
+                      const std::string& model_label, const ident::FitResult& r,
+                      const ident::DataSet& data, bool overwrite) {
+  if (!overwrite && std::filesystem::exists(dir / "index.html")) {
+    throw InputError((dir / "index.html").string(), "",
+                     "output exists; pass --force to overwrite it");
+  }
   ident::HtmlReport rep("axisid fit report");
   rep.add_section("Summary");
   rep.add_paragraph(r.summary.brief_report());
@@ -59,49 +60,18 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
     rep.add_table("Correlation of the estimates", header, crow);
   }
 
+  // The fitted model on its own logs: the validation report's sections (libident).
   rep.add_section("Model against the fitted logs");
-  const bool has_ctl = mf.controller && mf.controller->type != axis::ControllerType::none;
-  const char* ref = has_ctl && mf.controller->type == axis::ControllerType::velocity_pi ? "w_ref"
-                                                                                        : "q_ref";
-  for (std::size_t e = 0; e < data.experiments.size(); ++e) {
-    const auto& x = data.experiments[e];
-    const auto x0 = e < r.initial_states.size() ? r.initial_states[e] : axis::InitialState{};
-    axis::SimulationResult s;
-    const bool closed = has_ctl && x.has(ref);
-    if (closed) {
-      s = axis::simulate_closed_loop(mf.model, *mf.controller, x.t(), x.channel(ref),
-                                     x.has("d") ? x.channel("d") : Eigen::VectorXd(), {}, x0);
-    } else if (x.has("u")) {
-      s = axis::simulate_open_loop(mf.model, x.t(), x.channel("u"), {}, x0,
-                                   has_ctl ? mf.controller->sensor : axis::SensorConfig{});
-    } else {
-      continue;
-    }
-    std::vector<ident::ChannelMetrics> metrics;
-    struct Ch { const char* name; const Eigen::VectorXd* sim; const char* label; };
-    const Ch chans[] = {{"w", &s.w_m, "velocity"}, {"q", &s.q_m, "position"},
-                        {"u", &s.u, "command"}, {"i", &s.i, "current"}};
-    rep.add_paragraph(fmt::format("Log '{}' ({}, {} samples at {} Hz): {}", x.name(), x.source(),
-                                  x.size(), 1.0 / x.Ts(),
-                                  closed ? "closed loop on the logged reference"
-                                         : "open loop on the logged command"));
-    for (const auto& c : chans) {
-      if (!x.has(c.name)) continue;
-      if (!closed && std::string(c.name) == "u") continue;
-      metrics.push_back(ident::channel_metrics(c.name, x.channel(c.name), *c.sim));
-      const auto stem = dir / fmt::format("log{}_{}", e + 1, c.name);
-      ident::FigureOptions fo;
-      fo.title = fmt::format("{}: measured and model {} ({})", x.name(), c.label, c.name);
-      fo.xlabel = "t [s]";
-      fo.ylabel = fmt::format("{} [{}]", c.name, x.unit(c.name));
-      const auto files = ident::plot_time_series(
-          stem, {{"measured", x.t(), x.channel(c.name), false}, {"model", x.t(), *c.sim, false}},
-          fo);
-      rep.add_figure(files, fo.title);
-    }
-    rep.add_metrics_table(fmt::format("Simulation fit of '{}' (initial state q0 = {:.6g}, w0 = "
-                                      "{:.6g})", x.name(), x0.q, x0.w),
-                          metrics);
+  rep.add_paragraph(
+      "Every log simulated with the fitted model from the initial state the fit used for it: "
+      "closed loop (the model's controller on the logged reference) when the log has the "
+      "reference, otherwise open loop on the logged command.");
+  const auto results = ident::validate_fitted_logs(mf, data, r.initial_states);
+  if (!results.empty()) {
+    ident::ValidationReportOptions vo;
+    vo.model_label = model_label;
+    vo.overwrite = overwrite;
+    ident::add_validation_sections(rep, dir, results, vo);
   }
   rep.write(dir, overwrite);
 }

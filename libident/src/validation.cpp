@@ -29,6 +29,7 @@ std::string_view to_string(InitialStatePolicy p) noexcept {
     case InitialStatePolicy::zero: return "zero";
     case InitialStatePolicy::model: return "model";
     case InitialStatePolicy::log: return "log";
+    case InitialStatePolicy::given: return "given";
   }
   return "?";
 }
@@ -80,6 +81,11 @@ bool ValidationOptions::is_valid(std::string* why) const {
   if (skip < 0) return fail(fmt::format("skip must be >= 0 (got {})", skip));
   if (!(velocity_cutoff_hz > 0) || !std::isfinite(velocity_cutoff_hz)) {
     return fail(fmt::format("velocity cut-off must be > 0 Hz (got {})", velocity_cutoff_hz));
+  }
+  if (initial_state == InitialStatePolicy::given &&
+      !(std::isfinite(given_initial_state.q) && std::isfinite(given_initial_state.w))) {
+    return fail(fmt::format("the given initial state must be finite (got q = {}, w = {})",
+                            given_initial_state.q, given_initial_state.w));
   }
   std::string m;
   if (!correlation.is_valid(&m)) return fail("correlation options: " + m);
@@ -201,6 +207,7 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
       if (has_q) r.initial_state.q = log.channel(channel_names::position)(0);
       if (w_meas) r.initial_state.w = (*w_meas)(0);
       break;
+    case InitialStatePolicy::given: r.initial_state = o.given_initial_state; break;
   }
 
   // Simulation.
@@ -290,6 +297,33 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
         unit_or(log, channel_names::current, mf.units.i));
   }
   return r;
+}
+
+std::vector<ValidationResult> validate_fitted_logs(
+    const axis::ModelFile& mf, const DataSet& data,
+    const std::vector<axis::InitialState>& initial_states, const ValidationOptions& options) {
+  if (!initial_states.empty() && initial_states.size() != data.experiments.size()) {
+    throw std::invalid_argument(fmt::format(
+        "validate_fitted_logs: {} initial states for {} logs (give one per log, or none)",
+        initial_states.size(), data.experiments.size()));
+  }
+  const bool has_ctl = mf.controller && mf.controller->type != ControllerType::none;
+  const std::string_view ref =
+      has_ctl && mf.controller->type == ControllerType::velocity_pi ? channel_names::velocity_ref
+                                                                    : channel_names::position_ref;
+  std::vector<ValidationResult> out;
+  for (std::size_t e = 0; e < data.experiments.size(); ++e) {
+    const Experiment& log = data.experiments[e];
+    ValidationOptions o = options;
+    o.closed_loop = has_ctl && log.has(ref);
+    if (!o.closed_loop && !log.has(channel_names::command)) continue;
+    if (!initial_states.empty()) {
+      o.initial_state = InitialStatePolicy::given;
+      o.given_initial_state = initial_states[e];
+    }
+    out.push_back(validate_model(mf, log, o));
+  }
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -409,21 +443,41 @@ std::pair<Eigen::Index, Eigen::Index> first_step_window(const Eigen::VectorXd& u
 
 }  // namespace
 
-fs::path write_validation_report(const fs::path& dir, const std::vector<ValidationResult>& results,
-                                 const ValidationReportOptions& ro) {
+namespace {
+
+void check_report_arguments(const std::vector<ValidationResult>& results,
+                            const ValidationReportOptions& ro) {
   if (results.empty()) throw std::invalid_argument("validation report: no results");
   if (ro.max_plot_points < 100) {
     throw std::invalid_argument("validation report: max_plot_points must be >= 100");
   }
+}
+
+void create_report_folder(const fs::path& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw InputError(dir.string(), "", "cannot create the report folder: " + ec.message());
+}
+
+}  // namespace
+
+fs::path write_validation_report(const fs::path& dir, const std::vector<ValidationResult>& results,
+                                 const ValidationReportOptions& ro) {
+  check_report_arguments(results, ro);
   const fs::path index = dir / "index.html";
   if (!ro.overwrite && fs::exists(index)) {
     throw InputError(index.string(), "", "output exists; pass --force to overwrite it");
   }
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw InputError(dir.string(), "", "cannot create the report folder: " + ec.message());
-
   HtmlReport page(ro.title);
+  add_validation_sections(page, dir, results, ro);
+  return page.write(dir, ro.overwrite);
+}
+
+void add_validation_sections(HtmlReport& page, const fs::path& dir,
+                             const std::vector<ValidationResult>& results,
+                             const ValidationReportOptions& ro) {
+  check_report_arguments(results, ro);
+  create_report_folder(dir);
   page.add_paragraph(
       (ro.model_label.empty() ? std::string() : "Model: " + ro.model_label + ". ") +
       fmt::format("Criterion: {} (the model runs on the log's input alone, never corrected by "
@@ -609,7 +663,6 @@ fs::path write_validation_report(const fs::path& dir, const std::vector<Validati
       }
     }
   }
-  return page.write(dir, ro.overwrite);
 }
 
 }  // namespace axisid::ident

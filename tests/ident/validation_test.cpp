@@ -13,6 +13,7 @@
 #include "axisid/axis/errors.hpp"
 #include "axisid/ident/log_io.hpp"
 #include "axisid/ident/plot.hpp"
+#include "axisid/ident/report.hpp"
 #include "axisid/ident/synthetic.hpp"
 #include "test_support.hpp"
 
@@ -247,6 +248,73 @@ TEST(Validation, InitialStatePoliciesAreRecordedAndUsed) {
   EXPECT_THROW(parse_initial_state_policy("first"), std::invalid_argument);
 }
 
+TEST(Validation, AGivenInitialStateIsUsedAndRecordedButNotParsed) {
+  ModelFile mf = paper_closed_loop();
+  mf.initial_state = axis::InitialState{0.5, 0.0};
+  const Experiment log = velocity_steps_log(mf);  // starts at q = 0.5 rad
+  mf.initial_state.reset();
+  ValidationOptions o;
+  o.closed_loop = true;
+  o.initial_state = InitialStatePolicy::given;
+  o.given_initial_state = {0.5, 0.0};
+  const ValidationResult r = validate_model(mf, log, o);
+  EXPECT_EQ(r.initial_policy, InitialStatePolicy::given);
+  EXPECT_DOUBLE_EQ(r.initial_state.q, 0.5);
+  EXPECT_NEAR(r.find("q")->metrics.relerr_percent, 0.0, 1e-9);
+  EXPECT_EQ(to_string(InitialStatePolicy::given), "given");
+  EXPECT_THROW(parse_initial_state_policy("given"), std::invalid_argument);
+  o.given_initial_state.w = std::nan("");
+  EXPECT_FALSE(o.is_valid());
+  EXPECT_THROW(validate_model(mf, log, o), std::invalid_argument);
+}
+
+// The fit report's validation: per log the mode the fit used (closed loop when the model's
+// controller finds its reference, else open loop on u) and the fit's initial state.
+TEST(Validation, FittedLogsAreValidatedInTheirOwnModeFromTheFitsInitialStates) {
+  const ModelFile mf = paper_closed_loop();
+  DataSet data;
+  data.experiments.push_back(velocity_steps_log(mf));
+  GenerateOptions g;
+  g.kind = Excitation::current_steps;
+  g.duration = 0.1;
+  data.experiments.push_back(generate_log(mf, g));
+  Experiment no_input = data.experiments[1];
+  no_input.remove_channel("u");
+  no_input.set_name("no_input");
+  data.experiments.push_back(no_input);
+  const std::vector<axis::InitialState> x0{{0.0, 0.0}, {0.25, 0.0}, {0.0, 0.0}};
+  const auto rs = validate_fitted_logs(mf, data, x0);
+  ASSERT_EQ(rs.size(), 2u) << "a log with neither reference nor u is left out";
+  EXPECT_EQ(rs[0].experiment, "velocity_steps");
+  EXPECT_TRUE(rs[0].closed_loop);
+  EXPECT_EQ(rs[0].input_name, "w_ref");
+  EXPECT_NE(rs[0].find("u"), nullptr);
+  EXPECT_NEAR(rs[0].find("w")->metrics.fit_percent, 100.0, 1e-6);
+  EXPECT_EQ(rs[1].experiment, "current_steps");
+  EXPECT_FALSE(rs[1].closed_loop);
+  EXPECT_EQ(rs[1].input_name, "u");
+  for (const auto& r : rs) EXPECT_EQ(r.initial_policy, InitialStatePolicy::given);
+  EXPECT_DOUBLE_EQ(rs[1].initial_state.q, 0.25);
+  // The simulation started there: the model's q is offset by 0.25 rad from the log's.
+  EXPECT_NEAR(rs[1].simulation.q(0), 0.25, 1e-12);
+
+  // Without initial states the options' policy applies; a wrong count is refused.
+  ValidationOptions o;
+  o.initial_state = InitialStatePolicy::zero;
+  const auto plain = validate_fitted_logs(mf, data, {}, o);
+  ASSERT_EQ(plain.size(), 2u);
+  EXPECT_EQ(plain[1].initial_policy, InitialStatePolicy::zero);
+  EXPECT_THROW(validate_fitted_logs(mf, data, {{0.0, 0.0}}), std::invalid_argument);
+
+  // A model without controller validates every log open loop.
+  ModelFile open;
+  open.model = mf.model;
+  const auto ol = validate_fitted_logs(open, data, x0);
+  ASSERT_EQ(ol.size(), 2u);
+  EXPECT_FALSE(ol[0].closed_loop);
+  EXPECT_EQ(ol[0].input_name, "u");
+}
+
 TEST(Validation, SkippedSamplesAreLeftOutOfMetricsAndCorrelations) {
   const ModelFile truth = paper_closed_loop();
   const Experiment log = velocity_steps_log(truth, 5.0);
@@ -340,6 +408,43 @@ TEST(ValidationReport, WritesAPageWithEveryFigure) {
   ValidationReportOptions ow;
   ow.overwrite = true;
   EXPECT_NO_THROW(write_validation_report(dir, {r}, ow));
+  std::filesystem::remove_all(dir);
+}
+
+// The sections of the validation report on a page that has sections of its own (fit report).
+TEST(ValidationReport, SectionsCanBeAddedToAnotherPage) {
+  if (!gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  const auto dir = testing::temp_dir("validation-sections");
+  const ModelFile mf = paper_closed_loop();
+  ValidationOptions o;
+  o.closed_loop = true;
+  const ValidationResult r = validate_model(mf, velocity_steps_log(mf, 5.0), o);
+  HtmlReport page("a fit report");
+  page.add_section("Parameters of the fit");
+  ValidationReportOptions ro;
+  ro.model_label = "fitted.json";
+  add_validation_sections(page, dir / "sub", {r}, ro);
+  EXPECT_FALSE(std::filesystem::exists(dir / "sub" / "index.html")) << "the page is not written";
+  for (const char* stem : {"1_velocity_steps_velocity", "1_velocity_steps_residual_i"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / "sub" / (std::string(stem) + ".png"))) << stem;
+  }
+  const std::string html = page.html(dir / "sub");
+  const auto own = html.find("Parameters of the fit");
+  const auto log = html.find("Log 1: velocity_steps");
+  ASSERT_NE(own, std::string::npos);
+  ASSERT_NE(log, std::string::npos);
+  EXPECT_LT(own, log);
+  EXPECT_NE(html.find("Model: fitted.json"), std::string::npos);
+  EXPECT_NE(html.find("Signals compared and residual tests"), std::string::npos);
+  // The same content as write_validation_report's page.
+  ValidationReportOptions ow = ro;
+  ow.overwrite = true;
+  const std::string full = testing::read_text(write_validation_report(dir / "full", {r}, ow));
+  const auto tail = [](const std::string& h) { return h.substr(h.find("<p>Model: ")); };
+  EXPECT_EQ(tail(html), tail(full));
+  // Existing figures are kept unless overwrite is set.
+  EXPECT_THROW(add_validation_sections(page, dir / "sub", {r}, ro), InputError);
+  EXPECT_THROW(add_validation_sections(page, dir / "sub", {}, ro), std::invalid_argument);
   std::filesystem::remove_all(dir);
 }
 

@@ -19,6 +19,7 @@
 #include "axisid/axis/simulator.hpp"
 #include "axisid/ident/dataset.hpp"
 #include "axisid/ident/metrics.hpp"
+#include "axisid/ident/report.hpp"
 #include "axisid/ident/residual_analysis.hpp"
 
 namespace axisid::ident {
@@ -35,8 +36,12 @@ enum class InitialStatePolicy {
   zero,   ///< q = 0, w = 0
   model,  ///< the model file's `initial_state`, else at rest (zero)
   log,    ///< the first sample of the log: q(0) and w(0) (w derived from q when the log has none)
+  /// ValidationOptions::given_initial_state, e.g. the initial state a fit estimated for the log
+  /// (validate_fitted_logs). Not a command-line choice: parse_initial_state_policy refuses it.
+  given,
 };
 std::string_view to_string(InitialStatePolicy p) noexcept;
+/// Parses "zero", "model" or "log" (`given` needs a state, so it is not parsed).
 /// @throws std::invalid_argument listing "zero, model, log".
 InitialStatePolicy parse_initial_state_policy(std::string_view s);
 
@@ -75,6 +80,8 @@ struct ValidationOptions {
   bool closed_loop = false;
   /// Initial state of the simulation. Default `model`.
   InitialStatePolicy initial_state = InitialStatePolicy::model;
+  /// The state used by the policy `given` (ignored by the others). Must be finite.
+  axis::InitialState given_initial_state{};
   /// Samples left out of the metrics and correlations at the start (the simulation still starts
   /// at sample 0). Default 0; the EMPS benchmark drops 50. Must be >= 0.
   Eigen::Index skip = 0;
@@ -155,6 +162,20 @@ struct ValidationResult {
 ValidationResult validate_model(const axis::ModelFile& model, const Experiment& log,
                                 const ValidationOptions& options = {});
 
+/// Validation of a fitted model on the logs it was fitted on (the fit report's "model against
+/// the fitted logs"), with validate_model() per experiment of `data`, in order:
+/// - closed loop (the model's controller on the logged reference, plus d) when the model has a
+///   controller and the log has its reference (w_ref for velocity_pi, else q_ref), otherwise
+///   open loop on the logged u; a log with neither is left out (the result names each log);
+/// - starting from `initial_states[e]` (policy `given`; FitResult::initial_states), or by
+///   `options.initial_state` when `initial_states` is empty.
+/// The other fields of `options` apply to every log (`closed_loop` is overridden as above).
+/// @throws std::invalid_argument when `initial_states` is neither empty nor one per experiment,
+/// otherwise as validate_model().
+std::vector<ValidationResult> validate_fitted_logs(
+    const axis::ModelFile& model, const DataSet& data,
+    const std::vector<axis::InitialState>& initial_states, const ValidationOptions& options = {});
+
 /// Layout of write_validation_report().
 struct ValidationReportOptions {
   std::string title = "axisid validation report";
@@ -167,7 +188,8 @@ struct ValidationReportOptions {
   Eigen::Index max_plot_points = 4000;
 };
 
-/// Writes DIR/index.html (an HtmlReport: model, criterion and initial-state notes, metrics and
+/// Writes DIR/index.html (an HtmlReport titled `options.title`, holding what
+/// add_validation_sections() adds: model, criterion and initial-state notes, metrics and
 /// residual-test tables per log) and the figures, each as SVG and PNG, named
 /// `<k>_<experiment>_<figure>`: velocity measured vs model (paper Fig. 11), position (Fig. 12),
 /// command u measured vs simulated (closed loop), residual, its autocorrelation and its
@@ -179,5 +201,17 @@ struct ValidationReportOptions {
 std::filesystem::path write_validation_report(const std::filesystem::path& dir,
                                               const std::vector<ValidationResult>& results,
                                               const ValidationReportOptions& options = {});
+
+/// The content of write_validation_report() appended to `page`, for a report with sections of
+/// its own (the fit report): a paragraph on the model (`options.model_label`), the criterion and
+/// the metrics, then per result a section with its notes, tables and figures. The figures are
+/// written into `dir` (created when missing; replaced only when `options.overwrite`); `page`
+/// is not written. `options.title` is not used.
+/// @throws std::invalid_argument when `results` is empty or max_plot_points < 100,
+/// axisid::InputError when the folder cannot be created or a figure exists and !overwrite,
+/// PlotError when gnuplot is missing or fails.
+void add_validation_sections(HtmlReport& page, const std::filesystem::path& dir,
+                             const std::vector<ValidationResult>& results,
+                             const ValidationReportOptions& options = {});
 
 }  // namespace axisid::ident
