@@ -1,5 +1,6 @@
 // axisid: one program, subcommands registered from their own files. Exit codes:
 // 0 success, 1 bad input data (message names file, line/key and problem), 2 bad usage.
+// Every error message starts with "axisid: error: " (docs/reliability.md, "Messages").
 #include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
@@ -22,8 +23,11 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+    // --help and --version are ParseErrors with the success code: CLI11 prints them.
+    if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return app.exit(e);
+    // Every other one is bad usage, printed like the program's own usage errors.
+    fmt::print(stderr, "axisid: error: {}\nRun with --help for usage.\n", e.what());
+    return 2;
   } catch (const axisid::app::UsageError& e) {
     fmt::print(stderr, "axisid: error: {}\nRun with --help for usage.\n", e.what());
     return 2;
