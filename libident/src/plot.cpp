@@ -6,13 +6,17 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
@@ -47,13 +51,16 @@ class TempFolder {
   fs::path path_;
 };
 
-/// A gnuplot single-quoted string: no escapes inside except '' for a quote; line breaks and
-/// other control characters become spaces.
+/// A gnuplot string expression with the literal text `s`: single-quoted pieces (no escapes
+/// inside except '' for a quote) joined by "\n" where `s` has a line break; other control
+/// characters become spaces.
 std::string quoted(const std::string& s) {
   std::string out = "'";
   for (const char c : s) {
     if (c == '\'') {
       out += "''";
+    } else if (c == '\n') {
+      out += "'.\"\\n\".'";
     } else if (static_cast<unsigned char>(c) < 0x20) {
       out += ' ';
     } else {
@@ -117,14 +124,18 @@ void check_options(const FigureOptions& o) {
 }
 
 /// Renders `body` (the gnuplot commands after the terminal and output lines, reading `data.txt`
-/// from the temporary folder) to STEM.svg and STEM.png.
+/// from the temporary folder) to STEM.svg and/or STEM.png (o.formats).
 FigureFiles render(const fs::path& stem, const std::string& data, const std::string& body,
                    const FigureOptions& o) {
   check_options(o);
-  FigureFiles files{fs::path(stem.string() + ".svg"), fs::path(stem.string() + ".png")};
+  const bool want_svg = o.formats != FigureFormats::png;
+  const bool want_png = o.formats != FigureFormats::svg;
+  FigureFiles files;
+  if (want_svg) files.svg = stem.string() + ".svg";
+  if (want_png) files.png = stem.string() + ".png";
   if (!o.overwrite) {
     for (const auto& p : {files.svg, files.png}) {
-      if (fs::exists(p)) {
+      if (!p.empty() && fs::exists(p)) {
         throw InputError(p.string(), "", "output exists; pass --force to overwrite it");
       }
     }
@@ -143,12 +154,16 @@ FigureFiles render(const fs::path& stem, const std::string& data, const std::str
   if (!o.xlabel.empty()) labels += "set xlabel " + quoted(o.xlabel) + "\n";
   if (!o.ylabel.empty()) labels += "set ylabel " + quoted(o.ylabel) + "\n";
   std::string s = labels;
-  s += "set terminal svg size " + size + " noenhanced background rgb 'white' font 'Sans,12'\n";
-  s += "set output " + quoted(svg.string()) + "\n" + body + "\nunset output\n";
-  s += "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n  set terminal pngcairo size " + size +
-       " noenhanced background rgb 'white' font 'Sans,11'\n} else {\n  set terminal png size " +
-       size + " noenhanced background rgb 'white'\n}\n";
-  s += "set output " + quoted(png.string()) + "\n" + body + "\nunset output\n";
+  if (want_svg) {
+    s += "set terminal svg size " + size + " noenhanced background rgb 'white' font 'Sans,12'\n";
+    s += "set output " + quoted(svg.string()) + "\n" + body + "\nunset output\n";
+  }
+  if (want_png) {
+    s += "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n  set terminal pngcairo size " +
+         size + " noenhanced background rgb 'white' font 'Sans,11'\n} else {\n  set terminal "
+         "png size " + size + " noenhanced background rgb 'white'\n}\n";
+    s += "set output " + quoted(png.string()) + "\n" + body + "\nunset output\n";
+  }
   write_plain(script, s);
   const int status = run_gnuplot(script, log);
   if (status < 0) {
@@ -162,15 +177,19 @@ FigureFiles render(const fs::path& stem, const std::string& data, const std::str
     throw PlotError("gnuplot failed (exit " + std::to_string(status) + ") on " + stem.string() +
                     ": " + read_log_text(log));
   }
-  for (const auto& p : {svg, png}) {
+  std::vector<std::pair<fs::path, fs::path>> outputs;  // (gnuplot's file, destination)
+  if (want_svg) outputs.emplace_back(svg, files.svg);
+  if (want_png) outputs.emplace_back(png, files.png);
+  for (const auto& [made, dest] : outputs) {
     std::error_code ec;
-    if (!fs::exists(p, ec) || fs::file_size(p, ec) == 0) {
-      throw PlotError("gnuplot wrote no " + p.extension().string() + " file for " +
+    if (!fs::exists(made, ec) || fs::file_size(made, ec) == 0) {
+      throw PlotError("gnuplot wrote no " + made.extension().string() + " file for " +
                       stem.string() + ": " + read_log_text(log));
     }
   }
-  axisid::write_file_atomic(files.svg, axisid::read_file(svg), true);
-  axisid::write_file_atomic(files.png, axisid::read_file(png), true);
+  for (const auto& [made, dest] : outputs) {
+    axisid::write_file_atomic(dest, axisid::read_file(made), true);
+  }
   return files;
 }
 
@@ -256,26 +275,75 @@ FigureFiles plot_correlation(const fs::path& stem, const CorrelationResult& r,
 
 FigureFiles plot_heatmap(const fs::path& stem, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
                          const Eigen::MatrixXd& z, const FigureOptions& options,
-                         const std::string& zlabel) {
+                         const HeatmapOptions& h) {
   if (x.size() < 2 || y.size() < 2 || z.rows() != x.size() || z.cols() != y.size()) {
     throw std::invalid_argument("plot_heatmap: need x (n >= 2), y (m >= 2) and an n x m z; got " +
                                 std::to_string(x.size()) + ", " + std::to_string(y.size()) +
                                 " and " + std::to_string(z.rows()) + " x " +
                                 std::to_string(z.cols()));
   }
+  if (!x.allFinite() || !y.allFinite()) {
+    throw std::invalid_argument("plot_heatmap: x and y must be finite");
+  }
+  const auto hex = [](char c) {
+    return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f') || (c >= 'A' && c <= 'F');
+  };
+  if (h.nan_colour.size() != 7 || h.nan_colour[0] != '#' ||
+      !std::all_of(h.nan_colour.begin() + 1, h.nan_colour.end(), hex)) {
+    throw std::invalid_argument("plot_heatmap: nan_colour must be #rrggbb (got '" +
+                                h.nan_colour + "')");
+  }
+  double zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
+  bool any_nan = false;
+  for (Eigen::Index i = 0; i < z.rows(); ++i) {
+    for (Eigen::Index j = 0; j < z.cols(); ++j) {
+      const double v = z(i, j);
+      if (std::isnan(v)) {
+        any_nan = true;
+      } else if (std::isinf(v)) {
+        throw std::invalid_argument("plot_heatmap: z holds an infinity");
+      } else {
+        zmin = std::min(zmin, v);
+        zmax = std::max(zmax, v);
+      }
+    }
+  }
+  const bool any_finite = zmin <= zmax;
+  // gnuplot's `with image` needs every cell: a NaN cell carries a finite stand-in in column 3
+  // and the flag 1 in column 4, and an opaque layer (rgbalpha) paints the flagged cells.
+  const double filler = any_finite ? zmin : 0.0;
   std::string d;
   for (Eigen::Index i = 0; i < x.size(); ++i) {
     for (Eigen::Index j = 0; j < y.size(); ++j) {
-      d += num(x[i]) + " " + num(y[j]) + " " + num(z(i, j)) + "\n";
+      const bool nan = std::isnan(z(i, j));
+      d += num(x[i]) + " " + num(y[j]) + " " + num(nan ? filler : z(i, j)) + (nan ? " 1\n" : " 0\n");
     }
     d += "\n";
   }
   std::string body = "set view map\nset palette rgbformulae 33,13,10\n";
-  if (!zlabel.empty()) body += "set cblabel " + quoted(zlabel) + "\n";
+  if (!h.zlabel.empty()) body += "set cblabel " + quoted(h.zlabel) + "\n";
+  if (h.equal_axes) body += "set size ratio -1\n";
+  if (any_finite && zmax > zmin) body += "set cbrange [" + num(zmin) + ":" + num(zmax) + "]\n";
+  const std::string ylo = num(y.minCoeff()), yhi = num(y.maxCoeff());
   body += "set xrange [" + num(x.minCoeff()) + ":" + num(x.maxCoeff()) + "]\nset yrange [" +
-          num(y.minCoeff()) + ":" + num(y.maxCoeff()) + "]\n";
+          (h.reverse_y ? yhi + ":" + ylo : ylo + ":" + yhi) + "]\n";
   body += "plot DATA using 1:2:3 with image notitle";
+  if (any_nan) {
+    const auto channel = [&](int k) {
+      return std::to_string(std::stoi(h.nan_colour.substr(1 + 2 * k, 2), nullptr, 16));
+    };
+    body += ", \\\n     DATA using 1:2:(" + channel(0) + "):(" + channel(1) + "):(" + channel(2) +
+            "):($4 * 255) with rgbalpha notitle";
+  }
   return render(stem, d, body, options);
+}
+
+FigureFiles plot_heatmap(const fs::path& stem, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
+                         const Eigen::MatrixXd& z, const FigureOptions& options,
+                         const std::string& zlabel) {
+  HeatmapOptions h;
+  h.zlabel = zlabel;
+  return plot_heatmap(stem, x, y, z, options, h);
 }
 
 }  // namespace axisid::ident

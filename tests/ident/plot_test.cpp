@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <set>
+#include <string>
 
 #include "axisid/axis/errors.hpp"
 #include "test_support.hpp"
@@ -82,6 +84,57 @@ TEST(Plot, XySignatureCorrelationAndHeatmap) {
   o.title = "Tip error map";
   expect_figure(plot_heatmap(dir / "map", x, y, z, o, "error (mm)"), {"Tip error map"});
   EXPECT_THROW(plot_heatmap(dir / "bad", x, y, z.transpose(), o), std::invalid_argument);
+  fs::remove_all(dir);
+}
+
+TEST(Plot, HeatmapDrawsNanCellsInTheirOwnColourWithTheOptionsLayout) {
+  SKIP_WITHOUT_GNUPLOT();
+  const auto dir = at::temp_dir("plot-heatmap");
+  const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(24, -180, 180);
+  const Eigen::VectorXd y = Eigen::VectorXd::LinSpaced(13, 0, 180);
+  Eigen::MatrixXd z(24, 13);
+  for (int i = 0; i < 24; ++i)
+    for (int j = 0; j < 13; ++j) z(i, j) = j > 9 ? std::nan("") : 100.0 + i + j;
+  FigureOptions o;
+  o.title = "Reachable axes\nsecond line";
+  HeatmapOptions h;
+  h.zlabel = "feasible theta4 (deg)";
+  h.reverse_y = true;
+  h.equal_axes = true;
+  h.nan_colour = "#c0c0c0";
+  const auto f = plot_heatmap(dir / "ws", x, y, z, o, h);
+  expect_figure(f, {"Reachable axes", "second line", "feasible theta4 (deg)"});
+  // The two title lines are two text elements, not one joined line.
+  EXPECT_EQ(at::read_text(f.svg).find("Reachable axes second line"), std::string::npos);
+  h.nan_colour = "grey";
+  EXPECT_THROW(plot_heatmap(dir / "bad", x, y, z, o, h), std::invalid_argument);
+  h.nan_colour = "#cccccc";
+  z(0, 0) = INFINITY;
+  EXPECT_THROW(plot_heatmap(dir / "bad", x, y, z, o, h), std::invalid_argument);
+  fs::remove_all(dir);
+}
+
+TEST(Plot, AFigureCanBeWrittenInOneFormatOnly) {
+  SKIP_WITHOUT_GNUPLOT();
+  const auto dir = at::temp_dir("plot-formats");
+  FigureOptions o;
+  o.formats = FigureFormats::png;
+  auto f = plot_time_series(dir / "a", {sine("a", 0)}, o);
+  EXPECT_TRUE(f.svg.empty());
+  EXPECT_EQ(f.png, dir / "a.png");
+  o.formats = FigureFormats::svg;
+  f = plot_time_series(dir / "b", {sine("b", 0)}, o);
+  EXPECT_TRUE(f.png.empty());
+  EXPECT_EQ(f.svg, dir / "b.svg");
+  std::set<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.insert(e.path().filename().string());
+  EXPECT_EQ(names, (std::set<std::string>{"a.png", "b.svg"}));
+  EXPECT_EQ(at::read_text(dir / "a.png").substr(0, 4), "\x89PNG");
+  // Only the file asked for is checked against overwriting.
+  o.overwrite = false;
+  o.formats = FigureFormats::png;
+  EXPECT_NO_THROW(plot_time_series(dir / "b", {sine("b", 0)}, o));
+  EXPECT_THROW(plot_time_series(dir / "a", {sine("a", 0)}, o), axisid::InputError);
   fs::remove_all(dir);
 }
 

@@ -1,7 +1,9 @@
 /// @file
 /// Figures through gnuplot, run as an external program (no shell) on a generated script and data
 /// file in a private temporary folder. Every figure is written as STEM.svg and STEM.png (pngcairo
-/// when gnuplot has it, else png), each installed atomically.
+/// when gnuplot has it, else png), or only one of them (FigureOptions::formats), each installed
+/// atomically. Titles and labels are passed to gnuplot as literal text (quotes are safe); a line
+/// break in them starts a new line.
 #pragma once
 
 #include <Eigen/Core>
@@ -29,7 +31,14 @@ struct Curve {
   bool points = false;  ///< draw points instead of lines
 };
 
-/// Layout of a figure. Defaults: 960 x 540 px, existing files replaced.
+/// Which files a figure writes.
+enum class FigureFormats {
+  svg_and_png,  ///< STEM.svg and STEM.png (default; what HtmlReport::add_figure needs)
+  svg,          ///< STEM.svg only
+  png,          ///< STEM.png only
+};
+
+/// Layout of a figure. Defaults: 960 x 540 px, SVG and PNG, existing files replaced.
 struct FigureOptions {
   std::string title;
   std::string xlabel;
@@ -37,9 +46,11 @@ struct FigureOptions {
   int width_px = 960;   ///< 100..10000
   int height_px = 540;  ///< 100..10000
   bool overwrite = true;  ///< replace existing STEM.svg / STEM.png
+  FigureFormats formats = FigureFormats::svg_and_png;
 };
 
-/// The two files of a figure.
+/// The files of a figure; a format that was not written (FigureOptions::formats) has an empty
+/// path.
 struct FigureFiles {
   std::filesystem::path svg;
   std::filesystem::path png;
@@ -65,9 +76,27 @@ FigureFiles plot_xy(const std::filesystem::path& stem, const std::vector<Curve>&
 FigureFiles plot_correlation(const std::filesystem::path& stem, const CorrelationResult& result,
                              const FigureOptions& options);
 
-/// Heat map of z(i, j) at (x(i), y(j)) (z has x.size() rows and y.size() columns), e.g. an
-/// error map over two joint angles; `zlabel` titles the colour bar. Same throws as
-/// plot_time_series.
+/// Layout of a heat map beyond FigureOptions.
+struct HeatmapOptions {
+  std::string zlabel;       ///< title of the colour bar (none when empty)
+  bool equal_axes = false;  ///< one unit of x as long as one unit of y (gnuplot `size ratio -1`)
+  bool reverse_y = false;   ///< y grows downwards (e.g. a tilt measured from the pole)
+  /// Colour of the cells whose z is NaN (e.g. directions that cannot be reached), "#rrggbb".
+  /// The colour bar spans the finite values only.
+  std::string nan_colour = "#cccccc";
+};
+
+/// Heat map of z(i, j) at (x(i), y(j)) (z has x.size() rows and y.size() columns, x and y
+/// evenly spaced, each cell centred on its point), e.g. an error map over two joint angles.
+/// The axes span [min x, max x] and [min y, max y]; NaN cells are drawn in
+/// `heatmap.nan_colour` (a rainbow palette colours the others).
+/// @throws std::invalid_argument when x or y has fewer than 2 values, z's shape differs, z
+/// holds an infinity or nan_colour is not #rrggbb; otherwise as plot_time_series.
+FigureFiles plot_heatmap(const std::filesystem::path& stem, const Eigen::VectorXd& x,
+                         const Eigen::VectorXd& y, const Eigen::MatrixXd& z,
+                         const FigureOptions& options, const HeatmapOptions& heatmap);
+
+/// plot_heatmap() with the default HeatmapOptions and the colour bar titled `zlabel`.
 FigureFiles plot_heatmap(const std::filesystem::path& stem, const Eigen::VectorXd& x,
                          const Eigen::VectorXd& y, const Eigen::MatrixXd& z,
                          const FigureOptions& options, const std::string& zlabel = "");
