@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "app_support.hpp"
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
 #include "axisid/wrist/calibration.hpp"
@@ -208,7 +209,7 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
     write_file_atomic(o.out, file.dump(2) + "\n", o.force);
   }
   if (o.json) {
-    wrist_cli::print_json(summary);
+    print_json(summary, JsonLayout::compact);
   } else {
     fmt::print("rank {} of 15; not identifiable (left out): {}\n", res.rank,
                summary["not_identifiable"].dump());

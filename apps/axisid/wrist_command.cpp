@@ -1,5 +1,5 @@
 // `axisid wrist ...`: the wrist's geometry (issue 4). This file registers the subcommand, holds
-// the helpers shared by the wrist_*_command.cpp files (declared again at their top) and the
+// the helpers shared by the wrist_*_command.cpp files (declared in wrist_support.hpp) and the
 // `fk` and `ik` sub-subcommands. Algorithms live in libaxis (axisid/wrist/*.hpp).
 #include <fmt/core.h>
 #include <fmt/format.h>
@@ -7,19 +7,14 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
-#include <cstdio>
-#include <filesystem>
 #include <memory>
 #include <numbers>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
-#include <unistd.h>
-
+#include "app_support.hpp"
 #include "axisid/axis/errors.hpp"
-#include "axisid/axis/file_io.hpp"
 #include "axisid/wrist/geometry.hpp"
 #include "axisid/wrist/inverse_kinematics.hpp"
 #include "axisid/wrist/kinematics.hpp"
@@ -37,34 +32,8 @@ wrist::WristGeometry load_geometry_option(const std::string& path) {
   return wrist::load_geometry(path);
 }
 
-std::vector<double> parse_numbers(const std::string& text, std::size_t count,
-                                  const std::string& option) {
-  std::vector<double> out;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    std::size_t used = 0;
-    double v = 0.0;
-    try {
-      v = std::stod(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    while (used < item.size() && std::isspace(static_cast<unsigned char>(item[used]))) ++used;
-    if (item.empty() || used != item.size() || !std::isfinite(v)) {
-      throw UsageError(fmt::format("{}: '{}' is not a number", option, item));
-    }
-    out.push_back(v);
-  }
-  if (out.size() != count) {
-    throw UsageError(fmt::format("{} expects {} comma-separated numbers, got '{}'", option, count,
-                                 text));
-  }
-  return out;
-}
-
 wrist::Joints parse_joints_deg(const std::string& text, const std::string& option) {
-  const auto v = parse_numbers(text, 3, option);
+  const auto v = parse_numbers(text, option, 3);
   return {v[0] * kDeg, v[1] * kDeg, v[2] * kDeg};
 }
 
@@ -74,45 +43,6 @@ nlohmann::json joints_deg_json(const wrist::Joints& q) {
 
 nlohmann::json vec_json(const Eigen::Vector3d& v) {
   return nlohmann::json::array({v.x(), v.y(), v.z()});
-}
-
-void print_json(const nlohmann::json& j) { fmt::print("{}\n", j.dump()); }
-
-/// Renders a gnuplot script (terminal chosen from the extension, output to stdout) into
-/// `figure`, atomically. @throws UsageError for an unknown extension, std::runtime_error when
-/// gnuplot fails.
-void render_figure(const std::filesystem::path& figure, const std::string& script, bool force) {
-  const std::string ext = figure.extension().string();
-  std::string terminal;
-  if (ext == ".png") {
-    terminal = "set terminal pngcairo size 900,700 font 'sans,10'\n";
-  } else if (ext == ".svg") {
-    terminal = "set terminal svg size 900,700 dynamic font 'sans,10'\n";
-  } else {
-    throw UsageError("--figure must end in .png or .svg, got '" + figure.string() + "'");
-  }
-  if (!force && std::filesystem::exists(figure)) {
-    throw InputError(figure.string(), "", "output exists; pass --force to overwrite it");
-  }
-  const auto dir = std::filesystem::temp_directory_path();
-  const auto script_path = dir / fmt::format("axisid-wrist-{}-{}.gp", ::getpid(), std::rand());
-  write_file_atomic(script_path, terminal + script, true);
-  const std::string cmd = "gnuplot '" + script_path.string() + "' 2>&1";
-  std::unique_ptr<FILE, int (*)(FILE*)> pipe(::popen(cmd.c_str(), "r"), ::pclose);
-  if (!pipe) throw std::runtime_error("cannot run gnuplot");
-  std::string bytes;
-  char buf[65536];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, pipe.get())) > 0) bytes.append(buf, n);
-  const int status = ::pclose(pipe.release());
-  std::filesystem::remove(script_path);
-  const bool looks_ok = ext == ".png" ? bytes.rfind("\x89PNG", 0) == 0
-                                      : bytes.find("<svg") != std::string::npos;
-  if (status != 0 || !looks_ok) {
-    throw std::runtime_error("gnuplot failed to draw " + figure.string() + ": " +
-                             bytes.substr(0, 400));
-  }
-  write_file_atomic(figure, bytes, force);
 }
 
 }  // namespace wrist_cli
@@ -142,7 +72,8 @@ int run_wrist_fk(const FkOptions& o) {
     print_json({{"axis", vec_json(p.axis)},
                 {"tip", vec_json(p.tip)},
                 {"effector", vec_json(p.effector)},
-                {"within_limits", g.limits().contains(q)}});
+                {"within_limits", g.limits().contains(q)}},
+               JsonLayout::compact);
   } else {
     fmt::print("axis     {:.12f} {:.12f} {:.12f}\n", p.axis.x(), p.axis.y(), p.axis.z());
     fmt::print("tip      {:.6f} {:.6f} {:.6f} mm\n", p.tip.x(), p.tip.y(), p.tip.z());
@@ -182,7 +113,7 @@ const char* status_name(wrist::IkStatus s) {
 
 int run_wrist_ik(const IkOptions& o) {
   const wrist::WristGeometry g = load_geometry_option(o.geometry);
-  const auto a = parse_numbers(o.axis, 3, "--axis");
+  const auto a = parse_numbers(o.axis, "--axis", 3);
   Eigen::Vector3d axis(a[0], a[1], a[2]);
   // Typed directions carry rounding (0.3420, 0.9397): within 1e-3 of unit length they are
   // normalised; anything else is refused rather than silently reinterpreted.
@@ -220,10 +151,13 @@ int run_wrist_ik(const IkOptions& o) {
   if (status.empty()) {
     status = r.count == 0 ? "unreachable" : !chosen ? "outside_limits" : status_name(r.status);
   }
+  // Each interval with its IK branch (0: theta6 = asin(.), 1: theta6 = 180 deg - asin(.)):
+  // both branches may be feasible on the same range.
   nlohmann::json feasible = nlohmann::json::array();
   const wrist::FeasibleTheta4 set = wrist::feasible_theta4(g, axis);
   for (int i = 0; i < set.count; ++i) {
-    feasible.push_back({set.intervals[i].lower / kDeg, set.intervals[i].upper / kDeg});
+    const wrist::Theta4Interval& f = set.intervals[i];
+    feasible.push_back({{"branch", f.branch}, {"lower", f.lower / kDeg}, {"upper", f.upper / kDeg}});
   }
   if (o.json) {
     print_json({{"solutions", sols},
@@ -232,7 +166,8 @@ int run_wrist_ik(const IkOptions& o) {
                 {"theta4", theta4 / kDeg},
                 {"outside_limits", outside},
                 {"feasible_theta4", feasible},
-                {"strategy", o.theta4_deg ? "given" : o.strategy}});
+                {"strategy", o.theta4_deg ? "given" : o.strategy}},
+               JsonLayout::compact);
   } else {
     fmt::print("status  {}\ntheta4  {:.9f} deg\n", status, theta4 / kDeg);
     for (const auto& s : sols) {
@@ -248,7 +183,8 @@ int run_wrist_ik(const IkOptions& o) {
                  chosen->theta5 / kDeg, chosen->theta6 / kDeg);
     }
     for (const auto& f : feasible) {
-      fmt::print("feasible theta4  [{:.6f}, {:.6f}] deg\n", f[0].get<double>(), f[1].get<double>());
+      fmt::print("feasible theta4  [{:.6f}, {:.6f}] deg  branch {}\n", f["lower"].get<double>(),
+                 f["upper"].get<double>(), f["branch"].get<int>());
     }
   }
   if (!chosen) {

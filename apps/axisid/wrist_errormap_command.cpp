@@ -8,26 +8,20 @@
 #include <chrono>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "app_support.hpp"
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
+#include "axisid/ident/plot.hpp"
 #include "axisid/wrist/geometry.hpp"
 #include "axisid/wrist/tolerance.hpp"
 #include "commands.hpp"
+#include "wrist_support.hpp"
 
 namespace axisid::app {
-
-namespace wrist_cli {  // defined in wrist_command.cpp
-wrist::WristGeometry load_geometry_option(const std::string& path);
-std::vector<double> parse_numbers(const std::string& text, std::size_t count,
-                                  const std::string& option);
-wrist::Joints parse_joints_deg(const std::string& text, const std::string& option);
-nlohmann::json joints_deg_json(const wrist::Joints& q);
-void print_json(const nlohmann::json& j);
-void render_figure(const std::filesystem::path& figure, const std::string& script, bool force);
-}  // namespace wrist_cli
 
 namespace {
 
@@ -80,7 +74,7 @@ int run_at(const ErrorMapCliOptions& o, const wrist::WristGeometry& g,
                       {"normal", distribution_json(nor)}};
   if (o.vertices) j["vertex_max_mm"] = wrist::vertex_max_tip_error(g, box, q);
   if (o.json) {
-    wrist_cli::print_json(j);
+    print_json(j, JsonLayout::compact);
   } else {
     fmt::print("worst case  {:.6f} mm attained, bound {:.6f} mm (linearised {:.6f})\n",
                w.attained_mm, w.upper_bound_mm, w.linearised_mm);
@@ -111,7 +105,7 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   } else {
     throw UsageError("--pair must be one of t4t5, t4t6, t5t6; got '" + o.pair + "'");
   }
-  const auto r = wrist_cli::parse_numbers(o.range, 2, "--range");
+  const auto r = parse_numbers(o.range, "--range", 2);
   if (!(r[1] > r[0])) throw UsageError("--range LO,HI needs LO < HI");
   if (!(o.step_deg > 0)) throw UsageError("--step must be > 0");
   mo.lower = r[0] * kDeg;
@@ -120,6 +114,8 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   if (!o.out.empty() && !o.force && std::filesystem::exists(o.out)) {
     throw InputError(o.out, "", "output exists; pass --force to overwrite it");
   }
+  std::optional<FigureTarget> figure;
+  if (!o.figure.empty()) figure = parse_figure_option(o.figure, o.force);
   const auto t0 = std::chrono::steady_clock::now();
   const wrist::ErrorMap m = wrist::worst_case_error_map(g, box, mo);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -127,6 +123,23 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   Eigen::Index imax = 0, jmax = 0, imin = 0, jmin = 0;
   m.worst_mm.maxCoeff(&imax, &jmax);
   m.worst_mm.minCoeff(&imin, &jmin);
+  // The figure first: gnuplot is what most likely fails, and then nothing is written.
+  if (figure) {
+    const char third = o.pair == "t4t5" ? '6' : o.pair == "t4t6" ? '5' : '4';
+    ident::FigureOptions fo;
+    fo.title = fmt::format("Worst-case drill-tip error (mm) over the tolerance box, theta{} = 0",
+                           third);
+    fo.xlabel = a + " (deg)";
+    fo.ylabel = b + " (deg)";
+    fo.width_px = 900;
+    fo.height_px = 700;
+    fo.overwrite = o.force;
+    fo.formats = figure->format;
+    ident::HeatmapOptions ho;
+    ho.zlabel = "mm";
+    ho.equal_axes = true;
+    ident::plot_heatmap(figure->stem, m.first / kDeg, m.second / kDeg, m.worst_mm, fo, ho);
+  }
   if (!o.out.empty()) {
     std::string csv = fmt::format("{}_deg,{}_deg,worst_mm,upper_bound_mm\n", a, b);
     for (Eigen::Index i = 0; i < m.first.size(); ++i) {
@@ -137,36 +150,17 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
     }
     write_file_atomic(o.out, csv, o.force);
   }
-  if (!o.figure.empty()) {
-    std::string s = "$map << EOD\n";
-    for (Eigen::Index i = 0; i < m.first.size(); ++i) {
-      for (Eigen::Index j = 0; j < m.second.size(); ++j) {
-        s += fmt::format("{:.4f} {:.4f} {:.6f}\n", m.first[i] / kDeg, m.second[j] / kDeg,
-                         m.worst_mm(i, j));
-      }
-      s += "\n";
-    }
-    s += "EOD\n";
-    const char third = o.pair == "t4t5" ? '6' : o.pair == "t4t6" ? '5' : '4';
-    s += fmt::format(
-        "set title 'Worst-case drill-tip error (mm) over the tolerance box, theta{} = 0'\n"
-        "set xlabel '{} (deg)'\nset ylabel '{} (deg)'\nset cblabel 'mm'\n"
-        "set palette rgbformulae 33,13,10\nset view map\nset size ratio -1\n"
-        "set xrange [{}:{}]\nset yrange [{}:{}]\n"
-        "plot $map using 1:2:3 with image notitle\n",
-        third, a, b, r[0], r[1], r[0], r[1]);
-    wrist_cli::render_figure(o.figure, s, o.force);
-  }
   if (o.json) {
-    wrist_cli::print_json({{"min_mm", m.min_mm},
-                           {"max_mm", m.max_mm},
-                           {"pair", o.pair},
-                           {"points", m.first.size() * m.second.size()},
-                           {"step_deg", o.step_deg},
-                           {"argmax_deg", {m.first[imax] / kDeg, m.second[jmax] / kDeg}},
-                           {"argmin_deg", {m.first[imin] / kDeg, m.second[jmin] / kDeg}},
-                           {"max_gap_mm", m.max_gap_mm},
-                           {"seconds", seconds}});
+    print_json({{"min_mm", m.min_mm},
+                {"max_mm", m.max_mm},
+                {"pair", o.pair},
+                {"points", m.first.size() * m.second.size()},
+                {"step_deg", o.step_deg},
+                {"argmax_deg", {m.first[imax] / kDeg, m.second[jmax] / kDeg}},
+                {"argmin_deg", {m.first[imin] / kDeg, m.second[jmin] / kDeg}},
+                {"max_gap_mm", m.max_gap_mm},
+                {"seconds", seconds}},
+               JsonLayout::compact);
   } else {
     fmt::print("{} x {} worst-case map over {}, {} in {:.3f} s\n", m.first.size(),
                m.second.size(), a, b, seconds);

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "app_support.hpp"
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
 #include "axisid/axis/model_file.hpp"
@@ -272,7 +273,7 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
   if (!o.out.empty()) write_file_atomic(o.out, wrist::format_log_csv(r, sc), o.force);
   if (!o.report.empty()) write_report(o.report, r, sc, metrics, o.force);
   if (o.json) {
-    wrist_cli::print_json(metrics);
+    print_json(metrics, JsonLayout::compact);
     return;
   }
   const auto& m = r.metrics;

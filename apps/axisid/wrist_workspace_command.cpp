@@ -1,25 +1,25 @@
 // `axisid wrist workspace`: the reachable drill axes on the sphere for the joint limits
-// (paper Fig. 14), as CSV data and a gnuplot figure.
+// (paper Fig. 14), as CSV data and a gnuplot figure (libident's plot_heatmap).
 #include <fmt/core.h>
 
 #include <nlohmann/json.hpp>
 
+#include <cstddef>
 #include <filesystem>
+#include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 
+#include "app_support.hpp"
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
+#include "axisid/ident/plot.hpp"
 #include "axisid/wrist/workspace.hpp"
 #include "commands.hpp"
+#include "wrist_support.hpp"
 
 namespace axisid::app {
-
-namespace wrist_cli {  // defined in wrist_command.cpp
-wrist::WristGeometry load_geometry_option(const std::string& path);
-void print_json(const nlohmann::json& j);
-void render_figure(const std::filesystem::path& figure, const std::string& script, bool force);
-}  // namespace wrist_cli
 
 namespace {
 
@@ -40,11 +40,47 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
   if (!o.out.empty() && !o.force && std::filesystem::exists(o.out)) {
     throw InputError(o.out, "", "output exists; pass --force to overwrite it");
   }
+  std::optional<FigureTarget> figure;
+  if (!o.figure.empty()) figure = parse_figure_option(o.figure, o.force);
   wrist::WorkspaceOptions wo;
   wo.step = o.step_deg * kDeg;
   const wrist::Workspace w = wrist::reachable_workspace(g, wo);
   int reachable = 0;
   for (const auto& s : w.samples) reachable += s.reachable;
+  // The figure first: gnuplot is what most likely fails, and then nothing is written.
+  if (figure) {
+    // Azimuth across, tilt down (0 at the top); unreachable directions are NaN (grey).
+    const int nt = w.tilt_count, na = w.azimuth_count;
+    Eigen::VectorXd azimuth(na), tilt(nt);
+    Eigen::MatrixXd measure(na, nt);
+    for (int i = 0; i < nt; ++i) {
+      for (int j = 0; j < na; ++j) {
+        const auto& p = w.samples[static_cast<std::size_t>(i) * na + j];
+        if (i == 0) azimuth[j] = p.azimuth / kDeg;
+        if (j == 0) tilt[i] = p.tilt / kDeg;
+        measure(j, i) = p.reachable ? p.theta4_measure / kDeg
+                                    : std::numeric_limits<double>::quiet_NaN();
+      }
+    }
+    const auto& L = g.limits();
+    ident::FigureOptions fo;
+    fo.title = fmt::format(
+        "Reachable drill axes (grey: unreachable), {:.1f} % of the sphere\n"
+        "limits theta4 [{:.0f},{:.0f}], theta5 [{:.0f},{:.0f}], theta6 [{:.0f},{:.0f}] deg",
+        100 * w.reachable_fraction, L.theta4.lower / kDeg, L.theta4.upper / kDeg,
+        L.theta5.lower / kDeg, L.theta5.upper / kDeg, L.theta6.lower / kDeg,
+        L.theta6.upper / kDeg);
+    fo.xlabel = "azimuth of the axis from +x towards +y (deg)";
+    fo.ylabel = "tilt of the axis from +z (deg)";
+    fo.width_px = 900;
+    fo.height_px = 700;
+    fo.overwrite = o.force;
+    fo.formats = figure->format;
+    ident::HeatmapOptions ho;
+    ho.zlabel = "feasible theta4 (deg)";
+    ho.reverse_y = true;
+    ident::plot_heatmap(figure->stem, azimuth, tilt, measure, fo, ho);
+  }
   if (!o.out.empty()) {
     std::string csv = "tilt_deg,azimuth_deg,x,y,z,reachable,theta4_measure_deg\n";
     for (const auto& s : w.samples) {
@@ -54,35 +90,12 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
     }
     write_file_atomic(o.out, csv, o.force);
   }
-  if (!o.figure.empty()) {
-    std::string s = "$ws << EOD\n";
-    for (int i = 0; i < w.tilt_count; ++i) {
-      for (int j = 0; j < w.azimuth_count; ++j) {
-        const auto& p = w.samples[static_cast<std::size_t>(i) * w.azimuth_count + j];
-        s += fmt::format("{:.4f} {:.4f} {:.4f}\n", p.azimuth / kDeg, p.tilt / kDeg,
-                         p.reachable ? p.theta4_measure / kDeg : -1.0);
-      }
-      s += "\n";
-    }
-    const auto& L = g.limits();
-    s += fmt::format(
-        "EOD\nset title \"Reachable drill axes (grey: unreachable), {:.1f} % of the sphere\\n"
-        "limits theta4 [{:.0f},{:.0f}], theta5 [{:.0f},{:.0f}], theta6 [{:.0f},{:.0f}] deg\"\n"
-        "set xlabel 'azimuth of the axis from +x towards +y (deg)'\n"
-        "set ylabel 'tilt of the axis from +z (deg)'\nset cblabel 'feasible theta4 (deg)'\n"
-        "set palette defined (-1 'grey80', -0.001 'grey80', 0 'dark-blue', 120 'cyan', 240 "
-        "'yellow', 360 'red')\nset cbrange [-1:*]\nset xrange [-180:180]\nset yrange [180:0]\n"
-        "plot $ws using 1:2:3 with image notitle\n",
-        100 * w.reachable_fraction, L.theta4.lower / kDeg, L.theta4.upper / kDeg,
-        L.theta5.lower / kDeg, L.theta5.upper / kDeg, L.theta6.lower / kDeg,
-        L.theta6.upper / kDeg);
-    wrist_cli::render_figure(o.figure, s, o.force);
-  }
   if (o.json) {
-    wrist_cli::print_json({{"reachable_fraction", w.reachable_fraction},
-                           {"directions", w.samples.size()},
-                           {"reachable_directions", reachable},
-                           {"step_deg", o.step_deg}});
+    print_json({{"reachable_fraction", w.reachable_fraction},
+                {"directions", w.samples.size()},
+                {"reachable_directions", reachable},
+                {"step_deg", o.step_deg}},
+               JsonLayout::compact);
   } else {
     fmt::print("{} of {} grid directions reachable; {:.2f} % of the sphere (area-weighted)\n",
                reachable, w.samples.size(), 100 * w.reachable_fraction);

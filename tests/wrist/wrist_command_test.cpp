@@ -5,15 +5,73 @@
 
 #include <fmt/format.h>
 
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <set>
+#include <string>
+#include <vector>
 
+#include "axisid/ident/plot.hpp"
 #include "test_support.hpp"
+
+extern char** environ;
 
 namespace {
 
+namespace fs = std::filesystem;
 using axisid::testing::run_axisid;
 using nlohmann::json;
+
+/// Runs the axisid binary without a shell, in the folder `cwd`, with TMPDIR set to `tmpdir`;
+/// stdout and stderr are captured through files in `cwd`.
+axisid::testing::RunResult run_axisid_in(const fs::path& cwd, const fs::path& tmpdir,
+                                          const std::vector<std::string>& args) {
+  const fs::path out = cwd / "stdout.txt", err = cwd / "stderr.txt";
+  std::vector<std::string> env_text;
+  for (char** e = environ; *e != nullptr; ++e) {
+    if (std::string(*e).rfind("TMPDIR=", 0) != 0) env_text.emplace_back(*e);
+  }
+  env_text.push_back("TMPDIR=" + tmpdir.string());
+  std::vector<char*> envp;
+  for (auto& e : env_text) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  std::vector<std::string> argv_text{AXISID_BINARY};
+  argv_text.insert(argv_text.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : argv_text) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int o = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    if (o < 0 || e < 0 || ::dup2(o, 1) < 0 || ::dup2(e, 2) < 0 || ::chdir(cwd.c_str()) != 0) {
+      ::_exit(127);
+    }
+    ::execve(argv[0], argv.data(), envp.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  axisid::testing::RunResult r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = axisid::testing::read_text(out);
+  r.err = axisid::testing::read_text(err);
+  fs::remove(out);
+  fs::remove(err);
+  return r;
+}
+
+std::set<std::string> listing(const fs::path& dir) {
+  std::set<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.insert(e.path().filename().string());
+  return names;
+}
 
 TEST(WristCommand, FkPrintsTheAxisAndTipAsOneJsonObject) {
   const auto r = run_axisid("wrist fk --joints 0,0,0 --json");
@@ -136,6 +194,108 @@ TEST(WristCommand, CalibrateOnASimulatedWristReportsIdentifiabilityAndTheImprove
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("line 3, column 't6_deg'"), std::string::npos) << r.err;
   EXPECT_EQ(run_axisid("wrist calibrate").exit_code, 2);
+}
+
+// The number lists of the wrist options are parsed like every other option (app_support):
+// an empty item is refused, the count message is the common one, blanks around numbers pass.
+TEST(WristCommand, NumberListsAreParsedLikeTheOtherSubcommands) {
+  auto r = run_axisid("wrist fk --joints 10,20,30,");
+  EXPECT_EQ(r.exit_code, 2) << r.out;
+  EXPECT_NE(r.err.find("axisid: error: --joints: '' is not a number"), std::string::npos)
+      << r.err;
+  r = run_axisid("wrist ik --axis 0,1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("axisid: error: --axis takes 3 comma-separated numbers (got 2)"),
+            std::string::npos)
+      << r.err;
+  r = run_axisid("wrist errormap --range=-10,,10");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--range: '' is not a number"), std::string::npos) << r.err;
+  r = run_axisid("wrist fk --joints '10 , 20,30 ' --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out), json::parse(run_axisid("wrist fk --joints 10,20,30 --json").out));
+  // The wrist subcommands keep their one-line JSON.
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+}
+
+// Both IK branches are feasible on the same theta4 range for this axis: every interval names
+// its branch, so no two lines (or JSON entries) are the same.
+TEST(WristCommand, IkFeasibleIntervalsNameTheirBranch) {
+  const std::string axis = "--axis 0,0.3420,0.9397 --current 0,0,0";
+  auto r = run_axisid("wrist ik " + axis + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json f = json::parse(r.out)["feasible_theta4"];
+  ASSERT_GE(f.size(), 2u) << f;
+  std::set<int> branches;
+  std::set<std::string> entries;
+  for (const auto& e : f) {
+    ASSERT_TRUE(e.is_object()) << e;
+    const int b = e["branch"].get<int>();
+    EXPECT_TRUE(b == 0 || b == 1) << e;
+    branches.insert(b);
+    EXPECT_LT(e["lower"].get<double>(), e["upper"].get<double>()) << e;
+    EXPECT_TRUE(entries.insert(e.dump()).second) << "repeated entry " << e;
+  }
+  EXPECT_EQ(branches, (std::set<int>{0, 1}));
+  r = run_axisid("wrist ik " + axis);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::set<std::string> lines;
+  std::size_t feasible = 0, at = 0;
+  while ((at = r.out.find("feasible theta4", at)) != std::string::npos) {
+    const std::string line = r.out.substr(at, r.out.find('\n', at) - at);
+    ++feasible;
+    EXPECT_TRUE(lines.insert(line).second) << "repeated line: " << line;
+    EXPECT_NE(line.find("branch "), std::string::npos) << line;
+    at += line.size();
+  }
+  EXPECT_EQ(feasible, f.size()) << r.out;
+}
+
+// --figure goes through libident's plot facility: gnuplot is started without a shell, its
+// files live in a private temporary folder, and the figure is installed atomically. A TMPDIR
+// with quotes and a command substitution in its name would run that command through a shell.
+TEST(WristCommand, FiguresAreDrawnWithoutAShellAndWithPrivateTemporaryFiles) {
+  if (!axisid::ident::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  const auto dir = axisid::testing::temp_dir("wrist-figure-shell");
+  const fs::path tmp = dir / "q'$(touch INJECTED)'q";
+  const fs::path out = dir / "out";
+  fs::create_directories(tmp);
+  fs::create_directories(out);
+  auto r = run_axisid_in(dir, tmp, {"wrist", "errormap", "--pair", "t4t6", "--step", "20",
+                                    "--figure", (out / "map.png").string()});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  r = run_axisid_in(dir, tmp, {"wrist", "workspace", "--step", "15", "--figure",
+                               (out / "ws.svg").string()});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "INJECTED")) << "a shell ran the command in TMPDIR's name";
+  EXPECT_TRUE(fs::is_empty(tmp)) << "temporary files left in TMPDIR";
+  // Only the files asked for, no temporary or second-format file beside them.
+  EXPECT_EQ(listing(out), (std::set<std::string>{"map.png", "ws.svg"}));
+  EXPECT_EQ(axisid::testing::read_text(out / "map.png").rfind("\x89PNG", 0), 0u);
+  const std::string svg = axisid::testing::read_text(out / "ws.svg");
+  EXPECT_NE(svg.find("Reachable drill axes"), std::string::npos);
+  EXPECT_NE(svg.find("feasible theta4 (deg)"), std::string::npos);
+  fs::remove_all(dir);
+}
+
+// The --figure value is checked before anything is computed or written.
+TEST(WristCommand, ABadOrExistingFigureIsRefusedBeforeAnyOutputIsWritten) {
+  const auto dir = axisid::testing::temp_dir("wrist-figure-check");
+  const auto csv = dir / "m.csv";
+  auto r = run_axisid("wrist errormap --pair t5t6 --step 30 --out '" + csv.string() +
+                      "' --figure '" + (dir / "m.pdf").string() + "'");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("axisid: error: --figure must end in .png or .svg"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(csv)) << "the CSV was written by a failed run";
+  axisid::testing::write_text(dir / "ws.png", "keep");
+  r = run_axisid("wrist workspace --step 30 --out '" + (dir / "ws.csv").string() +
+                 "' --figure '" + (dir / "ws.png").string() + "'");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--force"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "ws.csv"));
+  EXPECT_EQ(axisid::testing::read_text(dir / "ws.png"), "keep");
+  fs::remove_all(dir);
 }
 
 TEST(WristCommand, EverySubcommandHasHelp) {
