@@ -159,6 +159,10 @@ std::vector<BadCase> bad_cases() {
        "key 'limits.Theta4'", {"unknown joint", "theta4, theta5, theta6"}},
       {"joint_limits_for_theta1", with(full(), "/limits/theta1", json::array({-1, 1})),
        "key 'limits.theta1'", {"unknown joint"}},
+      {"unknown_joint_with_line_break", with(full(), "/limits/theta\n7", json::array({0, 1})),
+       "key 'limits.theta\\n7'", {"unknown joint"}},
+      {"very_long_unknown_key", with(full(), "/" + std::string(5000, 'L'), 1),
+       "key '" + std::string(60, 'L') + "...'", {"unknown key"}},
       // --- missing keys
       {"empty_object", "{}", "key 'Lx0'", {"missing (mm)"}},
       {"missing_alpha", without(full(), "/alpha"), "key 'alpha'",
@@ -229,6 +233,7 @@ TEST_P(BadGeometryFile, RefusedWithFileKeyAndProblem) {
       EXPECT_NE(e.problem().find(p), std::string::npos) << p << " | " << msg;
     }
     EXPECT_LT(msg.size(), 600u) << "message too long: " << msg.substr(0, 600);
+    EXPECT_EQ(msg.find_first_of("\r\n"), std::string::npos) << "not one line: " << msg;
   } catch (const std::exception& e) {
     FAIL() << "expected axisid::InputError, got: " << e.what();
   }

@@ -437,6 +437,13 @@ std::vector<BadCase> bad_cases() {
        "key 'metrics.settle_threshold_deg'", {"must be > 0"}},
       {"settle_threshold_above_180", with(full(), "/metrics/settle_threshold_deg", 360),
        "key 'metrics.settle_threshold_deg'", {"must be <= 180 deg"}},
+      {"unknown_key_with_line_break", with(full(), "/arm/motions/0/pro\nfile", "ramp"),
+       "key 'arm.motions[0].pro\\nfile'", {"unknown key"}},
+      {"unknown_profile_with_control_character",
+       with(full(), "/arm/motions/0/profile", "st\x01" "ep"), "key 'arm.motions[0].profile'",
+       {"unknown profile 'st\\u0001ep'"}},
+      {"very_long_unknown_key", with(full(), "/" + std::string(5000, 'k'), 1),
+       "key '" + std::string(60, 'k') + "...'", {"unknown key"}},
       {"name_with_line_break", with(full(), "/name", "steady\n# injected"), "key 'name'",
        {"line break"}},
   };
@@ -464,6 +471,7 @@ TEST_P(BadScenarioFile, RefusedWithFileKeyAndProblem) {
       EXPECT_NE(e.problem().find(p), std::string::npos) << p << " | " << msg;
     }
     EXPECT_LT(msg.size(), 600u) << "message too long: " << msg.substr(0, 600);
+    EXPECT_EQ(msg.find_first_of("\r\n"), std::string::npos) << "not one line: " << msg;
   } catch (const std::exception& e) {
     FAIL() << "expected axisid::InputError, got: " << e.what();
   }
