@@ -16,12 +16,13 @@ set(AXISID_FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-
 
 # Only the readers' own sources are instrumented and linked (not the whole libraries): the
 # readers are what is fuzzed, and this keeps the fuzz build to a few minutes on 2 cores.
+# json_input.cpp is the strict JSON reader shared by the model, geometry and scenario readers.
 set(axis_src ${PROJECT_SOURCE_DIR}/libaxis/src)
 set(ident_src ${PROJECT_SOURCE_DIR}/libident/src)
 add_library(axisid_fuzz_readers STATIC
   ${axis_src}/axis/model_file.cpp ${axis_src}/axis/axis_model.cpp
   ${axis_src}/axis/controllers.cpp ${axis_src}/axis/file_io.cpp
-  ${axis_src}/wrist/geometry.cpp
+  ${axis_src}/json_input.cpp ${axis_src}/wrist/geometry.cpp ${axis_src}/wrist/scenario.cpp
   ${ident_src}/log_csv.cpp ${ident_src}/log_io.cpp ${ident_src}/log_mat.cpp
   ${ident_src}/dataset.cpp)
 target_include_directories(axisid_fuzz_readers
@@ -32,7 +33,7 @@ target_compile_options(axisid_fuzz_readers PRIVATE ${AXISID_FUZZ_FLAGS})
 target_link_libraries(axisid_fuzz_readers PUBLIC Eigen3::Eigen
   PRIVATE nlohmann_json::nlohmann_json fmt::fmt OpenSSL::Crypto PkgConfig::MATIO ZLIB::ZLIB)
 
-set(AXISID_FUZZ_HARNESSES fuzz_log_csv fuzz_log_mat fuzz_model_file fuzz_geometry)
+set(AXISID_FUZZ_HARNESSES fuzz_log_csv fuzz_log_mat fuzz_model_file fuzz_geometry fuzz_scenario)
 add_custom_target(fuzz)
 foreach(h ${AXISID_FUZZ_HARNESSES})
   add_executable(${h} ${h}.cpp)

@@ -1,9 +1,12 @@
 // libFuzzer harness: wrist geometry JSON (parse_geometry). An accepted geometry must write
 // (geometry_to_json) a file that parses back to the same geometry within rounding of the
-// degree conversion, and whose second round trip is exact.
+// degree conversion, and whose second round trip is exact. A refusal must be an InputError
+// (not std::invalid_argument, which the program reports as bad usage) naming the file, with a
+// problem, on one line of bounded length.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <string_view>
 
@@ -31,7 +34,16 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   using namespace axisid::wrist;
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   WristGeometry g;
-  if (!axisid::fuzz::accepted([&] { g = parse_geometry(text, "fuzz.json"); })) return 0;
+  try {
+    g = parse_geometry(text, "fuzz.json");
+  } catch (const axisid::InputError& e) {
+    const char* what = e.what();
+    if (e.source() != "fuzz.json") axisid::fuzz::finding("refusal does not name the file");
+    if (e.problem().empty()) axisid::fuzz::finding("refusal without a problem");
+    if (std::strpbrk(what, "\r\n") != nullptr) axisid::fuzz::finding("refusal not one line");
+    if (std::strlen(what) >= 1000) axisid::fuzz::finding("refusal longer than 1000 bytes");
+    return 0;
+  }
   const std::string once = geometry_to_json(g);
   WristGeometry back;
   if (!axisid::fuzz::accepted([&] { back = parse_geometry(once, "roundtrip.json"); })) {
@@ -39,6 +51,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   if (!same(g.dimensions(), back.dimensions())) {
     axisid::fuzz::finding("geometry round trip changed a value");
+  }
+  const std::string twice = geometry_to_json(back);
+  WristGeometry again;
+  if (!axisid::fuzz::accepted([&] { again = parse_geometry(twice, "second.json"); }) ||
+      geometry_to_json(again) != twice) {
+    axisid::fuzz::finding("second geometry round trip not exact");
   }
   return 0;
 }
