@@ -49,6 +49,12 @@ int run_fit(FitCmd& o) {
   if (!o.force && std::filesystem::exists(o.out)) {
     throw InputError(o.out, "", "output exists; pass --force to overwrite it");
   }
+  // Refused before the fit, which can take minutes (write_fit_report checks again at the end).
+  if (!o.report.empty() && !o.force &&
+      std::filesystem::exists(std::filesystem::path(o.report) / "index.html")) {
+    throw InputError((std::filesystem::path(o.report) / "index.html").string(), "",
+                     "output exists; pass --force to overwrite it");
+  }
   axis::ModelFile tmpl = axis::load_model_file(o.tmpl, /*partial=*/true);
   for (const auto& item : o.fix) {
     const auto eq = item.find('=');

@@ -98,7 +98,8 @@ TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
   }
   EXPECT_FALSE(fs::exists(rep / "2_current_command.svg")) << "u is the input in open loop";
 
-  // An existing report is kept, and refused before any figure is drawn, unless --force.
+  // An existing report is kept, and refused before the fit runs (so nothing is written), unless
+  // --force.
   const auto before = listing(rep);
   fs::remove(rep / "1_steps_velocity.svg");
   const auto again = run_axisid(args + " --out '" + (dir / "again.json").string() + "'");
@@ -106,6 +107,8 @@ TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
   EXPECT_NE(again.err.find("index.html"), std::string::npos) << again.err;
   EXPECT_NE(again.err.find("--force"), std::string::npos) << again.err;
   EXPECT_FALSE(fs::exists(rep / "1_steps_velocity.svg")) << "a figure was drawn";
+  EXPECT_FALSE(fs::exists(dir / "again.json"))
+      << "the refusal must come before the fit, which wrote its model file";
   const auto forced =
       run_axisid(args + " --force --out '" + (dir / "again.json").string() + "'");
   EXPECT_EQ(forced.exit_code, 0) << forced.err;
