@@ -165,6 +165,11 @@ std::vector<BadCase> bad_cases() {
        {"missing"}},
       {"unknown_top_level_key", with(brief(), "/paramters", json::object()), false,
        "key 'paramters'", {"unknown top-level key", "parameters", "structure"}},
+      // A key with a line break is quoted escaped, so the refusal stays one line.
+      {"unknown_key_with_line_break", with(brief(), "/para\nmeters", json::object()), false,
+       "key 'para\\nmeters'", {"unknown top-level key"}},
+      {"unknown_parameter_with_line_break", with(brief(), "/parameters/x\ny", 1.0), false,
+       "key 'parameters.x\\ny'", {"unknown parameter 'x\\ny'"}},
       {"unknown_parameter", with(brief(), "/parameters/Kp", 1.0), false, "key 'parameters.Kp'",
        {"unknown parameter 'Kp'", "w0", "xi"}},
       {"unused_parameter_Fc", with(brief(), "/parameters/Fc", 10.0), false,
@@ -347,6 +352,7 @@ TEST_P(BadModelFile, RefusedWithFileKeyAndProblem) {
       EXPECT_NE(e.location().find(c.where), std::string::npos) << msg;
     }
     for (const auto& p : c.problem) EXPECT_NE(msg.find(p), std::string::npos) << p << " | " << msg;
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << "a refusal is one line: " << msg;
     EXPECT_FALSE(e.problem().empty()) << msg;
   } catch (const std::exception& e) {
     FAIL() << "expected axisid::InputError, got: " << e.what();

@@ -21,8 +21,12 @@ using nlohmann::json;
 
 struct Ctx {
   const std::string& source;
+  // Keys and names quoted from the file are escaped (a key with a line break would otherwise
+  // make the refusal span lines) and keys cut at 60 characters, as the other JSON readers do.
   [[noreturn]] void fail(const std::string& key, const std::string& problem) const {
-    throw InputError(source, key.empty() ? "" : fmt::format("key '{}'", key), problem);
+    throw InputError(source,
+                     key.empty() ? "" : fmt::format("key '{}'", json_input::printable(key)),
+                     json_input::printable(problem, 2000));
   }
   double number(const json& j, const std::string& key) const {
     if (!j.is_number()) fail(key, fmt::format("must be a number (got {})", j.type_name()));
