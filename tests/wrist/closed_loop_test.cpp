@@ -419,6 +419,21 @@ TEST(ClosedLoop, CurrentsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack) {
   EXPECT_LT(r.metrics.final_error, 0.5 * kDeg);
 }
 
+TEST(ClosedLoop, InitialJointsOutsideTheLimitsAreRefusedNamingTheScenarioFile) {
+  Scenario s = scenario("steady_hold");
+  WristDimensions d;
+  d.limits.theta5 = {-25 * kDeg, 25 * kDeg};
+  s.initial_joints = Joints{0.0, 40 * kDeg, 0.0};
+  try {
+    (void)run_closed_loop(s, WristGeometry(d), dataset_axes());
+    FAIL() << "initial joints outside the limits were accepted";
+  } catch (const axisid::InputError& e) {
+    EXPECT_EQ(e.source(), s.source) << e.what();
+    EXPECT_NE(s.source.find("steady_hold.json"), std::string::npos) << s.source;
+    EXPECT_NE(std::string(e.what()).find("initial_joints_deg"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ClosedLoop, JointLimitsAreNeverExceededWhenTheTargetRunsOutOfTheWorkspace) {
   // A wrist whose theta5 only reaches +-25 deg; the jaw turns the target 80 deg away and back.
   WristDimensions d;

@@ -294,7 +294,8 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   if (sc.initial_joints) {
     q0 = *sc.initial_joints;
     if (!g.limits().contains(q0)) {
-      throw InputError(sc.name, "key 'initial_joints_deg'", "outside the joint limits");
+      throw InputError(sc.source.empty() ? sc.name : sc.source, "key 'initial_joints_deg'",
+                       "outside the joint limits");
     }
   } else {
     const Eigen::Vector3d v0 = (sc.arm.rotation_at(0).transpose() * desired(0)).normalized();

@@ -365,6 +365,7 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
   const json j = json_input::parse(json_text, source);
   Reader r(j, "", source);
   Scenario s;
+  s.source = source;
   s.name = r.string_or("name", "");
   if (s.name.find_first_of("\r\n") != std::string::npos) {
     r.fail("name", "must not contain a line break (it heads the log's comment lines)");

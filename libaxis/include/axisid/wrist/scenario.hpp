@@ -118,6 +118,7 @@ struct ServoTuning {
 
 struct Scenario {
   std::string name;         ///< file stem, for reports
+  std::string source;       ///< the file it was read from, for messages (parse_scenario's source)
   std::string description;  ///< free text
   double duration = 5.0;        ///< s, > 0
   double controller_hz = 20.0;  ///< orientation controller rate (paper: 20 Hz)
