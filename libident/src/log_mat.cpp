@@ -1,6 +1,5 @@
 // MATLAB .mat logs through libmatio. matio types never leave this file.
 #include <matio.h>
-#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -10,6 +9,7 @@
 #include <cstring>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -19,6 +19,7 @@
 #include "axisid/axis/file_io.hpp"
 #include "axisid/ident/log_io.hpp"
 #include "log_common.hpp"
+#include "mat5_layout.hpp"
 
 namespace axisid::ident {
 
@@ -41,20 +42,6 @@ struct MatVarFree {
 };
 using MatFile = std::unique_ptr<mat_t, MatFileCloser>;
 using MatVar = std::unique_ptr<matvar_t, MatVarFree>;
-
-const char* class_name(matio_classes c) {
-  switch (c) {
-    case MAT_C_CELL: return "cell array";
-    case MAT_C_STRUCT: return "struct";
-    case MAT_C_OBJECT: return "object";
-    case MAT_C_CHAR: return "char";
-    case MAT_C_SPARSE: return "sparse matrix";
-    case MAT_C_FUNCTION: return "function handle";
-    case MAT_C_OPAQUE: return "opaque object";
-    case MAT_C_EMPTY: return "empty";
-    default: return "numeric";
-  }
-}
 
 template <typename T>
 void append_as_double(const void* data, std::size_t n, std::vector<double>& out) {
@@ -96,150 +83,6 @@ std::string to_text(const matvar_t& v, std::size_t n) {
 
 std::string var_where(const std::string& name) { return "variable '" + name + "'"; }
 
-/// libmatio sizes allocations from tag fields it does not check against the file (a 679-byte
-/// file whose dimensions tag declared 2.7 GB made it malloc 5.5 GB; a 405-byte compressed
-/// variable did the same from inside its zlib stream). For a level-5 file, every element, and
-/// the flags, dimensions and name sub-elements of a matrix, must fit in what holds them, and a
-/// matrix may not declare more values than it has bytes; compressed elements are inflated
-/// (at most kMaxInflated bytes) and checked the same way. Returns the problem, or empty
-/// (v7.3/HDF5 files are not checked).
-constexpr std::size_t kMaxInflated = std::size_t{1} << 30;
-
-std::string check_elements(const std::string& b, std::size_t begin, std::size_t stop, int depth,
-                           const std::string& where);
-
-std::string inflate_element(const std::string& b, std::size_t at, std::size_t n,
-                            std::string* out) {
-  z_stream zs{};
-  if (inflateInit(&zs) != Z_OK) return "cannot start zlib";
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(b.data() + at));
-  zs.avail_in = static_cast<uInt>(n);
-  out->clear();
-  char chunk[1 << 15];
-  int rc = Z_OK;
-  while (rc == Z_OK) {
-    zs.next_out = reinterpret_cast<Bytef*>(chunk);
-    zs.avail_out = sizeof chunk;
-    rc = inflate(&zs, Z_NO_FLUSH);
-    if (rc != Z_OK && rc != Z_STREAM_END) break;
-    out->append(chunk, sizeof chunk - zs.avail_out);
-    if (out->size() > kMaxInflated) {
-      inflateEnd(&zs);
-      return "compressed element at byte " + std::to_string(at - 8) + " inflates beyond " +
-             std::to_string(kMaxInflated) + " bytes";
-    }
-    if (zs.avail_in == 0 && rc == Z_OK && zs.avail_out != 0) break;  // input exhausted
-  }
-  inflateEnd(&zs);
-  if (rc != Z_STREAM_END && rc != Z_OK) {
-    return "compressed element at byte " + std::to_string(at - 8) + " is not a valid zlib stream";
-  }
-  return {};
-}
-
-// The sub-elements of the miMATRIX element [pos, end): every tag fits in the matrix, nested
-// matrices (struct fields, cell elements) are checked the same way, and a char or numeric matrix
-// may not declare more values than it has bytes.
-std::string check_matrix(const std::string& b, std::size_t pos, std::size_t end, int depth,
-                         const std::string& where) {
-  if (depth > 16) return "matrices nested more than 16 deep at byte " + std::to_string(pos) + where;
-  auto u32 = [&](std::size_t at) {
-    std::uint32_t v;
-    std::memcpy(&v, b.data() + at, 4);
-    return static_cast<std::size_t>(v);
-  };
-  const std::size_t n = end - pos - 8;
-  // Least bytes one element of the matrix takes: 1 for char and numeric classes (matio may store
-  // doubles as int8), 8 (a tag) for cell, struct and object; 0 (not checked) for sparse.
-  double least = 0;
-  std::size_t sub = pos + 8;
-  auto corrupt = [&](const char* what) {
-    return "matrix at byte " + std::to_string(pos) + where + ": " + what + " (corrupt file)";
-  };
-  for (int k = 0; sub + 8 <= end; ++k) {
-    const std::size_t st = u32(sub), sn = u32(sub + 4);
-    const std::size_t small_bytes = st >> 16, small_type = st & 0xFFFF;
-    if (small_bytes != 0) {  // small data element: type and up to 4 bytes inside the tag
-      if (small_bytes > 4 || small_type == 0 || small_type > 18) return corrupt("bad small element");
-      if (k < 2) return corrupt("the array flags and dimensions must be full elements");
-      sub += 8;
-      continue;
-    }
-    if (st == 0 || st > 18) return corrupt("unknown element type");
-    if (k == 0 && (st != 6 || sn != 8)) return corrupt("array flags must be 8 bytes of miUINT32");
-    if (k == 1 && (st != 5 || sn < 8 || sn % 4 != 0)) {
-      return corrupt("dimensions must be at least two miINT32 values");
-    }
-    if (sn > end - sub - 8) {
-      return "element at byte " + std::to_string(sub) + where + " declares " + std::to_string(sn) +
-             " bytes, but only " + std::to_string(end - sub - 8) +
-             " remain (truncated or corrupt file)";
-    }
-    if (k == 0 && sn >= 4) {
-      const std::size_t cls = u32(sub + 8) & 0xFF;
-      least = (cls == 4 || (cls >= 6 && cls <= 15)) ? 1.0 : (cls >= 1 && cls <= 3) ? 8.0 : 0.0;
-    }
-    if (k == 1 && least > 0 && st == 5) {  // dimensions (miINT32) against the matrix's bytes
-      double count = 1;
-      for (std::size_t d = 0; d + 4 <= sn; d += 4) {
-        std::int32_t v;
-        std::memcpy(&v, b.data() + sub + 8 + d, 4);
-        if (v < 0) return "matrix at byte " + std::to_string(pos) + where + " has a negative dimension";
-        count *= v;
-      }
-      if (count * least > static_cast<double>(n)) {
-        return "matrix at byte " + std::to_string(pos) + where + " declares " +
-               std::to_string(static_cast<long double>(count)) + " values in " +
-               std::to_string(n) + " bytes (corrupt file)";
-      }
-    }
-    if (st == 14) {
-      if (auto p = check_matrix(b, sub, sub + 8 + sn, depth + 1, where); !p.empty()) return p;
-    }
-    sub += 8 + (sn + 7) / 8 * 8;
-  }
-  return {};
-}
-
-std::string check_elements(const std::string& b, std::size_t begin, std::size_t stop, int depth,
-                           const std::string& where) {
-  auto u32 = [&](std::size_t at) {
-    std::uint32_t v;
-    std::memcpy(&v, b.data() + at, 4);
-    return static_cast<std::size_t>(v);
-  };
-  auto too_big = [&](std::size_t at, std::size_t n, std::size_t room) {
-    return "element at byte " + std::to_string(at) + where + " declares " + std::to_string(n) +
-           " bytes, but only " + std::to_string(room) + " remain (truncated or corrupt file)";
-  };
-  for (std::size_t pos = begin; pos + 8 <= stop;) {
-    const std::size_t type = u32(pos), n = u32(pos + 4), room = stop - pos - 8;
-    if ((type >> 16) != 0) return {};  // not a regular tag: left to matio
-    if (n > room) return too_big(pos, n, room);
-    const std::size_t end = pos + 8 + n;
-    if (type == 15) {  // miCOMPRESSED: one zlib stream holding further elements
-      if (depth > 0) return "nested compressed element at byte " + std::to_string(pos) + where;
-      std::string inner;
-      if (auto p = inflate_element(b, pos + 8, n, &inner); !p.empty()) return p;
-      if (auto p = check_elements(inner, 0, inner.size(), depth + 1,
-                                  " (inside the compressed element at byte " +
-                                      std::to_string(pos) + ")");
-          !p.empty()) {
-        return p;
-      }
-    } else if (type == 14) {  // miMATRIX: array flags, dimensions, name, then data or fields
-      if (auto p = check_matrix(b, pos, end, depth, where); !p.empty()) return p;
-    }
-    pos = end;
-  }
-  return {};
-}
-
-std::string mat5_layout_problem(const std::string& b) {
-  if (b.size() < 136 || b[124] != 0 || b[125] != 1 || b[126] != 'I' || b[127] != 'M') return {};
-  return check_elements(b, 128, b.size(), 0, "");
-}
-
 }  // namespace
 
 Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions& options) {
@@ -266,9 +109,10 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
     throw InputError(src, "", "not a MATLAB level-5 or 7.3 .mat file (no 128-byte MAT header; "
                               "MATLAB 4 files are not read)");
   }
-  if (const auto problem = mat5_layout_problem(bytes); !problem.empty()) {
-    throw InputError(src, "", problem);
-  }
+  // A level-5 file is read by libmatio one variable at a time, each only after the layout
+  // check (mat5_layout.hpp) passed it; 7.3 files are HDF5 and go to libmatio unchecked.
+  const bool level5 = bytes[126] == 'I' ? bytes[125] == 1 : bytes[124] == 1;
+  detail::mat5::Walker layout(bytes);
   MatFile mat(Mat_Open(src.c_str(), MAT_ACC_RDONLY));
   if (!mat) {
     throw InputError(src, "", "not a readable MATLAB .mat file (level 5 or 7.3)");
@@ -282,21 +126,37 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
     return var_where(var) + ", element " + std::to_string(row + 1);
   };
   std::size_t count = 0;
+  std::set<std::string> seen;
   while (true) {
-    MatVar info(Mat_VarReadNextInfo(mat.get()));
-    if (!info) break;
+    detail::mat5::Variable checked;
+    if (level5) {
+      if (!layout.next(&checked)) break;  // every element read
+      if (!checked.problem.empty()) throw InputError(src, checked.where, checked.problem);
+    }
+    // Level 5: a checked variable is read with its data in one pass (Mat_VarRead by name would
+    // scan the file from its start again for every variable). 7.3: the header first.
+    MatVar info(level5 ? Mat_VarReadNext(mat.get()) : Mat_VarReadNextInfo(mat.get()));
+    if (!info) {
+      if (!level5) break;
+      // The check passed it, but libmatio stopped: never drop the rest of the file silently.
+      throw InputError(src, checked.where,
+                       "libmatio cannot read the variable at byte " + std::to_string(checked.at) +
+                           " (corrupt file)");
+    }
     ++count;
     if (info->name == nullptr) {
       throw InputError(src, "variable " + std::to_string(count), "variable without a name");
     }
     const std::string name = info->name;
     const std::string where = var_where(name);
+    if (!seen.insert(name).second) {
+      throw InputError(src, where, "appears twice in the file (corrupt file)");
+    }
     if (info->class_type == MAT_C_CELL || info->class_type == MAT_C_STRUCT ||
         info->class_type == MAT_C_OBJECT || info->class_type == MAT_C_SPARSE ||
         info->class_type == MAT_C_FUNCTION || info->class_type == MAT_C_OPAQUE) {
-      throw InputError(src, where,
-                       std::string("unsupported type (") + class_name(info->class_type) +
-                           "): a log holds numeric vectors, numeric scalars and char rows");
+      throw InputError(src, where, detail::mat5::unsupported_class_problem(
+                                       static_cast<unsigned>(info->class_type)));
     }
     if (info->isComplex) throw InputError(src, where, "complex values are not supported");
     if (info->rank != 2 || info->dims == nullptr) {
@@ -316,13 +176,14 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
       throw InputError(src, where, "declares " + std::to_string(n) +
                                        " elements, more than the file can hold (corrupt file)");
     }
-    MatVar var(Mat_VarRead(mat.get(), name.c_str()));
-    if (!var || var->data == nullptr) {
+    MatVar read_by_name;
+    if (!level5) read_by_name.reset(Mat_VarRead(mat.get(), name.c_str()));
+    const matvar_t* var = level5 ? info.get() : read_by_name.get();
+    if (var == nullptr || var->data == nullptr) {
       throw InputError(src, where, "cannot read its data (truncated or corrupt file)");
     }
     if (var->rank != 2 || var->dims == nullptr || var->dims[0] != rows || var->dims[1] != cols) {
-      // Mat_VarRead finds the first variable of that name: a second one of another size.
-      throw InputError(src, where, "appears twice with different sizes (corrupt file)");
+      throw InputError(src, where, "its data do not match its dimensions (corrupt file)");
     }
     if (var->class_type != MAT_C_CHAR && var->nbytes < n * Mat_SizeOf(var->data_type)) {
       throw InputError(src, where, "holds fewer values than its dimensions (corrupt file)");

@@ -6,7 +6,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <set>
+#include <string>
+#include <vector>
 
 #include "axisid/axis/errors.hpp"
 #include "test_support.hpp"
@@ -206,6 +209,166 @@ TEST(ReadLogMat, RefusesBadValuesWithVariableAndElement) {
   at::write_text(dir / "text.mat", "t,u\n0,1\n");
   EXPECT_THROW(read_log(dir / "text.mat"), InputError);
   EXPECT_THROW(read_log(dir / "missing.mat"), InputError);
+  std::filesystem::remove_all(dir);
+}
+
+// ---- .mat refusals: the fuzz corpus of the .mat reader (tests/fuzz/corpus/log_mat/) ---------
+// Each regression_* / regress_* file made libmatio allocate gigabytes, read past a buffer, or
+// accept garbage before the layout check of log_mat.cpp (mat5_layout.hpp) covered it; bad_*
+// files are refusals. ok_* files must load.
+
+std::filesystem::path mat_corpus_dir() {
+  return at::source_dir() / "tests" / "fuzz" / "corpus" / "log_mat";
+}
+
+struct MatBadCase {
+  const char* file;
+  const char* where;    ///< expected location ("variable 'x'"), or "" when none is known
+  const char* keyword;  ///< expected words of the problem
+};
+
+const MatBadCase kMatBadCases[] = {
+    // Fuzz findings and what reading libmatio's source found.
+    {"regression_function_handle_alloc_40gb.mat", "variable 'vir'",
+     "unsupported type (function handle): a log holds"},
+    {"regression_big_endian_function_handle.mat", "variable 'vir'", "unsupported type (function handle)"},
+    {"regression_compressed_cell_60000_elements.mat", "variable 'c'", "unsupported type (cell array)"},
+    {"regression_cell_dims_huge.mat", "variable 'c'", "unsupported type (cell array)"},
+    {"regression_struct_fieldnames_huge.mat", "variable 's'", "unsupported type (struct)"},
+    {"regression_data_element_not_numeric.mat", "variable 'u'", "numeric data stored as element type 14"},
+    {"regression_char_data_shorter.mat", "variable 'note'",
+     "declares 40 values, but its data element at byte 352 holds 3"},
+    {"regression_big_endian_not_a_variable.mat", "", "element at byte 216 is not a variable (type 2"},
+    {"regression_compressed_huge_header.mat", "", "compressed element at byte 128 is not a valid zlib stream"},
+    {"regression_flags_garbage.mat", "", "matrix at byte 128: array flags must be 8 bytes of miUINT32"},
+    {"regression_mat4_header_huge.mat", "", "not a MATLAB level-5 or 7.3 .mat file"},
+    {"regress_dims_tag_5gb.mat", "", "element at byte 152 declares 2768240648 bytes, but only 280 remain"},
+    {"regress_char_shorter_than_dims.mat", "variable 'controlle", "unknown element type 29185"},
+    // Refusals.
+    {"bad_big_endian_dims_huge.mat", "variable 'u'", "declares 4294967296 values, but its data element"},
+    {"bad_big_endian_zlib_nested.mat", "", "compressed element at byte 216 does not hold a matrix"},
+    {"bad_zlib_truncated.mat", "", "compressed element at byte 216 ends before its zlib stream does"},
+    {"bad_name_not_int8.mat", "", "matrix at byte 216: the variable name must be miINT8 text"},
+    {"bad_name_empty.mat", "variable 2", "variable without a name"},
+    {"bad_negative_dimension.mat", "", "matrix at byte 216: negative dimension -1"},
+    {"bad_duplicate_name.mat", "variable 'kp'", "appears twice in the file"},
+    {"bad_complex.mat", "variable 'u'", "complex values are not supported"},
+    {"bad_matrix.mat", "variable 'u'", "is a 32x2 matrix"},
+    {"bad_nan_and_decreasing_time.mat", "variable 'u', element 8", "NaN"},
+    {"bad_struct_and_cell.mat", "variable 's'", "unsupported type (struct)"},
+};
+
+class MatBadInput : public ::testing::TestWithParam<MatBadCase> {};
+
+TEST_P(MatBadInput, IsRefusedNamingFileVariableAndProblem) {
+  const MatBadCase& c = GetParam();
+  const auto path = mat_corpus_dir() / c.file;
+  ASSERT_TRUE(std::filesystem::exists(path)) << path;
+  const std::string msg = input_error_of([&] { read_log(path); });
+  EXPECT_NE(msg.find(c.file), std::string::npos) << msg;
+  EXPECT_NE(msg.find(c.where), std::string::npos) << "expected " << c.where << ": " << msg;
+  EXPECT_NE(msg.find(c.keyword), std::string::npos) << "expected " << c.keyword << ": " << msg;
+}
+
+std::string mat_case_name(const ::testing::TestParamInfo<MatBadCase>& info) {
+  std::string n = info.param.file;
+  return n.substr(0, n.find('.'));
+}
+
+INSTANTIATE_TEST_SUITE_P(Corpus, MatBadInput, ::testing::ValuesIn(kMatBadCases), mat_case_name);
+
+TEST(MatBadInputTable, ListsEveryRefusalOfTheCorpusAndTheOthersLoad) {
+  std::set<std::string> listed;
+  for (const auto& c : kMatBadCases) listed.insert(c.file);
+  int ok = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(mat_corpus_dir())) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind("ok_", 0) == 0) {
+      EXPECT_NO_THROW(read_log(entry.path())) << name;
+      ++ok;
+    } else {
+      EXPECT_TRUE(listed.count(name)) << name << " is in the .mat corpus but not in kMatBadCases";
+    }
+  }
+  EXPECT_GE(ok, 6);
+}
+
+TEST(ReadLogMat, ReadsBothByteOrdersAndTheStorageTypesOfOtherWriters) {
+  // Hand-made level-5 files, one little-endian ("IM") and one big-endian ("MI"): doubles stored
+  // as uint8 (as MATLAB does), a logical, a scalar in a small data element, UTF-16 units, a
+  // compressed variable.
+  for (const char* file : {"ok_odd_types.mat", "ok_big_endian_odd_types.mat"}) {
+    const auto e = read_log(mat_corpus_dir() / file);
+    ASSERT_EQ(e.size(), 4) << file;
+    EXPECT_EQ(e.channel_names(), (std::vector<std::string>{"u", "q", "flag", "w"})) << file;
+    EXPECT_EQ(e.unit("u"), "V") << file;
+    EXPECT_EQ(e.channel("q")[3], 4.0) << file;
+    EXPECT_EQ(e.channel("flag")[1], 1.0) << file;
+    EXPECT_EQ(e.channel("w")[0], 5.0) << file;
+    ASSERT_NE(e.find_metadata("kp"), nullptr) << file;
+    EXPECT_EQ(*e.find_metadata("kp"), "7") << file;
+  }
+}
+
+/// A MAT header, then `t` (4 doubles), in little-endian order.
+std::string mat_header_and_t() {
+  std::string b(116, ' ');
+  b.replace(0, 27, "MATLAB 5.0 MAT-file, axisid");
+  b += std::string(8, ' ');
+  b += std::string("\x00\x01IM", 4);
+  auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
+  u32(14), u32(80);                                  // miMATRIX, 80 bytes
+  u32(6), u32(8), u32(6), u32(0);                    // flags: double
+  u32(5), u32(8), u32(4), u32(1);                    // dims 4 x 1
+  u32((1u << 16) | 1), b += std::string("t\0\0\0", 4);  // name "t" in a small element
+  u32(9), u32(32);                                   // 4 doubles
+  for (double x : {0.0, 1e-3, 2e-3, 3e-3}) b.append(reinterpret_cast<const char*>(&x), 8);
+  return b;
+}
+
+TEST(ReadLogMat, RefusesACompressedVariableThatInflatesBeyondTheLimit) {
+  // A 7 MB deflate stream (fixed Huffman codes, written here bit by bit) of a matrix declaring
+  // 2^27 + 64 doubles, all zero: more than the 1 GiB all compressed variables of a file may
+  // inflate to. Refused once the limit is reached, without keeping the inflated bytes.
+  struct Bits {
+    std::string out;
+    std::uint32_t acc = 0;
+    int n = 0;
+    void put(std::uint32_t v, int bits) {  // deflate packs values from the low bit
+      acc |= v << n;
+      for (n += bits; n >= 8; n -= 8, acc >>= 8) out.push_back(static_cast<char>(acc & 0xFF));
+    }
+    void code(std::uint32_t c, int len) {  // Huffman codes from their high bit
+      for (int i = len - 1; i >= 0; --i) put((c >> i) & 1, 1);
+    }
+    void literal(unsigned char x) { x < 144 ? code(0x30 + x, 8) : code(0x190 + (x - 144), 9); }
+  } z;
+  const std::uint32_t n = (1u << 27) + 64;
+  std::string matrix;
+  auto u32 = [&](std::uint32_t v) { matrix.append(reinterpret_cast<const char*>(&v), 4); };
+  u32(14), u32(48 + 8 * n);
+  u32(6), u32(8), u32(6), u32(0), u32(5), u32(8), u32(n), u32(1);
+  u32((3u << 16) | 1), matrix += std::string("big\0", 4);
+  u32(9), u32(8 * n);
+  z.out = "\x78\x01";
+  z.put(1, 1), z.put(1, 2);  // final block, fixed Huffman codes
+  for (unsigned char c : matrix) z.literal(c);
+  z.literal(0);
+  for (std::uint64_t done = 1; done < std::uint64_t{8} * n; done += 258) {
+    z.code(0xC5, 8), z.code(0, 5);  // length 258 (code 285), distance 1
+  }
+  z.code(0, 7), z.put(0, 8);  // end of block (the stream's checksum is never reached)
+  std::string file = mat_header_and_t();
+  const std::uint32_t tag[2] = {15, static_cast<std::uint32_t>(z.out.size())};
+  file.append(reinterpret_cast<const char*>(tag), 8);
+  file += z.out;
+  const auto dir = at::temp_dir("log-mat-inflate");
+  at::write_text(dir / "bomb.mat", file);
+  const auto msg = input_error_of([&] { read_log(dir / "bomb.mat"); });
+  EXPECT_NE(msg.find("bomb.mat: variable 'big': compressed element at byte 216 inflates beyond the "
+                     "1073741824 bytes allowed"),
+            std::string::npos)
+      << msg;
   std::filesystem::remove_all(dir);
 }
 
