@@ -4,11 +4,31 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "axisid/ident/log_io.hpp"
 
 namespace axisid::ident::detail {
+
+/// A name read from a file (a .mat variable name) made fit to quote in a one-line message:
+/// bytes below 0x20 and 0x7f escaped as \xNN, cut after 60 bytes ("...").
+inline std::string printable_name(std::string_view name) {
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  for (std::size_t k = 0; k < name.size(); ++k) {
+    if (k == 60) return out + "...";
+    const auto c = static_cast<unsigned char>(name[k]);
+    if (c < 0x20 || c == 0x7f) {
+      out += "\\x";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
 
 /// A column as read from a file, before the column map is applied.
 struct RawColumn {

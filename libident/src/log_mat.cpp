@@ -81,7 +81,9 @@ std::string to_text(const matvar_t& v, std::size_t n) {
   return s;
 }
 
-std::string var_where(const std::string& name) { return "variable '" + name + "'"; }
+std::string var_where(const std::string& name) {
+  return "variable '" + detail::printable_name(name) + "'";
+}
 
 }  // namespace
 

@@ -29,6 +29,8 @@
 
 #include <zlib.h>
 
+#include "log_common.hpp"
+
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
@@ -335,7 +337,7 @@ inline void check_variable(Source& s, std::size_t at, std::size_t end, const std
     out->problem = "variable without a name";
     return;
   }
-  out->where = "variable '" + out->name + "'";
+  out->where = "variable '" + printable_name(out->name) + "'";
 
   // Only char and numeric variables reach libmatio; the others are refused from their flags.
   const bool is_char = cls == 4, is_numeric = cls >= 6 && cls <= 15;

@@ -243,7 +243,8 @@ const MatBadCase kMatBadCases[] = {
     {"regression_flags_garbage.mat", "", "matrix at byte 128: array flags must be 8 bytes of miUINT32"},
     {"regression_mat4_header_huge.mat", "", "not a MATLAB level-5 or 7.3 .mat file"},
     {"regress_dims_tag_5gb.mat", "", "element at byte 152 declares 2768240648 bytes, but only 280 remain"},
-    {"regress_char_shorter_than_dims.mat", "variable 'controlle", "unknown element type 29185"},
+    // Its name ends in a control byte: quoted escaped, so the message stays printable.
+    {"regress_char_shorter_than_dims.mat", "variable 'controlle\\x01'", "unknown element type 29185"},
     // Refusals.
     {"bad_big_endian_dims_huge.mat", "variable 'u'", "declares 4294967296 values, but its data element"},
     {"bad_big_endian_zlib_nested.mat", "", "compressed element at byte 216 does not hold a matrix"},
