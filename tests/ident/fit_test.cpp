@@ -85,7 +85,9 @@ TEST(Fit, FixedParametersStayAtTheirValue) {
   const auto r = ident::fit(tmpl, paper_logs(0.0, 0.0, 5), o);
   EXPECT_EQ(r.model.model[Param::h], 70.0);
   for (const auto& pe : r.parameters) {
-    if (pe.id == Param::h) EXPECT_TRUE(pe.fixed);
+    if (pe.id == Param::h) {
+      EXPECT_TRUE(pe.fixed);
+    }
   }
 }
 
