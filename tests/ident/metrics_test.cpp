@@ -164,7 +164,9 @@ TEST(Filtfilt, HasSquaredMagnitudeAndZeroPhase) {
     const Eigen::VectorXd y = filtfilt(lp, x);
     const auto [g, ph] = gain_phase(y, f, Ts, 2000, 18000);
     EXPECT_NEAR(g, analytic_gain2(4, f, 100.0, Ts), 1e-6) << f;
-    if (g > 1e-3) EXPECT_NEAR(ph, 0.0, 1e-6) << f;
+    if (g > 1e-3) {
+      EXPECT_NEAR(ph, 0.0, 1e-6) << f;
+    }
     // A single forward pass does lag.
     const auto [g1, ph1] = gain_phase(filter_forward(lp, x), f, Ts, 2000, 18000);
     EXPECT_NEAR(g1 * g1, analytic_gain2(4, f, 100.0, Ts), 1e-6) << f;
