@@ -2,8 +2,9 @@
 /// Simulation of an axis model, open loop (replaying a logged command) or closed loop (a
 /// discrete controller at Ts with zero-order hold). The continuous plant is integrated between
 /// samples by one of three integrators that agree within their tolerances:
-/// - `cvode`: SUNDIALS CVODE (BDF, dense direct solver), root finding at every switching point,
-///   restarted at every sample where the held input jumps (the reference);
+/// - `cvode`: SUNDIALS CVODE (BDF, the corrector solved exactly: the mode is affine), root
+///   finding at every switching point, restarted at every sample where the held input jumps
+///   (the reference);
 /// - `odeint`: Boost.Odeint Dormand-Prince 5(4) with dense output, switching points located by
 ///   bisection on the dense output (the cross-check);
 /// - `exact`: the model is affine between switching events, so each sample is one product with a
