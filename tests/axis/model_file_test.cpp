@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "axisid/axis/errors.hpp"
+#include "json_cases.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -59,26 +60,9 @@ json asymmetric_deadzone() {
                                         "d_pos": 60, "d_neg": 50, "k": 0.6, "T": 0.5}})");
 }
 
-/// `base` with `path` (a JSON pointer) set to `value`.
-std::string with(json base, const std::string& path, const json& value) {
-  base[json::json_pointer(path)] = value;
-  return base.dump();
-}
-
-/// `base` with `path` set to the raw JSON text `literal` (numbers a double cannot hold).
-std::string with_raw(json base, const std::string& path, const std::string& literal) {
-  base[json::json_pointer(path)] = "@@raw@@";
-  std::string text = base.dump();
-  text.replace(text.find("\"@@raw@@\""), 9, literal);
-  return text;
-}
-
-/// `base` without `path` (a JSON pointer).
-std::string without(json base, const std::string& path) {
-  const json::json_pointer p(path);
-  base[p.parent_pointer()].erase(p.back());
-  return base.dump();
-}
+using axisid::testing::json_cases::with;
+using axisid::testing::json_cases::with_raw;
+using axisid::testing::json_cases::without;
 
 struct BadCase {
   std::string name;   ///< test name

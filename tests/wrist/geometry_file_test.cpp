@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "axisid/axis/errors.hpp"
+#include "json_cases.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -38,32 +39,10 @@ json full() {
     "limits": {"theta4": [-120, 120], "theta5": [-45, 45.5], "theta6": [-180, 180]}})");
 }
 
-std::string with(json base, const std::string& path, const json& value) {
-  base[json::json_pointer(path)] = value;
-  return base.dump();
-}
-
-std::string with_raw(json base, const std::string& path, const std::string& literal) {
-  base[json::json_pointer(path)] = "@@raw@@";
-  std::string text = base.dump();
-  text.replace(text.find("\"@@raw@@\""), 9, literal);
-  return text;
-}
-
-std::string without(json base, const std::string& path) {
-  const json::json_pointer p(path);
-  base[p.parent_pointer()].erase(p.back());
-  return base.dump();
-}
-
-struct BadCase {
-  std::string name;
-  std::string text;
-  std::string where;  ///< expected start of the location, or "" for none
-  std::vector<std::string> problem;
-};
-
-void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name; }
+using axisid::testing::json_cases::BadCase;
+using axisid::testing::json_cases::with;
+using axisid::testing::json_cases::with_raw;
+using axisid::testing::json_cases::without;
 
 BadCase raw_number(const std::string& name, const std::string& path, const std::string& lit) {
   const std::string text = with_raw(full(), path, lit);
@@ -216,27 +195,9 @@ std::vector<BadCase> table() { return bad_cases(); }
 class BadGeometryFile : public ::testing::TestWithParam<BadCase> {};
 
 TEST_P(BadGeometryFile, RefusedWithFileKeyAndProblem) {
-  const BadCase& c = GetParam();
-  try {
-    (void)parse_geometry(c.text, kSource);
-    FAIL() << "accepted a bad geometry file: " << c.text.substr(0, 300);
-  } catch (const InputError& e) {
-    const std::string msg = e.what();
-    EXPECT_EQ(e.source(), kSource);
-    EXPECT_EQ(msg.rfind(kSource, 0), 0u) << msg;
-    if (c.where.empty()) {
-      EXPECT_EQ(e.location(), "") << msg;
-    } else {
-      EXPECT_EQ(e.location().rfind(c.where, 0), 0u) << "location: " << e.location() << " | " << msg;
-    }
-    for (const auto& p : c.problem) {
-      EXPECT_NE(e.problem().find(p), std::string::npos) << p << " | " << msg;
-    }
-    EXPECT_LT(msg.size(), 600u) << "message too long: " << msg.substr(0, 600);
-    EXPECT_EQ(msg.find_first_of("\r\n"), std::string::npos) << "not one line: " << msg;
-  } catch (const std::exception& e) {
-    FAIL() << "expected axisid::InputError, got: " << e.what();
-  }
+  axisid::testing::json_cases::expect_refused(
+      GetParam(), kSource, "geometry file",
+      [](const std::string& text, const std::string& source) { (void)parse_geometry(text, source); });
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, BadGeometryFile, ::testing::ValuesIn(table()),
@@ -245,12 +206,7 @@ INSTANTIATE_TEST_SUITE_P(Table, BadGeometryFile, ::testing::ValuesIn(table()),
                          });
 
 TEST(BadGeometryFileTable, EveryCaseHasAUniqueNameAndAnExpectation) {
-  std::set<std::string> names;
-  for (const auto& c : table()) {
-    EXPECT_TRUE(names.insert(c.name).second) << c.name;
-    EXPECT_FALSE(c.problem.empty()) << c.name;
-  }
-  EXPECT_GE(names.size(), 100u);
+  axisid::testing::json_cases::expect_well_formed(table(), 100);
 }
 
 TEST(BadGeometryFileTable, TheBaseOfEveryCaseIsAccepted) {

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "axisid/axis/errors.hpp"
+#include "json_cases.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -68,41 +69,15 @@ json full() {
 /// The smallest valid scenario: only the planned axis.
 json minimal() { return json::parse(R"({"planned_axis": {"direction": [0, 0, 1]}})"); }
 
-/// `base` with `path` (a JSON pointer) set to `value`.
-std::string with(json base, const std::string& path, const json& value) {
-  base[json::json_pointer(path)] = value;
-  return base.dump();
-}
-
-/// `base` with `path` set to the raw JSON text `literal` (numbers a double cannot hold, a
-/// duplicate key).
-std::string with_raw(json base, const std::string& path, const std::string& literal) {
-  base[json::json_pointer(path)] = "@@raw@@";
-  std::string text = base.dump();
-  text.replace(text.find("\"@@raw@@\""), 9, literal);
-  return text;
-}
-
-/// `base` without `path` (a JSON pointer).
-std::string without(json base, const std::string& path) {
-  const json::json_pointer p(path);
-  base[p.parent_pointer()].erase(p.back());
-  return base.dump();
-}
-
 /// "line 1, column N" of the first occurrence of `needle` in one-line text.
 std::string column_of(const std::string& text, const std::string& needle) {
   return "line 1, column " + std::to_string(text.find(needle) + 1);
 }
 
-struct BadCase {
-  std::string name;   ///< test name
-  std::string text;   ///< file content
-  std::string where;  ///< expected location ("key 'arm.motions[0].duration'", "line 2"), or ""
-  std::vector<std::string> problem;  ///< expected fragments of the problem
-};
-
-void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name; }
+using axisid::testing::json_cases::BadCase;
+using axisid::testing::json_cases::with;
+using axisid::testing::json_cases::with_raw;
+using axisid::testing::json_cases::without;
 
 BadCase raw_number(const std::string& name, const std::string& path, const std::string& lit) {
   const std::string text = with_raw(full(), path, lit);
@@ -454,27 +429,9 @@ std::vector<BadCase> table() { return bad_cases(); }
 class BadScenarioFile : public ::testing::TestWithParam<BadCase> {};
 
 TEST_P(BadScenarioFile, RefusedWithFileKeyAndProblem) {
-  const BadCase& c = GetParam();
-  try {
-    (void)parse_scenario(c.text, kSource);
-    FAIL() << "accepted a bad scenario file: " << c.text.substr(0, 300);
-  } catch (const InputError& e) {
-    const std::string msg = e.what();
-    EXPECT_EQ(e.source(), kSource);
-    EXPECT_EQ(msg.rfind(kSource, 0), 0u) << msg;
-    if (c.where.empty()) {
-      EXPECT_EQ(e.location(), "") << msg;
-    } else {
-      EXPECT_EQ(e.location().rfind(c.where, 0), 0u) << "location: " << e.location() << " | " << msg;
-    }
-    for (const auto& p : c.problem) {
-      EXPECT_NE(e.problem().find(p), std::string::npos) << p << " | " << msg;
-    }
-    EXPECT_LT(msg.size(), 600u) << "message too long: " << msg.substr(0, 600);
-    EXPECT_EQ(msg.find_first_of("\r\n"), std::string::npos) << "not one line: " << msg;
-  } catch (const std::exception& e) {
-    FAIL() << "expected axisid::InputError, got: " << e.what();
-  }
+  axisid::testing::json_cases::expect_refused(
+      GetParam(), kSource, "scenario file",
+      [](const std::string& text, const std::string& source) { (void)parse_scenario(text, source); });
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, BadScenarioFile, ::testing::ValuesIn(table()),
@@ -483,12 +440,7 @@ INSTANTIATE_TEST_SUITE_P(Table, BadScenarioFile, ::testing::ValuesIn(table()),
                          });
 
 TEST(BadScenarioFileTable, EveryCaseHasAUniqueNameAndAnExpectation) {
-  std::set<std::string> names;
-  for (const auto& c : table()) {
-    EXPECT_TRUE(names.insert(c.name).second) << c.name;
-    EXPECT_FALSE(c.problem.empty()) << c.name;
-  }
-  EXPECT_GE(names.size(), 150u);
+  axisid::testing::json_cases::expect_well_formed(table(), 150);
 }
 
 TEST(BadScenarioFileTable, TheBaseOfEveryCaseIsAccepted) {
