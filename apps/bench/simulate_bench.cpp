@@ -36,19 +36,31 @@ Run paper_run(double seconds) {
   return r;
 }
 
-void closed_loop(benchmark::State& state, IntegratorKind kind, double rtol = 1e-8) {
+// One run per iteration. `reuse` writes every run into the same SimulationResult (the
+// simulate_closed_loop overload with an output argument), as a fit's loop can; without it each
+// run allocates and first-touches its seven 20 001-sample arrays.
+void closed_loop(benchmark::State& state, IntegratorKind kind, double rtol = 1e-8,
+                 double atol = 1e-10, bool reuse = false) {
   const Run run = paper_run(20.0);
   const AxisModel model = AxisModel::paper();
   SimulationOptions opt;
   opt.integrator = kind;
   opt.rtol = rtol;
-  opt.atol = rtol * 1e-2;
+  opt.atol = atol;
   long events = 0, steps = 0;
+  SimulationResult kept;
   for (auto _ : state) {
-    auto r = simulate_closed_loop(model, run.cfg, run.t, run.w_ref, Eigen::VectorXd(), opt);
-    events = r.n_events;
-    steps = r.integrator_steps;
-    benchmark::DoNotOptimize(r.q.data());
+    if (reuse) {
+      simulate_closed_loop(kept, model, run.cfg, run.t, run.w_ref, Eigen::VectorXd(), opt);
+      events = kept.n_events;
+      steps = kept.integrator_steps;
+      benchmark::DoNotOptimize(kept.q.data());
+    } else {
+      auto r = simulate_closed_loop(model, run.cfg, run.t, run.w_ref, Eigen::VectorXd(), opt);
+      events = r.n_events;
+      steps = r.integrator_steps;
+      benchmark::DoNotOptimize(r.q.data());
+    }
   }
   state.counters["x_realtime"] = benchmark::Counter(20.0, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["events"] = static_cast<double>(events);
@@ -59,16 +71,24 @@ void closed_loop(benchmark::State& state, IntegratorKind kind, double rtol = 1e-
 }
 
 void BM_exact(benchmark::State& s) { closed_loop(s, IntegratorKind::exact); }
+void BM_exact_reused(benchmark::State& s) {
+  closed_loop(s, IntegratorKind::exact, 1e-8, 1e-10, true);
+}
 void BM_cvode(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode); }
 void BM_odeint(benchmark::State& s) { closed_loop(s, IntegratorKind::odeint); }
-void BM_cvode6(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-6); }
-void BM_cvode4(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-4); }
-void BM_cvode3(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-3); }
+// rtol = atol = 2e-6: the tolerances of the test CvodeAtTheBenchmarkTolerancesAgreesWithExact
+// (the 5 s run within 1e-5 of the exact path, measured 3.6e-6 on i).
+void BM_cvode2(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 2e-6, 2e-6); }
+void BM_cvode6(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-6, 1e-8); }
+void BM_cvode4(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-4, 1e-6); }
+void BM_cvode3(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-3, 1e-5); }
 
 }  // namespace
 
 BENCHMARK(BM_exact)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/exact")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_exact_reused)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/exact_reused_result")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_cvode)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_cvode2)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_tol2e-6")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_odeint)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/odeint")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_cvode6)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-6")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_cvode4)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-4")->Unit(benchmark::kMillisecond);

@@ -314,6 +314,74 @@ TEST(Integrators, CvodeAtDefaultTolerancesAgreesWithExact) {
   EXPECT_EQ(cv.n_events, ex.n_events);
 }
 
+// The tolerances the CVODE speed benchmark quotes (rtol = atol = 2e-6) still meet the agreement
+// the issue demands on the 5 s run: a speed figure is only quoted where the accuracy holds.
+TEST(Integrators, CvodeAtTheBenchmarkTolerancesAgreesWithExact) {
+  const int n = 5001;
+  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 5.0);
+  Eigen::VectorXd w_ref(n);
+  for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
+                                       (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
+  SimulationOptions o;
+  o.integrator = IntegratorKind::cvode;
+  o.rtol = 2e-6;
+  o.atol = 2e-6;
+  const auto cv = simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
+                                       Eigen::VectorXd(), o);
+  o.integrator = IntegratorKind::exact;
+  const auto ex = simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
+                                       Eigen::VectorXd(), o);
+  EXPECT_LT(rel_diff(cv.w, ex.w), 1e-5);
+  EXPECT_LT(rel_diff(cv.q, ex.q), 1e-5);
+  EXPECT_LT(rel_diff(cv.i, ex.i), 1e-5);
+  EXPECT_EQ(cv.n_events, ex.n_events);
+  EXPECT_GT(cv.integrator_steps, 5000) << "a restart per sample takes several steps each";
+}
+
+// Writing into a kept result reuses its arrays and gives exactly what a fresh result gets, for
+// every integrator and both drivers, also after a run of another length and with other events.
+TEST_P(EachIntegrator, ARunIntoAKeptResultEqualsAFreshRun) {
+  const int n = 801;
+  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 0.8);
+  Eigen::VectorXd w_ref(n);
+  for (int j = 0; j < n; ++j) w_ref(j) = std::fmod(t(j), 0.4) < 0.2 ? 60.0 : -60.0;
+  SimulationOptions o = tight(GetParam());
+  o.record_events = true;
+  const ControllerConfig c = paper_velocity_pi();
+  const auto fresh = simulate_closed_loop(AxisModel::paper(), c, t, w_ref, Eigen::VectorXd(), o);
+  SimulationResult kept;
+  Eigen::VectorXd t_long = Eigen::VectorXd::LinSpaced(1201, 0.0, 1.2);
+  Eigen::VectorXd u_long = Eigen::VectorXd::Constant(1201, 300.0);
+  simulate_open_loop(kept, AxisModel::paper(), t_long, u_long, o);
+  ASSERT_EQ(kept.t.size(), 1201);
+  for (int pass = 0; pass < 2; ++pass) {
+    const double* before = kept.q.data();
+    simulate_closed_loop(kept, AxisModel::paper(), c, t, w_ref, Eigen::VectorXd(), o);
+    if (pass == 1) {
+      EXPECT_EQ(kept.q.data(), before) << "same length: the arrays are reused";
+    }
+    using Channel = Eigen::VectorXd SimulationResult::*;
+    for (Channel m : {&SimulationResult::t, &SimulationResult::u, &SimulationResult::i,
+                          &SimulationResult::w, &SimulationResult::q, &SimulationResult::q_m,
+                          &SimulationResult::w_m}) {
+      ASSERT_EQ((kept.*m).size(), n);
+      EXPECT_TRUE((kept.*m) == (fresh.*m)) << "pass " << pass;
+    }
+    EXPECT_EQ(kept.n_events, fresh.n_events);
+    EXPECT_EQ(kept.integrator_steps, fresh.integrator_steps);
+    ASSERT_EQ(kept.events.size(), fresh.events.size());
+    for (std::size_t j = 0; j < kept.events.size(); ++j) {
+      EXPECT_EQ(kept.events[j].t, fresh.events[j].t);
+      EXPECT_EQ(kept.events[j].kind, fresh.events[j].kind);
+    }
+  }
+  const auto open_fresh = simulate_open_loop(AxisModel::paper(), t, fresh.u, o);
+  simulate_open_loop(kept, AxisModel::paper(), t, fresh.u, o);
+  EXPECT_TRUE(kept.w == open_fresh.w);
+  EXPECT_TRUE(kept.i == open_fresh.i);
+  EXPECT_EQ(kept.n_events, open_fresh.n_events);
+}
+
 TEST(Simulator, ABadModelIsRefusedNamingTheParameter) {
   AxisModel m = AxisModel::paper();
   m.set(Param::xi, -0.1);

@@ -145,10 +145,9 @@ void resize(SimulationResult& r, Eigen::Index n) {
 // per-sample bookkeeping. `command(k, q_m)` returns the held input of sample k and its slope;
 // `measured_w(k, q_m)` the velocity the sensors report; `step(k)` the length of sample k.
 template <typename Command, typename MeasuredW, typename Step>
-SimulationResult fused_exact(const AxisModel& model, const Eigen::VectorXd& t,
-                             const SensorConfig& sensor, const SimulationOptions& opt,
-                             const InitialState& x0, Command&& command, MeasuredW&& measured_w,
-                             Step&& step) {
+void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
+                 const SensorConfig& sensor, const SimulationOptions& opt, const InitialState& x0,
+                 Command&& command, MeasuredW&& measured_w, Step&& step) {
   using namespace detail;
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
@@ -164,7 +163,6 @@ SimulationResult fused_exact(const AxisModel& model, const Eigen::VectorXd& t,
   Mode mode = plant.initial_mode(z);
   plant.make_consistent(z, mode, 0.0, ev);
 
-  SimulationResult r;
   const Eigen::Index n = t.size();
   resize(r, n);
   double time = 0.0;
@@ -210,19 +208,19 @@ SimulationResult fused_exact(const AxisModel& model, const Eigen::VectorXd& t,
     }
   }
   r.n_events = n_events;
+  r.integrator_steps = 0;
   r.events = std::move(log);
-  return r;
 }
 
-SimulationResult closed_loop_exact(const AxisModel& model, const ControllerConfig& cfg,
-                                   const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
-                                   const Eigen::VectorXd& disturbance,
-                                   const SimulationOptions& opt, const InitialState& x0) {
+void closed_loop_exact(SimulationResult& r, const AxisModel& model, const ControllerConfig& cfg,
+                       const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
+                       const Eigen::VectorXd& disturbance, const SimulationOptions& opt,
+                       const InitialState& x0) {
   Controller ctl(cfg);
   ctl.reset(cfg.sensor.quantize(x0.q));
   const bool has_d = disturbance.size() != 0;
-  return fused_exact(
-      model, t, cfg.sensor, opt, x0,
+  fused_exact(
+      r, model, t, cfg.sensor, opt, x0,
       [&](Eigen::Index k, double qm) {
         double u = ctl.step(reference(k), qm);
         if (has_d) u += disturbance(k);
@@ -232,14 +230,14 @@ SimulationResult closed_loop_exact(const AxisModel& model, const ControllerConfi
       [&](Eigen::Index) { return cfg.Ts; });
 }
 
-SimulationResult open_loop_exact(const AxisModel& model, const Eigen::VectorXd& t,
-                                 const Eigen::VectorXd& u, const SimulationOptions& opt,
-                                 const InitialState& x0, const SensorConfig& sensor) {
+void open_loop_exact(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
+                     const Eigen::VectorXd& u, const SimulationOptions& opt,
+                     const InitialState& x0, const SensorConfig& sensor) {
   const Eigen::Index n = t.size();
   const bool foh = opt.hold == InputHold::foh;
   double qm_prev = sensor.quantize(x0.q);
-  return fused_exact(
-      model, t, sensor, opt, x0,
+  fused_exact(
+      r, model, t, sensor, opt, x0,
       [&](Eigen::Index k, double) {
         const double slope = (foh && k + 1 < n) ? (u(k + 1) - u(k)) / (t(k + 1) - t(k)) : 0.0;
         return std::pair<double, double>(u(k), slope);
@@ -254,17 +252,19 @@ SimulationResult open_loop_exact(const AxisModel& model, const Eigen::VectorXd& 
 
 }  // namespace
 
-SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorXd& t,
-                                    const Eigen::VectorXd& u, const SimulationOptions& opt,
-                                    const InitialState& x0, const SensorConfig& sensor) {
+void simulate_open_loop(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
+                        const Eigen::VectorXd& u, const SimulationOptions& opt,
+                        const InitialState& x0, const SensorConfig& sensor) {
   check_time(t);
   if (u.size() != t.size()) {
     throw std::invalid_argument(
         fmt::format("u has {} samples but t has {}", u.size(), t.size()));
   }
-  if (opt.integrator == IntegratorKind::exact) return open_loop_exact(model, t, u, opt, x0, sensor);
+  if (opt.integrator == IntegratorKind::exact) {
+    open_loop_exact(r, model, t, u, opt, x0, sensor);
+    return;
+  }
   AxisSimulator sim(model, opt, x0);
-  SimulationResult r;
   const Eigen::Index n = t.size();
   resize(r, n);
   sim.set_input(u(0));
@@ -287,13 +287,20 @@ SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorX
   r.n_events = sim.events();
   r.integrator_steps = sim.integrator_steps();
   r.events = sim.event_log();
+}
+
+SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorXd& t,
+                                    const Eigen::VectorXd& u, const SimulationOptions& opt,
+                                    const InitialState& x0, const SensorConfig& sensor) {
+  SimulationResult r;
+  simulate_open_loop(r, model, t, u, opt, x0, sensor);
   return r;
 }
 
-SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerConfig& cfg,
-                                      const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
-                                      const Eigen::VectorXd& disturbance,
-                                      const SimulationOptions& opt, const InitialState& x0) {
+void simulate_closed_loop(SimulationResult& r, const AxisModel& model,
+                          const ControllerConfig& cfg, const Eigen::VectorXd& t,
+                          const Eigen::VectorXd& reference, const Eigen::VectorXd& disturbance,
+                          const SimulationOptions& opt, const InitialState& x0) {
   check_time(t);
   if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (cfg.type == ControllerType::none) {
@@ -308,12 +315,12 @@ SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerCo
                                             disturbance.size(), t.size()));
   }
   if (opt.integrator == IntegratorKind::exact) {
-    return closed_loop_exact(model, cfg, t, reference, disturbance, opt, x0);
+    closed_loop_exact(r, model, cfg, t, reference, disturbance, opt, x0);
+    return;
   }
   AxisSimulator sim(model, opt, x0);
   Controller ctl(cfg);
   ctl.reset(cfg.sensor.quantize(sim.position()));
-  SimulationResult r;
   const Eigen::Index n = t.size();
   resize(r, n);
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -334,6 +341,14 @@ SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerCo
   r.n_events = sim.events();
   r.integrator_steps = sim.integrator_steps();
   r.events = sim.event_log();
+}
+
+SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerConfig& cfg,
+                                      const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
+                                      const Eigen::VectorXd& disturbance,
+                                      const SimulationOptions& opt, const InitialState& x0) {
+  SimulationResult r;
+  simulate_closed_loop(r, model, cfg, t, reference, disturbance, opt, x0);
   return r;
 }
 

@@ -96,6 +96,19 @@ SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerCo
                                       const SimulationOptions& opt = {},
                                       const InitialState& x0 = {});
 
+/// The same two runs written into `out`, whose arrays are reused: when they already hold
+/// t.size() samples nothing is allocated, so a loop of simulations (a fit, a benchmark) does not
+/// pay for fresh memory (on this project's VM, first-touch page faults of the seven 20 001-sample
+/// arrays cost more than the exact path's arithmetic). Every member of `out` is overwritten; if
+/// the call throws, its contents are unspecified.
+void simulate_open_loop(SimulationResult& out, const AxisModel& model, const Eigen::VectorXd& t,
+                        const Eigen::VectorXd& u, const SimulationOptions& opt = {},
+                        const InitialState& x0 = {}, const SensorConfig& sensor = {});
+void simulate_closed_loop(SimulationResult& out, const AxisModel& model,
+                          const ControllerConfig& controller, const Eigen::VectorXd& t,
+                          const Eigen::VectorXd& reference, const Eigen::VectorXd& disturbance,
+                          const SimulationOptions& opt = {}, const InitialState& x0 = {});
+
 /// A reusable simulator workspace: one model, stepped sample by sample with a held input.
 /// Used by the closed-loop drivers above and by the wrist's closed loop.
 class AxisSimulator {
