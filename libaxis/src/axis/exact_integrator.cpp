@@ -82,18 +82,34 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
 
 template <bool kCheckStart>
 int ExactFastStep::run(Vec& z, const Fast& f, double dt, double* i0) {
+  switch (f.ng) {
+    case 0: return run_ng<kCheckStart, 0>(z, f, dt, i0);
+    case 1: return run_ng<kCheckStart, 1>(z, f, dt, i0);
+    case 2: return run_ng<kCheckStart, 2>(z, f, dt, i0);
+    case 3: return run_ng<kCheckStart, 3>(z, f, dt, i0);
+    default: return run_ng<kCheckStart, kMaxGuards>(z, f, dt, i0);  // fast() checked ng
+  }
+}
+
+template <bool kCheckStart, int kNG>
+int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
   // Rows of f.g: values of the guards in [0, kMaxGuards), slopes in [kMaxGuards, 2 kMaxGuards),
   // curvatures after; the curvatures are only needed for a guard with an interior minimum.
+  // Only the first kNG rows of each block are the mode's guards.
+  static_assert(kNG <= kMaxGuards);
   constexpr int kVS = 2 * kMaxGuards;
   const double* x = z.data();
   alignas(64) double a0[kVS] = {}, a1[kVS] = {};
   for (int k = 0; k < f.ncol_g; ++k) {
     const int c = f.col_g[k];
     const double xc = x[c];
-    for (int r = 0; r < kVS; ++r) a0[r] += f.g[c][r] * xc;
+    for (int r = 0; r < kNG; ++r) {
+      a0[r] += f.g[c][r] * xc;
+      a0[kMaxGuards + r] += f.g[c][kMaxGuards + r] * xc;
+    }
   }
   if constexpr (kCheckStart) {
-    for (int j = 0; j < f.ng; ++j)
+    for (int j = 0; j < kNG; ++j)
       if (a0[j] < 0) return 1;
     double i = 0;
     for (int c = 0; c < kAug; ++c) i += f.row_i[c] * x[c];
@@ -115,9 +131,12 @@ int ExactFastStep::run(Vec& z, const Fast& f, double dt, double* i0) {
   for (int k = 0; k < f.ncol_g; ++k) {
     const int c = f.col_g[k];
     const double xc = x1[c];
-    for (int r = 0; r < kVS; ++r) a1[r] += f.g[c][r] * xc;
+    for (int r = 0; r < kNG; ++r) {
+      a1[r] += f.g[c][r] * xc;
+      a1[kMaxGuards + r] += f.g[c][kMaxGuards + r] * xc;
+    }
   }
-  for (int j = 0; j < f.ng; ++j) {
+  for (int j = 0; j < kNG; ++j) {
     const double s0 = a0[kMaxGuards + j], s1 = a1[kMaxGuards + j];
     if (a1[j] < 0) return 2;
     if (s0 >= 0 || s1 <= 0) continue;

@@ -237,17 +237,6 @@ Mode HybridPlant::initial_mode(const Vec& z) const {
   return m;
 }
 
-void HybridPlant::restart_fixup(Vec& z, const Mode& m) const {
-  if (!deadzone_) return;
-  const double i = current(z, m);
-  switch (m.play) {
-    case Play::direct: z(P) = i; break;
-    case Play::up: z(P) = std::max(z(P), i - h_ / 2); break;
-    case Play::down: z(P) = std::min(z(P), i + h_ / 2); break;
-    case Play::hold: break;
-  }
-}
-
 void HybridPlant::project(Vec& z, const Mode& m) const {
   if (!deadzone_) return;
   switch (m.play) {

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -84,7 +85,16 @@ class HybridPlant {
   // Mode consistent with a state at rest or given (used once at the start).
   Mode initial_mode(const Vec& z) const;
   // Before a restart where the held input changed: follow-mode play states snap to the input.
-  void restart_fixup(Vec& z, const Mode& m) const;
+  // Inline: the exact path calls it on every sample.
+  void restart_fixup(Vec& z, const Mode& m) const {
+    if (!deadzone_) return;
+    switch (m.play) {
+      case Play::direct: z(P) = current(z, m); break;
+      case Play::up: z(P) = std::max(z(P), current(z, m) - h_ / 2); break;
+      case Play::down: z(P) = std::min(z(P), current(z, m) + h_ / 2); break;
+      case Play::hold: break;
+    }
+  }
   // Restores the invariant of a follow mode, p = i -+ h/2, which the exact flow keeps (p' = i')
   // but a variable-step integrator, carrying p as a state of its own, lets drift by its local
   // errors. CVODE and Odeint call it on every state they hand back.

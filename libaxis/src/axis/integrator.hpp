@@ -55,6 +55,8 @@ class ExactFastStep {
   const Fast* fast(const Mode& m, double dt);
   template <bool kCheckStart>
   int run(Vec& z, const Fast& f, double dt, double* i0);
+  template <bool kCheckStart, int kNG>  // kNG = f.ng, so the guard loops have fixed lengths
+  int run_ng(Vec& z, const Fast& f, double dt, double* i0);
   const HybridPlant& plant_;
   std::array<std::unique_ptr<Fast>, kModeKeys> cache_;
 };
