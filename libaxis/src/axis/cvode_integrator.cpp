@@ -41,6 +41,7 @@
 
 #include <fmt/format.h>
 
+#include "affine_corrector.hpp"
 #include "integrator.hpp"
 
 namespace axisid::axis::detail {
@@ -112,18 +113,16 @@ int error_weights(N_Vector y, N_Vector w, void* user) {
   const Interval& iv = *static_cast<const Interval*>(user);
   const double* yp = NV_DATA_S(y);
   double* wp = NV_DATA_S(w);
-  for (int k = 0; k < kN; ++k) {
-    const double d = iv.rtol * std::abs(yp[k]) + iv.atol;
-    if (!(d > 0) || !std::isfinite(d)) return -1;
-    wp[k] = 1.0 / d;
-  }
+  // atol > 0 (SimulationOptions::check), so like CVodeSStolerances this never fails; a
+  // non-finite state is caught by the right-hand side and CVODE's error test.
+  for (int k = 0; k < kN; ++k) wp[k] = 1.0 / (iv.rtol * std::abs(yp[k]) + iv.atol);
   return 0;
 }
 
 // ---- vector kernels for exactly kN entries ------------------------------------------------------
-// Replacements for the serial N_Vector operations CVODE calls on every step. Same results as the
-// serial kernels (the same operations in the same order per entry); installed only on vectors
-// of length kN.
+// Replacements for the serial N_Vector operations CVODE calls on every step, the same to rounding
+// (the serial linear sum computes a (x + y) when a == b, these a x + b y; CVODE's calls use
+// coefficients for which both agree); installed only on vectors of length kN.
 
 inline double* data(N_Vector v) { return NV_DATA_S(v); }
 
@@ -251,107 +250,16 @@ struct AffineNlsContent {
   void* ctest_data = nullptr;
   N_Vector res = nullptr, delta = nullptr;
   int max_iters = 3, cur_iter = 0;
-  // The mode's A is block lower triangular (cascade): A(0:2, 2:5) = 0 and A(2:5, 2:5) lower
-  // triangular. Then I - gamma A is solved with a 2 x 2 inverse and forward substitution.
-  bool cascade = false;
+  bool cascade = false;  // the interval's A has the cascade structure (AffineCorrector)
   long n_iters = 0, n_conv_fails = 0;
-  // LU of I - gamma A (row-major, unit lower triangle below the diagonal), for lu_gamma and
-  // the interval's A (lu_mode).
+  // Factors of I - gamma A for lu_gamma and the interval's mode (lu_mode; null: none valid).
+  AffineCorrector corrector;
   double lu_gamma = 0;
   const ModeData* lu_mode = nullptr;
-  std::array<double, kN * kN> lu{};  // cascade: the 2 x 2 inverse, then 1 / (1 - gamma A(k, k))
-  std::array<int, kN> piv{};
 };
 
 AffineNlsContent& content(SUNNonlinearSolver nls) {
   return *static_cast<AffineNlsContent*>(nls->content);
-}
-
-// Gaussian elimination with partial pivoting. Returns false when I - gamma A is singular (a
-// step so long that gamma is an inverse eigenvalue of A: CVODE then retries shorter).
-bool factor(AffineNlsContent& c, double gamma) {
-  const auto& A = c.iv->A;
-  auto& a = c.lu;
-  for (int i = 0; i < kN * kN; ++i) a[i] = -gamma * A[i];
-  for (int i = 0; i < kN; ++i) a[i * kN + i] += 1.0;
-  for (int k = 0; k < kN; ++k) {
-    int p = k;
-    for (int i = k + 1; i < kN; ++i)
-      if (std::abs(a[i * kN + k]) > std::abs(a[p * kN + k])) p = i;
-    c.piv[k] = p;
-    if (!(std::abs(a[p * kN + k]) > 0)) return false;
-    if (p != k)
-      for (int j = 0; j < kN; ++j) std::swap(a[k * kN + j], a[p * kN + j]);
-    const double inv = 1.0 / a[k * kN + k];
-    for (int i = k + 1; i < kN; ++i) {
-      const double l = a[i * kN + k] * inv;
-      a[i * kN + k] = l;
-      if (l != 0)
-        for (int j = k + 1; j < kN; ++j) a[i * kN + j] -= l * a[k * kN + j];
-    }
-  }
-  c.lu_gamma = gamma;
-  c.lu_mode = c.iv->mode;
-  return true;
-}
-
-// x = -(I - gamma A)^-1 r, with the factors of factor().
-void solve_negated(const AffineNlsContent& c, const double* r, double* x) {
-  const auto& a = c.lu;
-  for (int i = 0; i < kN; ++i) x[i] = -r[i];
-  for (int k = 0; k < kN; ++k) {
-    if (c.piv[k] != k) std::swap(x[k], x[c.piv[k]]);
-    for (int i = k + 1; i < kN; ++i) x[i] -= a[i * kN + k] * x[k];
-  }
-  for (int i = kN - 1; i >= 0; --i) {
-    double v = x[i];
-    for (int j = i + 1; j < kN; ++j) v -= a[i * kN + j] * x[j];
-    x[i] = v / a[i * kN + i];
-  }
-}
-
-bool is_cascade(const std::array<double, kN * kN>& A) {
-  for (int r = 0; r < kN; ++r)
-    for (int c = std::max(r + 1, 2); c < kN; ++c)
-      if (A[r * kN + c] != 0) return false;
-  return true;
-}
-
-// The cascade's factors: the inverse of the leading 2 x 2 block of I - gamma A and the inverse
-// diagonal of the rest. False when a block is singular, as factor().
-bool factor_cascade(AffineNlsContent& c, double gamma) {
-  const auto& A = c.iv->A;
-  const double a00 = 1 - gamma * A[0], a01 = -gamma * A[1];
-  const double a10 = -gamma * A[kN], a11 = 1 - gamma * A[kN + 1];
-  const double det = a00 * a11 - a01 * a10;
-  if (!(std::abs(det) > 0)) return false;
-  auto& f = c.lu;
-  f[0] = a11 / det;
-  f[1] = -a01 / det;
-  f[2] = -a10 / det;
-  f[3] = a00 / det;
-  for (int k = 2; k < kN; ++k) {
-    const double d = 1 - gamma * A[k * kN + k];
-    if (!(std::abs(d) > 0)) return false;
-    f[2 + k] = 1.0 / d;
-  }
-  c.lu_gamma = gamma;
-  c.lu_mode = c.iv->mode;
-  return true;
-}
-
-// x = -(I - gamma A)^-1 r for a cascade, with the factors of factor_cascade().
-void solve_cascade_negated(const AffineNlsContent& c, const double* r, double* x) {
-  const auto& A = c.iv->A;
-  const auto& f = c.lu;
-  const double g = c.lu_gamma;
-  x[0] = -(f[0] * r[0] + f[1] * r[1]);
-  x[1] = -(f[2] * r[0] + f[3] * r[1]);
-  for (int k = 2; k < kN; ++k) {
-    double v = -r[k];
-    for (int j = 0; j < k; ++j) v += g * A[k * kN + j] * x[j];
-    x[k] = v * f[2 + k];
-  }
 }
 
 SUNNonlinearSolver_Type nls_type(SUNNonlinearSolver) { return SUNNONLINEARSOLVER_ROOTFIND; }
@@ -364,7 +272,9 @@ int nls_solve(SUNNonlinearSolver nls, N_Vector, N_Vector ycor, N_Vector w, realt
   double gamma = 0;
   if (CVodeGetCurrentGamma(mem, &gamma) != CV_SUCCESS) return SUN_NLS_MEM_NULL;
   if (gamma != c.lu_gamma || c.iv->mode != c.lu_mode) {
-    if (!(c.cascade ? factor_cascade(c, gamma) : factor(c, gamma))) {
+    c.lu_gamma = gamma;
+    c.lu_mode = c.iv->mode;
+    if (!c.corrector.factor(c.iv->A, gamma, c.cascade)) {
       c.lu_mode = nullptr;
       ++c.n_conv_fails;
       return SUN_NLS_CONV_RECVR;
@@ -376,10 +286,7 @@ int nls_solve(SUNNonlinearSolver nls, N_Vector, N_Vector ycor, N_Vector w, realt
       ++c.n_conv_fails;
       return r;  // CVODE's own codes: > 0 recoverable (a non-finite right-hand side), < 0 fatal
     }
-    if (c.cascade)
-      solve_cascade_negated(c, NV_DATA_S(c.res), NV_DATA_S(c.delta));
-    else
-      solve_negated(c, NV_DATA_S(c.res), NV_DATA_S(c.delta));
+    c.corrector.solve_negated(NV_DATA_S(c.res), NV_DATA_S(c.delta));
     N_VLinearSum(1.0, ycor, 1.0, c.delta, ycor);
     ++c.n_iters;
     const int t = c.ctest(nls, ycor, c.delta, tol, w, c.ctest_data);
@@ -547,7 +454,7 @@ class CvodeIntegrator final : public Integrator {
         iv_.c[r] = d.M(r, U) * slope;
       }
       if (new_mode) {
-        nls_content_.cascade = is_cascade(iv_.A);
+        nls_content_.cascade = AffineCorrector::is_cascade(iv_.A);
         iv_.guard.clear();
         for (int j = 0; j < static_cast<int>(d.guards.size()); ++j)
           if (!d.guards[j].flow_invariant) iv_.guard.push_back(j);
