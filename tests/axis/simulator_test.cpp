@@ -335,11 +335,43 @@ TEST(Integrators, CvodeAtTheBenchmarkTolerancesAgreesWithExact) {
   EXPECT_LT(rel_diff(cv.q, ex.q), 1e-5);
   EXPECT_LT(rel_diff(cv.i, ex.i), 1e-5);
   EXPECT_EQ(cv.n_events, ex.n_events);
-  EXPECT_GT(cv.integrator_steps, 5000) << "a restart per sample takes several steps each";
+  // 19.3 steps per sample measured: more would mean an inexact corrector or a lost step-size
+  // setting (each costs CVODE extra steps at the same accuracy).
+  EXPECT_GT(cv.integrator_steps, 10 * 5000) << "a restart per sample takes several steps each";
+  EXPECT_LT(cv.integrator_steps, 22 * 5000);
+}
+
+using Channel = Eigen::VectorXd SimulationResult::*;
+constexpr Channel kChannels[] = {&SimulationResult::t, &SimulationResult::u, &SimulationResult::i,
+                                 &SimulationResult::w, &SimulationResult::q, &SimulationResult::q_m,
+                                 &SimulationResult::w_m};
+
+// Every member of a result, so that a member the reusing overloads forget to write shows.
+void expect_same_result(const SimulationResult& a, const SimulationResult& b, const char* what) {
+  for (Channel m : kChannels) {
+    ASSERT_EQ((a.*m).size(), (b.*m).size()) << what;
+    EXPECT_TRUE((a.*m) == (b.*m)) << what;
+  }
+  EXPECT_EQ(a.n_events, b.n_events) << what;
+  EXPECT_EQ(a.integrator_steps, b.integrator_steps) << what;
+  ASSERT_EQ(a.events.size(), b.events.size()) << what;
+  for (std::size_t j = 0; j < a.events.size(); ++j) {
+    EXPECT_EQ(a.events[j].t, b.events[j].t) << what;
+    EXPECT_EQ(a.events[j].kind, b.events[j].kind) << what;
+  }
+}
+
+// A result full of values no run produces.
+void fill_with_junk(SimulationResult& r, Eigen::Index n) {
+  for (Channel m : kChannels) (r.*m) = Eigen::VectorXd::Constant(n, std::nan(""));
+  r.n_events = -7;
+  r.integrator_steps = -7;
+  r.events.assign(3, SwitchEvent{-1.0, SwitchKind::slip});
 }
 
 // Writing into a kept result reuses its arrays and gives exactly what a fresh result gets, for
-// every integrator and both drivers, also after a run of another length and with other events.
+// every integrator and both drivers, whatever the kept result held before (another length,
+// junk of the same length); inputs may be the result's own channels, t only as out.t.
 TEST_P(EachIntegrator, ARunIntoAKeptResultEqualsAFreshRun) {
   const int n = 801;
   Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 0.8);
@@ -348,38 +380,46 @@ TEST_P(EachIntegrator, ARunIntoAKeptResultEqualsAFreshRun) {
   SimulationOptions o = tight(GetParam());
   o.record_events = true;
   const ControllerConfig c = paper_velocity_pi();
-  const auto fresh = simulate_closed_loop(AxisModel::paper(), c, t, w_ref, Eigen::VectorXd(), o);
+  const AxisModel m = AxisModel::paper();
+  const auto fresh = simulate_closed_loop(m, c, t, w_ref, Eigen::VectorXd(), o);
+  ASSERT_GT(fresh.n_events, 4);
+
   SimulationResult kept;
-  Eigen::VectorXd t_long = Eigen::VectorXd::LinSpaced(1201, 0.0, 1.2);
-  Eigen::VectorXd u_long = Eigen::VectorXd::Constant(1201, 300.0);
-  simulate_open_loop(kept, AxisModel::paper(), t_long, u_long, o);
-  ASSERT_EQ(kept.t.size(), 1201);
-  for (int pass = 0; pass < 2; ++pass) {
-    const double* before = kept.q.data();
-    simulate_closed_loop(kept, AxisModel::paper(), c, t, w_ref, Eigen::VectorXd(), o);
-    if (pass == 1) {
-      EXPECT_EQ(kept.q.data(), before) << "same length: the arrays are reused";
-    }
-    using Channel = Eigen::VectorXd SimulationResult::*;
-    for (Channel m : {&SimulationResult::t, &SimulationResult::u, &SimulationResult::i,
-                          &SimulationResult::w, &SimulationResult::q, &SimulationResult::q_m,
-                          &SimulationResult::w_m}) {
-      ASSERT_EQ((kept.*m).size(), n);
-      EXPECT_TRUE((kept.*m) == (fresh.*m)) << "pass " << pass;
-    }
-    EXPECT_EQ(kept.n_events, fresh.n_events);
-    EXPECT_EQ(kept.integrator_steps, fresh.integrator_steps);
-    ASSERT_EQ(kept.events.size(), fresh.events.size());
-    for (std::size_t j = 0; j < kept.events.size(); ++j) {
-      EXPECT_EQ(kept.events[j].t, fresh.events[j].t);
-      EXPECT_EQ(kept.events[j].kind, fresh.events[j].kind);
-    }
+  fill_with_junk(kept, 1201);
+  simulate_closed_loop(kept, m, c, t, w_ref, Eigen::VectorXd(), o);
+  expect_same_result(kept, fresh, "closed loop after a longer junk result");
+  fill_with_junk(kept, n);
+  const double* junk = kept.q.data();
+  simulate_closed_loop(kept, m, c, t, w_ref, Eigen::VectorXd(), o);
+  EXPECT_EQ(kept.q.data(), junk) << "same length: the arrays are reused";
+  expect_same_result(kept, fresh, "closed loop over junk of the same length");
+
+  const auto open_fresh = simulate_open_loop(m, t, fresh.u, o);
+  fill_with_junk(kept, n);
+  simulate_open_loop(kept, m, t, fresh.u, o);
+  expect_same_result(kept, open_fresh, "open loop over junk");
+
+  // The inputs as the result's own channels: t = out.t, u = out.u (open loop), the reference
+  // = out.w (closed loop).
+  SimulationResult alias = fresh;
+  simulate_open_loop(alias, m, alias.t, alias.u, o);
+  expect_same_result(alias, open_fresh, "open loop with t = out.t, u = out.u");
+  alias = fresh;
+  const Eigen::VectorXd w_copy = fresh.w;
+  const auto on_w = simulate_closed_loop(m, c, t, w_copy, Eigen::VectorXd(), o);
+  simulate_closed_loop(alias, m, c, alias.t, alias.w, Eigen::VectorXd(), o);
+  expect_same_result(alias, on_w, "closed loop with the reference = out.w");
+
+  // t as another channel would be overwritten while it is still read: refused.
+  alias = fresh;
+  alias.u = t;
+  try {
+    simulate_open_loop(alias, m, alias.u, fresh.u, o);
+    ADD_FAILURE() << "t = out.u was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("only out.t may be passed as t"), std::string::npos)
+        << e.what();
   }
-  const auto open_fresh = simulate_open_loop(AxisModel::paper(), t, fresh.u, o);
-  simulate_open_loop(kept, AxisModel::paper(), t, fresh.u, o);
-  EXPECT_TRUE(kept.w == open_fresh.w);
-  EXPECT_TRUE(kept.i == open_fresh.i);
-  EXPECT_EQ(kept.n_events, open_fresh.n_events);
 }
 
 TEST(Simulator, ABadModelIsRefusedNamingTheParameter) {

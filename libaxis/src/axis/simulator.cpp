@@ -252,10 +252,26 @@ void open_loop_exact(SimulationResult& r, const AxisModel& model, const Eigen::V
 
 }  // namespace
 
+namespace {
+
+// The reusing overloads read t(k) and t(k - 1) after the sample's outputs are written: t may be
+// out.t (rewritten with its own values) but no other channel of out.
+void check_time_not_an_output(const SimulationResult& r, const Eigen::VectorXd& t) {
+  for (const Eigen::VectorXd* v : {&r.u, &r.i, &r.w, &r.q, &r.q_m, &r.w_m}) {
+    if (v->size() != 0 && v->data() == t.data()) {
+      throw std::invalid_argument(
+          "the time vector is one of the result's output channels (only out.t may be passed as t)");
+    }
+  }
+}
+
+}  // namespace
+
 void simulate_open_loop(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
                         const Eigen::VectorXd& u, const SimulationOptions& opt,
                         const InitialState& x0, const SensorConfig& sensor) {
   check_time(t);
+  check_time_not_an_output(r, t);
   if (u.size() != t.size()) {
     throw std::invalid_argument(
         fmt::format("u has {} samples but t has {}", u.size(), t.size()));
@@ -302,6 +318,7 @@ void simulate_closed_loop(SimulationResult& r, const AxisModel& model,
                           const Eigen::VectorXd& reference, const Eigen::VectorXd& disturbance,
                           const SimulationOptions& opt, const InitialState& x0) {
   check_time(t);
+  check_time_not_an_output(r, t);
   if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (cfg.type == ControllerType::none) {
     throw std::invalid_argument("closed-loop simulation needs a controller (type is 'none')");

@@ -96,11 +96,14 @@ SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerCo
                                       const SimulationOptions& opt = {},
                                       const InitialState& x0 = {});
 
-/// The same two runs written into `out`, whose arrays are reused: when they already hold
-/// t.size() samples nothing is allocated, so a loop of simulations (a fit, a benchmark) does not
-/// pay for fresh memory (on this project's VM, first-touch page faults of the seven 20 001-sample
-/// arrays cost more than the exact path's arithmetic). Every member of `out` is overwritten; if
-/// the call throws, its contents are unspecified.
+/// The same two runs written into `out`, whose seven arrays are not reallocated when they already
+/// hold t.size() samples, so a loop of simulations (a fit, a benchmark) does not pay for fresh
+/// memory each time (on this project's VM the first-touch page faults of a 20 001-sample result
+/// can cost more than the exact path's arithmetic; the plant's mode data and the integrator are
+/// still set up per call). Every member of `out` is overwritten. The inputs may be channels of
+/// `out` (each sample's inputs are read before its outputs are written), except that `t` may only
+/// be `out.t` itself: `t` as another channel is refused with std::invalid_argument. If the call
+/// throws, the contents of `out`, and of any input that is one of its channels, are unspecified.
 void simulate_open_loop(SimulationResult& out, const AxisModel& model, const Eigen::VectorXd& t,
                         const Eigen::VectorXd& u, const SimulationOptions& opt = {},
                         const InitialState& x0 = {}, const SensorConfig& sensor = {});
