@@ -227,18 +227,22 @@ ControllerConfig paper_velocity_pi() {
 
 // 5 s of the paper's axis in its velocity loop, reversing every 0.25 s: the play engages and
 // releases and both dead-zone edges are crossed at every reversal.
-SimulationResult five_second_run(IntegratorKind k) {
+SimulationResult five_second_run(const SimulationOptions& o) {
   const int n = 5001;
   Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 5.0);
   Eigen::VectorXd w_ref(n);
   for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
                                        (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
-  SimulationOptions o;
-  o.integrator = k;
-  o.rtol = 1e-10;
-  o.atol = 1e-10;
   return simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
                               Eigen::VectorXd(), o);
+}
+
+SimulationResult five_second_run(IntegratorKind k, double rtol = 1e-10, double atol = 1e-10) {
+  SimulationOptions o;
+  o.integrator = k;
+  o.rtol = rtol;
+  o.atol = atol;
+  return five_second_run(o);
 }
 
 double rel_diff(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
@@ -296,18 +300,10 @@ TEST(Integrators, FusedExactClosedLoopEqualsSteppingTheSimulator) {
 
 // CVODE at the default tolerances (what callers get) meets the agreement the tests demand.
 TEST(Integrators, CvodeAtDefaultTolerancesAgreesWithExact) {
-  const int n = 5001;
-  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 5.0);
-  Eigen::VectorXd w_ref(n);
-  for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
-                                       (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
   SimulationOptions o;
   o.integrator = IntegratorKind::cvode;
-  const auto cv = simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
-                                       Eigen::VectorXd(), o);
-  o.integrator = IntegratorKind::exact;
-  const auto ex = simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
-                                       Eigen::VectorXd(), o);
+  const auto cv = five_second_run(o);
+  const auto ex = five_second_run(IntegratorKind::exact);
   EXPECT_LT(rel_diff(cv.w, ex.w), 1e-5);
   EXPECT_LT(rel_diff(cv.q, ex.q), 1e-5);
   EXPECT_LT(rel_diff(cv.i, ex.i), 1e-5);
@@ -317,20 +313,8 @@ TEST(Integrators, CvodeAtDefaultTolerancesAgreesWithExact) {
 // The tolerances the CVODE speed benchmark quotes (rtol = atol = 2e-6) still meet the agreement
 // the issue demands on the 5 s run: a speed figure is only quoted where the accuracy holds.
 TEST(Integrators, CvodeAtTheBenchmarkTolerancesAgreesWithExact) {
-  const int n = 5001;
-  Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 5.0);
-  Eigen::VectorXd w_ref(n);
-  for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
-                                       (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
-  SimulationOptions o;
-  o.integrator = IntegratorKind::cvode;
-  o.rtol = 2e-6;
-  o.atol = 2e-6;
-  const auto cv = simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
-                                       Eigen::VectorXd(), o);
-  o.integrator = IntegratorKind::exact;
-  const auto ex = simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
-                                       Eigen::VectorXd(), o);
+  const auto cv = five_second_run(IntegratorKind::cvode, 2e-6, 2e-6);
+  const auto ex = five_second_run(IntegratorKind::exact);
   EXPECT_LT(rel_diff(cv.w, ex.w), 1e-5);
   EXPECT_LT(rel_diff(cv.q, ex.q), 1e-5);
   EXPECT_LT(rel_diff(cv.i, ex.i), 1e-5);
