@@ -27,7 +27,8 @@
 // clone of y_, so it inherits them. The error weights come from one fused function
 // (CVodeWFtolerances) instead of five vector operations, and the corrector uses the cascade
 // structure of the modes (electronics -> play -> mechanics -> position) when it is there.
-// Together about 2.1x fewer instructions per step; the same steps, the same results.
+// Together about 2.3x fewer instructions per step (callgrind, docs/simulation.md); the same
+// steps, results equal to rounding.
 
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
@@ -49,6 +50,7 @@ namespace {
 
 constexpr int kN = 5;  // x1, x2, p, w, q
 static_assert(X1 == 0 && X2 == 1 && P == 2 && W == 3 && Q == 4 && U == 5 && S == 6);
+static_assert(AffineCorrector::kN == kN);
 
 // A row of A or of a guard, by its nonzero entries (about 8 of A's 25 in the paper's modes);
 // dropping exact zeros leaves every finite sum bit-identical.
