@@ -7,6 +7,6 @@ target_include_directories(axisid_ident PUBLIC
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(axisid_ident
   PUBLIC axisid::axis Eigen3::Eigen
-  PRIVATE axisid_warnings NLopt::nlopt PkgConfig::MATIO ZLIB::ZLIB nlohmann_json::nlohmann_json fmt::fmt)
+  PRIVATE axisid_warnings NLopt::nlopt Ceres::ceres PkgConfig::MATIO ZLIB::ZLIB nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_definitions(axisid_ident PRIVATE AXISID_VERSION="${PROJECT_VERSION}")
 set_target_properties(axisid_ident PROPERTIES OUTPUT_NAME axisid-ident POSITION_INDEPENDENT_CODE ON)

@@ -20,8 +20,8 @@ namespace axisid::app {
 namespace {
 
 struct FitCmd {
-  std::string tmpl, out, report, initial = "model", global = "crs2", local = "bobyqa",
-      integrator = "exact";
+  std::string tmpl, out, report, initial = "model", global = "crs2", global_search = "auto",
+      local = "lm", integrator = "exact";
   std::vector<std::string> logs, map, fix;
   ident::FitOptions fit;
   bool force = false, json = false, quiet = false, no_stages = false;
@@ -39,6 +39,7 @@ int run_fit(FitCmd& o) {
   try {
     o.fit.initial_state = ident::parse_fit_initial_state_policy(o.initial);
     o.fit.global = ident::parse_global_algorithm(o.global);
+    o.fit.global_policy = ident::parse_global_policy(o.global_search);
     o.fit.local = ident::parse_local_algorithm(o.local);
     o.fit.integrator = axis::parse_integrator(o.integrator);
   } catch (const std::invalid_argument& e) {
@@ -93,6 +94,7 @@ int run_fit(FitCmd& o) {
                {"logs", json::array()},
                {"options",
                 {{"global", o.global},
+                 {"global_search", o.global_search},
                  {"local", o.local},
                  {"global_max_evaluations", o.fit.global_max_evaluations},
                  {"local_max_evaluations", o.fit.local_max_evaluations},
@@ -112,7 +114,7 @@ int run_fit(FitCmd& o) {
                {"evaluations", r.summary.evaluations},
                {"seconds", r.summary.seconds},
                {"converged", r.summary.converged},
-               {"termination", r.summary.termination},
+               {"termination", ident::to_string(r.summary.termination)},
                {"warnings", r.summary.warnings},
                {"free_parameters", r.free_names}};
   json corr = json::array();
@@ -179,11 +181,22 @@ void add_fit(CLI::App& app) {
   c->add_option("--out", o->out, "Output model file (JSON)")->required();
   c->add_option("--report", o->report, "Write an HTML report with figures into this folder");
   c->add_option("--initial-state", o->initial, "model (default: the template's initial_state, else rest) | zero | log | estimate");
-  c->add_option("--global", o->global, "Global stage: crs2 (default) | isres | direct_l | none");
-  c->add_option("--local", o->local, "Local stage: bobyqa (default) | sbplx | neldermead");
-  c->add_option("--global-evals", o->fit.global_max_evaluations, "Global evaluations per stage");
-  c->add_option("--local-evals", o->fit.local_max_evaluations, "Local evaluations per start");
-  c->add_option("--multistart", o->fit.multistart, "Local starts per stage");
+  c->add_option("--global-search", o->global_search,
+                "When the global search runs: auto (default: only when the local solver from the "
+                "data-derived start and a multi-start over the box end above --good-fit) | always "
+                "| never");
+  c->add_option("--global", o->global, "Global algorithm: crs2 (default) | isres | direct_l | none");
+  c->add_option("--local", o->local,
+                "Local solver: lm (default: Ceres Levenberg-Marquardt on the residuals, exact "
+                "Jacobian) | bobyqa | sbplx | neldermead (NLopt, on the scalar cost)");
+  c->add_option("--global-evals", o->fit.global_max_evaluations, "Global evaluations per search");
+  c->add_option("--local-evals", o->fit.local_max_evaluations,
+                "Iterations (lm) or evaluations (NLopt) per local start");
+  c->add_option("--multistart", o->fit.multistart,
+                "Local starts of the multi-start over the box and after a global search");
+  c->add_option("--threads", o->fit.threads, "Threads of the multi-start (default 2)");
+  c->add_option("--good-fit", o->fit.good_fit_cost,
+                "Cost per unit weight under which no global search is needed (default 0.01)");
   c->add_option("--seed", o->fit.seed, "Seed of the global stage");
   c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
   c->add_option("--weight-u", o->fit.weight_u, "Weight of the command residual (closed loop)");

@@ -24,7 +24,7 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
     stage_rows.push_back({s.name, fmt::format("{}", fmt::join(s.parameters, ", ")),
                           fmt::format("{:.6g}", s.initial_cost), fmt::format("{:.6g}", s.final_cost),
                           std::to_string(s.evaluations), fmt::format("{:.2f}", s.seconds),
-                          s.termination});
+                          std::string(ident::to_string(s.termination))});
   }
   rep.add_table("Stages (cost: weighted sum of squared normalised residuals)",
                 {"stage", "parameters", "initial cost", "final cost", "evaluations", "s",

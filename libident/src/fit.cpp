@@ -3,7 +3,10 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <mutex>
+#include <thread>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -11,7 +14,9 @@
 #include <fmt/format.h>
 
 #include "axisid/axis/errors.hpp"
+#include "axisid/axis/sensitivity.hpp"
 #include "initial_guess.hpp"
+#include "lm_backend.hpp"
 #include "nlopt_backend.hpp"
 
 namespace axisid::ident {
@@ -46,6 +51,7 @@ std::string_view to_string(GlobalAlgorithm a) noexcept {
 }
 std::string_view to_string(LocalAlgorithm a) noexcept {
   switch (a) {
+    case LocalAlgorithm::levenberg_marquardt: return "lm";
     case LocalAlgorithm::bobyqa: return "bobyqa";
     case LocalAlgorithm::sbplx: return "sbplx";
     case LocalAlgorithm::neldermead: return "neldermead";
@@ -60,16 +66,41 @@ GlobalAlgorithm parse_global_algorithm(std::string_view s) {
       fmt::format("unknown global algorithm '{}' (valid: none, crs2, isres, direct_l)", s));
 }
 LocalAlgorithm parse_local_algorithm(std::string_view s) {
-  for (auto a : {LocalAlgorithm::bobyqa, LocalAlgorithm::sbplx, LocalAlgorithm::neldermead})
+  for (auto a : {LocalAlgorithm::levenberg_marquardt, LocalAlgorithm::bobyqa, LocalAlgorithm::sbplx,
+                 LocalAlgorithm::neldermead})
     if (to_string(a) == s) return a;
   throw std::invalid_argument(
-      fmt::format("unknown local algorithm '{}' (valid: bobyqa, sbplx, neldermead)", s));
+      fmt::format("unknown local algorithm '{}' (valid: lm, bobyqa, sbplx, neldermead)", s));
+}
+std::string_view to_string(GlobalPolicy p) noexcept {
+  switch (p) {
+    case GlobalPolicy::automatic: return "auto";
+    case GlobalPolicy::always: return "always";
+    case GlobalPolicy::never: return "never";
+  }
+  return "?";
+}
+GlobalPolicy parse_global_policy(std::string_view s) {
+  for (auto p : {GlobalPolicy::automatic, GlobalPolicy::always, GlobalPolicy::never})
+    if (to_string(p) == s) return p;
+  throw std::invalid_argument(
+      fmt::format("unknown global-search policy '{}' (valid: auto, always, never)", s));
+}
+std::string_view to_string(Termination t) noexcept {
+  switch (t) {
+    case Termination::converged: return "converged";
+    case Termination::max_iterations: return "max iterations";
+    case Termination::failure: return "failure";
+  }
+  return "?";
 }
 
 std::string FitOptions::check() const {
   if (global_max_evaluations < 0) return "global_max_evaluations must be >= 0";
   if (local_max_evaluations < 1) return "local_max_evaluations must be >= 1";
   if (multistart < 1) return "multistart must be >= 1";
+  if (threads < 1) return "threads must be >= 1";
+  if (!(good_fit_cost > 0) || !std::isfinite(good_fit_cost)) return "good_fit_cost must be > 0";
   if (dispersion_starts < 0) return "dispersion_starts must be >= 0";
   if (!(xtol_rel > 0) || !(ftol_rel > 0)) return "xtol_rel and ftol_rel must be > 0";
   if (!(box_factor > 1)) return "box_factor must be > 1";
@@ -81,15 +112,18 @@ std::string FitOptions::check() const {
 std::string FitSummary::brief_report() const {
   return fmt::format("{}: cost {:.6g} -> {:.6g}, {} evaluations, {:.2f} s ({})",
                      converged ? "converged" : "NOT converged", initial_cost, final_cost,
-                     evaluations, seconds, termination);
+                     evaluations, seconds, to_string(termination));
 }
 
 std::string FitSummary::full_report() const {
   std::string s = brief_report() + "\n";
   for (const auto& st : stages) {
-    s += fmt::format("  stage {:<18} [{}]: cost {:.6g} -> {:.6g}, {} evaluations, {:.2f} s, {}\n",
+    s += fmt::format("  stage {:<18} [{}]: cost {:.6g} -> {:.6g}, {} evaluations ({} Jacobians), "
+                     "{} iterations, {:.3f} s, {}\n",
                      st.name, fmt::join(st.parameters, ", "), st.initial_cost, st.final_cost,
-                     st.evaluations, st.seconds, st.termination);
+                     st.evaluations, st.jacobian_evaluations, st.iterations, st.seconds,
+                     to_string(st.termination));
+    if (!st.decision.empty()) s += "    global search: " + st.decision + "\n";
   }
   for (const auto& n : notes) s += "  initial guess: " + n + "\n";
   for (const auto& w : warnings) s += "  warning: " + w + "\n";
@@ -101,6 +135,7 @@ namespace {
 enum class Kind { current_loop, closed_loop, open_loop };
 enum class Stage { electronic, electromechanical, joint };
 
+// One residual channel of one experiment: y - y_sim, its spread (the normalisation) and weight.
 struct Residual {
   std::size_t experiment = 0;
   std::string name;
@@ -109,6 +144,7 @@ struct Residual {
   double weight = 1.0;
 };
 
+// One experiment as the fit sees it: its kind, the channels it compares, its initial state.
 struct Setup {
   const Experiment* e = nullptr;
   Kind kind = Kind::open_loop;
@@ -135,154 +171,9 @@ struct Unknown {
   bool log_scale = false;
 };
 
-class Problem {
- public:
-  Problem(const axis::ModelFile& base, std::vector<Setup>& setups, const FitOptions& opt)
-      : base_(base), setups_(setups), opt_(opt) {}
-
-  void configure(Stage stage, std::vector<Unknown> unknowns) {
-    stage_ = stage;
-    unknowns_ = std::move(unknowns);
-  }
-  const std::vector<Unknown>& unknowns() const { return unknowns_; }
-  axis::ModelFile& base() { return base_; }
-
-  Eigen::VectorXd to_unit(const Eigen::VectorXd& p) const {
-    Eigen::VectorXd u(p.size());
-    for (Eigen::Index k = 0; k < p.size(); ++k) {
-      const auto& x = unknowns_[k];
-      const double v = std::clamp(p(k), x.lo, x.hi);
-      u(k) = x.hi == x.lo ? 0.5
-             : x.log_scale ? std::log(v / x.lo) / std::log(x.hi / x.lo)
-                           : (v - x.lo) / (x.hi - x.lo);
-    }
-    return u;
-  }
-  Eigen::VectorXd to_phys(const Eigen::VectorXd& u) const {
-    Eigen::VectorXd p(u.size());
-    for (Eigen::Index k = 0; k < u.size(); ++k) {
-      const auto& x = unknowns_[k];
-      const double s = std::clamp(u(k), 0.0, 1.0);
-      p(k) = x.log_scale ? x.lo * std::pow(x.hi / x.lo, s) : x.lo + s * (x.hi - x.lo);
-    }
-    return p;
-  }
-  Eigen::VectorXd current() const {
-    Eigen::VectorXd p(unknowns_.size());
-    for (std::size_t k = 0; k < unknowns_.size(); ++k) {
-      const auto& x = unknowns_[k];
-      p(k) = x.param ? base_.model[*x.param]
-             : x.is_q0 ? setups_[x.experiment].x0.q : setups_[x.experiment].x0.w;
-    }
-    return p;
-  }
-  void apply(const Eigen::VectorXd& p) {
-    for (std::size_t k = 0; k < unknowns_.size(); ++k) {
-      const auto& x = unknowns_[k];
-      if (x.param) base_.model.set(*x.param, p(k));
-      else if (x.is_q0) setups_[x.experiment].x0.q = p(k);
-      else setups_[x.experiment].x0.w = p(k);
-    }
-  }
-
-  // Residual vector (weighted, normalised by the channel's spread) at physical values p.
-  // `sigma` (per residual block) replaces the spread when given (uncertainty analysis).
-  Eigen::VectorXd residuals(const Eigen::VectorXd& p, std::vector<Residual>* blocks = nullptr,
-                            const std::vector<double>* sigma = nullptr) const {
-    axis::ModelFile mf = base_;
-    std::vector<axis::InitialState> x0(setups_.size());
-    for (std::size_t e = 0; e < setups_.size(); ++e) x0[e] = setups_[e].x0;
-    for (std::size_t k = 0; k < unknowns_.size(); ++k) {
-      const auto& x = unknowns_[k];
-      if (x.param) mf.model.set(*x.param, p(k));
-      else if (x.is_q0) x0[x.experiment].q = p(k);
-      else x0[x.experiment].w = p(k);
-    }
-    std::vector<Residual> out;
-    axis::SimulationOptions so;
-    so.integrator = opt_.integrator;
-    so.blowup = 1e9;
-    const axis::SensorConfig sensor = mf.controller ? mf.controller->sensor : axis::SensorConfig{};
-    for (std::size_t e = 0; e < setups_.size(); ++e) {
-      const Setup& s = setups_[e];
-      const auto& t = s.e->t();
-      auto add = [&](const char* name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
-                     double weight) {
-        if (weight <= 0) return;
-        Residual r{e, name, y - ys, spread(y), weight};
-        out.push_back(std::move(r));
-      };
-      if (stage_ == Stage::electronic) {
-        if (s.kind != Kind::current_loop) continue;
-        const auto r = axis::simulate_open_loop(mf.model, t, *s.u, so, x0[e], sensor);
-        add("i", *s.i, r.i, opt_.weight_i);
-      } else if (stage_ == Stage::electromechanical) {
-        if (!s.i || !s.w || s.kind == Kind::current_loop) continue;
-        axis::AxisStructure st = mf.model.structure();
-        st.electronic = axis::Electronic::static_gain;
-        axis::AxisModel em(st);
-        for (int k = 0; k < axis::kParamCount; ++k) em.set(Param(k), mf.model[Param(k)]);
-        em.set(Param::K, 1.0);
-        em.set(Param::i_max, std::numeric_limits<double>::infinity());
-        const auto r = axis::simulate_open_loop(em, t, *s.i, so, x0[e], sensor);
-        add("w", *s.w, sensor.resolution > 0 ? r.w_m : r.w, opt_.weight_w);
-        if (s.q) add("q", *s.q, r.q_m, opt_.weight_q);
-      } else {
-        if (s.kind == Kind::current_loop) {
-          const auto r = axis::simulate_open_loop(mf.model, t, *s.u, so, x0[e], sensor);
-          add("i", *s.i, r.i, opt_.weight_i);
-          continue;
-        }
-        axis::SimulationResult r;
-        if (s.kind == Kind::closed_loop) {
-          r = axis::simulate_closed_loop(mf.model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
-          if (s.u) add("u", *s.u, r.u, opt_.weight_u);
-        } else {
-          r = axis::simulate_open_loop(mf.model, t, *s.u, so, x0[e], sensor);
-        }
-        if (s.i) add("i", *s.i, r.i, opt_.weight_i);
-        if (s.w) add("w", *s.w, sensor.resolution > 0 || s.kind == Kind::closed_loop ? r.w_m : r.w,
-                     opt_.weight_w);
-        if (s.q) add("q", *s.q, r.q_m, opt_.weight_q);
-      }
-    }
-    Eigen::Index n = 0;
-    for (const auto& r : out) n += r.y.size();
-    Eigen::VectorXd v(n);
-    Eigen::Index at = 0;
-    for (std::size_t b = 0; b < out.size(); ++b) {
-      const auto& r = out[b];
-      const double scale = sigma ? (*sigma)[b] : r.scale;
-      const double f = std::sqrt(r.weight / static_cast<double>(r.y.size())) / scale;
-      v.segment(at, r.y.size()) = r.y * (sigma ? 1.0 / scale : f);
-      at += r.y.size();
-    }
-    if (blocks) *blocks = std::move(out);
-    return v;
-  }
-
-  double cost(const Eigen::VectorXd& unit) {
-    ++evaluations_;
-    try {
-      const Eigen::VectorXd r = residuals(to_phys(unit));
-      const double c = r.squaredNorm();
-      return std::isfinite(c) ? c : 1e30;
-    } catch (const NumericalError&) {
-      ++failures_;
-      return 1e30;  // a diverging trial model: worst possible, never the optimum
-    }
-  }
-  int evaluations() const { return evaluations_; }
-  int failures() const { return failures_; }
-
- private:
-  axis::ModelFile base_;
-  std::vector<Setup>& setups_;
-  const FitOptions& opt_;
-  Stage stage_ = Stage::joint;
-  std::vector<Unknown> unknowns_;
-  int evaluations_ = 0, failures_ = 0;
-};
+void report(const FitOptions& o, const std::string& msg) {
+  if (o.progress) o.progress(msg);
+}
 
 bool positive_param(Param p) {
   switch (p) {
@@ -291,85 +182,14 @@ bool positive_param(Param p) {
   }
 }
 
-void report(const FitOptions& o, const std::string& msg) {
-  if (o.progress) o.progress(msg);
-}
+// --- step 1: classify the logs --------------------------------------------------------------
 
-// Global then local (multi-start) minimisation of the configured problem; applies the best.
-// Ends of the local runs of a stage, in physical units, with their costs.
-using Ends = std::vector<std::pair<double, Eigen::VectorXd>>;
-
-StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions& o,
-                       bool global, Ends* ends = nullptr, int extra_starts = 0) {
-  const auto t0 = std::chrono::steady_clock::now();
-  StageSummary st;
-  st.name = name;
-  for (const auto& u : prob.unknowns()) st.parameters.push_back(u.name);
-  const int ev0 = prob.evaluations();
-  const Eigen::VectorXd start = prob.to_unit(prob.current());
-  st.initial_cost = prob.cost(start);
-  std::vector<std::pair<double, Eigen::VectorXd>> visited;
-  visited.emplace_back(st.initial_cost, start);
-  if (global && o.global != GlobalAlgorithm::none && o.global_max_evaluations > 0) {
-    report(o, fmt::format("{}: global search ({}, {} evaluations) over {} parameters", name,
-                          to_string(o.global), o.global_max_evaluations, start.size()));
-    detail::minimize_global([&](const Eigen::VectorXd& x) { return prob.cost(x); }, start,
-                            o.global, o.global_max_evaluations, o.seed,
-                            [&](const Eigen::VectorXd& x, double f) { visited.emplace_back(f, x); });
-  }
-  std::sort(visited.begin(), visited.end(),
-            [](const auto& a, const auto& b) { return a.first < b.first; });
-  std::vector<Eigen::VectorXd> starts;
-  for (const auto& [f, x] : visited) {
-    if (static_cast<int>(starts.size()) >= (global ? o.multistart : 1)) break;
-    bool distinct = true;
-    for (const auto& s : starts) distinct = distinct && (s - x).cwiseAbs().maxCoeff() > 0.05;
-    if (distinct) starts.push_back(x);
-  }
-  // Extra starts around the first one (deterministic offsets of 5 %, 10 %, ... of the box): the spread
-  // of their ends measures how precisely the optimiser can settle on this cost surface.
-  for (int k = 0; k < extra_starts; ++k) {
-    Eigen::VectorXd x = starts.front();
-    for (Eigen::Index j = 0; j < x.size(); ++j) {
-      const double sign = ((j + k) % 2 == 0) ? 1.0 : -1.0;
-      x(j) = std::clamp(x(j) + sign * 0.05 * (k + 1), 0.0, 1.0);
-    }
-    starts.push_back(x);
-  }
-  detail::MinimizeResult best;
-  best.f = std::numeric_limits<double>::infinity();
-  for (std::size_t k = 0; k < starts.size(); ++k) {
-    auto r = detail::minimize_local([&](const Eigen::VectorXd& x) { return prob.cost(x); },
-                                    starts[k], o.local, o.local_max_evaluations, o.xtol_rel,
-                                    o.ftol_rel);
-    report(o, fmt::format("{}: local start {}/{} ({}): cost {:.6g}, {} evaluations, {}", name,
-                          k + 1, starts.size(), to_string(o.local), r.f, r.evaluations,
-                          r.termination));
-    if (ends) ends->emplace_back(r.f, prob.to_phys(r.x));
-    if (r.f < best.f) best = r;
-  }
-  prob.apply(prob.to_phys(best.x));
-  st.final_cost = best.f;
-  st.termination = best.termination;
-  st.evaluations = prob.evaluations() - ev0;
-  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return st;
-}
-
-}  // namespace
-
-FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions& o) {
-  const auto t_start = std::chrono::steady_clock::now();
-  if (auto msg = o.check(); !msg.empty()) throw std::invalid_argument(msg);
-  if (data.experiments.empty()) throw std::invalid_argument("fit needs at least one log");
-  tmpl.model.validate();
-  const auto& st = tmpl.model.structure();
+std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& data,
+                                 const FitOptions& o) {
   const bool has_ctl = tmpl.controller && tmpl.controller->type != axis::ControllerType::none;
   const char* ref_name =
       has_ctl ? (tmpl.controller->type == axis::ControllerType::velocity_pi ? "w_ref" : "q_ref")
               : "";
-
-  // --- classify the experiments ---------------------------------------------------------------
   std::vector<Setup> setups;
   for (const auto& e : data.experiments) {
     Setup s;
@@ -414,12 +234,24 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
     }
     setups.push_back(std::move(s));
   }
+  return setups;
+}
 
-  // --- initial guess from the data --------------------------------------------------------------
-  axis::ModelFile start = tmpl;
-  auto& m = start.model;
-  auto given = [&](Param p) { return tmpl.record(p).given || tmpl.record(p).fixed; };
+// --- step 2: the initial guess from the data -------------------------------------------------
+
+struct Guess {
+  axis::ModelFile start;
   std::vector<std::string> notes;
+  bool current_loop_logs = false;
+};
+
+Guess initial_guess(const axis::ModelFile& tmpl, const DataSet& data,
+                    const std::vector<Setup>& setups, const FitOptions& o) {
+  Guess out{tmpl, {}, false};
+  const auto& st = tmpl.model.structure();
+  auto& m = out.start.model;
+  auto given = [&](Param p) { return tmpl.record(p).given || tmpl.record(p).fixed; };
+  std::vector<std::string>& notes = out.notes;
   std::vector<Eigen::VectorXd> cu, ci;
   std::vector<double> cts;
   for (const auto& s : setups)
@@ -520,8 +352,17 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
     if (!given(Param::T)) m.set(Param::T, 0.5);
   }
   for (const auto& n : notes) report(o, n);
+  out.current_loop_logs = !cu.empty();
+  return out;
+}
 
-  // --- unknowns with bounds -------------------------------------------------------------------
+// --- step 3: the search box ------------------------------------------------------------------
+
+std::vector<Unknown> search_box(const axis::ModelFile& tmpl, axis::AxisModel& m,
+                                std::vector<Setup>& setups, const FitOptions& o) {
+  const auto& st = tmpl.model.structure();
+  auto given = [&](Param p) { return tmpl.record(p).given || tmpl.record(p).fixed; };
+  (void)given;
   auto bounds_for = [&](Param p) {
     const double g = m[p];
     const auto& rec = tmpl.record(p);
@@ -570,102 +411,507 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
       all.push_back(uq);
     }
   }
-  if (all.empty()) throw std::invalid_argument("every parameter is fixed: nothing to fit");
+  return all;
+}
 
-  Problem prob(start, setups, o);
-  FitResult res;
-  auto subset = [&](const std::vector<Param>& ps) {
-    std::vector<Unknown> out;
-    for (const auto& u : all)
-      if (u.param && std::find(ps.begin(), ps.end(), *u.param) != ps.end()) out.push_back(u);
-    return out;
+// --- the least-squares problem ----------------------------------------------------------------
+
+// Channels a simulation result offers, as the residuals use them.
+struct Outputs {
+  const Eigen::VectorXd *u, *i, *w, *q;
+  const Eigen::MatrixXd *du, *di, *dw, *dq;
+};
+
+class Problem {
+ public:
+  Problem(axis::ModelFile base, std::vector<Setup> setups, const FitOptions& opt)
+      : base_(std::move(base)), setups_(std::move(setups)), opt_(opt) {}
+
+  void configure(Stage stage, std::vector<Unknown> unknowns) {
+    stage_ = stage;
+    unknowns_ = std::move(unknowns);
+    residual_count_ = -1;
+  }
+  const std::vector<Unknown>& unknowns() const { return unknowns_; }
+  const std::vector<Setup>& setups() const { return setups_; }
+  const axis::ModelFile& base() const { return base_; }
+  int size() const { return static_cast<int>(unknowns_.size()); }
+
+  Eigen::VectorXd lower() const {
+    Eigen::VectorXd v(size());
+    for (int k = 0; k < size(); ++k) v(k) = unknowns_[k].lo;
+    return v;
+  }
+  Eigen::VectorXd upper() const {
+    Eigen::VectorXd v(size());
+    for (int k = 0; k < size(); ++k) v(k) = unknowns_[k].hi;
+    return v;
+  }
+  // The unit box of the derivative-free searches: log-scaled where the box spans a decade.
+  Eigen::VectorXd to_unit(const Eigen::VectorXd& p) const {
+    Eigen::VectorXd u(p.size());
+    for (Eigen::Index k = 0; k < p.size(); ++k) {
+      const auto& x = unknowns_[k];
+      const double v = std::clamp(p(k), x.lo, x.hi);
+      u(k) = x.hi == x.lo ? 0.5
+             : x.log_scale ? std::log(v / x.lo) / std::log(x.hi / x.lo)
+                           : (v - x.lo) / (x.hi - x.lo);
+    }
+    return u;
+  }
+  Eigen::VectorXd to_phys(const Eigen::VectorXd& u) const {
+    Eigen::VectorXd p(u.size());
+    for (Eigen::Index k = 0; k < u.size(); ++k) {
+      const auto& x = unknowns_[k];
+      const double s = std::clamp(u(k), 0.0, 1.0);
+      p(k) = x.log_scale ? x.lo * std::pow(x.hi / x.lo, s) : x.lo + s * (x.hi - x.lo);
+    }
+    return p;
+  }
+  Eigen::VectorXd current() const {
+    Eigen::VectorXd p(unknowns_.size());
+    for (std::size_t k = 0; k < unknowns_.size(); ++k) {
+      const auto& x = unknowns_[k];
+      p(k) = x.param ? base_.model[*x.param]
+             : x.is_q0 ? setups_[x.experiment].x0.q : setups_[x.experiment].x0.w;
+    }
+    return p;
+  }
+  void apply(const Eigen::VectorXd& p) {
+    for (std::size_t k = 0; k < unknowns_.size(); ++k) {
+      const auto& x = unknowns_[k];
+      if (x.param) base_.model.set(*x.param, p(k));
+      else if (x.is_q0) setups_[x.experiment].x0.q = p(k);
+      else setups_[x.experiment].x0.w = p(k);
+    }
+  }
+  // Tightens the box of every unbounded log-scaled parameter to [v / f, v * f] around its
+  // present value (the joint stage after the paper's stages prepared it).
+  void recentre(const axis::ModelFile& tmpl, double f) {
+    for (auto& u : unknowns_) {
+      if (!u.param || tmpl.record(*u.param).bounds || !u.log_scale) continue;
+      const double v = base_.model[*u.param];
+      u.lo = std::max(u.lo, v / f);
+      u.hi = std::min(u.hi, v * f);
+    }
+  }
+
+  // Residual vector (weighted, normalised by the channel's spread) at physical values p, and
+  // its Jacobian when J is non-null. Thread-safe (no shared mutable state but the counters).
+  Eigen::VectorXd residuals(const Eigen::VectorXd& p, std::vector<Residual>* blocks = nullptr,
+                            Eigen::MatrixXd* J = nullptr) const {
+    ++evaluations_;
+    if (J) ++jacobians_;
+    if (J && opt_.integrator != axis::IntegratorKind::exact) {
+      const Eigen::VectorXd r = evaluate(p, blocks, nullptr);
+      *J = difference_jacobian(p, r.size());
+      return r;
+    }
+    return evaluate(p, blocks, J);
+  }
+  // The scalar cost of the derivative-free searches, on the unit box.
+  double cost(const Eigen::VectorXd& unit) const {
+    try {
+      const double c = residuals(to_phys(unit)).squaredNorm();
+      return std::isfinite(c) ? c : 1e30;
+    } catch (const NumericalError&) {
+      ++failures_;
+      return 1e30;  // a diverging trial model: worst possible, never the optimum
+    }
+  }
+  // Number of residuals of the configured stage, and the sum of their channels' weights.
+  int residual_count() const {
+    if (residual_count_ < 0) {
+      std::vector<Residual> blocks;
+      residual_count_ = static_cast<int>(evaluate(current(), &blocks, nullptr).size());
+      weight_sum_ = 0;
+      for (const auto& b : blocks) weight_sum_ += b.weight;
+    }
+    return residual_count_;
+  }
+  double weight_sum() const {
+    residual_count();
+    return weight_sum_;
+  }
+  int evaluations() const { return evaluations_; }
+  int jacobians() const { return jacobians_; }
+  int failures() const { return failures_; }
+  void count_failure() const { ++failures_; }
+
+ private:
+  // Central differences of whole simulations (cvode and odeint, which have no sensitivities).
+  // The step is large against the integrators' tolerance noise.
+  Eigen::MatrixXd difference_jacobian(const Eigen::VectorXd& p, Eigen::Index m) const {
+    Eigen::MatrixXd J(m, p.size());
+    for (Eigen::Index k = 0; k < p.size(); ++k) {
+      const auto& u = unknowns_[k];
+      const double h = 1e-4 * std::max(std::abs(p(k)), 1e-2 * (u.hi - u.lo));
+      Eigen::VectorXd pp = p, pm = p;
+      pp(k) = std::min(p(k) + h, std::max(u.hi, p(k)));
+      pm(k) = std::max(p(k) - h, std::min(u.lo, p(k)));
+      if (pp(k) == pm(k)) {
+        J.col(k).setZero();
+        continue;
+      }
+      evaluations_ += 2;
+      J.col(k) = (evaluate(pp, nullptr, nullptr) - evaluate(pm, nullptr, nullptr)) / (pp(k) - pm(k));
+    }
+    return J;
+  }
+
+  Eigen::VectorXd evaluate(const Eigen::VectorXd& p, std::vector<Residual>* blocks_out,
+                           Eigen::MatrixXd* J) const {
+    axis::ModelFile mf = base_;
+    std::vector<axis::InitialState> x0(setups_.size());
+    for (std::size_t e = 0; e < setups_.size(); ++e) x0[e] = setups_[e].x0;
+    for (std::size_t k = 0; k < unknowns_.size(); ++k) {
+      const auto& x = unknowns_[k];
+      if (x.param) mf.model.set(*x.param, p(k));
+      else if (x.is_q0) x0[x.experiment].q = p(k);
+      else x0[x.experiment].w = p(k);
+    }
+    std::vector<Residual> blocks;
+    std::vector<Eigen::MatrixXd> dblocks;  // d(residual)/d(unknowns), per block, unweighted
+    axis::SimulationOptions so;
+    so.integrator = opt_.integrator;
+    so.blowup = 1e9;
+    const axis::SensorConfig sensor = mf.controller ? mf.controller->sensor : axis::SensorConfig{};
+    axis::SensitivityResult sr;
+    for (std::size_t e = 0; e < setups_.size(); ++e) {
+      const Setup& s = setups_[e];
+      const auto& t = s.e->t();
+      // The model simulated: the electromechanical stage drives the mechanics by the logged
+      // current (static unit gain, no saturation).
+      const bool em_stage = stage_ == Stage::electromechanical;
+      if (stage_ == Stage::electronic && s.kind != Kind::current_loop) continue;
+      if (em_stage && (!s.i || !s.w || s.kind == Kind::current_loop)) continue;
+      axis::AxisModel model = mf.model;
+      if (em_stage) {
+        axis::AxisStructure st = mf.model.structure();
+        st.electronic = axis::Electronic::static_gain;
+        model = axis::AxisModel(st);
+        for (int k = 0; k < axis::kParamCount; ++k) model.set(Param(k), mf.model[Param(k)]);
+        model.set(Param::K, 1.0);
+        model.set(Param::i_max, std::numeric_limits<double>::infinity());
+      }
+      // Columns of the sensitivities: the free parameters, then this experiment's q0.
+      axis::SensitivityRequest req;
+      std::vector<int> column(unknowns_.size(), -1);
+      for (std::size_t k = 0; k < unknowns_.size(); ++k) {
+        const auto& x = unknowns_[k];
+        if (x.param) {
+          column[k] = static_cast<int>(req.parameters.size());
+          req.parameters.push_back(*x.param);
+        }
+      }
+      for (std::size_t k = 0; k < unknowns_.size(); ++k) {
+        const auto& x = unknowns_[k];
+        if (!x.param && x.experiment == static_cast<int>(e)) {
+          if (x.is_q0) req.initial_q = true;
+          else req.initial_w = true;
+        }
+      }
+      {
+        int c = static_cast<int>(req.parameters.size());
+        const int cq = req.initial_q ? c++ : -1, cw = req.initial_w ? c++ : -1;
+        for (std::size_t k = 0; k < unknowns_.size(); ++k) {
+          const auto& x = unknowns_[k];
+          if (!x.param && x.experiment == static_cast<int>(e)) column[k] = x.is_q0 ? cq : cw;
+        }
+      }
+      const bool closed = !em_stage && s.kind == Kind::closed_loop;
+      const Eigen::VectorXd& input = em_stage ? *s.i : (closed ? s.ref : *s.u);
+      if (J) {
+        if (closed) {
+          axis::simulate_closed_loop_sensitivities(sr, model, *mf.controller, t, s.ref, s.dist,
+                                                   req, so, x0[e]);
+        } else {
+          axis::simulate_open_loop_sensitivities(sr, model, t, input, req, so, x0[e], sensor);
+        }
+      } else if (closed) {
+        axis::simulate_closed_loop(sr.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
+      } else {
+        axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor);
+      }
+      const auto& r = sr.sim;
+      const bool measured_w = sensor.resolution > 0 || closed;
+      auto add = [&](const char* name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
+                     const Eigen::MatrixXd& dys, double weight) {
+        if (weight <= 0) return;
+        blocks.push_back(Residual{e, name, y - ys, spread(y), weight});
+        if (J) {
+          Eigen::MatrixXd d = Eigen::MatrixXd::Zero(y.size(), unknowns_.size());
+          for (std::size_t k = 0; k < unknowns_.size(); ++k)
+            if (column[k] >= 0) d.col(k) = -dys.col(column[k]);
+          dblocks.push_back(std::move(d));
+        }
+      };
+      if (stage_ == Stage::electronic || s.kind == Kind::current_loop) {
+        add("i", *s.i, r.i, sr.di, opt_.weight_i);
+        continue;
+      }
+      if (closed && s.u) add("u", *s.u, r.u, sr.du, opt_.weight_u);
+      if (s.i && !em_stage) add("i", *s.i, r.i, sr.di, opt_.weight_i);
+      if (s.w) add("w", *s.w, measured_w ? r.w_m : r.w, measured_w ? sr.dw_m : sr.dw, opt_.weight_w);
+      if (s.q) add("q", *s.q, r.q_m, sr.dq, opt_.weight_q);
+    }
+    Eigen::Index n = 0;
+    for (const auto& b : blocks) n += b.y.size();
+    Eigen::VectorXd v(n);
+    if (J) J->resize(n, static_cast<Eigen::Index>(unknowns_.size()));
+    Eigen::Index at = 0;
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+      const auto& r = blocks[b];
+      const double f = std::sqrt(r.weight / static_cast<double>(r.y.size())) / r.scale;
+      v.segment(at, r.y.size()) = r.y * f;
+      if (J) J->middleRows(at, r.y.size()) = dblocks[b] * f;
+      at += r.y.size();
+    }
+    if (blocks_out) *blocks_out = std::move(blocks);
+    return v;
+  }
+
+  axis::ModelFile base_;
+  std::vector<Setup> setups_;
+  const FitOptions& opt_;
+  Stage stage_ = Stage::joint;
+  std::vector<Unknown> unknowns_;
+  mutable std::atomic<int> evaluations_{0}, jacobians_{0}, failures_{0};
+  mutable int residual_count_ = -1;
+  mutable double weight_sum_ = 0;
+};
+
+// --- step 4: local solvers and the stages ------------------------------------------------------
+
+struct LocalEnd {
+  Eigen::VectorXd p;  // physical values
+  double cost = std::numeric_limits<double>::infinity();
+  int iterations = 0;
+  Termination termination = Termination::failure;
+  std::string message;
+};
+
+// Levenberg-Marquardt (Ceres) from p0, on parameters scaled by their box.
+LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o) {
+  const Eigen::VectorXd lo = prob.lower(), hi = prob.upper();
+  Eigen::VectorXd scale = (hi - lo).cwiseAbs();
+  for (Eigen::Index k = 0; k < scale.size(); ++k)
+    if (!(scale(k) > 0) || !std::isfinite(scale(k))) scale(k) = std::max(std::abs(p0(k)), 1.0);
+  const detail::ResidualFunction f = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r,
+                                         Eigen::MatrixXd* J) {
+    try {
+      const Eigen::VectorXd p = x.cwiseProduct(scale);
+      r = prob.residuals(p, nullptr, J);
+      if (J) *J = *J * scale.asDiagonal();
+      return r.allFinite();
+    } catch (const NumericalError&) {
+      prob.count_failure();
+      return false;
+    }
   };
-  bool electronic_done = false, mech_done = false;
-  if (o.staged) {
-    if (st.electronic == axis::Electronic::second_order && !cu.empty()) {
-      auto u = subset({Param::K, Param::w0, Param::xi, Param::tau_z});
-      if (!u.empty()) {
-        prob.configure(Stage::electronic, u);
-        res.summary.stages.push_back(run_stage(prob, "electronic", o, true));
-        electronic_done = true;
-      }
-    }
-    bool have_iw = false;
-    for (const auto& s : setups) have_iw = have_iw || (s.kind != Kind::current_loop && s.i && s.w);
-    if (have_iw) {
-      std::vector<Param> ps;
-      for (Param p : axis::structure_parameters(st))
-        if (p != Param::K && p != Param::w0 && p != Param::xi && p != Param::tau_z) ps.push_back(p);
-      auto u = subset(ps);
-      if (!u.empty()) {
-        prob.configure(Stage::electromechanical, u);
-        res.summary.stages.push_back(run_stage(prob, "electromechanical", o, true));
-        mech_done = true;
-      }
-    }
-  }
-  // Joint stage: every unknown, every channel; global only when the stages did not prepare it.
-  // The search box is re-centred on the staged estimate.
-  const bool prepared = electronic_done && mech_done;
-  if (prepared) {
-    for (auto& u : all) {
-      if (!u.param || tmpl.record(*u.param).bounds) continue;
-      const double v = prob.base().model[*u.param];
-      if (u.log_scale) {
-        u.lo = std::max(u.lo, v / 1.5);
-        u.hi = std::min(u.hi, v * 1.5);
-      }
-    }
-  }
-  prob.configure(Stage::joint, all);
-  Ends ends;
-  res.summary.stages.push_back(
-      run_stage(prob, "joint", o, !prepared, &ends, o.dispersion_starts));
-  const auto& last = res.summary.stages.back();
-  res.summary.termination = last.termination;
-  res.summary.iterations = last.evaluations;
-  res.summary.initial_cost = res.summary.stages.front().initial_cost;
-  res.summary.final_cost = last.final_cost;
-  res.summary.converged = last.termination == "xtol reached" || last.termination == "ftol reached" ||
-                          last.termination == "success" || last.termination == "roundoff limited";
-  if (prob.failures() > 0) {
-    res.summary.warnings.push_back(fmt::format(
-        "{} trial models diverged during the search (scored as worst cost)", prob.failures()));
-  }
+  const auto res = detail::minimize_least_squares(
+      f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
+      hi.cwiseQuotient(scale), o.local_max_evaluations, o.xtol_rel, o.ftol_rel);
+  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, res.message};
+}
 
-  // --- uncertainty from the Jacobian at the optimum --------------------------------------------
-  report(o, "uncertainty: Jacobian at the optimum");
-  const Eigen::VectorXd p_opt = prob.current();
+// An NLopt derivative-free local run (bobyqa, sbplx, neldermead) on the unit box.
+LocalEnd local_nlopt(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o) {
+  const auto r = detail::minimize_local([&](const Eigen::VectorXd& x) { return prob.cost(x); },
+                                        prob.to_unit(p0), o.local, o.local_max_evaluations,
+                                        o.xtol_rel, o.ftol_rel);
+  const bool ok = r.success;
+  const Termination t = r.termination == "max evaluations reached" ? Termination::max_iterations
+                        : ok                                        ? Termination::converged
+                                                                    : Termination::failure;
+  return {prob.to_phys(r.x), r.f, r.evaluations, t, r.termination};
+}
+
+LocalEnd local_solve(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o) {
+  return o.local == LocalAlgorithm::levenberg_marquardt ? local_lm(prob, p0, o)
+                                                        : local_nlopt(prob, p0, o);
+}
+
+// Local runs from several starts on o.threads threads (each run has its own solver; the problem
+// is read-only).
+std::vector<LocalEnd> local_solve_all(const Problem& prob, const std::vector<Eigen::VectorXd>& starts,
+                                      const FitOptions& o) {
+  std::vector<LocalEnd> ends(starts.size());
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto worker = [&] {
+    for (std::size_t k = next++; k < starts.size(); k = next++) {
+      try {
+        ends[k] = local_solve(prob, starts[k], o);
+      } catch (...) {
+        std::lock_guard lock(error_mutex);
+        if (!error) error = std::current_exception();
+      }
+    }
+  };
+  const int nt = std::min<int>(o.threads, static_cast<int>(starts.size()));
+  std::vector<std::thread> pool;
+  for (int k = 1; k < nt; ++k) pool.emplace_back(worker);
+  worker();
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+  return ends;
+}
+
+// Space-filling points of the unit box (Halton sequence, bases 2, 3, 5, ...), skipping 0.
+std::vector<Eigen::VectorXd> halton_points(int n, int count) {
+  static constexpr int kPrimes[] = {2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53};
+  std::vector<Eigen::VectorXd> pts;
+  for (int i = 1; i <= count; ++i) {
+    Eigen::VectorXd x(n);
+    for (int d = 0; d < n; ++d) {
+      const int b = kPrimes[d % 16];
+      double f = 1.0, r = 0.0;
+      for (int k = i + (d / 16) * 7; k > 0; k /= b) {
+        f /= b;
+        r += f * (k % b);
+      }
+      x(d) = r;
+    }
+    pts.push_back(x);
+  }
+  return pts;
+}
+
+// Ends of the local runs of a stage, in physical units, with their costs.
+using Ends = std::vector<std::pair<double, Eigen::VectorXd>>;
+
+// One stage: the local solver from the present values; then, as the policy and the data ask,
+// a cheap multi-start of the local solver and NLopt's global search. Applies the best.
+StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions& o,
+                       bool may_search, Ends* ends = nullptr, int extra_starts = 0) {
+  const auto t0 = std::chrono::steady_clock::now();
+  StageSummary st;
+  st.name = name;
+  for (const auto& u : prob.unknowns()) st.parameters.push_back(u.name);
+  const int ev0 = prob.evaluations(), jac0 = prob.jacobians();
+  const Eigen::VectorXd p_start = prob.current();
+  st.initial_cost = prob.cost(prob.to_unit(p_start));
+  const double good = o.good_fit_cost * prob.weight_sum();
+
+  LocalEnd best;
+  auto consider = [&](const LocalEnd& e) {
+    if (ends) ends->emplace_back(e.cost, e.p);
+    if (e.cost < best.cost) best = e;
+  };
+  const bool search_first = may_search && o.global_policy == GlobalPolicy::always;
+  bool need_global = search_first;
+  if (!search_first) {
+    consider(local_solve(prob, p_start, o));
+    report(o, fmt::format("{}: {} from the data-derived start: cost {:.6g} -> {:.6g}, {} "
+                          "iterations, {}", name, to_string(o.local), st.initial_cost, best.cost,
+                          best.iterations, to_string(best.termination)));
+    if (!may_search || o.global_policy == GlobalPolicy::never ||
+        o.global == GlobalAlgorithm::none) {
+      st.decision = may_search ? "not run (disabled)" : "not needed: start prepared by the stages";
+    } else if (best.cost <= good) {
+      st.decision = fmt::format("not needed: the local optimum from the data-derived start has "
+                                "cost {:.4g} <= {:.4g} (good_fit_cost x weights)", best.cost, good);
+    } else {
+      // Cheap multi-start of the local solver over the box.
+      std::vector<Eigen::VectorXd> starts;
+      for (const auto& u : halton_points(prob.size(), o.multistart)) starts.push_back(prob.to_phys(u));
+      const double before = best.cost;
+      for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
+      report(o, fmt::format("{}: cost {:.6g} above {:.4g}: {} more local starts over the box: "
+                            "best {:.6g}", name, before, good, starts.size(), best.cost));
+      if (best.cost <= good) {
+        st.decision = fmt::format("not needed: {} local starts over the box reached cost {:.4g} "
+                                  "(the data-derived start ended at {:.4g})", starts.size(),
+                                  best.cost, before);
+      } else {
+        need_global = true;
+      }
+    }
+  }
+  if (need_global && o.global != GlobalAlgorithm::none && o.global_max_evaluations > 0) {
+    report(o, fmt::format("{}: global search ({}, {} evaluations) over {} parameters", name,
+                          to_string(o.global), o.global_max_evaluations, prob.size()));
+    Ends visited;
+    visited.emplace_back(st.initial_cost, prob.to_unit(p_start));
+    detail::minimize_global([&](const Eigen::VectorXd& x) { return prob.cost(x); },
+                            prob.to_unit(p_start), o.global, o.global_max_evaluations, o.seed,
+                            [&](const Eigen::VectorXd& x, double f) { visited.emplace_back(f, x); });
+    std::sort(visited.begin(), visited.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::vector<Eigen::VectorXd> starts;
+    for (const auto& [f, x] : visited) {
+      if (static_cast<int>(starts.size()) >= o.multistart) break;
+      bool distinct = true;
+      for (const auto& s : starts)
+        distinct = distinct && (prob.to_unit(s) - x).cwiseAbs().maxCoeff() > 0.05;
+      if (distinct) starts.push_back(prob.to_phys(x));
+    }
+    const double before = best.cost;
+    for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
+    st.global_search = true;
+    st.decision = search_first
+                      ? "run (policy 'always')"
+                      : fmt::format("run: the local solver from the data-derived start and over "
+                                    "the box ended at cost {:.4g} > {:.4g}; after the search "
+                                    "{:.4g}", before, good, best.cost);
+    report(o, fmt::format("{}: global search then {} local starts: cost {:.6g}", name,
+                          starts.size(), best.cost));
+  }
+  // Extra starts around the end (offsets of 5 %, 10 %, ... of the box): the spread of their ends
+  // measures how precisely the solver settles on this cost surface.
+  if (extra_starts > 0 && best.p.size() > 0) {
+    std::vector<Eigen::VectorXd> starts;
+    for (int k = 0; k < extra_starts; ++k) {
+      Eigen::VectorXd x = prob.to_unit(best.p);
+      for (Eigen::Index j = 0; j < x.size(); ++j) {
+        const double sign = ((j + k) % 2 == 0) ? 1.0 : -1.0;
+        x(j) = std::clamp(x(j) + sign * 0.05 * (k + 1), 0.0, 1.0);
+      }
+      starts.push_back(prob.to_phys(x));
+    }
+    const LocalEnd keep = best;
+    for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
+    if (best.cost >= keep.cost * (1 - 1e-9)) best = keep;
+  }
+  if (best.p.size() == 0) best.p = p_start;  // every run failed: keep the start
+  prob.apply(best.p);
+  st.final_cost = best.cost;
+  st.termination = best.termination;
+  st.solver_message = best.message;
+  st.iterations = best.iterations;
+  st.evaluations = prob.evaluations() - ev0;
+  st.jacobian_evaluations = prob.jacobians() - jac0;
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return st;
+}
+
+// --- step 5: uncertainty from the Jacobian at the optimum ---------------------------------------
+
+struct Uncertainty {
+  Eigen::VectorXd sd_stat, sd_num, sd;
+  Eigen::MatrixXd correlation;
   std::vector<Residual> blocks;
-  prob.residuals(p_opt, &blocks);
+};
+
+Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::string>& warnings) {
   // Sandwich covariance of the weighted least-squares estimate: with J the Jacobian of the
   // weighted residuals (the optimised cost is |r_w|^2, r_w = W^1/2 r), A = J'J and
   // B = J' diag(W_b sigma_b^2 c_b) J, cov = A^-1 B A^-1, where sigma_b is the residual RMS of
   // block b at the optimum and c_b = 1 + 2 sum (1 - l/(L+1)) rho_l (Bartlett) corrects for the
   // residual's autocorrelation. It reduces to the classical s^2 (J'J)^-1 for one white block.
-  // The difference step is large against the cost's small-scale roughness (an encoder edge
-  // moving by one count), so J holds the sensitivities of the smooth part of the response.
-  constexpr double kJacobianStep = 1e-3;
-  const Eigen::VectorXd r0 = prob.residuals(p_opt);
+  // J comes from the forward sensitivities (exact integrator; encoder quantisation as the
+  // identity) or from central differences (cvode, odeint).
+  Uncertainty u;
+  const Eigen::VectorXd p_opt = prob.current();
+  Eigen::MatrixXd J;
+  prob.residuals(p_opt, &u.blocks, &J);
   const auto np = p_opt.size();
-  Eigen::MatrixXd J(r0.size(), np);
-  for (Eigen::Index k = 0; k < np; ++k) {
-    const auto& u = prob.unknowns()[k];
-    const double h = kJacobianStep * std::max(std::abs(p_opt(k)), 1e-2 * (u.hi - u.lo));
-    // Central differences, one-sided at a bound (the model is invalid beyond some bounds).
-    Eigen::VectorXd pp = p_opt, pm = p_opt;
-    pp(k) = std::min(p_opt(k) + h, std::max(u.hi, p_opt(k)));
-    pm(k) = std::max(p_opt(k) - h, std::min(u.lo, p_opt(k)));
-    if (pp(k) == pm(k)) {
-      J.col(k).setZero();
-      continue;
-    }
-    J.col(k) = (prob.residuals(pp) - prob.residuals(pm)) / (pp(k) - pm(k));
-  }
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(np, np);
   {
     Eigen::Index at = 0;
-    for (const auto& b : blocks) {
+    for (const auto& b : u.blocks) {
       const auto n = b.y.size();
       const double var = b.y.squaredNorm() / static_cast<double>(n);
       const double w = b.weight / (static_cast<double>(n) * b.scale * b.scale);
@@ -693,16 +939,16 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
       const Eigen::VectorXd dir = svd.matrixV().col(k);
       Eigen::Index worst;
       dir.cwiseAbs().maxCoeff(&worst);
-      res.summary.warnings.push_back(fmt::format(
+      warnings.push_back(fmt::format(
           "rank deficient: the data cannot identify '{}' (singular value {:.3g} of {:.3g}); its "
           "standard error is not meaningful", prob.unknowns()[worst].name, sv(k), sv(0)));
     }
   }
   const Eigen::MatrixXd Ainv = svd.matrixV() * inv.asDiagonal() * svd.matrixV().transpose();
   const Eigen::MatrixXd cov = Ainv * B * Ainv;
-  Eigen::VectorXd sd_stat = cov.diagonal().cwiseMax(0).cwiseSqrt();
+  u.sd_stat = cov.diagonal().cwiseMax(0).cwiseSqrt();
   // Numerical part: spread of the local ends whose cost is within 1 % of the best.
-  Eigen::VectorXd sd_num = Eigen::VectorXd::Zero(np);
+  u.sd_num = Eigen::VectorXd::Zero(np);
   {
     double fbest = std::numeric_limits<double>::infinity();
     for (const auto& [f, x] : ends) fbest = std::min(fbest, f);
@@ -713,24 +959,101 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
       Eigen::VectorXd mean = Eigen::VectorXd::Zero(np);
       for (const auto& x : good) mean += x;
       mean /= static_cast<double>(good.size());
-      for (const auto& x : good) sd_num += (x - mean).cwiseAbs2();
-      sd_num = (sd_num / static_cast<double>(good.size() - 1)).cwiseSqrt();
+      for (const auto& x : good) u.sd_num += (x - mean).cwiseAbs2();
+      u.sd_num = (u.sd_num / static_cast<double>(good.size() - 1)).cwiseSqrt();
     }
   }
-  const Eigen::VectorXd sd = (sd_stat.cwiseAbs2() + sd_num.cwiseAbs2()).cwiseSqrt();
-  res.correlation = Eigen::MatrixXd::Identity(np, np);
+  u.sd = (u.sd_stat.cwiseAbs2() + u.sd_num.cwiseAbs2()).cwiseSqrt();
+  u.correlation = Eigen::MatrixXd::Identity(np, np);
   for (Eigen::Index a = 0; a < np; ++a)
     for (Eigen::Index b = 0; b < np; ++b)
-      if (a != b && sd(a) > 0 && sd(b) > 0) res.correlation(a, b) = cov(a, b) / (sd(a) * sd(b));
+      if (a != b && u.sd_stat(a) > 0 && u.sd_stat(b) > 0)
+        u.correlation(a, b) = cov(a, b) / (u.sd_stat(a) * u.sd_stat(b));
   for (Eigen::Index a = 0; a < np; ++a)
     for (Eigen::Index b = a + 1; b < np; ++b)
-      if (std::abs(res.correlation(a, b)) > 0.99) {
-        res.summary.warnings.push_back(fmt::format(
+      if (std::abs(u.correlation(a, b)) > 0.99) {
+        warnings.push_back(fmt::format(
             "'{}' and '{}' are strongly correlated ({:.4f}): poorly separable from these data",
-            prob.unknowns()[a].name, prob.unknowns()[b].name, res.correlation(a, b)));
+            prob.unknowns()[a].name, prob.unknowns()[b].name, u.correlation(a, b)));
       }
+  return u;
+}
 
-  // --- result -----------------------------------------------------------------------------------
+}  // namespace
+
+FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions& o) {
+  const auto t_start = std::chrono::steady_clock::now();
+  if (auto msg = o.check(); !msg.empty()) throw std::invalid_argument(msg);
+  if (data.experiments.empty()) throw std::invalid_argument("fit needs at least one log");
+  tmpl.model.validate();
+  const auto& st = tmpl.model.structure();
+
+  std::vector<Setup> setups = classify_logs(tmpl, data, o);
+  Guess guess = initial_guess(tmpl, data, setups, o);
+  std::vector<Unknown> all = search_box(tmpl, guess.start.model, setups, o);
+  if (all.empty()) throw std::invalid_argument("every parameter is fixed: nothing to fit");
+
+  Problem prob(guess.start, std::move(setups), o);
+  FitResult res;
+  auto subset = [&](const std::vector<Param>& ps) {
+    std::vector<Unknown> out;
+    for (const auto& u : all)
+      if (u.param && std::find(ps.begin(), ps.end(), *u.param) != ps.end()) out.push_back(u);
+    return out;
+  };
+  bool electronic_done = false, mech_done = false;
+  if (o.staged) {
+    if (st.electronic == axis::Electronic::second_order && guess.current_loop_logs) {
+      auto u = subset({Param::K, Param::w0, Param::xi, Param::tau_z});
+      if (!u.empty()) {
+        prob.configure(Stage::electronic, u);
+        res.summary.stages.push_back(run_stage(prob, "electronic", o, true));
+        electronic_done = true;
+      }
+    }
+    bool have_iw = false;
+    for (const auto& s : prob.setups())
+      have_iw = have_iw || (s.kind != Kind::current_loop && s.i && s.w);
+    if (have_iw) {
+      std::vector<Param> ps;
+      for (Param p : axis::structure_parameters(st))
+        if (p != Param::K && p != Param::w0 && p != Param::xi && p != Param::tau_z) ps.push_back(p);
+      auto u = subset(ps);
+      if (!u.empty()) {
+        prob.configure(Stage::electromechanical, u);
+        res.summary.stages.push_back(run_stage(prob, "electromechanical", o, true));
+        mech_done = true;
+      }
+    }
+  }
+  // Joint stage: every unknown, every channel; a search only when the stages did not prepare
+  // it, and then the box is re-centred on the staged estimate.
+  const bool prepared = electronic_done && mech_done;
+  prob.configure(Stage::joint, all);
+  if (prepared) prob.recentre(tmpl, 1.5);
+  Ends ends;
+  res.summary.stages.push_back(
+      run_stage(prob, "joint", o, !prepared, &ends, o.dispersion_starts));
+  const auto& last = res.summary.stages.back();
+  res.summary.termination = last.termination;
+  res.summary.iterations = last.iterations;
+  res.summary.initial_cost = res.summary.stages.front().initial_cost;
+  res.summary.final_cost = last.final_cost;
+  res.summary.converged = last.termination == Termination::converged;
+  if (prob.failures() > 0) {
+    res.summary.warnings.push_back(fmt::format(
+        "{} trial models diverged during the search (scored as worst cost)", prob.failures()));
+  }
+
+  report(o, "uncertainty: Jacobian at the optimum");
+  const auto unc = uncertainty(prob, ends, res.summary.warnings);
+  const auto& sd = unc.sd;
+  const auto& sd_stat = unc.sd_stat;
+  const auto& sd_num = unc.sd_num;
+  const auto& blocks = unc.blocks;
+  const auto np = static_cast<Eigen::Index>(all.size());
+  res.correlation = unc.correlation;
+  const auto& setups_used = prob.setups();
   res.model = tmpl;
   res.model.model = prob.base().model;
   for (Eigen::Index k = 0; k < np; ++k) res.free_names.push_back(prob.unknowns()[k].name);
@@ -770,8 +1093,8 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
     rec.bounds.reset();
     res.parameters.push_back(pe);
   }
-  for (std::size_t e = 0; e < setups.size(); ++e) {
-    res.initial_states.push_back(setups[e].x0);
+  for (std::size_t e = 0; e < setups_used.size(); ++e) {
+    res.initial_states.push_back(setups_used[e].x0);
     std::vector<std::string> ch;
     for (const auto& b : blocks)
       if (b.experiment == e) ch.push_back(b.name);
@@ -780,7 +1103,7 @@ FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions
   res.summary.evaluations = prob.evaluations();
   res.summary.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  res.summary.notes = notes;
+  res.summary.notes = guess.notes;
   return res;
 }
 

@@ -85,6 +85,7 @@ void Controller::reset(double q_m0) {
   w_filt_ = 0;
   integral_ = 0;
   saturated_ = false;
+  branches_ = {};
 }
 
 double Controller::step(double reference, double q_m) {
@@ -113,9 +114,8 @@ double Controller::step(double reference, double q_m) {
     const double sat = std::clamp(unsat, -cfg_.u_max, cfg_.u_max);
     // Anti-windup by conditional integration: integrate unless saturated and the error would
     // push further into saturation.
-    if (sat == unsat || (unsat > sat && e < 0) || (unsat < sat && e > 0)) {
-      integral_ += cfg_.ki * Ts * e;
-    }
+    branches_.integrated = sat == unsat || (unsat > sat && e < 0) || (unsat < sat && e > 0);
+    if (branches_.integrated) integral_ += cfg_.ki * Ts * e;
     saturated_ = sat != unsat;
     return sat;
   };
@@ -123,7 +123,9 @@ double Controller::step(double reference, double q_m) {
     case ControllerType::none: u = reference; break;
     case ControllerType::velocity_pi: u = velocity_pi(reference); break;
     case ControllerType::position_p_velocity_pi: {
-      const double w_ref = std::clamp(cfg_.kpos * (reference - q_m), -cfg_.w_max, cfg_.w_max);
+      const double w_unclamped = cfg_.kpos * (reference - q_m);
+      const double w_ref = std::clamp(w_unclamped, -cfg_.w_max, cfg_.w_max);
+      branches_.reference_clamped = w_ref != w_unclamped;
       u = velocity_pi(w_ref);
       break;
     }
@@ -134,6 +136,7 @@ double Controller::step(double reference, double q_m) {
       break;
     }
   }
+  branches_.saturated = saturated_;
   return u;
 }
 

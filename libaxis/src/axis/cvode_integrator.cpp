@@ -391,7 +391,7 @@ class CvodeIntegrator final : public Integrator {
   CvodeIntegrator& operator=(const CvodeIntegrator&) = delete;
 
   void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
-                 std::vector<SwitchEvent>* events) override {
+                 std::vector<SwitchEvent>* events, TrajectoryObserver*) override {
     const double t_end = t0 + dt;
     const double u0 = z(U), slope = z(S);
     double t = t0;

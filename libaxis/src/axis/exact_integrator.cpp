@@ -11,13 +11,19 @@
 namespace axisid::axis::detail {
 
 void handle_event(const HybridPlant& plant, Vec& z, Mode& m, const Guard& g, double t,
-                  long* n_events, std::vector<SwitchEvent>* events) {
+                  long* n_events, std::vector<SwitchEvent>* events,
+                  TrajectoryObserver* observer) {
   ++*n_events;
   if (events) events->push_back({t, g.kind});
+  if (observer) {
+    observer->event_begin(m, z, g);
+    observer->transition(m, z, g.transition);
+  }
   m = plant.apply_transition(z, m, g.transition);
   const long before = events ? static_cast<long>(events->size()) : 0;
-  plant.make_consistent(z, m, t, events);
+  plant.make_consistent(z, m, t, events, observer);
   if (events) *n_events += static_cast<long>(events->size()) - before;
+  if (observer) observer->event_end(m, z);
 }
 
 // The event test of one guard over a step of length h, from its value g, slope s and curvature
@@ -178,21 +184,30 @@ class ExactIntegrator final : public Integrator {
   explicit ExactIntegrator(const HybridPlant& plant) : plant_(plant), fast_(plant) {}
 
   void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
-                 std::vector<SwitchEvent>* events) override {
-    if (fast_.step(z, m, dt)) return;
+                 std::vector<SwitchEvent>* events, TrajectoryObserver* observer) override {
+    if (observer) {
+      const Vec z0 = z;
+      if (fast_.step(z, m, dt)) {
+        observer->flow(m, z0, dt);
+        return;
+      }
+    } else if (fast_.step(z, m, dt)) {
+      return;
+    }
     // Events are detected from the ends of a step: keep each step short against the fastest
     // dynamics (||M|| dt <= 2.5, i.e. well under half an oscillation of the current loop).
     const double norm = plant_.data(m).norm;
     const int chunks = std::max(1, static_cast<int>(std::ceil(norm * dt / 2.5)));
     const double h = dt / chunks;
     for (int c = 0; c < chunks; ++c) {
-      integrate_chunk(z, m, t0 + c * h, c + 1 == chunks ? dt - c * h : h, n_events, events);
+      integrate_chunk(z, m, t0 + c * h, c + 1 == chunks ? dt - c * h : h, n_events, events,
+                      observer);
     }
   }
 
  private:
   void integrate_chunk(Vec& z, Mode& m, double t0, double dt, long* n_events,
-                       std::vector<SwitchEvent>* events) {
+                       std::vector<SwitchEvent>* events, TrajectoryObserver* observer) {
     double t = t0;
     double remaining = dt;
     bool full_step = true;  // the whole nominal step is still ahead
@@ -208,6 +223,7 @@ class ExactIntegrator final : public Integrator {
         z1 = propagate_taylor(d.M, z, remaining);
       }
       if (!suspect_event(d, z, z1, remaining)) {
+        if (observer) observer->flow(m, z, remaining);
         z = z1;
         return;
       }
@@ -215,15 +231,17 @@ class ExactIntegrator final : public Integrator {
       int gi;
       Vec ze;
       if (!locate(d, z, remaining, &tau, &gi, &ze)) {
+        if (observer) observer->flow(m, z, remaining);
         z = z1;  // the Hermite test was a false alarm
         return;
       }
+      if (observer) observer->flow(m, z, tau);
       z = ze;
       t += tau;
       remaining -= tau;
       if (remaining < 1e-15 * dt) remaining = 0;
       full_step = false;
-      handle_event(plant_, z, m, d.guards[gi], t, n_events, events);
+      handle_event(plant_, z, m, d.guards[gi], t, n_events, events, observer);
     }
   }
 

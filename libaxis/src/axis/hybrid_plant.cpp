@@ -12,14 +12,6 @@
 namespace axisid::axis::detail {
 namespace {
 
-// Transition codes carried by the guards.
-enum Transition : std::uint8_t {
-  kSatToHi, kSatToLo, kSatToNone,
-  kPlayToUp, kPlayToDown, kPlayToHold,
-  kZoneToAbove, kZoneToInside, kZoneToBelow,
-  kFricFromPos, kFricFromNeg, kFricToPos, kFricToNeg,
-};
-
 Row unit_row(int index, double value = 1.0) {
   Row r = Row::Zero();
   r(index) = value;
@@ -281,13 +273,14 @@ Mode HybridPlant::apply_transition(Vec& z, const Mode& m, std::uint8_t tr) const
   return n;
 }
 
-void HybridPlant::make_consistent(Vec& z, Mode& m, double t,
-                                  std::vector<SwitchEvent>* events) const {
+void HybridPlant::make_consistent(Vec& z, Mode& m, double t, std::vector<SwitchEvent>* events,
+                                  TrajectoryObserver* observer) const {
   for (int iter = 0; iter < 32; ++iter) {
     const ModeData& d = data(m);
     bool fired = false;
     for (const Guard& g : d.guards) {
       if (g.row.dot(z) < 0) {
+        if (observer) observer->transition(m, z, g.transition);
         m = apply_transition(z, m, g.transition);
         if (events) events->push_back({t, g.kind});
         fired = true;

@@ -45,6 +45,14 @@ struct Mode {
 };
 inline constexpr int kModeKeys = 3 * 4 * 4 * 4;
 
+// Transition codes carried by the guards (HybridPlant::apply_transition).
+enum Transition : std::uint8_t {
+  kSatToHi, kSatToLo, kSatToNone,
+  kPlayToUp, kPlayToDown, kPlayToHold,
+  kZoneToAbove, kZoneToInside, kZoneToBelow,
+  kFricFromPos, kFricFromNeg, kFricToPos, kFricToNeg,
+};
+
 // A guard G(z) = row . z (tolerance folded into the constant): the mode is valid while G >= 0;
 // a crossing to G < 0 fires `transition`.
 struct Guard {
@@ -71,11 +79,34 @@ struct ModeData {
   Mat phi;
 };
 
+struct Guard;
+
+// Sees the exact path's trajectory piece by piece, in order: the flows (mode, start state,
+// duration), the timed switching events (the guard that crossed zero, the state there, then the
+// transitions, then the mode and state after) and the instantaneous transitions of a restart
+// (a guard negative after an input jump). The forward sensitivities (sensitivity.cpp) are
+// propagated from these calls. Null everywhere a plain simulation runs.
+class TrajectoryObserver {
+ public:
+  virtual ~TrajectoryObserver() = default;
+  // The state z0 is about to flow for `duration` in mode m.
+  virtual void flow(const Mode& m, const Vec& z0, double duration) = 0;
+  // A guard of mode m crossed zero at state z (before its transition).
+  virtual void event_begin(const Mode& m, const Vec& z, const Guard& g) = 0;
+  // One transition: from mode `before` at state z_before (before its reset).
+  virtual void transition(const Mode& before, const Vec& z_before, std::uint8_t transition) = 0;
+  // The timed event is complete: mode m, state z after every transition it caused.
+  virtual void event_end(const Mode& m, const Vec& z) = 0;
+};
+
 class HybridPlant {
  public:
   explicit HybridPlant(const AxisModel& model);
 
   const AxisModel& model() const noexcept { return model_; }
+  bool has_play() const noexcept { return has_play_; }
+  bool deadzone() const noexcept { return deadzone_; }
+  double play_width() const noexcept { return h_; }
   const ModeData& data(const Mode& m) const {
     const auto& slot = cache_[m.key()];
     if (slot) [[likely]] return *slot;
@@ -101,7 +132,8 @@ class HybridPlant {
   void project(Vec& z, const Mode& m) const;
   // Applies transitions while a guard is negative. Throws NumericalError on chattering.
   // Appends the switching events to `events` when it is non-null.
-  void make_consistent(Vec& z, Mode& m, double t, std::vector<SwitchEvent>* events) const;
+  void make_consistent(Vec& z, Mode& m, double t, std::vector<SwitchEvent>* events,
+                       TrajectoryObserver* observer = nullptr) const;
   // Applies one guard's transition (may snap states: p on engagement, w = 0 on sticking).
   Mode apply_transition(Vec& z, const Mode& m, std::uint8_t transition) const;
 

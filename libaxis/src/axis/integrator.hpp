@@ -17,8 +17,10 @@ class Integrator {
   virtual ~Integrator() = default;
   // Integrates z (mode m) from t0 to t0 + dt. On return z, m hold the state at t0 + dt.
   // Each located event is counted in *n_events and, if `events` is non-null, logged.
+  // `observer` sees every flow, event and transition (exact path only; CVODE and Odeint ignore it).
   virtual void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
-                         std::vector<SwitchEvent>* events) = 0;
+                         std::vector<SwitchEvent>* events,
+                         TrajectoryObserver* observer = nullptr) = 0;
   // Internal steps taken so far (CVODE, Odeint); 0 for the exact path, which has none.
   virtual long steps() const noexcept { return 0; }
 };
@@ -71,9 +73,13 @@ std::unique_ptr<Integrator> make_cvode_integrator(const HybridPlant& plant,
 std::unique_ptr<Integrator> make_odeint_integrator(const HybridPlant& plant,
                                                    const SimulationOptions& opt);
 
+// Refuses fewer than 2 sample times or times that do not increase (std::invalid_argument).
+void check_sample_times(const Eigen::VectorXd& t);
+
 // Shared by the back-ends that localise roots themselves: after an event at time t with guard
 // `g`, apply its transition and restore consistency.
 void handle_event(const HybridPlant& plant, Vec& z, Mode& m, const Guard& g, double t,
-                  long* n_events, std::vector<SwitchEvent>* events);
+                  long* n_events, std::vector<SwitchEvent>* events,
+                  TrajectoryObserver* observer = nullptr);
 
 }  // namespace axisid::axis::detail

@@ -21,7 +21,7 @@ class OdeintIntegrator final : public Integrator {
                                                           odeint::runge_kutta_dopri5<State>())) {}
 
   void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
-                 std::vector<SwitchEvent>* events) override {
+                 std::vector<SwitchEvent>* events, TrajectoryObserver*) override {
     const double t_end = t0 + dt;
     double t = t0;
     State x = to_state(z);

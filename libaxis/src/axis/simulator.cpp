@@ -122,9 +122,7 @@ long AxisSimulator::events() const noexcept { return impl_->n_events; }
 long AxisSimulator::integrator_steps() const noexcept { return impl_->integrator->steps(); }
 const std::vector<SwitchEvent>& AxisSimulator::event_log() const noexcept { return impl_->log; }
 
-namespace {
-
-void check_time(const Eigen::VectorXd& t) {
+void detail::check_sample_times(const Eigen::VectorXd& t) {
   if (t.size() < 2) throw std::invalid_argument("simulation needs at least 2 sample times");
   for (Eigen::Index k = 1; k < t.size(); ++k) {
     if (!(t(k) > t(k - 1))) {
@@ -133,6 +131,8 @@ void check_time(const Eigen::VectorXd& t) {
     }
   }
 }
+
+namespace {
 
 void resize(SimulationResult& r, Eigen::Index n) {
   for (auto* v : {&r.t, &r.u, &r.i, &r.w, &r.q, &r.q_m, &r.w_m}) v->resize(n);
@@ -270,7 +270,7 @@ void check_time_not_an_output(const SimulationResult& r, const Eigen::VectorXd& 
 void simulate_open_loop(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
                         const Eigen::VectorXd& u, const SimulationOptions& opt,
                         const InitialState& x0, const SensorConfig& sensor) {
-  check_time(t);
+  detail::check_sample_times(t);
   check_time_not_an_output(r, t);
   if (u.size() != t.size()) {
     throw std::invalid_argument(
@@ -317,7 +317,7 @@ void simulate_closed_loop(SimulationResult& r, const AxisModel& model,
                           const ControllerConfig& cfg, const Eigen::VectorXd& t,
                           const Eigen::VectorXd& reference, const Eigen::VectorXd& disturbance,
                           const SimulationOptions& opt, const InitialState& x0) {
-  check_time(t);
+  detail::check_sample_times(t);
   check_time_not_an_output(r, t);
   if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (cfg.type == ControllerType::none) {

@@ -65,12 +65,21 @@ class Controller {
   double step(double reference, double q_m);
   double measured_velocity() const noexcept { return w_m_; }
   bool saturated() const noexcept { return saturated_; }
+  /// The branches the last step() took: what its derivative with respect to the measured
+  /// positions depends on (the forward sensitivities, axisid/axis/sensitivity.hpp).
+  struct Branches {
+    bool saturated = false;           ///< the command was clamped to +-u_max
+    bool integrated = false;          ///< velocity_pi's integral was updated (anti-windup)
+    bool reference_clamped = false;   ///< position loop: w_ref was clamped to +-w_max
+  };
+  const Branches& branches() const noexcept { return branches_; }
   const ControllerConfig& config() const noexcept { return cfg_; }
 
  private:
   ControllerConfig cfg_;
   double q_prev_ = 0, qf_prev_ = 0, w_m_ = 0, w_filt_ = 0, integral_ = 0;
   bool saturated_ = false;
+  Branches branches_{};
 };
 
 }  // namespace axisid::axis

@@ -1,8 +1,10 @@
 /// @file
 /// Estimation of axis models from logs, like MATLAB's nlgreyest: bounded parameters (value,
-/// unit, min, max, fixed), a global stage then a local one with NLopt (multi-start), an initial
-/// guess derived from the data (no hand-given start needed), the paper's stages (electronic
-/// u -> i, electromechanical i -> w, then the whole axis u -> w, q and, in closed loop, the
+/// unit, min, max, fixed), an initial guess derived from the data (no hand-given start needed),
+/// a bounded trust-region Levenberg-Marquardt solver (Ceres) on the residual vector with exact
+/// Jacobians from the simulation's forward sensitivities, NLopt's global search only when the
+/// data-derived start does not reach a good fit, the paper's stages (electronic u -> i,
+/// electromechanical i -> w, then the whole axis u -> w, q and, in closed loop, the
 /// controller's output: input-error criterion), several experiments each with its own initial
 /// state, and parameter uncertainty from the Jacobian at the optimum. See docs/identification.md.
 #pragma once
@@ -31,6 +33,16 @@ enum class FitInitialStatePolicy {
 std::string_view to_string(FitInitialStatePolicy p) noexcept;
 FitInitialStatePolicy parse_fit_initial_state_policy(std::string_view s);
 
+/// When the global search runs.
+enum class GlobalPolicy {
+  automatic,  ///< "auto": only when the local solver from the data-derived start ends above
+              ///< `good_fit_cost` and a cheap multi-start of the local solver does not fix it
+  always,     ///< every stage that has no prepared start (the pre-1.0 behaviour)
+  never,
+};
+std::string_view to_string(GlobalPolicy p) noexcept;
+GlobalPolicy parse_global_policy(std::string_view s);
+
 /// Global stage algorithm (NLopt, bounded, derivative-free).
 enum class GlobalAlgorithm {
   none,      ///< skip the global stage
@@ -38,9 +50,13 @@ enum class GlobalAlgorithm {
   isres,     ///< improved stochastic ranking evolution strategy (GN_ISRES)
   direct_l,  ///< DIRECT-L (GN_DIRECT_L), deterministic
 };
-/// Local stage algorithm (NLopt, bounded, derivative-free).
+/// Local stage algorithm.
 enum class LocalAlgorithm {
-  bobyqa,  ///< LN_BOBYQA: quadratic trust-region model; default, fast on piecewise-smooth costs
+  /// Ceres Solver's bounded trust-region Levenberg-Marquardt on the residual vector, Jacobian
+  /// from the forward sensitivities (exact integrator) or central differences (cvode, odeint).
+  /// Default.
+  levenberg_marquardt,
+  bobyqa,  ///< NLopt LN_BOBYQA on the scalar cost: quadratic trust-region model
   sbplx,   ///< LN_SBPLX: Subplex (Nelder-Mead on subspaces), most robust to kinks
   neldermead,
 };
@@ -49,18 +65,36 @@ std::string_view to_string(LocalAlgorithm a) noexcept;
 GlobalAlgorithm parse_global_algorithm(std::string_view s);
 LocalAlgorithm parse_local_algorithm(std::string_view s);
 
+/// Why a local solver (or a stage) stopped.
+enum class Termination {
+  converged,       ///< a tolerance on the cost, the step or the gradient was met
+  max_iterations,  ///< the iteration or evaluation budget ran out
+  failure,         ///< the solver could not make progress (every trial model failed, ...)
+};
+std::string_view to_string(Termination t) noexcept;
+
 /// Options of fit(). Every field has a default; check() validates.
 struct FitOptions {
+  GlobalPolicy global_policy = GlobalPolicy::automatic;
   GlobalAlgorithm global = GlobalAlgorithm::crs2;
-  LocalAlgorithm local = LocalAlgorithm::bobyqa;
-  int global_max_evaluations = 400;  ///< per stage, >= 0
-  int local_max_evaluations = 1500;  ///< per start, >= 1
-  int multistart = 3;                ///< local starts from the best distinct points, >= 1
-  /// Extra local starts of the joint stage, offset from its start, whose spread gives the
-  /// numerical part of the standard errors (the cost of a closed loop with a quantising encoder
-  /// is rough at small scales), >= 0.
-  int dispersion_starts = 4;
-  double xtol_rel = 1e-7;            ///< local stopping tolerance on the (scaled) parameters, > 0
+  LocalAlgorithm local = LocalAlgorithm::levenberg_marquardt;
+  int global_max_evaluations = 400;  ///< per global search, >= 0
+  /// Per local start: iterations of Levenberg-Marquardt, evaluations of the NLopt algorithms.
+  /// >= 1.
+  int local_max_evaluations = 200;
+  /// Local starts of the cheap multi-start (space-filling points of the search box) that decides
+  /// whether a global search is needed, and starts from the global search's best points, >= 1.
+  int multistart = 4;
+  int threads = 2;  ///< threads of the multi-start (no shared mutable state), >= 1
+  /// The cost below which the data-derived start's local optimum is accepted without a search:
+  /// the cost is sum over residual channels of weight * (normalised RMS error)^2, so 0.01 per
+  /// unit weight is a channel fitted to within 10 % of its spread (fit about 90 %). > 0.
+  double good_fit_cost = 0.01;
+  /// Extra local starts of the joint stage, offset from its end, whose spread gives a numerical
+  /// part of the standard errors (for rough costs: a quantising encoder with the derivative-free
+  /// solvers), >= 0. 0 by default: the exact Jacobian's end point is reproducible.
+  int dispersion_starts = 0;
+  double xtol_rel = 1e-8;            ///< local stopping tolerance on the (scaled) parameters, > 0
   double ftol_rel = 1e-10;           ///< local stopping tolerance on the cost, > 0
   /// Width of the global search box around the initial guess when the template gives no bounds
   /// for a parameter: [guess / f, guess * f] for positive parameters. > 1.
@@ -87,7 +121,7 @@ struct ParameterEstimate {
   /// Standard error, sqrt(std_statistical^2 + std_numerical^2) (0 for fixed).
   double std_error = 0.0;
   double std_statistical = 0.0;  ///< sandwich covariance from the Jacobian at the optimum
-  double std_numerical = 0.0;    ///< spread of the joint stage's local ends
+  double std_numerical = 0.0;    ///< spread of the dispersion starts' ends (0 without them)
   double ci_low = 0.0, ci_high = 0.0;  ///< 95 % interval (value -+ 1.96 std, clipped to bounds)
   bool at_bound = false;            ///< the optimum lies on a bound
 };
@@ -97,18 +131,23 @@ struct StageSummary {
   std::string name;      ///< "electronic", "electromechanical", "joint"
   std::vector<std::string> parameters;  ///< free parameters of the stage
   double initial_cost = 0.0, final_cost = 0.0;
-  int evaluations = 0;
+  int evaluations = 0;           ///< simulations (residual vectors), Jacobians included
+  int jacobian_evaluations = 0;  ///< of which with sensitivities (or difference Jacobians)
+  int iterations = 0;            ///< local-solver iterations of the best start
   double seconds = 0.0;
-  std::string termination;  ///< NLopt's reason ("xtol reached", "max evaluations", ...)
+  Termination termination = Termination::failure;
+  std::string solver_message;  ///< the solver's own words (Ceres's or NLopt's)
+  bool global_search = false;  ///< the global search ran
+  std::string decision;        ///< why the global search ran or did not
 };
 
 /// Result summary, like Ceres's Summary: a non-converged fit is a status here, not an exception.
 struct FitSummary {
   bool converged = false;
-  std::string termination;  ///< of the last local stage
+  Termination termination = Termination::failure;  ///< of the last stage
   double initial_cost = 0.0, final_cost = 0.0;
   int evaluations = 0;      ///< cost evaluations, all stages
-  int iterations = 0;       ///< local-stage evaluations of the final stage
+  int iterations = 0;       ///< local-solver iterations of the final stage
   double seconds = 0.0;
   std::vector<StageSummary> stages;
   std::vector<std::string> warnings;  ///< identifiability and bound warnings

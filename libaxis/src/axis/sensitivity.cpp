@@ -1,0 +1,460 @@
+// Forward sensitivities of the exact path (axisid/axis/sensitivity.hpp): the state's
+// derivatives S = dz/dtheta are carried beside the trajectory, piece by piece as the exact
+// integrator reports it (TrajectoryObserver), with the saltation correction at every event.
+#include "axisid/axis/sensitivity.hpp"
+
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <numbers>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "axisid/axis/errors.hpp"
+#include "hybrid_plant.hpp"
+#include "integrator.hpp"
+
+namespace axisid::axis {
+
+std::string SensitivityRequest::check(const AxisModel& model) const {
+  const auto used = structure_parameters(model.structure());
+  for (std::size_t a = 0; a < parameters.size(); ++a) {
+    const Param p = parameters[a];
+    if (p != Param::i_max && std::find(used.begin(), used.end(), p) == used.end()) {
+      return fmt::format("sensitivity requested for '{}', which this model structure does not use",
+                         parameter_name(p));
+    }
+    for (std::size_t b = 0; b < a; ++b)
+      if (parameters[b] == p) {
+        return fmt::format("sensitivity requested twice for '{}'", parameter_name(p));
+      }
+  }
+  return {};
+}
+
+namespace detail {
+namespace {
+
+using Sens = Eigen::Matrix<double, kAug, Eigen::Dynamic>;
+using RowX = Eigen::RowVectorXd;
+
+// Parameters that are > 0 (or != 0) in every valid model: their difference step is relative.
+bool relative_step(Param p) {
+  switch (p) {
+    case Param::K: case Param::w0: case Param::xi: case Param::k: case Param::T: case Param::M:
+      return true;
+    default: return false;
+  }
+}
+
+// S = dz/dtheta along the trajectory the exact integrator reports.
+class SensitivityTracker final : public TrajectoryObserver {
+ public:
+  SensitivityTracker(const HybridPlant& plant, const SensitivityRequest& req, const InitialState&)
+      : plant_(plant), np_(static_cast<int>(req.parameters.size())), nc_(req.columns()) {
+    S.setZero(kAug, nc_);
+    int c = np_;
+    if (req.initial_q) S(Q, c++) = 1.0;
+    if (req.initial_w) S(W, c++) = 1.0;
+    dtau_.setZero(nc_);
+    const AxisModel& base = plant.model();
+    for (int j = 0; j < np_; ++j) {
+      const Param p = req.parameters[j];
+      const double v = base[p];
+      const double h = 1e-6 * (relative_step(p) ? std::abs(v) : std::max(std::abs(v), 1.0));
+      AxisModel plus = base, minus = base;
+      plus.set(p, v + h);
+      minus.set(p, v - h);
+      const bool ok_plus = plus.check().empty(), ok_minus = minus.check().empty();
+      if (!ok_plus && !ok_minus) {
+        throw std::invalid_argument(fmt::format(
+            "cannot differentiate with respect to '{}' at {} (no valid neighbour)",
+            parameter_name(p), v));
+      }
+      plus_.push_back(std::make_unique<HybridPlant>(ok_plus ? plus : base));
+      minus_.push_back(std::make_unique<HybridPlant>(ok_minus ? minus : base));
+      const double span = (ok_plus ? h : 0.0) + (ok_minus ? h : 0.0);
+      inv_span_.push_back(1.0 / span);
+      dh_.push_back((plus_.back()->play_width() - minus_.back()->play_width()) / span);
+    }
+  }
+
+  void set_nominal_step(double dt) { nominal_dt_ = dt; }
+
+  // di/dtheta at state z in mode m (row over the columns).
+  RowX d_current(const Vec& z, const Mode& m) {
+    const Deriv& d = deriv(m);
+    RowX r = plant_.data(m).row_i * S;
+    for (int j = 0; j < np_; ++j) r(j) += d.drow_i[j].dot(z);
+    return r;
+  }
+
+  // Before HybridPlant::restart_fixup(z, m): the same snap of the play state, differentiated.
+  void restart_fixup(const Vec& z, const Mode& m) {
+    if (!plant_.deadzone() || m.play == Play::hold) return;
+    const double i = plant_.current(z, m), h = plant_.play_width();
+    switch (m.play) {
+      case Play::direct: S.row(P) = d_current(z, m); break;
+      case Play::up:
+        if (i - h / 2 > z(P)) S.row(P) = d_current(z, m) - 0.5 * dh_row();
+        break;
+      case Play::down:
+        if (i + h / 2 < z(P)) S.row(P) = d_current(z, m) + 0.5 * dh_row();
+        break;
+      case Play::hold: break;
+    }
+  }
+
+  void flow(const Mode& m, const Vec& z0, double tau) override {
+    if (tau <= 0) return;
+    Deriv& d = deriv(m);
+    if (nominal_dt_ > 0 && std::abs(tau - nominal_dt_) <= 1e-6 * nominal_dt_) {
+      // A whole sample (a jittering clock within 1e-6 relative shares the cached blocks: the
+      // derivative is then exact to that relative order).
+      if (d.dt != nominal_dt_) build_propagator(d, m, nominal_dt_);
+      Sens next = d.phi * S;
+      for (int j = 0; j < np_; ++j) next.col(j).noalias() += d.psi[j] * z0;
+      S = std::move(next);
+      return;
+    }
+    taylor(d, m, z0, tau);
+  }
+
+  void event_begin(const Mode& m, const Vec& z, const Guard& g) override {
+    const ModeData& md = plant_.data(m);
+    const Deriv& d = deriv(m);
+    const auto gi = static_cast<std::size_t>(&g - md.guards.data());
+    const double slope = g.row_d.dot(z);  // dG/dt = row . M z
+    RowX numer = g.row * S;
+    if (gi < d.dguard.size()) {
+      for (int j = 0; j < np_; ++j) numer(j) += d.dguard[gi][j].dot(z);
+    }
+    // A grazing event (slope ~ 0) has no finite time derivative: it is left without correction.
+    const double scale = g.row.cwiseAbs().dot(z.cwiseAbs()) + 1e-300;
+    dtau_ = std::abs(slope) > 1e-12 * scale / std::max(nominal_dt_, 1e-12) ? RowX(-numer / slope)
+                                                                          : RowX::Zero(nc_);
+    const Vec f_minus = md.M * z;
+    S.noalias() += f_minus * dtau_;
+  }
+
+  void transition(const Mode& before, const Vec& z, std::uint8_t tr) override {
+    switch (tr) {
+      case kPlayToUp: S.row(P) = d_current(z, before) - 0.5 * dh_row(); break;
+      case kPlayToDown: S.row(P) = d_current(z, before) + 0.5 * dh_row(); break;
+      case kFricFromPos:
+      case kFricFromNeg: S.row(W).setZero(); break;
+      default: break;
+    }
+  }
+
+  void event_end(const Mode& m, const Vec& z) override {
+    const Vec f_plus = plant_.data(m).M * z;
+    S.noalias() -= f_plus * dtau_;
+    dtau_.setZero();
+  }
+
+  Sens S;
+
+ private:
+  struct Deriv {
+    std::vector<Mat> dM;
+    std::vector<Row> drow_i;
+    std::vector<std::vector<Row>> dguard;  // [guard][parameter], empty when guards differ
+    double dt = -1.0;
+    Mat phi;
+    std::vector<Mat> psi;
+  };
+
+  RowX dh_row() const {
+    RowX r = RowX::Zero(nc_);
+    for (int j = 0; j < np_; ++j) r(j) = dh_[j];
+    return r;
+  }
+
+  Deriv& deriv(const Mode& m) {
+    auto& slot = cache_[m.key()];
+    if (slot) [[likely]] return *slot;
+    slot = std::make_unique<Deriv>();
+    Deriv& d = *slot;
+    const ModeData& md = plant_.data(m);
+    d.dguard.assign(md.guards.size(), std::vector<Row>(np_, Row::Zero()));
+    for (int j = 0; j < np_; ++j) {
+      const ModeData& a = plus_[j]->data(m);
+      const ModeData& b = minus_[j]->data(m);
+      d.dM.push_back((a.M - b.M) * inv_span_[j]);
+      d.drow_i.push_back((a.row_i - b.row_i) * inv_span_[j]);
+      const bool same = a.guards.size() == md.guards.size() && b.guards.size() == md.guards.size();
+      for (std::size_t g = 0; same && g < md.guards.size(); ++g) {
+        if (a.guards[g].transition != md.guards[g].transition ||
+            b.guards[g].transition != md.guards[g].transition)
+          continue;
+        d.dguard[g][j] = (a.guards[g].row - b.guards[g].row) * inv_span_[j];
+      }
+    }
+    return d;
+  }
+
+  // Van Loan: exp([[M, 0], [dM, M]] dt) = [[Phi, 0], [Psi, Phi]], Psi = dPhi/dtheta.
+  void build_propagator(Deriv& d, const Mode& m, double dt) {
+    const Mat& M = plant_.data(m).M;
+    d.phi = (M * dt).exp();
+    d.psi.resize(np_);
+    Eigen::Matrix<double, 2 * kAug, 2 * kAug> big;
+    for (int j = 0; j < np_; ++j) {
+      big.setZero();
+      big.topLeftCorner<kAug, kAug>() = M * dt;
+      big.bottomRightCorner<kAug, kAug>() = M * dt;
+      big.bottomLeftCorner<kAug, kAug>() = d.dM[j] * dt;
+      const Eigen::Matrix<double, 2 * kAug, 2 * kAug> e = big.exp();
+      d.psi[j] = e.bottomLeftCorner<kAug, kAug>();
+    }
+    d.dt = dt;
+  }
+
+  // Taylor series of (z, S) over tau: z' = M z, S_j' = M S_j + dM_j z.
+  void taylor(const Deriv& d, const Mode& m, const Vec& z0, double tau) {
+    const ModeData& md = plant_.data(m);
+    const int n = std::max(1, static_cast<int>(std::ceil(md.norm * tau / 0.5)));
+    const double h = tau / n;
+    Vec z = z0;
+    for (int s = 0; s < n; ++s) {
+      Vec tz = z, sz = z;
+      Sens tS = S, sS = S;
+      for (int k = 1; k <= 30; ++k) {
+        Sens nS = md.M * tS;
+        for (int j = 0; j < np_; ++j) nS.col(j).noalias() += d.dM[j] * tz;
+        tS = nS * (h / k);
+        tz = (md.M * tz) * (h / k);
+        sS += tS;
+        sz += tz;
+        const double big = std::max(sz.cwiseAbs().maxCoeff(), sS.cwiseAbs().maxCoeff());
+        if (std::max(tz.cwiseAbs().maxCoeff(), tS.cwiseAbs().maxCoeff()) <= 1e-18 * big) break;
+      }
+      z = sz;
+      S = sS;
+    }
+  }
+
+  const HybridPlant& plant_;
+  int np_, nc_;
+  double nominal_dt_ = -1.0;
+  std::vector<std::unique_ptr<HybridPlant>> plus_, minus_;
+  std::vector<double> inv_span_, dh_;
+  std::array<std::unique_ptr<Deriv>, kModeKeys> cache_;
+  RowX dtau_;
+};
+
+// The derivative of the discrete controller's command with respect to the columns, along the
+// branches its last step took (Controller::branches()); the measured position's derivative is
+// that of the plant's (quantisation as identity).
+class ControllerTangent {
+ public:
+  ControllerTangent(const ControllerConfig& cfg, const RowX& dq_m0)
+      : cfg_(cfg), dq_prev_(dq_m0), dqf_prev_(dq_m0), dw_m_(RowX::Zero(dq_m0.size())),
+        dw_filt_(dw_m_), dintegral_(dw_m_) {}
+
+  RowX step(const Controller::Branches& b, const RowX& dq_m) {
+    const double Ts = cfg_.Ts;
+    RowX dw_raw;
+    if (cfg_.sensor.velocity == VelocityEstimate::averaged) {
+      const RowX dqf = 0.5 * (dq_m + dq_prev_);
+      dw_raw = (dqf - dqf_prev_) / Ts;
+      dqf_prev_ = dqf;
+    } else {
+      dw_raw = (dq_m - dq_prev_) / Ts;
+    }
+    dq_prev_ = dq_m;
+    if (cfg_.sensor.velocity_filter_hz > 0) {
+      const double a = 1.0 - std::exp(-2 * std::numbers::pi * cfg_.sensor.velocity_filter_hz * Ts);
+      dw_filt_ += a * (dw_raw - dw_filt_);
+      dw_m_ = dw_filt_;
+    } else {
+      dw_m_ = dw_raw;
+    }
+    auto velocity_pi = [&](const RowX& dw_ref) {
+      const RowX de = dw_ref - dw_m_;
+      RowX du = b.saturated ? RowX(RowX::Zero(de.size())) : RowX(cfg_.kp * de + dintegral_);
+      if (b.integrated) dintegral_ += cfg_.ki * Ts * de;
+      return du;
+    };
+    switch (cfg_.type) {
+      case ControllerType::none: return RowX::Zero(dq_m.size());
+      case ControllerType::velocity_pi: return velocity_pi(RowX::Zero(dq_m.size()));
+      case ControllerType::position_p_velocity_pi:
+        return velocity_pi(b.reference_clamped ? RowX(RowX::Zero(dq_m.size()))
+                                               : RowX(-cfg_.kpos * dq_m));
+      case ControllerType::cascade_p_pd:
+        if (b.saturated) return RowX::Zero(dq_m.size());
+        return -cfg_.kp * cfg_.kv * dq_m - cfg_.kv * dw_m_;
+    }
+    return RowX::Zero(dq_m.size());
+  }
+  const RowX& measured_velocity() const { return dw_m_; }
+
+ private:
+  ControllerConfig cfg_;
+  RowX dq_prev_, dqf_prev_, dw_m_, dw_filt_, dintegral_;
+};
+
+// The sample loop of AxisSimulator (set_input, then advance) with the tracker attached.
+// `command(k, q_m, dq_m)` returns {u, slope, du}; `measured(k, q_m, dq_m)` {w_m, dw_m};
+// `step(k)` the length of sample k.
+template <typename Command, typename Measured, typename Step>
+void run_with_sensitivities(SensitivityResult& r, const AxisModel& model,
+                            const Eigen::VectorXd& t, const SensorConfig& sensor,
+                            const SimulationOptions& opt, const InitialState& x0,
+                            const SensitivityRequest& req, double nominal_dt, Command&& command,
+                            Measured&& measured, Step&& step) {
+  if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
+  if (opt.integrator != IntegratorKind::exact) {
+    throw std::invalid_argument(fmt::format(
+        "sensitivities need the exact integrator (got '{}')", to_string(opt.integrator)));
+  }
+  if (auto msg = req.check(model); !msg.empty()) throw std::invalid_argument(msg);
+  const HybridPlant plant(model);
+  auto integrator = make_exact_integrator(plant, opt);
+  SensitivityTracker tr(plant, req, x0);
+  tr.set_nominal_step(nominal_dt);
+  std::vector<SwitchEvent> log;
+  std::vector<SwitchEvent>* ev = opt.record_events ? &log : nullptr;
+  long n_events = 0;
+  Vec z = Vec::Zero();
+  z(ONE) = 1.0;
+  z(Q) = x0.q;
+  z(W) = x0.w;
+  Mode mode = plant.initial_mode(z);
+  plant.make_consistent(z, mode, 0.0, ev, &tr);
+
+  const Eigen::Index n = t.size();
+  const int nc = req.columns();
+  auto& s = r.sim;
+  for (auto* v : {&s.t, &s.u, &s.i, &s.w, &s.q, &s.q_m, &s.w_m}) v->resize(n);
+  for (auto* m : {&r.du, &r.di, &r.dw, &r.dq, &r.dw_m}) m->resize(n, nc);
+  double time = 0.0;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const double qm = sensor.quantize(z(Q));
+    const RowX dqm = tr.S.row(Q);
+    const auto [u, slope, du] = command(k, qm, dqm);
+    if (!std::isfinite(u) || !std::isfinite(slope)) {
+      throw NumericalError(fmt::format("input is not finite at t = {} s (u = {})", time, u));
+    }
+    z(U) = u;
+    z(S) = slope;
+    tr.S.row(U) = du;
+    tr.S.row(S).setZero();
+    tr.restart_fixup(z, mode);
+    plant.restart_fixup(z, mode);
+    const auto before = log.size();
+    plant.make_consistent(z, mode, time, ev, &tr);
+    n_events += static_cast<long>(log.size() - before);
+    const auto [wm, dwm] = measured(k, qm, dqm);
+    s.t(k) = t(k);
+    s.u(k) = u;
+    s.i(k) = plant.current(z, mode);
+    s.w(k) = z(W);
+    s.q(k) = z(Q);
+    s.q_m(k) = qm;
+    s.w_m(k) = wm;
+    r.du.row(k) = du;
+    r.di.row(k) = tr.d_current(z, mode);
+    r.dw.row(k) = tr.S.row(W);
+    r.dq.row(k) = tr.S.row(Q);
+    r.dw_m.row(k) = dwm;
+    if (k + 1 == n) break;
+    const double dt = step(k);
+    integrator->integrate(z, mode, time, dt, &n_events, ev, &tr);
+    time += dt;
+    if (!(std::abs(z(W)) < opt.blowup) || !(std::abs(plant.current(z, mode)) < opt.blowup) ||
+        !std::isfinite(z(Q)) || !tr.S.allFinite()) {
+      throw NumericalError(fmt::format(
+          "simulation diverged at t = {} s (|w| = {}, |i| = {}; limit {}); integrator exact", time,
+          std::abs(z(W)), std::abs(plant.current(z, mode)), opt.blowup));
+    }
+  }
+  s.n_events = n_events;
+  s.integrator_steps = 0;
+  s.events = std::move(log);
+}
+
+}  // namespace
+}  // namespace detail
+
+void simulate_open_loop_sensitivities(SensitivityResult& r, const AxisModel& model,
+                                      const Eigen::VectorXd& t, const Eigen::VectorXd& u,
+                                      const SensitivityRequest& req,
+                                      const SimulationOptions& opt, const InitialState& x0,
+                                      const SensorConfig& sensor) {
+  detail::check_sample_times(t);
+  if (u.size() != t.size()) {
+    throw std::invalid_argument(fmt::format("u has {} samples but t has {}", u.size(), t.size()));
+  }
+  const Eigen::Index n = t.size();
+  const bool foh = opt.hold == InputHold::foh;
+  const int nc = req.columns();
+  const detail::RowX zero = detail::RowX::Zero(nc);
+  double qm_prev = sensor.quantize(x0.q);
+  detail::RowX dqm_prev = zero;
+  if (req.initial_q) dqm_prev(static_cast<int>(req.parameters.size())) = 1.0;
+  const double nominal = (t(n - 1) - t(0)) / static_cast<double>(n - 1);
+  detail::run_with_sensitivities(
+      r, model, t, sensor, opt, x0, req, nominal,
+      [&](Eigen::Index k, double, const detail::RowX&) {
+        const double slope = (foh && k + 1 < n) ? (u(k + 1) - u(k)) / (t(k + 1) - t(k)) : 0.0;
+        return std::tuple<double, double, detail::RowX>(u(k), slope, zero);
+      },
+      [&](Eigen::Index k, double qm, const detail::RowX& dqm) {
+        std::pair<double, detail::RowX> out(0.0, zero);
+        if (k > 0) {
+          const double dt = t(k) - t(k - 1);
+          out = {(qm - qm_prev) / dt, (dqm - dqm_prev) / dt};
+        }
+        qm_prev = qm;
+        dqm_prev = dqm;
+        return out;
+      },
+      [&](Eigen::Index k) { return t(k + 1) - t(k); });
+}
+
+void simulate_closed_loop_sensitivities(SensitivityResult& r, const AxisModel& model,
+                                        const ControllerConfig& cfg, const Eigen::VectorXd& t,
+                                        const Eigen::VectorXd& reference,
+                                        const Eigen::VectorXd& disturbance,
+                                        const SensitivityRequest& req,
+                                        const SimulationOptions& opt, const InitialState& x0) {
+  detail::check_sample_times(t);
+  if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
+  if (cfg.type == ControllerType::none) {
+    throw std::invalid_argument("closed-loop simulation needs a controller (type is 'none')");
+  }
+  if (reference.size() != t.size()) {
+    throw std::invalid_argument(
+        fmt::format("reference has {} samples but t has {}", reference.size(), t.size()));
+  }
+  if (disturbance.size() != 0 && disturbance.size() != t.size()) {
+    throw std::invalid_argument(
+        fmt::format("disturbance has {} samples but t has {}", disturbance.size(), t.size()));
+  }
+  Controller ctl(cfg);
+  ctl.reset(cfg.sensor.quantize(x0.q));
+  detail::RowX dq0 = detail::RowX::Zero(req.columns());
+  if (req.initial_q) dq0(static_cast<int>(req.parameters.size())) = 1.0;
+  detail::ControllerTangent tangent(cfg, dq0);
+  const bool has_d = disturbance.size() != 0;
+  detail::run_with_sensitivities(
+      r, model, t, cfg.sensor, opt, x0, req, cfg.Ts,
+      [&](Eigen::Index k, double qm, const detail::RowX& dqm) {
+        double u = ctl.step(reference(k), qm);
+        if (has_d) u += disturbance(k);
+        return std::tuple<double, double, detail::RowX>(u, 0.0, tangent.step(ctl.branches(), dqm));
+      },
+      [&](Eigen::Index, double, const detail::RowX&) {
+        return std::pair<double, detail::RowX>(ctl.measured_velocity(),
+                                               tangent.measured_velocity());
+      },
+      [&](Eigen::Index) { return cfg.Ts; });
+}
+
+}  // namespace axisid::axis

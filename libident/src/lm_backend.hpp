@@ -1,0 +1,38 @@
+// Ceres Solver behind one door: bounded trust-region Levenberg-Marquardt on a residual vector
+// whose Jacobian the caller provides (forward sensitivities or differences). No Ceres type
+// leaves this pair of files. Private to libident.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <functional>
+#include <string>
+
+#include "axisid/ident/fit.hpp"
+
+namespace axisid::ident::detail {
+
+/// Fills r (m entries) at x and, when J is non-null, its Jacobian (m x n). Returns false when
+/// the trial point cannot be evaluated (a diverging model): the solver then shrinks its step.
+using ResidualFunction =
+    std::function<bool(const Eigen::VectorXd& x, Eigen::VectorXd& r, Eigen::MatrixXd* J)>;
+
+struct LeastSquaresResult {
+  Eigen::VectorXd x;
+  double cost = 0.0;  ///< sum of squared residuals at x (not Ceres's half of it)
+  int iterations = 0;
+  int residual_evaluations = 0, jacobian_evaluations = 0;
+  Termination termination = Termination::failure;
+  std::string message;
+};
+
+/// Minimises |r(x)|^2 over lower <= x <= upper from x0 (clamped into the box), at most
+/// `max_iterations` iterations; stops when the relative cost decrease falls below ftol_rel or
+/// the step below xtol_rel (relative to |x|). The problem should be scaled so that the
+/// entries of x are of order one.
+LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
+                                          const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
+                                          const Eigen::VectorXd& upper, int max_iterations,
+                                          double xtol_rel, double ftol_rel);
+
+}  // namespace axisid::ident::detail
