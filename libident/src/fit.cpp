@@ -571,15 +571,24 @@ class Problem {
       else x0[x.experiment].w = p(k);
     }
     std::vector<Residual> blocks;
-    std::vector<Eigen::MatrixXd> dblocks;  // d(residual)/d(unknowns), per block, unweighted
+    // Per block: the simulated channel's sensitivities and the unknowns' columns in them.
+    struct Derivative {
+      const Eigen::MatrixXd* d = nullptr;
+      std::vector<int> column;
+    };
+    std::vector<Derivative> dblocks;
     axis::SimulationOptions so;
     so.integrator = opt_.integrator;
     so.blowup = 1e9;
     const axis::SensorConfig sensor = mf.controller ? mf.controller->sensor : axis::SensorConfig{};
-    axis::SensitivityResult sr;
+    // Simulation buffers reused from call to call on this thread: the fit evaluates the same
+    // sizes again and again, and fresh memory costs page faults each time.
+    thread_local std::vector<axis::SensitivityResult> work;
+    if (work.size() < setups_.size()) work.resize(setups_.size());
     for (std::size_t e = 0; e < setups_.size(); ++e) {
       const Setup& s = setups_[e];
       const auto& t = s.e->t();
+      axis::SensitivityResult& sr = work[e];
       // The model simulated: the electromechanical stage drives the mechanics by the logged
       // current (static unit gain, no saturation).
       const bool em_stage = stage_ == Stage::electromechanical;
@@ -594,7 +603,7 @@ class Problem {
         model.set(Param::K, 1.0);
         model.set(Param::i_max, std::numeric_limits<double>::infinity());
       }
-      // Columns of the sensitivities: the free parameters, then this experiment's q0.
+      // Columns of the sensitivities: the free parameters, then this experiment's q0 and w0.
       axis::SensitivityRequest req;
       std::vector<int> column(unknowns_.size(), -1);
       for (std::size_t k = 0; k < unknowns_.size(); ++k) {
@@ -602,13 +611,8 @@ class Problem {
         if (x.param) {
           column[k] = static_cast<int>(req.parameters.size());
           req.parameters.push_back(*x.param);
-        }
-      }
-      for (std::size_t k = 0; k < unknowns_.size(); ++k) {
-        const auto& x = unknowns_[k];
-        if (!x.param && x.experiment == static_cast<int>(e)) {
-          if (x.is_q0) req.initial_q = true;
-          else req.initial_w = true;
+        } else if (x.experiment == static_cast<int>(e)) {
+          (x.is_q0 ? req.initial_q : req.initial_w) = true;
         }
       }
       {
@@ -639,12 +643,7 @@ class Problem {
                      const Eigen::MatrixXd& dys, double weight) {
         if (weight <= 0) return;
         blocks.push_back(Residual{e, name, y - ys, spread(y), weight});
-        if (J) {
-          Eigen::MatrixXd d = Eigen::MatrixXd::Zero(y.size(), unknowns_.size());
-          for (std::size_t k = 0; k < unknowns_.size(); ++k)
-            if (column[k] >= 0) d.col(k) = -dys.col(column[k]);
-          dblocks.push_back(std::move(d));
-        }
+        dblocks.push_back({&dys, column});
       };
       if (stage_ == Stage::electronic || s.kind == Kind::current_loop) {
         add("i", *s.i, r.i, sr.di, opt_.weight_i);
@@ -658,14 +657,22 @@ class Problem {
     Eigen::Index n = 0;
     for (const auto& b : blocks) n += b.y.size();
     Eigen::VectorXd v(n);
-    if (J) J->resize(n, static_cast<Eigen::Index>(unknowns_.size()));
+    const auto nu = static_cast<Eigen::Index>(unknowns_.size());
+    if (J) J->resize(n, nu);
     Eigen::Index at = 0;
     for (std::size_t b = 0; b < blocks.size(); ++b) {
       const auto& r = blocks[b];
-      const double f = std::sqrt(r.weight / static_cast<double>(r.y.size())) / r.scale;
-      v.segment(at, r.y.size()) = r.y * f;
-      if (J) J->middleRows(at, r.y.size()) = dblocks[b] * f;
-      at += r.y.size();
+      const auto len = r.y.size();
+      const double f = std::sqrt(r.weight / static_cast<double>(len)) / r.scale;
+      v.segment(at, len) = r.y * f;
+      if (J) {
+        for (Eigen::Index k = 0; k < nu; ++k) {
+          const int c = dblocks[b].column[k];
+          if (c >= 0) J->col(k).segment(at, len) = dblocks[b].d->col(c) * (-f);
+          else J->col(k).segment(at, len).setZero();
+        }
+      }
+      at += len;
     }
     if (blocks_out) *blocks_out = std::move(blocks);
     return v;
@@ -702,7 +709,7 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
     try {
       const Eigen::VectorXd p = x.cwiseProduct(scale);
       r = prob.residuals(p, nullptr, J);
-      if (J) *J = *J * scale.asDiagonal();
+      if (J) J->array().rowwise() *= scale.transpose().array();
       return r.allFinite();
     } catch (const NumericalError&) {
       prob.count_failure();

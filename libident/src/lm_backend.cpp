@@ -16,10 +16,23 @@ class Residuals final : public ceres::CostFunction {
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     const Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(parameters[0], n_);
-    Eigen::VectorXd r;
+    // Reused from call to call on this thread (fresh memory of this size costs page faults).
+    thread_local Eigen::VectorXd r;
+    thread_local Eigen::MatrixXd J;
     const bool want_j = jacobians != nullptr && jacobians[0] != nullptr;
-    Eigen::MatrixXd J;
-    if (!f_(x, r, want_j ? &J : nullptr)) return false;
+    // Ceres asks again for the Jacobian at a point it has just evaluated with one (the accepted
+    // candidate): the last Jacobian evaluation is kept and served again for the same point.
+    if (want_j && has_last_ && x == last_x_) {
+      r = last_r_;
+      J = last_J_;
+    } else if (!f_(x, r, want_j ? &J : nullptr)) {
+      return false;
+    } else if (want_j) {
+      last_x_ = x;
+      last_r_ = r;
+      last_J_ = J;
+      has_last_ = true;
+    }
     if (r.size() != num_residuals() || !r.allFinite()) return false;
     Eigen::Map<Eigen::VectorXd>(residuals, r.size()) = r;
     if (want_j) {
@@ -33,6 +46,9 @@ class Residuals final : public ceres::CostFunction {
  private:
   const ResidualFunction& f_;
   int n_;
+  mutable bool has_last_ = false;
+  mutable Eigen::VectorXd last_x_, last_r_;
+  mutable Eigen::MatrixXd last_J_;
 };
 
 }  // namespace
@@ -55,7 +71,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   ceres::Solver::Options so;
   so.minimizer_type = ceres::TRUST_REGION;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  so.linear_solver_type = ceres::DENSE_QR;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;  // J is tall and thin: J'J is p x p
   so.max_num_iterations = max_iterations;
   so.function_tolerance = ftol_rel;
   so.parameter_tolerance = xtol_rel;

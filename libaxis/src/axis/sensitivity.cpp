@@ -38,8 +38,12 @@ std::string SensitivityRequest::check(const AxisModel& model) const {
 namespace detail {
 namespace {
 
-using Sens = Eigen::Matrix<double, kAug, Eigen::Dynamic>;
-using RowX = Eigen::RowVectorXd;
+// At most kMaxColumns derivatives: fixed-capacity storage, so the per-sample arithmetic never
+// allocates (a heap allocation per sample cost more than the arithmetic).
+constexpr int kMaxColumns = 32;
+constexpr int S_ = S;  // the slope row: it and the constant row of S are zero
+using Sens = Eigen::Matrix<double, kAug, Eigen::Dynamic, 0, kAug, kMaxColumns>;
+using RowX = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxColumns>;
 
 // Parameters that are > 0 (or != 0) in every valid model: their difference step is relative.
 bool relative_step(Param p) {
@@ -115,9 +119,23 @@ class SensitivityTracker final : public TrajectoryObserver {
       // A whole sample (a jittering clock within 1e-6 relative shares the cached blocks: the
       // derivative is then exact to that relative order).
       if (d.dt != nominal_dt_) build_propagator(d, m, nominal_dt_);
-      Sens next = d.phi * S;
-      for (int j = 0; j < np_; ++j) next.col(j).noalias() += d.psi[j] * z0;
-      S = std::move(next);
+      // Only rows X1..Q move (U holds, S and the constant have zero derivative), and rows S
+      // and ONE of the sensitivities are zero: per column, the rows of Phi that are not the
+      // identity on their non-zero columns, plus Psi z0 (build_propagator lists them).
+      for (int j = 0; j < nc_; ++j) {
+        double y[5];
+        for (int k = 0; k < d.nrows; ++k) {
+          const int r = d.rows[k];
+          double a = 0;
+          for (int q = 0; q < d.ncols; ++q) a += d.phi(r, d.cols[q]) * S(d.cols[q], j);
+          if (j < np_) {
+            const Mat& psi = d.psi[j];
+            for (int q = 0; q < d.npsi; ++q) a += psi(r, d.psi_cols[q]) * z0(d.psi_cols[q]);
+          }
+          y[k] = a;
+        }
+        for (int k = 0; k < d.nrows; ++k) S(d.rows[k], j) = y[k];
+      }
       return;
     }
     taylor(d, m, z0, tau);
@@ -166,6 +184,12 @@ class SensitivityTracker final : public TrajectoryObserver {
     double dt = -1.0;
     Mat phi;
     std::vector<Mat> psi;
+    // Rows among X1..Q that move over a sample; the columns (< S) of Phi and of the Psi (all)
+    // that are non-zero in them.
+    int nrows = 0, ncols = 0, npsi = 0;
+    std::array<int, 5> rows{};
+    std::array<int, 6> cols{};
+    std::array<int, kAug> psi_cols{};
   };
 
   RowX dh_row() const {
@@ -210,6 +234,24 @@ class SensitivityTracker final : public TrajectoryObserver {
       big.bottomLeftCorner<kAug, kAug>() = d.dM[j] * dt;
       const Eigen::Matrix<double, 2 * kAug, 2 * kAug> e = big.exp();
       d.psi[j] = e.bottomLeftCorner<kAug, kAug>();
+    }
+    d.nrows = d.ncols = d.npsi = 0;
+    for (int r = 0; r < 5; ++r) {
+      bool moves = false;
+      for (int c = 0; c < kAug; ++c) {
+        moves = moves || d.phi(r, c) != (r == c ? 1.0 : 0.0);
+        for (int j = 0; j < np_; ++j) moves = moves || d.psi[j](r, c) != 0.0;
+      }
+      if (moves) d.rows[d.nrows++] = r;
+    }
+    for (int c = 0; c < kAug; ++c) {
+      bool phi_nz = false, psi_nz = false;
+      for (int k = 0; k < d.nrows; ++k) {
+        phi_nz = phi_nz || d.phi(d.rows[k], c) != 0.0;
+        for (int j = 0; j < np_; ++j) psi_nz = psi_nz || d.psi[j](d.rows[k], c) != 0.0;
+      }
+      if (phi_nz && c < S_) d.cols[d.ncols++] = c;
+      if (psi_nz) d.psi_cols[d.npsi++] = c;
     }
     d.dt = dt;
   }
@@ -314,6 +356,10 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model,
         "sensitivities need the exact integrator (got '{}')", to_string(opt.integrator)));
   }
   if (auto msg = req.check(model); !msg.empty()) throw std::invalid_argument(msg);
+  if (req.columns() > kMaxColumns) {
+    throw std::invalid_argument(fmt::format("at most {} sensitivities at once (asked for {})",
+                                            kMaxColumns, req.columns()));
+  }
   const HybridPlant plant(model);
   auto integrator = make_exact_integrator(plant, opt);
   SensitivityTracker tr(plant, req, x0);
