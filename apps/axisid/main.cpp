@@ -4,6 +4,8 @@
 #include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 
@@ -11,6 +13,13 @@
 #include "commands.hpp"
 
 int main(int argc, char** argv) {
+  // A fit allocates and frees the same few megabytes of simulation and Jacobian buffers at every
+  // evaluation. glibc would hand blocks of this size back to the kernel (mmap/trim) each time,
+  // and on a virtual machine the fresh pages cost about 3 ms per MB to touch again, more than
+  // the simulations themselves (docs/benchmarks.md). The program keeps its freed memory instead:
+  // a choice of this process, not of the libraries.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"axisid: identification and dynamics of robot axes, and the wrist of a "
                "dental-implant robot"};
   app.set_version_flag("--version", std::string("axisid ") + AXISID_VERSION);

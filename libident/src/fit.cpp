@@ -498,13 +498,14 @@ class Problem {
 
   // Residual vector (weighted, normalised by the channel's spread) at physical values p, and
   // its Jacobian when J is non-null. Thread-safe (no shared mutable state but the counters).
+  // J must have residual_count() rows and size() columns.
   Eigen::VectorXd residuals(const Eigen::VectorXd& p, std::vector<Residual>* blocks = nullptr,
-                            Eigen::MatrixXd* J = nullptr) const {
+                            detail::JacobianMap* J = nullptr) const {
     ++evaluations_;
     if (J) ++jacobians_;
     if (J && opt_.integrator != axis::IntegratorKind::exact) {
       const Eigen::VectorXd r = evaluate(p, blocks, nullptr);
-      *J = difference_jacobian(p, r.size());
+      difference_jacobian(p, *J);
       return r;
     }
     return evaluate(p, blocks, J);
@@ -541,8 +542,7 @@ class Problem {
  private:
   // Central differences of whole simulations (cvode and odeint, which have no sensitivities).
   // The step is large against the integrators' tolerance noise.
-  Eigen::MatrixXd difference_jacobian(const Eigen::VectorXd& p, Eigen::Index m) const {
-    Eigen::MatrixXd J(m, p.size());
+  void difference_jacobian(const Eigen::VectorXd& p, detail::JacobianMap& J) const {
     for (Eigen::Index k = 0; k < p.size(); ++k) {
       const auto& u = unknowns_[k];
       const double h = 1e-4 * std::max(std::abs(p(k)), 1e-2 * (u.hi - u.lo));
@@ -556,11 +556,34 @@ class Problem {
       evaluations_ += 2;
       J.col(k) = (evaluate(pp, nullptr, nullptr) - evaluate(pm, nullptr, nullptr)) / (pp(k) - pm(k));
     }
-    return J;
   }
 
+  // Simulation buffers, reused from evaluation to evaluation (the fit evaluates the same sizes
+  // again and again, and fresh memory costs page faults each time); one per evaluation running.
+  struct Workspace {
+    std::vector<axis::SensitivityResult> sims;
+  };
+  std::unique_ptr<Workspace> acquire() const {
+    std::lock_guard lock(pool_mutex_);
+    if (pool_.empty()) return std::make_unique<Workspace>();
+    auto w = std::move(pool_.back());
+    pool_.pop_back();
+    return w;
+  }
+  void release(std::unique_ptr<Workspace> w) const {
+    std::lock_guard lock(pool_mutex_);
+    pool_.push_back(std::move(w));
+  }
+
+  // The sensitivities of one experiment for some of the columns: which unknowns, which
+  // simulation, which column of it.
+  struct Part {
+    axis::SensitivityRequest request;
+    std::vector<int> column;  // per unknown, -1 when not in this part
+  };
+
   Eigen::VectorXd evaluate(const Eigen::VectorXd& p, std::vector<Residual>* blocks_out,
-                           Eigen::MatrixXd* J) const {
+                           detail::JacobianMap* J) const {
     axis::ModelFile mf = base_;
     std::vector<axis::InitialState> x0(setups_.size());
     for (std::size_t e = 0; e < setups_.size(); ++e) x0[e] = setups_[e].x0;
@@ -570,25 +593,45 @@ class Problem {
       else if (x.is_q0) x0[x.experiment].q = p(k);
       else x0[x.experiment].w = p(k);
     }
+    // A Jacobian's columns are split between two simulations run on two threads when a thread
+    // is free (a multi-start already running on every thread keeps each evaluation on one).
+    const int nu = static_cast<int>(unknowns_.size());
+    const bool split = J && nu >= 2 && opt_.threads >= 2 && busy_.fetch_add(1) + 1 < opt_.threads;
+    struct Busy {
+      const Problem* p;
+      bool on;
+      ~Busy() {
+        if (on) p->busy_.fetch_sub(1);
+      }
+    } busy_guard{this, J && nu >= 2 && opt_.threads >= 2};
+    std::unique_ptr<Workspace> ws[2] = {acquire(), split ? acquire() : nullptr};
+    struct Release {
+      const Problem* p;
+      std::unique_ptr<Workspace>* ws;
+      ~Release() {
+        for (int h = 0; h < 2; ++h)
+          if (ws[h]) p->release(std::move(ws[h]));
+      }
+    } release_guard{this, ws};
+    for (auto& w : ws)
+      if (w && w->sims.size() < setups_.size()) w->sims.resize(setups_.size());
+
     std::vector<Residual> blocks;
-    // Per block: the simulated channel's sensitivities and the unknowns' columns in them.
+    // Per block: the simulated channel's sensitivities (one matrix per part) and the unknowns'
+    // columns in them.
     struct Derivative {
-      const Eigen::MatrixXd* d = nullptr;
-      std::vector<int> column;
+      const Eigen::MatrixXd* d[2] = {nullptr, nullptr};
+      const std::vector<int>* column[2] = {nullptr, nullptr};
     };
     std::vector<Derivative> dblocks;
+    std::vector<std::array<Part, 2>> parts(setups_.size());
     axis::SimulationOptions so;
     so.integrator = opt_.integrator;
     so.blowup = 1e9;
     const axis::SensorConfig sensor = mf.controller ? mf.controller->sensor : axis::SensorConfig{};
-    // Simulation buffers reused from call to call on this thread: the fit evaluates the same
-    // sizes again and again, and fresh memory costs page faults each time.
-    thread_local std::vector<axis::SensitivityResult> work;
-    if (work.size() < setups_.size()) work.resize(setups_.size());
     for (std::size_t e = 0; e < setups_.size(); ++e) {
       const Setup& s = setups_[e];
       const auto& t = s.e->t();
-      axis::SensitivityResult& sr = work[e];
       // The model simulated: the electromechanical stage drives the mechanics by the logged
       // current (static unit gain, no saturation).
       const bool em_stage = stage_ == Stage::electromechanical;
@@ -603,62 +646,121 @@ class Problem {
         model.set(Param::K, 1.0);
         model.set(Param::i_max, std::numeric_limits<double>::infinity());
       }
-      // Columns of the sensitivities: the free parameters, then this experiment's q0 and w0.
-      axis::SensitivityRequest req;
-      std::vector<int> column(unknowns_.size(), -1);
-      for (std::size_t k = 0; k < unknowns_.size(); ++k) {
-        const auto& x = unknowns_[k];
-        if (x.param) {
-          column[k] = static_cast<int>(req.parameters.size());
-          req.parameters.push_back(*x.param);
-        } else if (x.experiment == static_cast<int>(e)) {
-          (x.is_q0 ? req.initial_q : req.initial_w) = true;
-        }
-      }
-      {
-        int c = static_cast<int>(req.parameters.size());
-        const int cq = req.initial_q ? c++ : -1, cw = req.initial_w ? c++ : -1;
-        for (std::size_t k = 0; k < unknowns_.size(); ++k) {
-          const auto& x = unknowns_[k];
-          if (!x.param && x.experiment == static_cast<int>(e)) column[k] = x.is_q0 ? cq : cw;
-        }
-      }
       const bool closed = !em_stage && s.kind == Kind::closed_loop;
       const Eigen::VectorXd& input = em_stage ? *s.i : (closed ? s.ref : *s.u);
-      if (J) {
-        if (closed) {
-          axis::simulate_closed_loop_sensitivities(sr, model, *mf.controller, t, s.ref, s.dist,
-                                                   req, so, x0[e]);
-        } else {
-          axis::simulate_open_loop_sensitivities(sr, model, t, input, req, so, x0[e], sensor);
-        }
-      } else if (closed) {
-        axis::simulate_closed_loop(sr.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
-      } else {
-        axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor);
-      }
-      const auto& r = sr.sim;
       const bool measured_w = sensor.resolution > 0 || closed;
+      // Columns of the sensitivities: the free parameters, then this experiment's q0 and w0,
+      // the first half in part 0 and the rest in part 1 when split.
+      std::vector<int> mine;  // unknowns this experiment depends on, in order
+      for (int k = 0; k < nu; ++k) {
+        const auto& x = unknowns_[k];
+        if (x.param || x.experiment == static_cast<int>(e)) mine.push_back(k);
+      }
+      const int cut = split ? (static_cast<int>(mine.size()) + 1) / 2 : static_cast<int>(mine.size());
+      for (int h = 0; h < 2; ++h) {
+        Part& part = parts[e][h];
+        part.column.assign(nu, -1);
+        const int from = h == 0 ? 0 : cut, to = h == 0 ? cut : static_cast<int>(mine.size());
+        for (int c = from; c < to; ++c) {
+          const auto& x = unknowns_[mine[c]];
+          if (x.param) part.request.parameters.push_back(*x.param);
+        }
+        int col = static_cast<int>(part.request.parameters.size()), pc = 0;
+        for (int c = from; c < to; ++c) {
+          const auto& x = unknowns_[mine[c]];
+          if (x.param) part.column[mine[c]] = pc++;
+        }
+        for (int c = from; c < to; ++c) {
+          const auto& x = unknowns_[mine[c]];
+          if (!x.param && x.is_q0) {
+            part.request.initial_q = true;
+            part.column[mine[c]] = col++;
+          }
+        }
+        for (int c = from; c < to; ++c) {
+          const auto& x = unknowns_[mine[c]];
+          if (!x.param && !x.is_q0) {
+            part.request.initial_w = true;
+            part.column[mine[c]] = col++;
+          }
+        }
+        // only the derivatives of the channels compared
+        const bool only_i = stage_ == Stage::electronic || s.kind == Kind::current_loop;
+        auto& want = part.request.outputs;
+        want.u = !only_i && closed && s.u && opt_.weight_u > 0;
+        want.i = only_i || (s.i && !em_stage && opt_.weight_i > 0);
+        want.w = !only_i && s.w && !measured_w && opt_.weight_w > 0;
+        want.w_m = !only_i && s.w && measured_w && opt_.weight_w > 0;
+        want.q = !only_i && s.q && opt_.weight_q > 0;
+      }
+      auto simulate = [&](int h) {
+        axis::SensitivityResult& sr = ws[h]->sims[e];
+        const axis::SensitivityRequest& req = parts[e][h].request;
+        if (J) {
+          if (closed) {
+            axis::simulate_closed_loop_sensitivities(sr, model, *mf.controller, t, s.ref, s.dist,
+                                                     req, so, x0[e]);
+          } else {
+            axis::simulate_open_loop_sensitivities(sr, model, t, input, req, so, x0[e], sensor);
+          }
+        } else if (closed) {
+          axis::simulate_closed_loop(sr.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
+        } else {
+          axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor);
+        }
+      };
+      if (split && parts[e][1].request.columns() > 0) {
+        std::exception_ptr error;
+        std::thread other([&] {
+          try {
+            simulate(1);
+          } catch (...) {
+            error = std::current_exception();
+          }
+        });
+        try {
+          simulate(0);
+        } catch (...) {
+          other.join();
+          throw;
+        }
+        other.join();
+        if (error) std::rethrow_exception(error);
+      } else {
+        simulate(0);
+      }
+      const axis::SensitivityResult& sr = ws[0]->sims[e];
+      const bool two = split && parts[e][1].request.columns() > 0;
+      const auto& r = sr.sim;
       auto add = [&](const char* name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
-                     const Eigen::MatrixXd& dys, double weight) {
+                     Eigen::MatrixXd axis::SensitivityResult::*dys, double weight) {
         if (weight <= 0) return;
         blocks.push_back(Residual{e, name, y - ys, spread(y), weight});
-        dblocks.push_back({&dys, column});
+        Derivative d;
+        d.d[0] = &(sr.*dys);
+        d.column[0] = &parts[e][0].column;
+        if (two) {
+          d.d[1] = &(ws[1]->sims[e].*dys);
+          d.column[1] = &parts[e][1].column;
+        }
+        dblocks.push_back(d);
       };
+      using SR = axis::SensitivityResult;
       if (stage_ == Stage::electronic || s.kind == Kind::current_loop) {
-        add("i", *s.i, r.i, sr.di, opt_.weight_i);
+        add("i", *s.i, r.i, &SR::di, opt_.weight_i);
         continue;
       }
-      if (closed && s.u) add("u", *s.u, r.u, sr.du, opt_.weight_u);
-      if (s.i && !em_stage) add("i", *s.i, r.i, sr.di, opt_.weight_i);
-      if (s.w) add("w", *s.w, measured_w ? r.w_m : r.w, measured_w ? sr.dw_m : sr.dw, opt_.weight_w);
-      if (s.q) add("q", *s.q, r.q_m, sr.dq, opt_.weight_q);
+      if (closed && s.u) add("u", *s.u, r.u, &SR::du, opt_.weight_u);
+      if (s.i && !em_stage) add("i", *s.i, r.i, &SR::di, opt_.weight_i);
+      if (s.w) add("w", *s.w, measured_w ? r.w_m : r.w, measured_w ? &SR::dw_m : &SR::dw, opt_.weight_w);
+      if (s.q) add("q", *s.q, r.q_m, &SR::dq, opt_.weight_q);
     }
     Eigen::Index n = 0;
     for (const auto& b : blocks) n += b.y.size();
     Eigen::VectorXd v(n);
-    const auto nu = static_cast<Eigen::Index>(unknowns_.size());
-    if (J) J->resize(n, nu);
+    if (J && (J->rows() != n || J->cols() != nu)) {
+      throw std::logic_error("fit: Jacobian buffer of the wrong size");
+    }
     Eigen::Index at = 0;
     for (std::size_t b = 0; b < blocks.size(); ++b) {
       const auto& r = blocks[b];
@@ -666,9 +768,14 @@ class Problem {
       const double f = std::sqrt(r.weight / static_cast<double>(len)) / r.scale;
       v.segment(at, len) = r.y * f;
       if (J) {
-        for (Eigen::Index k = 0; k < nu; ++k) {
-          const int c = dblocks[b].column[k];
-          if (c >= 0) J->col(k).segment(at, len) = dblocks[b].d->col(c) * (-f);
+        const Derivative& d = dblocks[b];
+        for (int k = 0; k < nu; ++k) {
+          int h = 0, c = (*d.column[0])[k];
+          if (c < 0 && d.column[1]) {
+            h = 1;
+            c = (*d.column[1])[k];
+          }
+          if (c >= 0) J->col(k).segment(at, len) = d.d[h]->col(c) * (-f);
           else J->col(k).segment(at, len).setZero();
         }
       }
@@ -683,7 +790,9 @@ class Problem {
   const FitOptions& opt_;
   Stage stage_ = Stage::joint;
   std::vector<Unknown> unknowns_;
-  mutable std::atomic<int> evaluations_{0}, jacobians_{0}, failures_{0};
+  mutable std::atomic<int> evaluations_{0}, jacobians_{0}, failures_{0}, busy_{0};
+  mutable std::mutex pool_mutex_;
+  mutable std::vector<std::unique_ptr<Workspace>> pool_;
   mutable int residual_count_ = -1;
   mutable double weight_sum_ = 0;
 };
@@ -704,8 +813,8 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
   Eigen::VectorXd scale = (hi - lo).cwiseAbs();
   for (Eigen::Index k = 0; k < scale.size(); ++k)
     if (!(scale(k) > 0) || !std::isfinite(scale(k))) scale(k) = std::max(std::abs(p0(k)), 1.0);
-  const detail::ResidualFunction f = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r,
-                                         Eigen::MatrixXd* J) {
+  const detail::ResidualFunction f = [&](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r,
+                                         detail::JacobianMap* J) {
     try {
       const Eigen::VectorXd p = x.cwiseProduct(scale);
       r = prob.residuals(p, nullptr, J);
@@ -912,9 +1021,11 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
   // identity) or from central differences (cvode, odeint).
   Uncertainty u;
   const Eigen::VectorXd p_opt = prob.current();
-  Eigen::MatrixXd J;
-  prob.residuals(p_opt, &u.blocks, &J);
   const auto np = p_opt.size();
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Jbuf(
+      prob.residual_count(), np);
+  detail::JacobianMap J(Jbuf.data(), Jbuf.rows(), Jbuf.cols());
+  prob.residuals(p_opt, &u.blocks, &J);
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(np, np);
   {
     Eigen::Index at = 0;
@@ -936,7 +1047,11 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
       at += n;
     }
   }
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(J, Eigen::ComputeThinV);
+  // The singular values of J are those of R in J = QR (QR in place: J is megabytes).
+  Eigen::HouseholderQR<Eigen::Ref<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>>
+      qr(Jbuf);
+  const Eigen::MatrixXd R = qr.matrixQR().topRows(np).triangularView<Eigen::Upper>();
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(R, Eigen::ComputeThinV);
   const Eigen::VectorXd sv = svd.singularValues();
   Eigen::VectorXd inv = Eigen::VectorXd::Zero(np);
   for (Eigen::Index k = 0; k < np; ++k) {

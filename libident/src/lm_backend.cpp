@@ -1,6 +1,7 @@
 #include "lm_backend.hpp"
 
 #include <ceres/ceres.h>
+#include <ceres/manifold.h>
 
 #include <algorithm>
 
@@ -16,39 +17,69 @@ class Residuals final : public ceres::CostFunction {
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     const Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(parameters[0], n_);
-    // Reused from call to call on this thread (fresh memory of this size costs page faults).
-    thread_local Eigen::VectorXd r;
-    thread_local Eigen::MatrixXd J;
-    const bool want_j = jacobians != nullptr && jacobians[0] != nullptr;
-    // Ceres asks again for the Jacobian at a point it has just evaluated with one (the accepted
-    // candidate): the last Jacobian evaluation is kept and served again for the same point.
-    if (want_j && has_last_ && x == last_x_) {
-      r = last_r_;
-      J = last_J_;
-    } else if (!f_(x, r, want_j ? &J : nullptr)) {
-      return false;
-    } else if (want_j) {
-      last_x_ = x;
-      last_r_ = r;
-      last_J_ = J;
-      has_last_ = true;
+    Eigen::Map<Eigen::VectorXd> r(residuals, num_residuals());
+    if (jacobians != nullptr && jacobians[0] != nullptr) {
+      JacobianMap J(jacobians[0], num_residuals(), n_);
+      return f_(x, r, &J) && r.allFinite() && J.allFinite();
     }
-    if (r.size() != num_residuals() || !r.allFinite()) return false;
-    Eigen::Map<Eigen::VectorXd>(residuals, r.size()) = r;
-    if (want_j) {
-      if (J.rows() != r.size() || J.cols() != n_ || !J.allFinite()) return false;
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-          jacobians[0], J.rows(), J.cols()) = J;
-    }
-    return true;
+    return f_(x, r, nullptr) && r.allFinite();
   }
 
  private:
   const ResidualFunction& f_;
   int n_;
-  mutable bool has_last_ = false;
-  mutable Eigen::VectorXd last_x_, last_r_;
-  mutable Eigen::MatrixXd last_J_;
+};
+
+// Two ways a bounded Levenberg-Marquardt run wastes iterations, stopped here:
+// - crawling: the box is handled by projecting each step onto it, so when the optimum lies on
+//   a bound (a current loop without zero, tau_z = 0) the steps keep being cut and the model
+//   keeps over-predicting (step quality below 1/4), for dozens of tiny decreases. The run is
+//   stopped when an iterate sits on a bound and two successful steps in a row were of that
+//   quality; the caller fixes the parameters on their bounds and solves again (an active set).
+// - stalling: a cost that is rough at small scales (an encoder quantising the position in a
+//   closed loop) has no smooth minimum to converge to; once the best cost has improved by less
+//   than 1e-5 relative over five iterations the run is over (a change of the parameters of
+//   about a third of a standard error for 10 000 residuals, and less for more).
+class Crawl final : public ceres::IterationCallback {
+ public:
+  Crawl(const Eigen::VectorXd& x, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi)
+      : x_(x), lo_(lo), hi_(hi) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
+    if (s.iteration == 0) return ceres::SOLVER_CONTINUE;
+    if (best_.size() > 5 && best_[best_.size() - 6] - best_.back() < 1e-5 * best_.back()) {
+      stalled = true;
+      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    }
+    if (!s.step_is_successful) return ceres::SOLVER_CONTINUE;
+    poor_ = s.relative_decrease < 0.25 ? poor_ + 1 : 0;
+    if (poor_ >= 2 && !on_bound().empty()) {
+      stopped = true;
+      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    }
+    return ceres::SOLVER_CONTINUE;
+  }
+  std::vector<int> on_bound() const {
+    std::vector<int> out;
+    for (Eigen::Index k = 0; k < x_.size(); ++k) {
+      const double tol = 1e-10 * std::max(hi_(k) - lo_(k), 1e-300);
+      if (lo_(k) < hi_(k) && (x_(k) <= lo_(k) + tol || x_(k) >= hi_(k) - tol))
+        out.push_back(static_cast<int>(k));
+    }
+    return out;
+  }
+  bool stopped = false, stalled = false;
+  void reset() {
+    stopped = false;
+    poor_ = 0;
+    best_.clear();
+  }
+
+ private:
+  const Eigen::VectorXd& x_;
+  const Eigen::VectorXd &lo_, &hi_;
+  int poor_ = 0;
+  std::vector<double> best_;
 };
 
 }  // namespace
@@ -79,14 +110,36 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;
   so.num_threads = 1;
+  // With bounds, Ceres follows an infeasible step by a projected line search that evaluates the
+  // Jacobian at every trial point (two to three Jacobians per iteration here); the projected
+  // step alone serves as well at a third of the cost.
+  so.max_num_line_search_step_size_iterations = 0;
+  Crawl crawl(x, lower, upper);
+  so.callbacks.push_back(&crawl);
+  so.update_state_every_iteration = true;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
+  int iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
+  int residual_evaluations = summary.num_residual_evaluations;
+  int jacobian_evaluations = summary.num_jacobian_evaluations;
+  if (crawl.stopped) {
+    const std::vector<int> fixed = crawl.on_bound();
+    if (!fixed.empty() && static_cast<int>(fixed.size()) < n) {
+      problem.SetManifold(x.data(), new ceres::SubsetManifold(n, fixed));
+      crawl.reset();
+      so.max_num_iterations = std::max(1, max_iterations - iterations);
+      ceres::Solve(so, &problem, &summary);
+      iterations += summary.num_successful_steps + summary.num_unsuccessful_steps;
+      residual_evaluations += summary.num_residual_evaluations;
+      jacobian_evaluations += summary.num_jacobian_evaluations;
+    }
+  }
   LeastSquaresResult r;
   r.x = x;
   r.cost = 2.0 * summary.final_cost;
-  r.iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
-  r.residual_evaluations = summary.num_residual_evaluations;
-  r.jacobian_evaluations = summary.num_jacobian_evaluations;
+  r.iterations = iterations;
+  r.residual_evaluations = residual_evaluations;
+  r.jacobian_evaluations = jacobian_evaluations;
   r.message = summary.message;
   switch (summary.termination_type) {
     case ceres::CONVERGENCE:

@@ -378,7 +378,12 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model,
   const int nc = req.columns();
   auto& s = r.sim;
   for (auto* v : {&s.t, &s.u, &s.i, &s.w, &s.q, &s.q_m, &s.w_m}) v->resize(n);
-  for (auto* m : {&r.du, &r.di, &r.dw, &r.dq, &r.dw_m}) m->resize(n, nc);
+  const auto& want = req.outputs;
+  r.du.resize(want.u ? n : 0, nc);
+  r.di.resize(want.i ? n : 0, nc);
+  r.dw.resize(want.w ? n : 0, nc);
+  r.dq.resize(want.q ? n : 0, nc);
+  r.dw_m.resize(want.w_m ? n : 0, nc);
   double time = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
     const double qm = sensor.quantize(z(Q));
@@ -404,11 +409,11 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model,
     s.q(k) = z(Q);
     s.q_m(k) = qm;
     s.w_m(k) = wm;
-    r.du.row(k) = du;
-    r.di.row(k) = tr.d_current(z, mode);
-    r.dw.row(k) = tr.S.row(W);
-    r.dq.row(k) = tr.S.row(Q);
-    r.dw_m.row(k) = dwm;
+    if (want.u) r.du.row(k) = du;
+    if (want.i) r.di.row(k) = tr.d_current(z, mode);
+    if (want.w) r.dw.row(k) = tr.S.row(W);
+    if (want.q) r.dq.row(k) = tr.S.row(Q);
+    if (want.w_m) r.dw_m.row(k) = dwm;
     if (k + 1 == n) break;
     const double dt = step(k);
     integrator->integrate(z, mode, time, dt, &n_events, ev, &tr);

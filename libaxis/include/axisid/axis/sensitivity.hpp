@@ -43,6 +43,11 @@ struct SensitivityRequest {
   std::vector<Param> parameters;
   bool initial_q = false;
   bool initial_w = false;
+  /// Which derivative matrices are filled (the others are left empty): a large log's matrices
+  /// are megabytes, and a fit needs only the channels it compares.
+  struct Outputs {
+    bool u = true, i = true, w = true, q = true, w_m = true;
+  } outputs;
   int columns() const noexcept {
     return static_cast<int>(parameters.size()) + (initial_q ? 1 : 0) + (initial_w ? 1 : 0);
   }
@@ -53,7 +58,8 @@ struct SensitivityRequest {
 
 /// A simulation and the derivatives of its sampled outputs: row k, column j of each matrix is
 /// d(channel at sample k) / d(column j of the request). The derivative of q_m is dq (encoder
-/// quantisation as the identity), of the measured velocity dw_m.
+/// quantisation as the identity), of the measured velocity dw_m. A matrix the request's
+/// `outputs` leaves out has no rows.
 struct SensitivityResult {
   SimulationResult sim;
   Eigen::MatrixXd du, di, dw, dq, dw_m;
