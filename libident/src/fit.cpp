@@ -123,6 +123,7 @@ std::string FitSummary::full_report() const {
                      st.name, fmt::join(st.parameters, ", "), st.initial_cost, st.final_cost,
                      st.evaluations, st.jacobian_evaluations, st.iterations, st.seconds,
                      to_string(st.termination));
+    if (!st.solver_message.empty()) s += "    solver: " + st.solver_message + "\n";
     if (!st.decision.empty()) s += "    global search: " + st.decision + "\n";
   }
   for (const auto& n : notes) s += "  initial guess: " + n + "\n";
@@ -805,6 +806,7 @@ struct LocalEnd {
   int iterations = 0;
   Termination termination = Termination::failure;
   std::string message;
+  bool stalled = false;  // the cost stopped decreasing without a smooth minimum (lm_backend.hpp)
 };
 
 // Levenberg-Marquardt (Ceres) from p0, on parameters scaled by their box.
@@ -828,7 +830,8 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
   const auto res = detail::minimize_least_squares(
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
       hi.cwiseQuotient(scale), o.local_max_evaluations, o.xtol_rel, o.ftol_rel);
-  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, res.message};
+  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, res.message,
+          res.stalled};
 }
 
 // An NLopt derivative-free local run (bobyqa, sbplx, neldermead) on the unit box.
@@ -840,7 +843,7 @@ LocalEnd local_nlopt(const Problem& prob, const Eigen::VectorXd& p0, const FitOp
   const Termination t = r.termination == "max evaluations reached" ? Termination::max_iterations
                         : ok                                        ? Termination::converged
                                                                     : Termination::failure;
-  return {prob.to_phys(r.x), r.f, r.evaluations, t, r.termination};
+  return {prob.to_phys(r.x), r.f, r.evaluations, t, r.termination, false};
 }
 
 LocalEnd local_solve(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o) {
@@ -926,21 +929,33 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
     if (!may_search || o.global_policy == GlobalPolicy::never ||
         o.global == GlobalAlgorithm::none) {
       st.decision = may_search ? "not run (disabled)" : "not needed: start prepared by the stages";
-    } else if (best.cost <= good) {
+    } else if (best.cost <= good && !best.stalled) {
       st.decision = fmt::format("not needed: the local optimum from the data-derived start has "
                                 "cost {:.4g} <= {:.4g} (good_fit_cost x weights)", best.cost, good);
     } else {
-      // Cheap multi-start of the local solver over the box.
+      // Cheap multi-start of the local solver: above the good-fit cost, `multistart` starts over
+      // the whole box; after a stall (shallow minima near the end), one round of starts on the
+      // threads around the end point (within a tenth of the box).
       std::vector<Eigen::VectorXd> starts;
-      for (const auto& u : halton_points(prob.size(), o.multistart)) starts.push_back(prob.to_phys(u));
+      const Eigen::VectorXd centre = prob.to_unit(best.p);
+      const int count = best.cost > good ? o.multistart : std::min(o.multistart, o.threads);
+      for (const auto& u : halton_points(prob.size(), count)) {
+        starts.push_back(prob.to_phys(best.cost > good ? u
+                                                       : Eigen::VectorXd((centre + 0.2 * (u.array() - 0.5).matrix())
+                                                                             .cwiseMax(0.0)
+                                                                             .cwiseMin(1.0))));
+      }
       const double before = best.cost;
       for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
-      report(o, fmt::format("{}: cost {:.6g} above {:.4g}: {} more local starts over the box: "
-                            "best {:.6g}", name, before, good, starts.size(), best.cost));
+      const std::string why =
+          best.cost > good ? fmt::format("cost {:.6g} above {:.4g}", before, good)
+                           : std::string("the local solver stalled (a rough cost or shallow minima)");
+      report(o, fmt::format("{}: {}: {} more local starts over the box: best {:.6g}", name, why,
+                            starts.size(), best.cost));
       if (best.cost <= good) {
-        st.decision = fmt::format("not needed: {} local starts over the box reached cost {:.4g} "
-                                  "(the data-derived start ended at {:.4g})", starts.size(),
-                                  best.cost, before);
+        st.decision = fmt::format("not needed: {}, so {} more local starts over the box ran; "
+                                  "best cost {:.4g} (the data-derived start ended at {:.4g})",
+                                  why, starts.size(), best.cost, before);
       } else {
         need_global = true;
       }

@@ -140,7 +140,10 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   r.iterations = iterations;
   r.residual_evaluations = residual_evaluations;
   r.jacobian_evaluations = jacobian_evaluations;
-  r.message = summary.message;
+  r.message = crawl.stalled
+                  ? "stalled: the best cost improved by less than 1e-5 relative over 5 iterations"
+                  : summary.message;
+  r.stalled = crawl.stalled;
   switch (summary.termination_type) {
     case ceres::CONVERGENCE:
     case ceres::USER_SUCCESS: r.termination = Termination::converged; break;

@@ -28,6 +28,9 @@ struct LeastSquaresResult {
   int residual_evaluations = 0, jacobian_evaluations = 0;
   Termination termination = Termination::failure;
   std::string message;
+  /// Stopped because the cost no longer decreased beyond 1e-5 relative over five iterations:
+  /// a cost that is rough at small scales, or several shallow minima.
+  bool stalled = false;
 };
 
 /// Minimises |r(x)|^2 over lower <= x <= upper from x0 (clamped into the box), at most

@@ -47,9 +47,16 @@ bool guard_suspect(double g0, double s0, double c0, double g1, double s1, double
 
 ExactFastStep::ExactFastStep(const HybridPlant& plant) : plant_(plant) {}
 
+// A step within 1e-3 relative of the cached one, short against the mode (|M eps| <= 1e-3).
+inline bool near_step(double cached, double norm, double dt) noexcept {
+  const double eps = std::abs(dt - cached);
+  return eps <= 1e-3 * cached && eps * norm <= 1e-3;
+}
+
 const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
   auto& slot = cache_[m.key()];
   if (slot && same_step(slot->dt, dt)) [[likely]] return slot->ok ? slot.get() : nullptr;
+  if (slot && slot->ok && near_step(slot->dt, slot->mode->norm, dt)) return slot.get();
   if (!slot) slot = std::make_unique<Fast>();
   Fast& f = *slot;
   f.dt = dt;
@@ -65,6 +72,7 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
   std::memset(f.g, 0, sizeof f.g);
   f.ncol_phi = f.ncol_g = 0;
   f.ng = static_cast<int>(d.guards.size());
+  f.mode = &d;
   for (int c = 0; c < kAug; ++c) {
     bool nz = false;
     for (int r = 0; r < 5; ++r) {
@@ -105,6 +113,20 @@ int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
   static_assert(kNG <= kMaxGuards);
   constexpr int kVS = 2 * kMaxGuards;
   const double* x = z.data();
+  // A jittering step: the cached propagator of f.dt applied to exp(M eps) z.
+  const double* xp = x;
+  Vec zc;
+  if (f.dt != dt && !same_step(f.dt, dt)) {
+    const double eps = dt - f.dt;
+    const Mat& M = f.mode->M;
+    zc = z;
+    Vec term = z;
+    for (int k = 1; k <= 4; ++k) {
+      term = (M * term) * (eps / k);
+      zc += term;
+    }
+    xp = zc.data();
+  }
   alignas(64) double a0[kVS] = {}, a1[kVS] = {};
   for (int k = 0; k < f.ncol_g; ++k) {
     const int c = f.col_g[k];
@@ -126,7 +148,7 @@ int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
     double v[6] = {};
     for (int k = 0; k < f.ncol_phi; ++k) {
       const int c = f.col_phi[k];
-      const double xc = x[c];
+      const double xc = xp[c];
       for (int r = 0; r < 6; ++r) v[r] += f.phi[c][r] * xc;
     }
     for (int r = 0; r < 5; ++r) x1[r] = v[r];

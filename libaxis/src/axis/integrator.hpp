@@ -33,7 +33,9 @@ class ExactFastStep {
  public:
   explicit ExactFastStep(const HybridPlant& plant);
   // One step of dt from a consistent state. Returns false, leaving z untouched, when the step
-  // needs the general path.
+  // needs the general path. A dt within 1e-3 relative of the cached one (a log's clock, whose
+  // sample times are rounded) shares its propagator: exp(M dt) = exp(M dt_c) exp(M eps), the
+  // second factor by its Taylor series (|M eps| <= 1e-3, four terms: exact to rounding).
   bool step(Vec& z, const Mode& m, double dt);
   // A closed-loop sample after the held input was set (and restart_fixup applied):
   // 0 = done (z advanced, *i0 the current at the start); 1 = a guard is negative at the start
@@ -53,6 +55,7 @@ class ExactFastStep {
     alignas(64) double phi[kAug][6];             // column-major, rows X1..Q (+ padding)
     alignas(64) double g[kAug][kRows];  // column-major: guard values, slopes, curvatures
     double row_i[kAug];
+    const ModeData* mode = nullptr;  // for the correction of a jittering step (M)
   };
   const Fast* fast(const Mode& m, double dt);
   template <bool kCheckStart>

@@ -115,10 +115,14 @@ class SensitivityTracker final : public TrajectoryObserver {
   void flow(const Mode& m, const Vec& z0, double tau) override {
     if (tau <= 0) return;
     Deriv& d = deriv(m);
-    if (nominal_dt_ > 0 && std::abs(tau - nominal_dt_) <= 1e-6 * nominal_dt_) {
-      // A whole sample (a jittering clock within 1e-6 relative shares the cached blocks: the
-      // derivative is then exact to that relative order).
+    const double eps = tau - nominal_dt_;
+    if (nominal_dt_ > 0 && std::abs(eps) <= 1e-3 * nominal_dt_ &&
+        std::abs(eps) * plant_.data(m).norm <= 1e-3) {
+      // A whole sample. A jittering clock's step shares the cached blocks: (z, S) are first
+      // carried over eps by the Taylor series, then over the nominal step.
       if (d.dt != nominal_dt_) build_propagator(d, m, nominal_dt_);
+      Vec z_eps = z0;
+      if (eps != 0) z_eps = taylor(d, m, z0, eps);
       // Only rows X1..Q move (U holds, S and the constant have zero derivative), and rows S
       // and ONE of the sensitivities are zero: per column, the rows of Phi that are not the
       // identity on their non-zero columns, plus Psi z0 (build_propagator lists them).
@@ -130,7 +134,7 @@ class SensitivityTracker final : public TrajectoryObserver {
           for (int q = 0; q < d.ncols; ++q) a += d.phi(r, d.cols[q]) * S(d.cols[q], j);
           if (j < np_) {
             const Mat& psi = d.psi[j];
-            for (int q = 0; q < d.npsi; ++q) a += psi(r, d.psi_cols[q]) * z0(d.psi_cols[q]);
+            for (int q = 0; q < d.npsi; ++q) a += psi(r, d.psi_cols[q]) * z_eps(d.psi_cols[q]);
           }
           y[k] = a;
         }
@@ -256,10 +260,11 @@ class SensitivityTracker final : public TrajectoryObserver {
     d.dt = dt;
   }
 
-  // Taylor series of (z, S) over tau: z' = M z, S_j' = M S_j + dM_j z.
-  void taylor(const Deriv& d, const Mode& m, const Vec& z0, double tau) {
+  // Taylor series of (z, S) over tau (of either sign): z' = M z, S_j' = M S_j + dM_j z.
+  // Returns z(tau).
+  Vec taylor(const Deriv& d, const Mode& m, const Vec& z0, double tau) {
     const ModeData& md = plant_.data(m);
-    const int n = std::max(1, static_cast<int>(std::ceil(md.norm * tau / 0.5)));
+    const int n = std::max(1, static_cast<int>(std::ceil(md.norm * std::abs(tau) / 0.5)));
     const double h = tau / n;
     Vec z = z0;
     for (int s = 0; s < n; ++s) {
@@ -278,6 +283,7 @@ class SensitivityTracker final : public TrajectoryObserver {
       z = sz;
       S = sS;
     }
+    return z;
   }
 
   const HybridPlant& plant_;

@@ -27,7 +27,7 @@ namespace axisid::ident {
 enum class FitInitialStatePolicy {
   zero,      ///< at rest at q = 0
   model,     ///< the template's `initial_state`, else at rest
-  log,       ///< q and w of the log's first sample (w from q differences when no w channel)
+  log,       ///< q and w of the log's first sample (at rest, w = 0, without a w channel)
   estimate,  ///< q0 and w0 estimated with the parameters (two extra unknowns per experiment)
 };
 std::string_view to_string(FitInitialStatePolicy p) noexcept;
