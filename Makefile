@@ -17,6 +17,12 @@ demo: build
 bench: build
 	./build/apps/axisid-bench
 
+# axisid's EMPS fits against a plain scipy least_squares peer, in one run (issue 11); needs
+# ../shared/datasets/emps (else it says so and skips). Options: make bench-fit ARGS="--repeat 5"
+.PHONY: bench-fit
+bench-fit: build
+	/usr/bin/python3 apps/bench/fit_vs_scipy.py $(ARGS)
+
 sanitize: deps
 	cmake --preset sanitize
 	cmake --build --preset sanitize

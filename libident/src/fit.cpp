@@ -183,6 +183,29 @@ bool positive_param(Param p) {
   }
 }
 
+// Asymmetric Coulomb friction: the force is i - offset - Fc_pos moving forward and
+// i - offset + Fc_neg moving back, and the Karnopp stick band is offset - Fc_neg <= i <=
+// offset + Fc_pos: the data see offset + Fc_pos and Fc_neg - offset only, never the three
+// apart (a one-parameter family of identical models). When all three are free, the offset is
+// held (at the template's value, else 0: the EMPS authors' asymmetric IDIM-LS convention, which
+// has no offset) and the two Coulomb levels absorb it.
+axis::ModelFile hold_redundant_offset(const axis::ModelFile& tmpl, std::string* note) {
+  if (tmpl.model.structure().nonlinearity != axis::Nonlinearity::coulomb_viscous_asymmetric)
+    return tmpl;
+  for (Param p : {Param::offset, Param::Fc_pos, Param::Fc_neg})
+    if (tmpl.record(p).fixed) return tmpl;
+  axis::ModelFile out = tmpl;
+  auto& rec = out.record(Param::offset);
+  if (!rec.given) out.model.set(Param::offset, 0.0);
+  rec.fixed = rec.given = true;
+  *note = fmt::format(
+      "offset held at {:g}: with asymmetric Coulomb friction only offset + Fc_pos and Fc_neg - "
+      "offset are identifiable (moving and stuck alike); Fc_pos and Fc_neg absorb the offset, as "
+      "in the asymmetric IDIM-LS (fix one of the three to choose another split)",
+      out.model[Param::offset]);
+  return out;
+}
+
 // --- step 1: classify the logs --------------------------------------------------------------
 
 std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& data,
@@ -1118,15 +1141,21 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
 
 }  // namespace
 
-FitResult fit(const axis::ModelFile& tmpl, const DataSet& data, const FitOptions& o) {
+FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOptions& o) {
   const auto t_start = std::chrono::steady_clock::now();
   if (auto msg = o.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (data.experiments.empty()) throw std::invalid_argument("fit needs at least one log");
-  tmpl.model.validate();
-  const auto& st = tmpl.model.structure();
+  tmpl_in.model.validate();
+  const auto& st = tmpl_in.model.structure();
+  std::string redundancy_note;
+  const axis::ModelFile tmpl = hold_redundant_offset(tmpl_in, &redundancy_note);
 
   std::vector<Setup> setups = classify_logs(tmpl, data, o);
   Guess guess = initial_guess(tmpl, data, setups, o);
+  if (!redundancy_note.empty()) {
+    guess.notes.insert(guess.notes.begin(), redundancy_note);
+    report(o, redundancy_note);
+  }
   std::vector<Unknown> all = search_box(tmpl, guess.start.model, setups, o);
   if (all.empty()) throw std::invalid_argument("every parameter is fixed: nothing to fit");
 

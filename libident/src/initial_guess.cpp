@@ -123,7 +123,10 @@ std::optional<FrictionGuess> guess_friction(const std::vector<Eigen::VectorXd>& 
     wmax = std::max(wmax, ws.back().cwiseAbs().maxCoeff());
   }
   if (!(wmax > 0)) return std::nullopt;
-  const int n = asymmetric ? 6 : 4;
+  // Asymmetric: no offset column. While moving, sign(w) > 0 and sign(w) < 0 add up to the
+  // constant, so an offset and the two Coulomb levels are not separable (the EMPS authors'
+  // asymmetric IDIM-LS has none either): the offset is 0 and Fc_pos, Fc_neg absorb it.
+  const int n = asymmetric ? 5 : 4;
   Eigen::MatrixXd AtA = Eigen::MatrixXd::Zero(n, n);
   Eigen::VectorXd Atb = Eigen::VectorXd::Zero(n);
   for (std::size_t e = 0; e < q.size(); ++e) {
@@ -133,7 +136,7 @@ std::optional<FrictionGuess> guess_friction(const std::vector<Eigen::VectorXd>& 
       Eigen::VectorXd row(n);
       if (asymmetric) {
         const bool pos = w > 0;
-        row << a, pos ? w : 0.0, pos ? 0.0 : w, pos ? 1.0 : 0.0, pos ? 0.0 : -1.0, 1.0;
+        row << a, pos ? w : 0.0, pos ? 0.0 : w, pos ? 1.0 : 0.0, pos ? 0.0 : -1.0;
       } else {
         row << a, w, w > 0 ? 1.0 : -1.0, 1.0;
       }
@@ -150,7 +153,7 @@ std::optional<FrictionGuess> guess_friction(const std::vector<Eigen::VectorXd>& 
     g.Fv_neg = th(2);
     g.Fc_pos = th(3);
     g.Fc_neg = th(4);
-    g.offset = th(5);
+    g.offset = 0.0;
   } else {
     g.Fv_pos = g.Fv_neg = th(1);
     g.Fc_pos = g.Fc_neg = th(2);

@@ -32,7 +32,8 @@ struct FrictionGuess {
 };
 /// IDIM-LS: force = M a + Fv w + Fc sign(w) + offset, with w and a from the position filtered
 /// forward-backward (Butterworth, 4th order, cutoff_hz) and central differences. With
-/// `asymmetric`, separate Fv and Fc for each direction.
+/// `asymmetric`, separate Fv and Fc for each direction and no offset column (it is not separable
+/// from the two Coulomb levels while moving): offset 0, absorbed into Fc_pos and Fc_neg.
 std::optional<FrictionGuess> guess_friction(const std::vector<Eigen::VectorXd>& force,
                                             const std::vector<Eigen::VectorXd>& q,
                                             const std::vector<double>& Ts, bool asymmetric,

@@ -61,11 +61,39 @@ TEST(EmpsFit, SymmetricFrictionFitBeatsIdimLsOnTheCrossTest) {
   EXPECT_LT(ours.u, 5.5);
 }
 
-TEST(EmpsFit, AsymmetricFrictionFitImprovesTheCrossTestForce) {
+// Asymmetric friction: offset, Fc_pos and Fc_neg are not separable (the data see offset + Fc_pos
+// and Fc_neg - offset only), so the fit holds the offset at 0 as the authors' asymmetric IDIM-LS
+// does, and must then land near those published parameters and do at least as well on the
+// cross-test, and better than the symmetric model on the force.
+TEST(EmpsFit, AsymmetricFrictionFitMatchesTheAsymmetricIdimLsAndImprovesTheCrossTestForce) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
   AXISID_SHARED_FILE_OR_SKIP(val, "datasets/emps/DATA_EMPS_PULSES.mat");
   const auto sym = cross_test(fit_emps("fit_template.json", est).model, val);
-  const auto asym = cross_test(fit_emps("fit_template_asymmetric.json", est).model, val);
+  const auto fitted = fit_emps("fit_template_asymmetric.json", est);
+  using axis::Param;
+  const auto& m = fitted.model.model;
+  EXPECT_EQ(m[Param::offset], 0.0);
+  EXPECT_TRUE(fitted.model.record(Param::offset).fixed);
+  bool noted = false;
+  for (const auto& n : fitted.summary.notes) noted = noted || n.find("offset held at 0") != std::string::npos;
+  EXPECT_TRUE(noted) << "no note explains why the offset is held";
+  for (const auto& w : fitted.summary.warnings)
+    EXPECT_EQ(w.find("rank deficient"), std::string::npos) << w;
+  // Published (EMPS_Description.pdf 4.2): M 95.1540, Fv+ 166.7061, Fc+ 20.1440, Fv- 240.4236,
+  // Fc- 20.6277; the simulation-error fit differs by a few percent from the equation-error one.
+  EXPECT_NEAR(m[Param::M], 95.154, 1.0);
+  EXPECT_NEAR(m[Param::Fv_pos], 166.71, 12.0);
+  EXPECT_NEAR(m[Param::Fv_neg], 240.42, 12.0);
+  EXPECT_NEAR(m[Param::Fc_pos], 20.144, 1.5);
+  EXPECT_NEAR(m[Param::Fc_neg], 20.628, 1.5);
+  const auto asym = cross_test(fitted.model, val);
+  const auto idim = cross_test(
+      axis::load_model_file(axisid::testing::source_dir() /
+                            "datasets/emps/idim_ls_reference_asymmetric.json"),
+      val);
+  EXPECT_LT(asym.q, idim.q * 1.02);
+  EXPECT_LT(asym.w, idim.w * 1.01);
+  EXPECT_LT(asym.u, idim.u * 1.01);
   EXPECT_LT(asym.u, sym.u);
   EXPECT_LT(asym.w, sym.w * 1.01);
 }
