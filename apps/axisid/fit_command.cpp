@@ -99,6 +99,9 @@ int run_fit(FitCmd& o) {
                  {"global_max_evaluations", o.fit.global_max_evaluations},
                  {"local_max_evaluations", o.fit.local_max_evaluations},
                  {"multistart", o.fit.multistart},
+                 {"threads", o.fit.threads},
+                 {"good_fit_cost", o.fit.good_fit_cost},
+                 {"dispersion_starts", o.fit.dispersion_starts},
                  {"staged", o.fit.staged},
                  {"initial_state", o.initial},
                  {"integrator", o.integrator},
@@ -195,6 +198,9 @@ void add_fit(CLI::App& app) {
   c->add_option("--multistart", o->fit.multistart,
                 "Local starts of the multi-start over the box and after a global search");
   c->add_option("--threads", o->fit.threads, "Threads of the multi-start (default 2)");
+  c->add_option("--dispersion", o->fit.dispersion_starts,
+                "Extra local starts around the joint stage's end whose spread is added to the "
+                "standard errors (std_numerical; default 0)");
   c->add_option("--good-fit", o->fit.good_fit_cost,
                 "Cost per unit weight under which no global search is needed (default 0.01)");
   c->add_option("--seed", o->fit.seed, "Seed of the global stage");

@@ -1250,8 +1250,9 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
         }
       }
     }
-    pe.ci_low = pe.value - 1.96 * pe.std_error;
-    pe.ci_high = pe.value + 1.96 * pe.std_error;
+    // Clipped to the search bounds (a zero tau_z cannot have a negative interval).
+    pe.ci_low = std::max(pe.value - 1.96 * pe.std_error, std::min(pe.lower, pe.value));
+    pe.ci_high = std::min(pe.value + 1.96 * pe.std_error, std::max(pe.upper, pe.value));
     if (!pe.fixed) {
       rec.std = pe.std_error;
       rec.ci95 = std::array<double, 2>{pe.ci_low, pe.ci_high};
