@@ -98,6 +98,7 @@ int run_fit(FitCmd& o) {
                  {"local", o.local},
                  {"global_max_evaluations", o.fit.global_max_evaluations},
                  {"local_max_evaluations", o.fit.local_max_evaluations},
+                 {"max_iterations", o.fit.max_iterations},
                  {"multistart", o.fit.multistart},
                  {"threads", o.fit.threads},
                  {"good_fit_cost", o.fit.good_fit_cost},
@@ -193,8 +194,10 @@ void add_fit(CLI::App& app) {
                 "Local solver: lm (default: Ceres Levenberg-Marquardt on the residuals, exact "
                 "Jacobian) | bobyqa | sbplx | neldermead (NLopt, on the scalar cost)");
   c->add_option("--global-evals", o->fit.global_max_evaluations, "Global evaluations per search");
+  c->add_option("--max-iterations", o->fit.max_iterations,
+                "Levenberg-Marquardt iterations per local start (default 200)");
   c->add_option("--local-evals", o->fit.local_max_evaluations,
-                "Iterations (lm) or evaluations (NLopt) per local start");
+                "Evaluations per local start of the NLopt local algorithms (default 1500)");
   c->add_option("--multistart", o->fit.multistart,
                 "Local starts of the multi-start over the box and after a global search");
   c->add_option("--threads", o->fit.threads, "Threads of the multi-start (default 2)");

@@ -1,11 +1,15 @@
 // Fit benchmarks: the full staged fit of the paper's axis on its bundled estimation set
-// (3 001 current-loop samples at 10 kHz + 10 001 closed-loop samples at 1 kHz), and the EMPS fit
-// on DATA_EMPS (24 841 samples; skipped when ../shared is absent).
+// (3 001 current-loop samples at 10 kHz + 10 001 closed-loop samples at 1 kHz), the EMPS fits on
+// DATA_EMPS (24 841 samples, closed loop and the open-loop nonlinear_benchmarks protocol;
+// skipped when ../shared is absent), and one simulation with forward sensitivities of the EMPS
+// closed loop against the plain simulation. The whole-process comparison with the scipy peer is
+// `make bench-fit` (apps/bench/fit_vs_scipy.py).
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
 
 #include "axisid/axis/model_file.hpp"
+#include "axisid/axis/sensitivity.hpp"
 #include "axisid/ident/fit.hpp"
 #include "axisid/ident/log_io.hpp"
 
@@ -29,7 +33,8 @@ void BM_FitPaperAxis(benchmark::State& state) {
   state.counters["evaluations"] = evals;
 }
 
-void BM_FitEmps(benchmark::State& state) {
+// `open_loop`: the nonlinear_benchmarks protocol (u = vir, y = qm, --initial-state log).
+void fit_emps(benchmark::State& state, bool open_loop) {
   const fs::path src = AXISID_SOURCE_DIR;
   const fs::path mat = fs::path(AXISID_SHARED_DIR) / "datasets/emps/DATA_EMPS.mat";
   if (!fs::exists(mat)) {
@@ -38,18 +43,56 @@ void BM_FitEmps(benchmark::State& state) {
   }
   auto tmpl = axis::load_model_file(src / "datasets/emps/fit_template.json", true);
   ident::LogReadOptions ro;
-  ro.column_map = ident::parse_column_map({"u=vir,q=qm,q_ref=qg"});
+  ro.column_map = ident::parse_column_map({open_loop ? "u=vir,q=qm" : "u=vir,q=qm,q_ref=qg"});
   const auto data = ident::read_logs({mat}, ro);
+  ident::FitOptions o;
+  if (open_loop) o.initial_state = ident::FitInitialStatePolicy::log;
   int evals = 0;
   for (auto _ : state) {
-    const auto r = ident::fit(tmpl, data, ident::FitOptions{});
+    const auto r = ident::fit(tmpl, data, o);
     evals = r.summary.evaluations;
     benchmark::DoNotOptimize(r.summary.final_cost);
   }
   state.counters["evaluations"] = evals;
 }
+void BM_FitEmps(benchmark::State& state) { fit_emps(state, false); }
+void BM_FitEmpsOpenLoop(benchmark::State& state) { fit_emps(state, true); }
+
+// One closed-loop simulation of DATA_EMPS with the IDIM-LS parameters, with and without the
+// sensitivities to M, Fv, Fc and offset (buffers reused, as in a fit).
+void emps_simulation(benchmark::State& state, bool sensitivities) {
+  const fs::path src = AXISID_SOURCE_DIR;
+  const fs::path mat = fs::path(AXISID_SHARED_DIR) / "datasets/emps/DATA_EMPS.mat";
+  if (!fs::exists(mat)) {
+    state.SkipWithError("../shared/datasets/emps/DATA_EMPS.mat not present");
+    return;
+  }
+  const auto mf = axis::load_model_file(src / "datasets/emps/idim_ls_reference.json");
+  ident::LogReadOptions ro;
+  ro.column_map = ident::parse_column_map({"u=vir,q=qm,q_ref=qg"});
+  const auto log = ident::read_log(mat, ro);
+  axis::SensitivityRequest req;
+  req.parameters = {axis::Param::M, axis::Param::Fv, axis::Param::Fc, axis::Param::offset};
+  req.outputs = {true, false, false, true, false};  // u and q, as the fit compares
+  axis::SensitivityResult r;
+  for (auto _ : state) {
+    if (sensitivities) {
+      axis::simulate_closed_loop_sensitivities(r, mf.model, *mf.controller, log.t(),
+                                               log.channel("q_ref"), Eigen::VectorXd(), req);
+    } else {
+      axis::simulate_closed_loop(r.sim, mf.model, *mf.controller, log.t(), log.channel("q_ref"),
+                                 Eigen::VectorXd());
+    }
+    benchmark::DoNotOptimize(r.sim.q.data());
+  }
+}
+void BM_EmpsSimulation(benchmark::State& state) { emps_simulation(state, false); }
+void BM_EmpsSensitivities(benchmark::State& state) { emps_simulation(state, true); }
 
 }  // namespace
 
-BENCHMARK(BM_FitPaperAxis)->Name("Fit/PaperAxis/3k_10kHz+10k_1kHz")->Unit(benchmark::kSecond)->Iterations(1);
-BENCHMARK(BM_FitEmps)->Name("Fit/EMPS/24841_1kHz")->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_FitPaperAxis)->Name("Fit/PaperAxis/3k_10kHz+10k_1kHz")->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_FitEmps)->Name("Fit/EMPS/24841_1kHz")->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_FitEmpsOpenLoop)->Name("Fit/EMPSOpenLoop/24841_1kHz")->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_EmpsSimulation)->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsSensitivities)->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact_sensitivities_4")->Unit(benchmark::kMillisecond);

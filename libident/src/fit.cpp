@@ -98,6 +98,7 @@ std::string_view to_string(Termination t) noexcept {
 std::string FitOptions::check() const {
   if (global_max_evaluations < 0) return "global_max_evaluations must be >= 0";
   if (local_max_evaluations < 1) return "local_max_evaluations must be >= 1";
+  if (max_iterations < 1) return "max_iterations must be >= 1";
   if (multistart < 1) return "multistart must be >= 1";
   if (threads < 1) return "threads must be >= 1";
   if (!(good_fit_cost > 0) || !std::isfinite(good_fit_cost)) return "good_fit_cost must be > 0";
@@ -544,6 +545,22 @@ class Problem {
       return 1e30;  // a diverging trial model: worst possible, never the optimum
     }
   }
+  // The cost at p, recording the number of residuals and their weights on the way (the stage's
+  // first evaluation).
+  double start_cost(const Eigen::VectorXd& p) const {
+    std::vector<Residual> blocks;
+    try {
+      const Eigen::VectorXd r = residuals(p, &blocks);
+      residual_count_ = static_cast<int>(r.size());
+      weight_sum_ = 0;
+      for (const auto& b : blocks) weight_sum_ += b.weight;
+      const double c = r.squaredNorm();
+      return std::isfinite(c) ? c : 1e30;
+    } catch (const NumericalError&) {
+      ++failures_;
+      return 1e30;
+    }
+  }
   // Number of residuals of the configured stage, and the sum of their channels' weights.
   int residual_count() const {
     if (residual_count_ < 0) {
@@ -852,7 +869,7 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
   };
   const auto res = detail::minimize_least_squares(
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
-      hi.cwiseQuotient(scale), o.local_max_evaluations, o.xtol_rel, o.ftol_rel);
+      hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel, o.ftol_rel);
   return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, res.message,
           res.stalled};
 }
@@ -934,7 +951,7 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
   for (const auto& u : prob.unknowns()) st.parameters.push_back(u.name);
   const int ev0 = prob.evaluations(), jac0 = prob.jacobians();
   const Eigen::VectorXd p_start = prob.current();
-  st.initial_cost = prob.cost(prob.to_unit(p_start));
+  st.initial_cost = prob.start_cost(p_start);
   const double good = o.good_fit_cost * prob.weight_sum();
 
   LocalEnd best;

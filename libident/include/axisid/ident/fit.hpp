@@ -79,9 +79,8 @@ struct FitOptions {
   GlobalAlgorithm global = GlobalAlgorithm::crs2;
   LocalAlgorithm local = LocalAlgorithm::levenberg_marquardt;
   int global_max_evaluations = 400;  ///< per global search, >= 0
-  /// Per local start: iterations of Levenberg-Marquardt, evaluations of the NLopt algorithms.
-  /// >= 1.
-  int local_max_evaluations = 200;
+  int max_iterations = 200;          ///< Levenberg-Marquardt iterations per local start, >= 1
+  int local_max_evaluations = 1500;  ///< NLopt local algorithms: evaluations per start, >= 1
   /// Local starts of the cheap multi-start (space-filling points of the search box) that decides
   /// whether a global search is needed, and starts from the global search's best points, >= 1.
   int multistart = 4;
