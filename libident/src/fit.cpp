@@ -419,6 +419,12 @@ std::vector<Unknown> search_box(const axis::ModelFile& tmpl, axis::AxisModel& m,
       u.hi = std::max(o.box_factor * scale, 1e-6);
     }
     u.log_scale = u.lo > 0 && u.hi / u.lo > 4;
+    // A play or dead zone of width exactly 0 is absent from the simulated trajectory, and so is
+    // the derivative with respect to its width: the box keeps the widths a hair above 0.
+    if (!rec.bounds && u.lo == 0 &&
+        (p == Param::h || p == Param::d || p == Param::d_pos || p == Param::d_neg)) {
+      u.lo = 1e-9 * u.hi;
+    }
     m.set(p, std::clamp(g, u.lo, u.hi));
     return u;
   };
@@ -437,6 +443,26 @@ std::vector<Unknown> search_box(const axis::ModelFile& tmpl, axis::AxisModel& m,
     }
   }
   return all;
+}
+
+// Space-filling points of the unit box (Halton sequence, bases 2, 3, 5, ...), skipping 0.
+std::vector<Eigen::VectorXd> halton_points(int n, int count) {
+  static constexpr int kPrimes[] = {2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53};
+  std::vector<Eigen::VectorXd> pts;
+  for (int i = 1; i <= count; ++i) {
+    Eigen::VectorXd x(n);
+    for (int d = 0; d < n; ++d) {
+      const int b = kPrimes[d % 16];
+      double f = 1.0, r = 0.0;
+      for (int k = i + (d / 16) * 7; k > 0; k /= b) {
+        f /= b;
+        r += f * (k % b);
+      }
+      x(d) = r;
+    }
+    pts.push_back(x);
+  }
+  return pts;
 }
 
 // --- the least-squares problem ----------------------------------------------------------------
@@ -562,12 +588,23 @@ class Problem {
     }
   }
   // Number of residuals of the configured stage, and the sum of their channels' weights.
+  // The count does not depend on the parameters; a model that diverges is tried at other
+  // points of the box (its centre, then space-filling points).
   int residual_count() const {
     if (residual_count_ < 0) {
-      std::vector<Residual> blocks;
-      residual_count_ = static_cast<int>(evaluate(current(), &blocks, nullptr).size());
-      weight_sum_ = 0;
-      for (const auto& b : blocks) weight_sum_ += b.weight;
+      std::vector<Eigen::VectorXd> tries{current(), to_phys(Eigen::VectorXd::Constant(size(), 0.5))};
+      for (const auto& u : halton_points(size(), 8)) tries.push_back(to_phys(u));
+      for (std::size_t k = 0; k < tries.size(); ++k) {
+        try {
+          std::vector<Residual> blocks;
+          residual_count_ = static_cast<int>(evaluate(tries[k], &blocks, nullptr).size());
+          weight_sum_ = 0;
+          for (const auto& b : blocks) weight_sum_ += b.weight;
+          break;
+        } catch (const NumericalError&) {
+          if (k + 1 == tries.size()) throw;
+        }
+      }
     }
     return residual_count_;
   }
@@ -846,7 +883,7 @@ struct LocalEnd {
   int iterations = 0;
   Termination termination = Termination::failure;
   std::string message;
-  bool stalled = false;  // the cost stopped decreasing without a smooth minimum (lm_backend.hpp)
+  bool stalled = false;  // stalled, or most steps rejected: a cost with kinks (lm_backend.hpp)
 };
 
 // Levenberg-Marquardt (Ceres) from p0, on parameters scaled by their box.
@@ -855,8 +892,12 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
   Eigen::VectorXd scale = (hi - lo).cwiseAbs();
   for (Eigen::Index k = 0; k < scale.size(); ++k)
     if (!(scale(k) > 0) || !std::isfinite(scale(k))) scale(k) = std::max(std::abs(p0(k)), 1.0);
+  // A diverging trial model is a failed evaluation (Ceres shrinks its step); any other exception
+  // stops the solve (every later evaluation fails) and is re-thrown once Ceres has returned.
+  std::exception_ptr error;
   const detail::ResidualFunction f = [&](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r,
                                          detail::JacobianMap* J) {
+    if (error) return false;
     try {
       const Eigen::VectorXd p = x.cwiseProduct(scale);
       r = prob.residuals(p, nullptr, J);
@@ -865,13 +906,22 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
     } catch (const NumericalError&) {
       prob.count_failure();
       return false;
+    } catch (...) {
+      error = std::current_exception();
+      return false;
     }
   };
   const auto res = detail::minimize_least_squares(
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
       hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel, o.ftol_rel);
-  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, res.message,
-          res.stalled};
+  if (error) std::rethrow_exception(error);
+  std::string message = res.message;
+  if (res.rough && !res.stalled) {
+    message += fmt::format(" ({} of {} steps rejected: a cost with kinks)", res.rejected,
+                           res.iterations);
+  }
+  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, message,
+          res.rough};
 }
 
 // An NLopt derivative-free local run (bobyqa, sbplx, neldermead) on the unit box.
@@ -918,26 +968,6 @@ std::vector<LocalEnd> local_solve_all(const Problem& prob, const std::vector<Eig
   return ends;
 }
 
-// Space-filling points of the unit box (Halton sequence, bases 2, 3, 5, ...), skipping 0.
-std::vector<Eigen::VectorXd> halton_points(int n, int count) {
-  static constexpr int kPrimes[] = {2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53};
-  std::vector<Eigen::VectorXd> pts;
-  for (int i = 1; i <= count; ++i) {
-    Eigen::VectorXd x(n);
-    for (int d = 0; d < n; ++d) {
-      const int b = kPrimes[d % 16];
-      double f = 1.0, r = 0.0;
-      for (int k = i + (d / 16) * 7; k > 0; k /= b) {
-        f /= b;
-        r += f * (k % b);
-      }
-      x(d) = r;
-    }
-    pts.push_back(x);
-  }
-  return pts;
-}
-
 // Ends of the local runs of a stage, in physical units, with their costs.
 using Ends = std::vector<std::pair<double, Eigen::VectorXd>>;
 
@@ -969,7 +999,7 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
     if (!may_search || o.global_policy == GlobalPolicy::never ||
         o.global == GlobalAlgorithm::none) {
       st.decision = may_search ? "not run (disabled)" : "not needed: start prepared by the stages";
-    } else if (best.cost <= good && !best.stalled) {
+    } else if (best.cost <= good && !best.stalled && best.termination == Termination::converged) {
       st.decision = fmt::format("not needed: the local optimum from the data-derived start has "
                                 "cost {:.4g} <= {:.4g} (good_fit_cost x weights)", best.cost, good);
     } else {
@@ -989,7 +1019,8 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
       for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
       const std::string why =
           best.cost > good ? fmt::format("cost {:.6g} above {:.4g}", before, good)
-                           : std::string("the local solver stalled (a rough cost or shallow minima)");
+          : best.stalled   ? std::string("the local solver stalled or had most steps rejected (a cost with kinks, shallow minima)")
+                           : fmt::format("the local solver ended by {}", to_string(best.termination));
       report(o, fmt::format("{}: {}: {} more local starts over the box: best {:.6g}", name, why,
                             starts.size(), best.cost));
       if (best.cost <= good) {
@@ -1190,8 +1221,10 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
       auto u = subset({Param::K, Param::w0, Param::xi, Param::tau_z});
       if (!u.empty()) {
         prob.configure(Stage::electronic, u);
-        res.summary.stages.push_back(run_stage(prob, "electronic", o, true));
-        electronic_done = true;
+        if (prob.residual_count() > 0) {  // a zero weight can leave a stage nothing to compare
+          res.summary.stages.push_back(run_stage(prob, "electronic", o, true));
+          electronic_done = true;
+        }
       }
     }
     bool have_iw = false;
@@ -1204,8 +1237,10 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
       auto u = subset(ps);
       if (!u.empty()) {
         prob.configure(Stage::electromechanical, u);
-        res.summary.stages.push_back(run_stage(prob, "electromechanical", o, true));
-        mech_done = true;
+        if (prob.residual_count() > 0) {
+          res.summary.stages.push_back(run_stage(prob, "electromechanical", o, true));
+          mech_done = true;
+        }
       }
     }
   }
@@ -1214,6 +1249,9 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   const bool prepared = electronic_done && mech_done;
   prob.configure(Stage::joint, all);
   if (prepared) prob.recentre(tmpl, 1.5);
+  if (prob.residual_count() == 0) {
+    throw std::invalid_argument("no residual to fit: every compared channel has weight 0");
+  }
   Ends ends;
   res.summary.stages.push_back(
       run_stage(prob, "joint", o, !prepared, &ends, o.dispersion_starts));

@@ -46,8 +46,14 @@ class Crawl final : public ceres::IterationCallback {
       : x_(x), lo_(lo), hi_(hi) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
+    ok_.push_back(s.step_is_successful && s.iteration > 0);
     if (s.iteration == 0) return ceres::SOLVER_CONTINUE;
-    if (best_.size() > 5 && best_[best_.size() - 6] - best_.back() < 1e-5 * best_.back()) {
+    // Rejected steps count too: on a cost with kinks most trial steps are rejected, and that
+    // is the case to stop (measured on the open-loop EMPS fit: requiring accepted steps in the
+    // window ran 40 iterations to a worse end). A burst of rejections right after the start
+    // cannot stop the run: the window compares the best cost five iterations apart, and the
+    // start has no earlier best.
+    if (best_.size() > 6 && best_[best_.size() - 6] - best_.back() < 1e-5 * best_.back()) {
       stalled = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
     }
@@ -59,20 +65,24 @@ class Crawl final : public ceres::IterationCallback {
     }
     return ceres::SOLVER_CONTINUE;
   }
+  // Free parameters (not in `held`) on one of their bounds.
   std::vector<int> on_bound() const {
     std::vector<int> out;
     for (Eigen::Index k = 0; k < x_.size(); ++k) {
       const double tol = 1e-10 * std::max(hi_(k) - lo_(k), 1e-300);
+      if (std::find(held.begin(), held.end(), k) != held.end()) continue;
       if (lo_(k) < hi_(k) && (x_(k) <= lo_(k) + tol || x_(k) >= hi_(k) - tol))
         out.push_back(static_cast<int>(k));
     }
     return out;
   }
+  std::vector<int> held;  // parameters held constant (a zero-width box, the active set)
   bool stopped = false, stalled = false;
   void reset() {
     stopped = false;
     poor_ = 0;
     best_.clear();
+    ok_.clear();
   }
 
  private:
@@ -80,6 +90,7 @@ class Crawl final : public ceres::IterationCallback {
   const Eigen::VectorXd &lo_, &hi_;
   int poor_ = 0;
   std::vector<double> best_;
+  std::vector<bool> ok_;
 };
 
 }  // namespace
@@ -94,11 +105,26 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(po);
   problem.AddResidualBlock(new Residuals(f, m, n), nullptr, x.data());
+  Crawl crawl(x, lower, upper);
   for (int k = 0; k < n; ++k) {
-    if (lower(k) == upper(k)) continue;
+    if (lower(k) == upper(k)) {
+      crawl.held.push_back(k);  // a zero-width box: the parameter is held
+      continue;
+    }
     problem.SetParameterLowerBound(x.data(), k, lower(k));
     problem.SetParameterUpperBound(x.data(), k, upper(k));
   }
+  if (static_cast<int>(crawl.held.size()) == n) {
+    LeastSquaresResult r;
+    r.x = x;
+    r.termination = Termination::converged;
+    r.message = "every parameter is held";
+    Eigen::VectorXd res(m);
+    Eigen::Map<Eigen::VectorXd> rm(res.data(), m);
+    r.cost = f(x, rm, nullptr) ? res.squaredNorm() : std::numeric_limits<double>::infinity();
+    return r;
+  }
+  if (!crawl.held.empty()) problem.SetManifold(x.data(), new ceres::SubsetManifold(n, crawl.held));
   ceres::Solver::Options so;
   so.minimizer_type = ceres::TRUST_REGION;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
@@ -114,22 +140,27 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   // Jacobian at every trial point (two to three Jacobians per iteration here); the projected
   // step alone serves as well at a third of the cost.
   so.max_num_line_search_step_size_iterations = 0;
-  Crawl crawl(x, lower, upper);
   so.callbacks.push_back(&crawl);
   so.update_state_every_iteration = true;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
   int iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
+  int rejected = summary.num_unsuccessful_steps;
   int residual_evaluations = summary.num_residual_evaluations;
   int jacobian_evaluations = summary.num_jacobian_evaluations;
   if (crawl.stopped) {
-    const std::vector<int> fixed = crawl.on_bound();
-    if (!fixed.empty() && static_cast<int>(fixed.size()) < n) {
+    const std::vector<int> on_bound = crawl.on_bound();
+    std::vector<int> fixed = crawl.held;
+    fixed.insert(fixed.end(), on_bound.begin(), on_bound.end());
+    std::sort(fixed.begin(), fixed.end());
+    if (!on_bound.empty() && static_cast<int>(fixed.size()) < n) {
       problem.SetManifold(x.data(), new ceres::SubsetManifold(n, fixed));
+      crawl.held = fixed;
       crawl.reset();
       so.max_num_iterations = std::max(1, max_iterations - iterations);
       ceres::Solve(so, &problem, &summary);
       iterations += summary.num_successful_steps + summary.num_unsuccessful_steps;
+      rejected += summary.num_unsuccessful_steps;
       residual_evaluations += summary.num_residual_evaluations;
       jacobian_evaluations += summary.num_jacobian_evaluations;
     }
@@ -143,7 +174,11 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   r.message = crawl.stalled
                   ? "stalled: the best cost improved by less than 1e-5 relative over 5 iterations"
                   : summary.message;
+  // Most steps rejected over a run of some length: the quadratic model keeps missing, as on a
+  // cost with kinks (the same signal as a stall, whatever criterion ended the run).
   r.stalled = crawl.stalled;
+  r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);
+  r.rejected = rejected;
   switch (summary.termination_type) {
     case ceres::CONVERGENCE:
     case ceres::USER_SUCCESS: r.termination = Termination::converged; break;

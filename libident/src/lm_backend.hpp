@@ -31,6 +31,10 @@ struct LeastSquaresResult {
   /// Stopped because the cost no longer decreased beyond 1e-5 relative over five iterations:
   /// a cost that is rough at small scales, or several shallow minima.
   bool stalled = false;
+  /// Stalled, or at least half of six or more steps rejected: the local quadratic model keeps
+  /// missing the cost (kinks), so the end may be one of several shallow minima.
+  bool rough = false;
+  int rejected = 0;  ///< steps the trust region rejected
 };
 
 /// Minimises |r(x)|^2 over lower <= x <= upper from x0 (clamped into the box), at most

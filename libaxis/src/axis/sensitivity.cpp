@@ -379,6 +379,8 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model,
   z(W) = x0.w;
   Mode mode = plant.initial_mode(z);
   plant.make_consistent(z, mode, 0.0, ev, &tr);
+  // Starting stuck, the velocity is held at 0 whatever its requested initial value.
+  if (mode.fric == Fric::stick) tr.S.row(W).setZero();
 
   const Eigen::Index n = t.size();
   const int nc = req.columns();
@@ -439,12 +441,22 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model,
 }  // namespace
 }  // namespace detail
 
+namespace {
+void check_columns(const SensitivityRequest& req) {
+  if (req.columns() > detail::kMaxColumns) {
+    throw std::invalid_argument(fmt::format("at most {} sensitivities at once (asked for {})",
+                                            detail::kMaxColumns, req.columns()));
+  }
+}
+}  // namespace
+
 void simulate_open_loop_sensitivities(SensitivityResult& r, const AxisModel& model,
                                       const Eigen::VectorXd& t, const Eigen::VectorXd& u,
                                       const SensitivityRequest& req,
                                       const SimulationOptions& opt, const InitialState& x0,
                                       const SensorConfig& sensor) {
   detail::check_sample_times(t);
+  check_columns(req);
   if (u.size() != t.size()) {
     throw std::invalid_argument(fmt::format("u has {} samples but t has {}", u.size(), t.size()));
   }
@@ -482,6 +494,7 @@ void simulate_closed_loop_sensitivities(SensitivityResult& r, const AxisModel& m
                                         const SensitivityRequest& req,
                                         const SimulationOptions& opt, const InitialState& x0) {
   detail::check_sample_times(t);
+  check_columns(req);
   if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (cfg.type == ControllerType::none) {
     throw std::invalid_argument("closed-loop simulation needs a controller (type is 'none')");

@@ -22,7 +22,9 @@
 ///   make a fit blind; the smooth part of the response is what carries the information.
 /// The parameter derivatives of the mode matrices are taken by central differences of their
 /// entries, which are polynomial or rational of low degree in the parameters (exact to about
-/// 1e-10 relative). Only the exact integrator has sensitivities; a fit on CVODE or Odeint falls
+/// 1e-10 relative). A play or dead zone of width exactly 0 is absent from the trajectory (no
+/// play or dead-zone modes), so the derivative with respect to that width is 0 there; a fit
+/// keeps these widths off 0 (docs/identification.md). At most 32 columns. Only the exact integrator has sensitivities; a fit on CVODE or Odeint falls
 /// back to finite differences of whole simulations.
 #pragma once
 
