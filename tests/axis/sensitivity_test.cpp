@@ -350,3 +350,29 @@ TEST(SensitivityRequest, BadRequestsAreRefusedNamingTheParameter) {
 }
 
 }  // namespace
+
+namespace {
+
+// At rest inside the stick band the axis stays stuck whatever a tiny initial velocity: the
+// velocity's sensitivity to w0 is 0 there (it was left at 1, so dq/dw0 grew like t).
+TEST(SensitivityStart, AnAxisStartingStuckIsInsensitiveToItsInitialVelocity) {
+  AxisStructure s;
+  s.electronic = Electronic::static_gain;
+  s.nonlinearity = Nonlinearity::coulomb_viscous;
+  s.mechanics = Mechanics::inertia;
+  AxisModel m(s);
+  m.set(Param::K, 1.0);
+  m.set(Param::M, 10.0);
+  m.set(Param::Fv, 5.0);
+  m.set(Param::Fc, 20.0);
+  const Eigen::VectorXd t = grid(0.5, 1e-3), u = Eigen::VectorXd::Constant(t.size(), 5.0);
+  SensitivityRequest req;
+  req.initial_w = true;
+  SensitivityResult r;
+  simulate_open_loop_sensitivities(r, m, t, u, req);
+  EXPECT_EQ(r.sim.q.cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_LE(r.dq.cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LE(r.dw.cwiseAbs().maxCoeff(), 1e-12);
+}
+
+}  // namespace
