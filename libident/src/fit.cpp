@@ -999,9 +999,14 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
     if (!may_search || o.global_policy == GlobalPolicy::never ||
         o.global == GlobalAlgorithm::none) {
       st.decision = may_search ? "not run (disabled)" : "not needed: start prepared by the stages";
-    } else if (best.cost <= good && !best.stalled && best.termination == Termination::converged) {
+    } else if (best.cost <= good && (best.cost <= 1e-2 * good ||
+                                     (!best.stalled && best.termination == Termination::converged))) {
+      // Converged below the good-fit cost; or, on a cost with kinks, below a hundredth of it
+      // (every channel within 1 % of its spread: the shallow minima around such an end cannot
+      // differ by more than that).
       st.decision = fmt::format("not needed: the local optimum from the data-derived start has "
-                                "cost {:.4g} <= {:.4g} (good_fit_cost x weights)", best.cost, good);
+                                "cost {:.4g} <= {:.4g} (good_fit_cost x weights{})", best.cost,
+                                good, best.stalled ? "; a cost with kinks, but a hundredth of that" : "");
     } else {
       // Cheap multi-start of the local solver: above the good-fit cost, `multistart` starts over
       // the whole box; after a stall (shallow minima near the end), one round of starts on the

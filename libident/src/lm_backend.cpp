@@ -53,7 +53,7 @@ class Crawl final : public ceres::IterationCallback {
     // window ran 40 iterations to a worse end). A burst of rejections right after the start
     // cannot stop the run: the window compares the best cost five iterations apart, and the
     // start has no earlier best.
-    if (best_.size() > 6 && best_[best_.size() - 6] - best_.back() < 1e-5 * best_.back()) {
+    if (best_.size() > 5 && best_[best_.size() - 6] - best_.back() < 1e-5 * best_.back()) {
       stalled = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
     }
