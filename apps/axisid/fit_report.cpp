@@ -23,12 +23,14 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
   for (const auto& s : r.summary.stages) {
     stage_rows.push_back({s.name, fmt::format("{}", fmt::join(s.parameters, ", ")),
                           fmt::format("{:.6g}", s.initial_cost), fmt::format("{:.6g}", s.final_cost),
-                          std::to_string(s.evaluations), fmt::format("{:.2f}", s.seconds),
-                          std::string(ident::to_string(s.termination))});
+                          fmt::format("{} ({} Jacobians)", s.evaluations, s.jacobian_evaluations),
+                          std::to_string(s.iterations), fmt::format("{:.3f}", s.seconds),
+                          fmt::format("{}: {}", ident::to_string(s.termination), s.solver_message),
+                          s.decision});
   }
   rep.add_table("Stages (cost: weighted sum of squared normalised residuals)",
-                {"stage", "parameters", "initial cost", "final cost", "evaluations", "s",
-                 "termination"},
+                {"stage", "parameters", "initial cost", "final cost", "simulations",
+                 "iterations", "s", "termination", "global search"},
                 stage_rows);
   std::vector<ident::ParameterRow> rows;
   for (const auto& p : r.parameters) {
