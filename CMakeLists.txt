@@ -4,14 +4,18 @@ project(axisid VERSION 0.1.0 LANGUAGES CXX
 
 include(GNUInstallDirs)
 
-option(AXISID_BUILD_TESTS "Build the unit and CLI tests" ON)
-option(AXISID_BUILD_BENCH "Build the axisid-bench Google Benchmark program" ON)
+# Tests and benchmarks are built when axisid is the top-level project, not when a consumer
+# includes it with add_subdirectory (docs/user-guide.md, "Using axisid from C++").
+option(AXISID_BUILD_TESTS "Build the unit and CLI tests" ${PROJECT_IS_TOP_LEVEL})
+option(AXISID_BUILD_BENCH "Build the axisid-bench Google Benchmark program" ${PROJECT_IS_TOP_LEVEL})
+option(AXISID_INSTALL "Install the program, the libraries, the headers and the CMake package"
+       ${PROJECT_IS_TOP_LEVEL})
 option(AXISID_BUILD_FUZZ "Build libFuzzer harnesses (needs clang)" OFF)
 option(AXISID_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 set(AXISID_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
     "Location of the shared data folder (EMPS benchmark data)")
 
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
@@ -32,7 +36,7 @@ pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 # Per-target settings, applied through this interface target.
 add_library(axisid_warnings INTERFACE)
 target_compile_options(axisid_warnings INTERFACE -Wall -Wextra -Wpedantic)
-target_compile_features(axisid_warnings INTERFACE cxx_std_20)
+target_compile_features(axisid_warnings INTERFACE cxx_std_20)  # the libraries also require it PUBLIC
 if(AXISID_SANITIZE)
   target_compile_options(axisid_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                          -fno-sanitize-recover=undefined)
@@ -42,6 +46,25 @@ endif()
 add_subdirectory(libaxis)
 add_subdirectory(libident)
 add_subdirectory(apps)
+
+# --- the installed CMake package: find_package(axisid CONFIG) gives axisid::axis, axisid::ident
+if(AXISID_INSTALL)
+  include(CMakePackageConfigHelpers)
+  set(AXISID_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/axisid)
+  install(TARGETS axisid_axis axisid_ident EXPORT axisidTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+          INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(EXPORT axisidTargets NAMESPACE axisid:: DESTINATION ${AXISID_CMAKE_DIR})
+  configure_package_config_file(cmake/axisidConfig.cmake.in
+    ${CMAKE_CURRENT_BINARY_DIR}/axisidConfig.cmake INSTALL_DESTINATION ${AXISID_CMAKE_DIR})
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/axisidConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/axisidConfig.cmake
+                ${CMAKE_CURRENT_BINARY_DIR}/axisidConfigVersion.cmake
+          DESTINATION ${AXISID_CMAKE_DIR})
+endif()
 
 if(AXISID_BUILD_TESTS)
   enable_testing()

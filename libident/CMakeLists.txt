@@ -1,12 +1,34 @@
-file(GLOB_RECURSE AXISID_IDENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(axisid_ident ${AXISID_IDENT_SOURCES})
+# axisid::ident: data sets and log I/O, estimation, metrics, validation, reports.
+add_library(axisid_ident
+  src/dataset.cpp
+  src/filtering.cpp
+  src/fit.cpp
+  src/initial_guess.cpp
+  src/lm_backend.cpp
+  src/log_csv.cpp
+  src/log_io.cpp
+  src/log_mat.cpp
+  src/metrics.cpp
+  src/nlopt_backend.cpp
+  src/plot.cpp
+  src/report.cpp
+  src/residual_analysis.cpp
+  src/synthetic.cpp
+  src/validation.cpp
+  src/version.cpp)
 add_library(axisid::ident ALIAS axisid_ident)
 target_include_directories(axisid_ident PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_features(axisid_ident PUBLIC cxx_std_20)
 target_link_libraries(axisid_ident
   PUBLIC axisid::axis Eigen3::Eigen
-  PRIVATE axisid_warnings NLopt::nlopt Ceres::ceres PkgConfig::MATIO ZLIB::ZLIB nlohmann_json::nlohmann_json fmt::fmt)
+  PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt Ceres::ceres PkgConfig::MATIO ZLIB::ZLIB
+          nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_definitions(axisid_ident PRIVATE AXISID_VERSION="${PROJECT_VERSION}")
-set_target_properties(axisid_ident PROPERTIES OUTPUT_NAME axisid-ident POSITION_INDEPENDENT_CODE ON)
+set_target_properties(axisid_ident PROPERTIES OUTPUT_NAME axisid-ident POSITION_INDEPENDENT_CODE ON
+                      EXPORT_NAME ident)
+if(AXISID_INSTALL)
+  install(DIRECTORY include/axisid DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endif()
