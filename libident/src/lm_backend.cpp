@@ -174,9 +174,9 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   r.message = crawl.stalled
                   ? "stalled: the best cost improved by less than 1e-5 relative over 5 iterations"
                   : summary.message;
+  r.stalled = crawl.stalled;
   // Most steps rejected over a run of some length: the quadratic model keeps missing, as on a
   // cost with kinks (the same signal as a stall, whatever criterion ended the run).
-  r.stalled = crawl.stalled;
   r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);
   r.rejected = rejected;
   switch (summary.termination_type) {
