@@ -5,7 +5,9 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <string>
 
 #include "axisid/axis/model_file.hpp"
 #include "axisid/ident/synthetic.hpp"
@@ -125,6 +127,50 @@ TEST(FitSolver, BobyqaAndTheCvodeDifferenceJacobianAgreeWithTheSensitivityPath) 
     EXPECT_NEAR(cd.parameters[k].std_error / lm.parameters[k].std_error, 1.0, 0.1)
         << lm.parameters[k].name;
   }
+}
+
+bool has_warning(const ident::FitResult& r, const std::string& text) {
+  for (const auto& w : r.summary.warnings)
+    if (w.find(text) != std::string::npos) return true;
+  return false;
+}
+
+// The template's bounds hold: a box that excludes the true M ends on its bound, says so, and
+// the interval is clipped to the box.
+TEST(FitSolver, TemplateBoundsAreRespectedAndAnEndOnABoundIsReported) {
+  auto t = friction_template();
+  t.record(Param::M).bounds = std::array<double, 2>{90.0, 94.0};  // true M = 95.1089
+  const auto r = ident::fit(t, friction_log(), ident::FitOptions{});
+  EXPECT_DOUBLE_EQ(r.model.model[Param::M], 94.0) << r.summary.full_report();
+  EXPECT_TRUE(has_warning(r, "'M' = 94 lies on its search bound [90, 94]"))
+      << r.summary.full_report();
+  for (const auto& pe : r.parameters) {
+    EXPECT_GE(pe.value, pe.lower) << pe.name;
+    EXPECT_LE(pe.value, pe.upper) << pe.name;
+    if (pe.id == Param::M) {
+      EXPECT_TRUE(pe.at_bound);
+      EXPECT_LE(pe.ci_high, 94.0);
+    }
+  }
+}
+
+// With the logged force out of the criterion, scaling K, M, Fv, Fc and the offset together
+// leaves the closed loop unchanged: an exact null direction of the Jacobian, which the fit
+// must report as rank deficiency; with the force in, the scale is identified (no warning, K
+// recovered).
+TEST(FitSolver, AnUnidentifiableScaleIsReportedAsRankDeficiency) {
+  auto t = friction_template();
+  t.record(Param::K).fixed = false;
+  ident::FitOptions o;
+  o.weight_i = 0.0;
+  o.staged = false;
+  const auto r = ident::fit(t, friction_log(), o);
+  EXPECT_TRUE(has_warning(r, "rank deficient: the data cannot identify")) << r.summary.full_report();
+  ident::FitOptions with_force;
+  with_force.staged = false;
+  const auto c = ident::fit(t, friction_log(), with_force);
+  EXPECT_FALSE(has_warning(c, "rank deficient")) << c.summary.full_report();
+  EXPECT_NEAR(c.model.model[Param::K] / 35.15, 1.0, 1e-4) << c.summary.full_report();
 }
 
 TEST(FitSolver, OptionsAndNamesAreCheckedAndSpelledOnce) {
