@@ -25,13 +25,21 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
                           fmt::format("{:.6g}", s.initial_cost), fmt::format("{:.6g}", s.final_cost),
                           fmt::format("{} ({} Jacobians)", s.evaluations, s.jacobian_evaluations),
                           std::to_string(s.iterations), fmt::format("{:.3f}", s.seconds),
-                          fmt::format("{}: {}", ident::to_string(s.termination), s.solver_message),
-                          s.decision});
+                          std::string(ident::to_string(s.termination)),
+                          s.global_search ? "ran" : "not run"});
   }
   rep.add_table("Stages (cost: weighted sum of squared normalised residuals)",
                 {"stage", "parameters", "initial cost", "final cost", "simulations",
                  "iterations", "s", "termination", "global search"},
                 stage_rows);
+  // The solver's words and the search decision are sentences: below the table, one per stage.
+  for (const auto& s : r.summary.stages) {
+    rep.add_paragraph(fmt::format("{} stage. Solver: {}. Global search: {}.", s.name,
+                                  s.solver_message.ends_with('.')
+                                      ? s.solver_message.substr(0, s.solver_message.size() - 1)
+                                      : s.solver_message,
+                                  s.decision));
+  }
   std::vector<ident::ParameterRow> rows;
   for (const auto& p : r.parameters) {
     ident::ParameterRow row;

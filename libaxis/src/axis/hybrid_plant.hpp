@@ -160,6 +160,15 @@ class HybridPlant {
 // sample for a change of the state of order |z'| 1e-9 dt, far below any tolerance.
 inline bool same_step(double a, double b) noexcept { return std::abs(a - b) <= 1e-9 * std::abs(b); }
 
+// The augmented state at a simulation's start: at rest but for the given q and w.
+inline Vec start_state(const InitialState& x0) {
+  Vec z = Vec::Zero();
+  z(ONE) = 1.0;
+  z(Q) = x0.q;
+  z(W) = x0.w;
+  return z;
+}
+
 // exp(M t) z by a Taylor series on sub-steps with ||M dt_sub||_inf <= 0.5.
 Vec propagate_taylor(const Mat& M, const Vec& z, double t);
 

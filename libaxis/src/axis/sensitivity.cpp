@@ -57,7 +57,7 @@ bool relative_step(Param p) {
 // S = dz/dtheta along the trajectory the exact integrator reports.
 class SensitivityTracker final : public TrajectoryObserver {
  public:
-  SensitivityTracker(const HybridPlant& plant, const SensitivityRequest& req, const InitialState&)
+  SensitivityTracker(const HybridPlant& plant, const SensitivityRequest& req)
       : plant_(plant), np_(static_cast<int>(req.parameters.size())), nc_(req.columns()) {
     S.setZero(kAug, nc_);
     int c = np_;
@@ -362,21 +362,14 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model,
         "sensitivities need the exact integrator (got '{}')", to_string(opt.integrator)));
   }
   if (auto msg = req.check(model); !msg.empty()) throw std::invalid_argument(msg);
-  if (req.columns() > kMaxColumns) {
-    throw std::invalid_argument(fmt::format("at most {} sensitivities at once (asked for {})",
-                                            kMaxColumns, req.columns()));
-  }
   const HybridPlant plant(model);
   auto integrator = make_exact_integrator(plant, opt);
-  SensitivityTracker tr(plant, req, x0);
+  SensitivityTracker tr(plant, req);
   tr.set_nominal_step(nominal_dt);
   std::vector<SwitchEvent> log;
   std::vector<SwitchEvent>* ev = opt.record_events ? &log : nullptr;
   long n_events = 0;
-  Vec z = Vec::Zero();
-  z(ONE) = 1.0;
-  z(Q) = x0.q;
-  z(W) = x0.w;
+  Vec z = start_state(x0);
   Mode mode = plant.initial_mode(z);
   plant.make_consistent(z, mode, 0.0, ev, &tr);
   // Starting stuck, the velocity is held at 0 whatever its requested initial value.

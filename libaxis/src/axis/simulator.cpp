@@ -65,10 +65,7 @@ struct AxisSimulator::Impl {
       case IntegratorKind::odeint: integrator = detail::make_odeint_integrator(plant, opt); break;
       case IntegratorKind::exact: integrator = detail::make_exact_integrator(plant, opt); break;
     }
-    z.setZero();
-    z(detail::ONE) = 1.0;
-    z(detail::Q) = x0.q;
-    z(detail::W) = x0.w;
+    z = detail::start_state(x0);
     mode = plant.initial_mode(z);
     plant.make_consistent(z, mode, t, opt.record_events ? &log : nullptr);
   }
@@ -156,10 +153,7 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
   std::vector<SwitchEvent> log;
   std::vector<SwitchEvent>* ev = opt.record_events ? &log : nullptr;
   long n_events = 0;
-  Vec z = Vec::Zero();
-  z(ONE) = 1.0;
-  z(Q) = x0.q;
-  z(W) = x0.w;
+  Vec z = start_state(x0);
   Mode mode = plant.initial_mode(z);
   plant.make_consistent(z, mode, 0.0, ev);
 
