@@ -89,6 +89,39 @@ void emps_simulation(benchmark::State& state, bool sensitivities) {
 void BM_EmpsSimulation(benchmark::State& state) { emps_simulation(state, false); }
 void BM_EmpsSensitivities(benchmark::State& state) { emps_simulation(state, true); }
 
+// The open-loop simulation of the nonlinear_benchmarks protocol (u = vir, from q0 = qm(0),
+// w0 = 0), with and without the sensitivities to M, Fv, Fc and offset, output q only.
+void emps_open_loop_simulation(benchmark::State& state, bool sensitivities) {
+  const fs::path src = AXISID_SOURCE_DIR;
+  const fs::path mat = fs::path(AXISID_SHARED_DIR) / "datasets/emps/DATA_EMPS.mat";
+  if (!fs::exists(mat)) {
+    state.SkipWithError("../shared/datasets/emps/DATA_EMPS.mat not present");
+    return;
+  }
+  const auto mf = axis::load_model_file(src / "datasets/emps/idim_ls_reference.json");
+  ident::LogReadOptions ro;
+  ro.column_map = ident::parse_column_map({"u=vir,q=qm"});
+  const auto log = ident::read_log(mat, ro);
+  axis::SensitivityRequest req;
+  req.parameters = {axis::Param::M, axis::Param::Fv, axis::Param::Fc, axis::Param::offset};
+  req.outputs = {false, false, false, true, false};  // q, as the open-loop fit compares
+  axis::InitialState x0;
+  x0.q = log.channel("q")(0);
+  axis::SensitivityResult r;
+  for (auto _ : state) {
+    if (sensitivities) {
+      axis::simulate_open_loop_sensitivities(r, mf.model, log.t(), log.channel("u"), req, {}, x0);
+    } else {
+      axis::simulate_open_loop(r.sim, mf.model, log.t(), log.channel("u"), {}, x0);
+    }
+    benchmark::DoNotOptimize(r.sim.q.data());
+  }
+}
+void BM_EmpsOpenLoopSimulation(benchmark::State& state) { emps_open_loop_simulation(state, false); }
+void BM_EmpsOpenLoopSensitivities(benchmark::State& state) {
+  emps_open_loop_simulation(state, true);
+}
+
 }  // namespace
 
 BENCHMARK(BM_FitPaperAxis)->Name("Fit/PaperAxis/3k_10kHz+10k_1kHz")->Unit(benchmark::kMillisecond)->Iterations(5);
@@ -96,3 +129,5 @@ BENCHMARK(BM_FitEmps)->Name("Fit/EMPS/24841_1kHz")->Unit(benchmark::kMillisecond
 BENCHMARK(BM_FitEmpsOpenLoop)->Name("Fit/EMPSOpenLoop/24841_1kHz")->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_EmpsSimulation)->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EmpsSensitivities)->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact_sensitivities_4")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsOpenLoopSimulation)->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsOpenLoopSensitivities)->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact_sensitivities_4")->Unit(benchmark::kMillisecond);

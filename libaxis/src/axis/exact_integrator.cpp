@@ -122,7 +122,7 @@ int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
     zc = z;
     Vec term = z;
     for (int k = 1; k <= 4; ++k) {
-      term = (M * term) * (eps / k);
+      term = (M.lazyProduct(term) * (eps / k)).eval();  // lazyProduct does not see aliasing
       zc += term;
     }
     xp = zc.data();
@@ -284,10 +284,10 @@ class ExactIntegrator final : public Integrator {
     if (std::abs(eps) * norm < 1e-3) {
       Vec term = z, sum = z;
       for (int k = 1; k <= 6; ++k) {
-        term = (d.M * term) * (eps / k);
+        term = (d.M.lazyProduct(term) * (eps / k)).eval();
         sum += term;
       }
-      return d.phi * sum;
+      return d.phi.lazyProduct(sum);
     }
     return propagate_taylor(d.M, z, dt);
   }

@@ -312,7 +312,7 @@ Vec propagate_taylor(const Mat& M, const Vec& z, double t) {
   for (int s = 0; s < n; ++s) {
     Vec term = x, sum = x;
     for (int k = 1; k <= 20; ++k) {
-      term = (M * term) * (h / k);
+      term = (M.lazyProduct(term) * (h / k)).eval();  // lazyProduct does not see aliasing
       sum += term;
       if (term.cwiseAbs().maxCoeff() <= 1e-18 * sum.cwiseAbs().maxCoeff()) break;
     }

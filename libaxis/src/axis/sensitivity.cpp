@@ -6,6 +6,7 @@
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <numbers>
@@ -122,7 +123,7 @@ class SensitivityTracker final : public TrajectoryObserver {
       // carried over eps by the Taylor series, then over the nominal step.
       if (d.dt != nominal_dt_) build_propagator(d, m, nominal_dt_);
       Vec z_eps = z0;
-      if (eps != 0) z_eps = taylor(d, m, z0, eps);
+      if (eps != 0) z_eps = jitter(d, m, z0, eps);
       // Only rows X1..Q move (U holds, S and the constant have zero derivative), and rows S
       // and ONE of the sensitivities are zero: per column, the rows of Phi that are not the
       // identity on their non-zero columns, plus Psi z0 (build_propagator lists them).
@@ -158,7 +159,7 @@ class SensitivityTracker final : public TrajectoryObserver {
     const double scale = g.row.cwiseAbs().dot(z.cwiseAbs()) + 1e-300;
     dtau_ = std::abs(slope) > 1e-12 * scale / std::max(nominal_dt_, 1e-12) ? RowX(-numer / slope)
                                                                           : RowX::Zero(nc_);
-    const Vec f_minus = md.M * z;
+    const Vec f_minus = md.M.lazyProduct(z);
     S.noalias() += f_minus * dtau_;
   }
 
@@ -173,7 +174,7 @@ class SensitivityTracker final : public TrajectoryObserver {
   }
 
   void event_end(const Mode& m, const Vec& z) override {
-    const Vec f_plus = plant_.data(m).M * z;
+    const Vec f_plus = plant_.data(m).M.lazyProduct(z);
     S.noalias() -= f_plus * dtau_;
     dtau_.setZero();
   }
@@ -194,7 +195,40 @@ class SensitivityTracker final : public TrajectoryObserver {
     std::array<int, 5> rows{};
     std::array<int, 6> cols{};
     std::array<int, kAug> psi_cols{};
+    // The non-zero entries of M and of each dM_j, for the short series over a clock's jitter.
+    struct Entry {
+      int r, c;
+      double v;
+    };
+    std::vector<Entry> m_nz;
+    std::vector<std::vector<Entry>> dm_nz;
   };
+
+  static void sparse_add(const std::vector<typename Deriv::Entry>& a, const double* x, double* y) {
+    for (const auto& e : a) y[e.r] += e.v * x[e.c];
+  }
+
+  // (z, S) carried over a clock's jitter eps (of either sign): a sample time read from a log is
+  // off the nominal step on almost every sample (DATA_EMPS's t by about 1.6e-8 s, |M| eps ~
+  // 1e-5). Two terms of the series, exact to (|M| eps)^3 / 6 (<= 2e-10 below the threshold),
+  // on the non-zero entries of M and dM (a handful of the 64): the general series cost ten
+  // times the sample's propagation.
+  Vec jitter(const Deriv& d, const Mode& m, const Vec& z0, double eps) {
+    if (std::abs(eps) * plant_.data(m).norm > 1e-3) return taylor(d, m, z0, eps);
+    Vec z1 = Vec::Zero(), z2 = Vec::Zero();
+    sparse_add(d.m_nz, z0.data(), z1.data());
+    sparse_add(d.m_nz, z1.data(), z2.data());
+    const double h2 = 0.5 * eps * eps;
+    for (int j = 0; j < nc_; ++j) {
+      Vec s1 = Vec::Zero(), s2 = Vec::Zero();
+      sparse_add(d.m_nz, S.col(j).data(), s1.data());
+      if (j < np_) sparse_add(d.dm_nz[j], z0.data(), s1.data());
+      sparse_add(d.m_nz, s1.data(), s2.data());
+      if (j < np_) sparse_add(d.dm_nz[j], z1.data(), s2.data());
+      S.col(j) += eps * s1 + h2 * s2;
+    }
+    return z0 + eps * z1 + h2 * z2;
+  }
 
   RowX dh_row() const {
     RowX r = RowX::Zero(nc_);
@@ -222,6 +256,15 @@ class SensitivityTracker final : public TrajectoryObserver {
         d.dguard[g][j] = (a.guards[g].row - b.guards[g].row) * inv_span_[j];
       }
     }
+    auto entries = [](const Mat& a) {
+      std::vector<typename Deriv::Entry> out;
+      for (int c = 0; c < kAug; ++c)
+        for (int r = 0; r < kAug; ++r)
+          if (a(r, c) != 0.0) out.push_back({r, c, a(r, c)});
+      return out;
+    };
+    d.m_nz = entries(md.M);
+    for (int j = 0; j < np_; ++j) d.dm_nz.push_back(entries(d.dM[j]));
     return d;
   }
 
@@ -261,27 +304,43 @@ class SensitivityTracker final : public TrajectoryObserver {
   }
 
   // Taylor series of (z, S) over tau (of either sign): z' = M z, S_j' = M S_j + dM_j z.
-  // Returns z(tau).
+  // Returns z(tau). Substeps of |M| h <= 0.5; the terms are fixed-size products, column by
+  // column, coefficient-based (Eigen sends an 8x8 times 8 product to its general gemv kernel,
+  // which cost more than the arithmetic here: a
+  // log's jittering clock sends almost every sample here, DATA_EMPS's t by about 1.6e-8 s).
   Vec taylor(const Deriv& d, const Mode& m, const Vec& z0, double tau) {
     const ModeData& md = plant_.data(m);
     const int n = std::max(1, static_cast<int>(std::ceil(md.norm * std::abs(tau) / 0.5)));
     const double h = tau / n;
     Vec z = z0;
     for (int s = 0; s < n; ++s) {
-      Vec tz = z, sz = z;
-      Sens tS = S, sS = S;
+      // The z terms first (they feed the S terms): tz[k] = (h M)^k z / k!.
+      std::array<Vec, 31> tz;
+      tz[0] = z;
+      int K = 30;
       for (int k = 1; k <= 30; ++k) {
-        Sens nS = md.M * tS;
-        for (int j = 0; j < np_; ++j) nS.col(j).noalias() += d.dM[j] * tz;
-        tS = nS * (h / k);
-        tz = (md.M * tz) * (h / k);
-        sS += tS;
-        sz += tz;
-        const double big = std::max(sz.cwiseAbs().maxCoeff(), sS.cwiseAbs().maxCoeff());
-        if (std::max(tz.cwiseAbs().maxCoeff(), tS.cwiseAbs().maxCoeff()) <= 1e-18 * big) break;
+        tz[k] = md.M.lazyProduct(tz[k - 1]) * (h / k);
+        if (tz[k].cwiseAbs().maxCoeff() <= 1e-18 * z.cwiseAbs().maxCoeff()) {
+          K = k;
+          break;
+        }
+      }
+      Vec sz = tz[0];
+      for (int k = 1; k <= K; ++k) sz += tz[k];
+      for (int j = 0; j < nc_; ++j) {
+        Vec tS = S.col(j), sS = tS;
+        const double big = tS.cwiseAbs().maxCoeff();
+        for (int k = 1; k <= 30; ++k) {
+          Vec next = md.M.lazyProduct(tS);
+          if (j < np_ && k <= K + 1) next += d.dM[j].lazyProduct(tz[k - 1]);
+          tS = next * (h / k);
+          sS += tS;
+          if (k > K && tS.cwiseAbs().maxCoeff() <= 1e-18 * std::max(big, sS.cwiseAbs().maxCoeff()))
+            break;
+        }
+        S.col(j) = sS;
       }
       z = sz;
-      S = sS;
     }
     return z;
   }
