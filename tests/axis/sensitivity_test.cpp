@@ -203,6 +203,40 @@ Case asymmetric_friction_open_loop() {
   return c;
 }
 
+// A log's jittering clock (DATA_EMPS's t is off its 1 ms grid by ~1.6e-8 s on almost every
+// sample): second-order electronics (|M| ~ w0^2, so the two-term series over the jitter and its
+// general fallback both run), Coulomb friction with sticking, first-order mechanics, open loop.
+Case jittering_clock_open_loop() {
+  Case c;
+  c.name = "jittering_clock_open_loop";
+  AxisStructure s;
+  s.nonlinearity = Nonlinearity::coulomb_viscous;
+  c.model = AxisModel(s);
+  c.model.set(Param::K, 1.0);
+  c.model.set(Param::w0, 900.0);
+  c.model.set(Param::xi, 0.6);
+  c.model.set(Param::Fc, 40.0);
+  c.model.set(Param::offset, 5.0);
+  c.model.set(Param::k, 0.01);
+  c.model.set(Param::T, 0.1);
+  c.t = grid(1.5, 1e-3);
+  for (Eigen::Index i = 1; i + 1 < c.t.size(); ++i) {
+    // |M| eps ~ 1e-3 at 1e-9 s; every 50th sample 2e-7 s (beyond the two-term series).
+    c.t(i) += (i % 50 == 0) ? 2e-7 : 1e-9 * std::sin(1.7 * static_cast<double>(i));
+  }
+  c.input.resize(c.t.size());
+  for (Eigen::Index i = 0; i < c.t.size(); ++i) {
+    const double t = c.t(i);  // a pause long enough to stick, then a break-away
+    c.input(i) = (t > 0.6 && t < 0.9) ? 10.0 : 120.0 * std::sin(2 * std::numbers::pi * 1.2 * t);
+  }
+  c.request.parameters = {Param::K, Param::w0, Param::xi, Param::Fc, Param::offset, Param::k,
+                          Param::T};
+  c.request.initial_q = c.request.initial_w = true;
+  c.x0 = {0.0, 0.05};
+  c.must_cross = {SwitchKind::stick, SwitchKind::slip};
+  return c;
+}
+
 // Second-order electronics, symmetric Coulomb friction and first-order mechanics, the position
 // loop (reference clamped at w_max) around a velocity PI with a filtered velocity estimate.
 Case coulomb_position_loop() {
@@ -325,7 +359,7 @@ INSTANTIATE_TEST_SUITE_P(EveryStructureAndController, Sensitivities,
                          ::testing::Values(paper_velocity_pi(), asymmetric_deadzone_open_loop(),
                                            static_play_open_loop(), emps_cascade(),
                                            asymmetric_friction_open_loop(),
-                                           coulomb_position_loop()),
+                                           coulomb_position_loop(), jittering_clock_open_loop()),
                          [](const auto& info) { return info.param.name; });
 
 TEST(SensitivityRequest, BadRequestsAreRefusedNamingTheParameter) {
