@@ -32,6 +32,27 @@ find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 find_package(ZLIB REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+# This project's programs link libmatio and libhdf5 statically (Debian ships both archives):
+# the shared libhdf5 brings libcurl and its TLS, Kerberos and LDAP chain, 30 of the 63 shared
+# libraries the program loaded, about 15 ms of every process start (docs/benchmarks.md). Shared
+# objects (the Python module) and the installed package keep the shared libraries: Debian's
+# archives are not position-independent.
+option(AXISID_STATIC_MATIO "Link libmatio and libhdf5 statically into this project's programs" ON)
+if(AXISID_STATIC_MATIO)
+  find_library(AXISID_MATIO_ARCHIVE NAMES libmatio.a)
+  find_library(AXISID_HDF5_ARCHIVE NAMES libhdf5.a PATHS ${MATIO_LIBRARY_DIRS}
+               PATH_SUFFIXES hdf5/serial hdf5/serial/lib NO_DEFAULT_PATH)
+  find_library(AXISID_SZ_LIBRARY NAMES sz)
+  if(AXISID_MATIO_ARCHIVE AND AXISID_HDF5_ARCHIVE AND AXISID_SZ_LIBRARY)
+    add_library(axisid_matio_static INTERFACE)
+    target_include_directories(axisid_matio_static INTERFACE ${MATIO_INCLUDE_DIRS})
+    target_link_libraries(axisid_matio_static INTERFACE ${AXISID_MATIO_ARCHIVE}
+                          ${AXISID_HDF5_ARCHIVE} ${AXISID_SZ_LIBRARY} ZLIB::ZLIB m dl)
+  else()
+    message(STATUS "axisid: static libmatio/libhdf5 not found, the programs link them shared")
+    set(AXISID_STATIC_MATIO OFF)
+  endif()
+endif()
 
 # Per-target settings, applied through this interface target.
 add_library(axisid_warnings INTERFACE)

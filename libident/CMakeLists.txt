@@ -24,8 +24,18 @@ target_include_directories(axisid_ident PUBLIC
 target_compile_features(axisid_ident PUBLIC cxx_std_20)
 target_link_libraries(axisid_ident
   PUBLIC axisid::axis Eigen3::Eigen
-  PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt Ceres::ceres PkgConfig::MATIO ZLIB::ZLIB
+  PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt Ceres::ceres ZLIB::ZLIB
           nlohmann_json::nlohmann_json fmt::fmt)
+# libmatio: the static archives for this project's executables (AXISID_STATIC_MATIO, see the
+# top-level CMakeLists.txt), the shared library for everything else and for the installed package
+# (TYPE is the linking target's: this is evaluated where axisid::ident is linked).
+if(AXISID_STATIC_MATIO)
+  target_link_libraries(axisid_ident PRIVATE
+    "$<BUILD_INTERFACE:$<IF:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>,axisid_matio_static,PkgConfig::MATIO>>"
+    "$<INSTALL_INTERFACE:PkgConfig::MATIO>")
+else()
+  target_link_libraries(axisid_ident PRIVATE PkgConfig::MATIO)
+endif()
 target_compile_definitions(axisid_ident PRIVATE AXISID_VERSION="${PROJECT_VERSION}")
 set_target_properties(axisid_ident PROPERTIES OUTPUT_NAME axisid-ident POSITION_INDEPENDENT_CODE ON
                       EXPORT_NAME ident)
