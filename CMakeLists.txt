@@ -28,10 +28,10 @@ find_package(Boost 1.74 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 2.1 REQUIRED)
 find_package(fmt REQUIRED)
-find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 find_package(ZLIB REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)
 # This project's programs link libmatio and libhdf5 statically (Debian ships both archives):
 # the shared libhdf5 brings libcurl and its TLS, Kerberos and LDAP chain, 30 of the 63 shared
 # libraries the program loaded, about 15 ms of every process start (docs/benchmarks.md). Shared

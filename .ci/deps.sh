@@ -6,7 +6,7 @@ packages=(
   build-essential cmake pkg-config
   libeigen3-dev libnlopt-cxx-dev libsundials-dev libboost-dev
   libgtest-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libfmt-dev
-  libmatio-dev zlib1g-dev libssl-dev gnuplot-nox
+  libmatio-dev zlib1g-dev nettle-dev gnuplot-nox
   libceres-dev python3-numpy python3-scipy
 )
 # Optional extras for the reliability checks (fuzzing with clang's libFuzzer).

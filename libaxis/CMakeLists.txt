@@ -31,7 +31,7 @@ target_compile_features(axisid_axis PUBLIC cxx_std_20)
 target_link_libraries(axisid_axis
   PUBLIC Eigen3::Eigen
   PRIVATE $<BUILD_INTERFACE:axisid_warnings> SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
-          Boost::headers nlohmann_json::nlohmann_json fmt::fmt OpenSSL::Crypto)
+          Boost::headers nlohmann_json::nlohmann_json fmt::fmt PkgConfig::NETTLE)
 target_compile_definitions(axisid_axis PRIVATE AXISID_VERSION="${PROJECT_VERSION}")
 set_target_properties(axisid_axis PROPERTIES OUTPUT_NAME axisid-axis POSITION_INDEPENDENT_CODE ON
                       EXPORT_NAME axis)
