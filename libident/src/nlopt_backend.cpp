@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <exception>
 #include <limits>
+#include <thread>
 
 namespace axisid::ident::detail {
 namespace {
@@ -99,10 +100,24 @@ MinimizeResult minimize_global(const Cost& f, const Eigen::VectorXd& x0, GlobalA
   nlopt::algorithm a = nlopt::GN_CRS2_LM;
   if (algo == GlobalAlgorithm::isres) a = nlopt::GN_ISRES;
   if (algo == GlobalAlgorithm::direct_l) a = nlopt::GN_DIRECT_L;
-  nlopt::srand(seed);
-  nlopt::opt opt(a, static_cast<unsigned>(x0.size()));
-  opt.set_maxeval(max_evaluations);
-  return run(opt, f, &visit, x0);
+  // NLopt's generator is thread-local (its Mersenne twister state is in TLS, readelf shows
+  // the .tbss of libnlopt.so.0), so the search runs on a thread of its own: seeding it leaves
+  // the generator of every thread of a host program (Python, say) as it was.
+  MinimizeResult r;
+  std::exception_ptr error;
+  std::thread worker([&] {
+    try {
+      nlopt::srand(seed);
+      nlopt::opt opt(a, static_cast<unsigned>(x0.size()));
+      opt.set_maxeval(max_evaluations);
+      r = run(opt, f, &visit, x0);
+    } catch (...) {
+      error = std::current_exception();
+    }
+  });
+  worker.join();
+  if (error) std::rethrow_exception(error);
+  return r;
 }
 
 MinimizeResult minimize_local(const Cost& f, const Eigen::VectorXd& x0, LocalAlgorithm algo,
