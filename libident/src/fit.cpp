@@ -104,6 +104,8 @@ std::string FitOptions::check() const {
   if (!(good_fit_cost > 0) || !std::isfinite(good_fit_cost)) return "good_fit_cost must be > 0";
   if (dispersion_starts < 0) return "dispersion_starts must be >= 0";
   if (!(xtol_rel > 0) || !(ftol_rel > 0)) return "xtol_rel and ftol_rel must be > 0";
+  if (!(step_tolerance_se >= 0 && step_tolerance_se <= 1))
+    return "step_tolerance_se must be in [0, 1]";
   if (!(box_factor > 1)) return "box_factor must be > 1";
   for (double w : {weight_u, weight_i, weight_w, weight_q})
     if (!(w >= 0) || !std::isfinite(w)) return "weights must be finite and >= 0";
@@ -913,7 +915,8 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
   };
   const auto res = detail::minimize_least_squares(
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
-      hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel, o.ftol_rel);
+      hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel,
+      std::max(o.ftol_rel, o.step_tolerance_se * o.step_tolerance_se / prob.residual_count()));
   if (error) std::rethrow_exception(error);
   std::string message = res.message;
   if (res.rough && !res.stalled) {

@@ -95,6 +95,12 @@ struct FitOptions {
   int dispersion_starts = 0;
   double xtol_rel = 1e-8;            ///< local stopping tolerance on the (scaled) parameters, > 0
   double ftol_rel = 1e-10;           ///< local stopping tolerance on the cost, > 0
+  /// Levenberg-Marquardt also ends when an accepted step lowers the cost by less than
+  /// step_tolerance_se^2 / N relative (N residuals). Near the optimum a displacement of a
+  /// standard errors (Mahalanobis) raises the cost by about a^2 cost / N, so the step just
+  /// taken moved the parameters by about this fraction of their standard errors: further
+  /// digits are below the data's resolution. 0 leaves only ftol_rel. In [0, 1].
+  double step_tolerance_se = 0.1;
   /// Width of the global search box around the initial guess when the template gives no bounds
   /// for a parameter: [guess / f, guess * f] for positive parameters. > 1.
   double box_factor = 3.0;
