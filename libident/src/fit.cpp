@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <mutex>
@@ -484,6 +485,8 @@ class Problem {
     stage_ = stage;
     unknowns_ = std::move(unknowns);
     residual_count_ = -1;
+    std::lock_guard lock(last_jacobian_mutex_);
+    for (auto& slot : last_jacobians_) slot.p.resize(0);
   }
   const std::vector<Unknown>& unknowns() const { return unknowns_; }
   const std::vector<Setup>& setups() const { return setups_; }
@@ -561,7 +564,44 @@ class Problem {
       difference_jacobian(p, *J);
       return r;
     }
-    return evaluate(p, blocks, J);
+    if (!J) return evaluate(p, blocks, nullptr);
+    // The last Jacobian of each thread is kept (the threads of a multi-start): a local
+    // solver's final one is at its end point, where the uncertainty needs it again (a
+    // sensitivity run saved; the copy costs a few percent of one).
+    std::vector<Residual> local;
+    std::vector<Residual>* b = blocks ? blocks : &local;
+    Eigen::VectorXd r = evaluate(p, b, J);
+    std::lock_guard lock(last_jacobian_mutex_);
+    // Each thread's slot (a multi-start's other thread must not overwrite its end), the least
+    // recently written one when a new thread comes.
+    const auto me = std::this_thread::get_id();
+    KeptJacobian* mine = nullptr;
+    for (auto& slot : last_jacobians_) mine = slot.thread == me ? &slot : mine;
+    if (!mine) {
+      mine = &last_jacobians_[0];
+      for (auto& slot : last_jacobians_) mine = slot.written < mine->written ? &slot : mine;
+      mine->thread = me;
+    }
+    auto& slot = *mine;
+    slot.written = ++last_jacobian_next_;
+    slot.p = p;
+    slot.J = *J;
+    slot.blocks = *b;
+    return r;
+  }
+  // The Jacobian and residual blocks of a kept Jacobian evaluation at exactly p.
+  bool recall_jacobian(const Eigen::VectorXd& p, detail::JacobianMap& J,
+                       std::vector<Residual>& blocks) const {
+    std::lock_guard lock(last_jacobian_mutex_);
+    for (const auto& slot : last_jacobians_) {
+      if (slot.p.size() != p.size() || slot.p != p || slot.J.rows() != J.rows() ||
+          slot.J.cols() != J.cols())
+        continue;
+      J = slot.J;
+      blocks = slot.blocks;
+      return true;
+    }
+    return false;
   }
   // The scalar cost of the derivative-free searches, on the unit box.
   double cost(const Eigen::VectorXd& unit) const {
@@ -874,6 +914,16 @@ class Problem {
   mutable std::mutex pool_mutex_;
   mutable std::vector<std::unique_ptr<Workspace>> pool_;
   mutable int residual_count_ = -1;
+  struct KeptJacobian {
+    std::thread::id thread;
+    std::size_t written = 0;
+    Eigen::VectorXd p;
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J;
+    std::vector<Residual> blocks;
+  };
+  mutable std::mutex last_jacobian_mutex_;
+  mutable std::array<KeptJacobian, 4> last_jacobians_;
+  mutable std::size_t last_jacobian_next_ = 0;
   mutable double weight_sum_ = 0;
 };
 
@@ -1119,7 +1169,7 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Jbuf(
       prob.residual_count(), np);
   detail::JacobianMap J(Jbuf.data(), Jbuf.rows(), Jbuf.cols());
-  prob.residuals(p_opt, &u.blocks, &J);
+  if (!prob.recall_jacobian(p_opt, J, u.blocks)) prob.residuals(p_opt, &u.blocks, &J);
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(np, np);
   {
     Eigen::Index at = 0;
