@@ -10,6 +10,26 @@ option(AXISID_BUILD_TESTS "Build the unit and CLI tests" ${PROJECT_IS_TOP_LEVEL}
 option(AXISID_BUILD_BENCH "Build the axisid-bench Google Benchmark program" ${PROJECT_IS_TOP_LEVEL})
 option(AXISID_INSTALL "Install the program, the libraries, the headers and the CMake package"
        ${PROJECT_IS_TOP_LEVEL})
+# The Python module (apps/python, docs/python.md): on by default when axisid is the top-level
+# project and pybind11 (Debian pybind11-dev) and a Python 3 with numpy are found.
+set(_axisid_python_default OFF)
+if(PROJECT_IS_TOP_LEVEL)
+  # Debian's interpreter (the one python3-numpy and python3-pybind11 belong to) unless told
+  # otherwise: an interpreter earlier on PATH (pyenv, conda) may lack numpy.
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python 3 of the axisid module")
+  endif()
+  find_package(Python3 3.9 QUIET COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.10 CONFIG QUIET)
+  if(Python3_FOUND AND pybind11_FOUND)
+    execute_process(COMMAND ${Python3_EXECUTABLE} -c "import numpy"
+                    RESULT_VARIABLE _axisid_numpy OUTPUT_QUIET ERROR_QUIET)
+    if(_axisid_numpy EQUAL 0)
+      set(_axisid_python_default ON)
+    endif()
+  endif()
+endif()
+option(AXISID_BUILD_PYTHON "Build the Python module axisid (pybind11, numpy)" ${_axisid_python_default})
 option(AXISID_BUILD_FUZZ "Build libFuzzer harnesses (needs clang)" OFF)
 option(AXISID_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 set(AXISID_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
@@ -30,6 +50,10 @@ find_package(CLI11 2.1 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(PkgConfig REQUIRED)
+if(AXISID_BUILD_PYTHON)
+  find_package(Python3 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.10 CONFIG REQUIRED)
+endif()
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)
 # This project's programs link libmatio and libhdf5 statically (Debian ships both archives):

@@ -21,3 +21,7 @@ if(AXISID_BUILD_BENCH)
                              AXISID_SHARED_DIR="${AXISID_SHARED_DIR}")
   set_target_properties(axisid-bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endif()
+
+if(AXISID_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()

@@ -138,16 +138,11 @@ int run_wrist_ik(const IkOptions& o) {
   const wrist::IkResult r = wrist::inverse_kinematics(g, axis, theta4);
   nlohmann::json sols = nlohmann::json::array();
   nlohmann::json outside = nlohmann::json::array();
-  std::optional<wrist::Joints> chosen;
   for (int k = 0; k < r.count; ++k) {
     const auto& s = r.solutions[k];
     (s.within_limits ? sols : outside).push_back(joints_deg_json(s.joints));
-    if (s.within_limits &&
-        (!chosen || wrist::joint_distance2(s.joints, current) <
-                        wrist::joint_distance2(*chosen, current))) {
-      chosen = s.joints;
-    }
   }
+  const std::optional<wrist::Joints> chosen = wrist::nearest_within_limits(r, current);
   if (status.empty()) {
     status = r.count == 0 ? "unreachable" : !chosen ? "outside_limits" : status_name(r.status);
   }

@@ -320,6 +320,43 @@ std::string format_log_csv(const Experiment& e) {
   return out;
 }
 
+Experiment make_log(const std::vector<LogColumn>& columns, const std::string& source,
+                    std::optional<double> sample_time,
+                    const std::vector<std::pair<std::string, std::string>>& metadata,
+                    const LogReadOptions& options) {
+  detail::check_options(options);
+  if (sample_time && !(*sample_time > 0.0 && std::isfinite(*sample_time))) {
+    throw InputError(source, "key 'sample_time'", "sample time must be a positive finite number");
+  }
+  detail::RawLog raw;
+  raw.source = source;
+  raw.name = options.experiment_name.empty() ? source : options.experiment_name;
+  raw.sample_time = sample_time;
+  raw.metadata = metadata;
+  raw.header_location = "";
+  raw.column_where = [](const std::string& c) { return "column '" + c + "'"; };
+  raw.locate = [](std::size_t row, const std::string& c) {
+    return "column '" + c + "', index " + std::to_string(row);
+  };
+  for (const auto& c : columns) {
+    for (const auto& other : raw.columns) {
+      if (other.file_name == c.name) {
+        throw InputError(source, "column '" + c.name + "'", "duplicate column '" + c.name + "'");
+      }
+    }
+    raw.columns.push_back(
+        {c.name, c.unit, std::vector<double>(c.values.data(), c.values.data() + c.values.size())});
+  }
+  for (const auto& [k, v] : metadata) {
+    if (k == "units" || k == "sample_time") {
+      throw InputError(source, "key '" + k + "'",
+                       "reserved metadata key (give units with the columns and the sample time "
+                       "on its own)");
+    }
+  }
+  return detail::finish_log(std::move(raw), options);
+}
+
 void write_log_csv(const std::filesystem::path& path, const Experiment& e, bool overwrite) {
   axisid::write_file_atomic(path, format_log_csv(e), overwrite);
 }

@@ -128,6 +128,19 @@ double joint_distance2(const Joints& a, const Joints& b, const JointWeights& w) 
   return w.theta4 * d4 * d4 + w.theta5 * d5 * d5 + w.theta6 * d6 * d6;
 }
 
+std::optional<Joints> nearest_within_limits(const IkResult& result, const Joints& current,
+                                            const JointWeights& w) {
+  std::optional<Joints> chosen;
+  for (int k = 0; k < result.count; ++k) {
+    const IkSolution& s = result.solutions[k];
+    if (s.within_limits &&
+        (!chosen || joint_distance2(s.joints, current, w) < joint_distance2(*chosen, current, w))) {
+      chosen = s.joints;
+    }
+  }
+  return chosen;
+}
+
 IkResult inverse_kinematics(const WristGeometry& g, const Eigen::Vector3d& axis, double theta4) {
   check_axis(axis);
   IkResult res;

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <optional>
 
 #include "axisid/wrist/geometry.hpp"
 
@@ -96,5 +97,11 @@ Theta4Choice choose_theta4(const WristGeometry& geometry, const Eigen::Vector3d&
 
 /// Weighted squared joint distance with angle differences wrapped into (-pi, pi].
 double joint_distance2(const Joints& a, const Joints& b, const JointWeights& w = {}) noexcept;
+
+/// The solution of `result` within the joint limits nearest to `current` (least
+/// joint_distance2 with weights `w`; the first on a tie), or std::nullopt when none is.
+std::optional<Joints> nearest_within_limits(const IkResult& result, const Joints& current,
+                                            const JointWeights& w = {});
+
 
 }  // namespace axisid::wrist

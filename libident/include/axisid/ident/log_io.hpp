@@ -6,6 +6,7 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -64,6 +65,27 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
 /// metadata, a char variable `units` is read like the CSV units line, a scalar `sample_time` sets
 /// Ts. Same checks as the CSV reader; locations are "variable 'x', element k" (1-based).
 Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions& options = {});
+
+/// One column of a log held in memory (make_log()): its name as a file would have it, its unit
+/// (may be empty) and its values.
+struct LogColumn {
+  std::string name;
+  std::string unit;
+  Eigen::VectorXd values;
+};
+
+/// Builds a log from columns held in memory (arrays from Python, another program's buffers) with
+/// exactly the checks of the file readers: the column map, a time column `t` (unit empty or "s"),
+/// equal lengths, finite and not absurd values, strictly increasing time, regular sampling
+/// within `options.max_relative_jitter` of `sample_time` (when given, > 0) or of
+/// (t(N-1)-t(0))/(N-1), valid names and metadata. `source` names the log in error messages, whose
+/// locations are "column 'w', index k" (0-based) or "column 'w'". The experiment is named
+/// `options.experiment_name`, else `source`.
+/// @throws axisid::InputError on bad content, std::invalid_argument on invalid options.
+Experiment make_log(const std::vector<LogColumn>& columns, const std::string& source,
+                    std::optional<double> sample_time = std::nullopt,
+                    const std::vector<std::pair<std::string, std::string>>& metadata = {},
+                    const LogReadOptions& options = {});
 
 /// Formats an experiment as a CSV log that read_log() reads back to the same values, bit for bit:
 /// `# units:`, `# sample_time:` and metadata comment lines, header `t,<channels>`, values as
