@@ -24,3 +24,17 @@ endfunction()
 foreach(area axis wrist ident apps)
   axisid_test_area(${area})
 endforeach()
+
+# Python tests (pytest, tests/python): one ctest test per file, on the importable tree
+# build/python, with the axisid binary to compare against.
+if(AXISID_BUILD_PYTHON)
+  file(GLOB py_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
+  foreach(f ${py_tests})
+    get_filename_component(name ${f} NAME_WE)
+    add_test(NAME python.${name}
+             COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${f}
+             WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/python)
+    set_tests_properties(python.${name} PROPERTIES TIMEOUT 900 ENVIRONMENT
+      "PYTHONPATH=${AXISID_PYTHON_DIR};PYTHONDONTWRITEBYTECODE=1;MPLBACKEND=Agg;AXISID_BINARY=$<TARGET_FILE:axisid>;AXISID_SOURCE_DIR=${PROJECT_SOURCE_DIR};AXISID_SHARED_DIR=${AXISID_SHARED_DIR};AXISID_BUILD_DIR=${PROJECT_BINARY_DIR};AXISID_CMAKE=${CMAKE_COMMAND}")
+  endforeach()
+endif()

@@ -448,7 +448,7 @@ azimuth_count, reachable_fraction (area-weighted).)doc");
   m.def(
       "calibrate",
       [](py::handle joints, py::handle tip, py::handle axis, double noise_mm, double noise_rad,
-         double rank_tolerance, int max_iterations, const GeomArg& geometry) {
+         double rank_tolerance, int max_iterations, bool normalize, const GeomArg& geometry) {
         const auto q = to_rows3(joints, "joints");
         const auto p = to_rows3(tip, "tip");
         const auto a = to_rows3(axis, "axis");
@@ -463,7 +463,7 @@ azimuth_count, reachable_fraction (area-weighted).)doc");
           if (std::abs(v.norm() - 1.0) > 1e-3) {
             throw InputError("axis", "row " + std::to_string(k), "axis is not a unit vector");
           }
-          v.normalize();
+          if (normalize) v.normalize();
           ms[k].axis = v;
         }
         wrist::CalibrationOptions o;
@@ -498,11 +498,12 @@ azimuth_count, reachable_fraction (area-weighted).)doc");
       py::arg("joints"), py::arg("tip"), py::arg("axis"), py::kw_only(),
       py::arg("noise_tip_mm") = 0.1, py::arg("noise_axis_rad") = 0.05 * kDeg,
       py::arg("rank_tolerance") = 1e-6, py::arg("max_iterations") = 20,
-      py::arg("geometry") = py::none(),
+      py::arg("normalize") = true, py::arg("geometry") = py::none(),
       R"doc(Calibrates the 15 geometric errors from measured poses, as `axisid wrist calibrate`.
 
-joints (N, 3) [rad], tip (N, 3) [mm], axis (N, 3) unit vectors (normalised when within 1e-3),
-N >= 3. noise_tip_mm [mm], noise_axis_rad [rad]: measurement noise, the weights.
+joints (N, 3) [rad], tip (N, 3) [mm], axis (N, 3) unit vectors (within 1e-3 of unit length;
+normalised, as the CLI does with a measurement file, unless normalize=False, e.g. for the exact
+unit vectors of simulate_measurements), N >= 3. noise_tip_mm [mm], noise_axis_rad [rad]: measurement noise, the weights.
 Returns a dict: estimate and standard_error ((15,), error_names() order, mm and rad; 0 where
 not identified), identified and not_identifiable (names), rank, iterations, converged,
 rms_tip_mm, rms_axis_rad, pivots.)doc");
