@@ -90,7 +90,9 @@ void init_fit(py::module_& m) {
       .def("full_report", &FitSummary::full_report, "The report `axisid fit` prints");
 
   using ident::FitResult;
-  py::class_<FitResult>(m, "FitResult", "What fit() returns")
+  py::class_<FitResult>(m, "FitResult",
+                        "What fit() returns: the fitted model, the estimates with standard "
+                        "errors and 95 % intervals, their correlations, the summary")
       .def_property_readonly(
           "model", [](const FitResult& r) { return PyModel{r.model, "<fit>"}; },
           "The template with the estimated values, std and ci95 (a new Model)")
@@ -234,7 +236,9 @@ global_max_evaluations, max_iterations (Levenberg-Marquardt, per start),
 local_max_evaluations (NLopt), multistart, threads, good_fit_cost, dispersion_starts,
 xtol_rel, ftol_rel, box_factor, staged, initial_state 'model' | 'zero' | 'log' | 'estimate',
 weight_u/i/w/q, seed, integrator 'exact' | 'cvode' | 'odeint'.
-Runs without the GIL. Returns a FitResult; raises InputError (a log lacks a channel its kind
+The estimates are in the log's units (ParameterEstimate.unit: T [s], w0 [rad/s], k
+[(rad/s)/mA] for the paper's axis); costs are dimensionless. Runs without the GIL. Returns a
+FitResult; raises InputError (a log lacks a channel its kind
 needs, bad template values) or ValueError (bad options).)doc");
 }
 
