@@ -23,6 +23,12 @@ bench: build
 bench-fit: build
 	/usr/bin/python3 apps/bench/fit_vs_scipy.py $(ARGS)
 
+# A Python call of simulate on the EMPS log against the C++ call, in one run (issue 12; needs
+# ../shared/datasets/emps). Options: make bench-python ARGS="--repetitions 25"
+.PHONY: bench-python
+bench-python: build
+	/usr/bin/python3 apps/bench/python_vs_cpp.py $(ARGS)
+
 sanitize: deps
 	cmake --preset sanitize
 	cmake --build --preset sanitize

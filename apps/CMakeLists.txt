@@ -13,8 +13,8 @@ endif()
 
 if(AXISID_BUILD_BENCH)
   find_package(benchmark REQUIRED)
-  add_executable(axisid-bench bench/closed_loop_bench.cpp bench/fit_bench.cpp
-                 bench/simulate_bench.cpp bench/wrist_bench.cpp)
+  add_executable(axisid-bench bench/closed_loop_bench.cpp bench/emps_simulate_bench.cpp
+                 bench/fit_bench.cpp bench/simulate_bench.cpp bench/wrist_bench.cpp)
   target_link_libraries(axisid-bench PRIVATE axisid::ident axisid::axis axisid_warnings
                         benchmark::benchmark benchmark::benchmark_main)
   target_compile_definitions(axisid-bench PRIVATE AXISID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
