@@ -565,4 +565,50 @@ TEST(ReadLogCsv, OddCaseUnitsAreKept) {
   EXPECT_EQ(*crlf.find_metadata("operator"), "jd");
 }
 
+TEST(MakeLog, BuildsWhatTheCsvReaderReadsFromTheSameColumns) {
+  const std::string csv = "# units: t s, u mA, w rad/s\n# sample_time: 0.01\nt,u,w\n"
+                          "0,1,0.5\n0.01,2,0.25\n0.02,3,0\n";
+  const Experiment file = parse_log_csv(csv, "f.csv");
+  Eigen::VectorXd t(3), u(3), w(3);
+  t << 0, 0.01, 0.02;
+  u << 1, 2, 3;
+  w << 0.5, 0.25, 0;
+  const Experiment mem =
+      make_log({{"t", "s", t}, {"vir", "mA", u}, {"w", "rad/s", w}}, "arrays", 0.01,
+               {{"operator", "jd"}}, [] {
+                 LogReadOptions o;
+                 o.column_map = {{"u", "vir"}};
+                 return o;
+               }());
+  EXPECT_EQ(mem.channel_names(), file.channel_names());
+  EXPECT_EQ(mem.channel("u"), file.channel("u"));
+  EXPECT_EQ(mem.t(), file.t());
+  EXPECT_EQ(mem.Ts(), file.Ts());
+  EXPECT_EQ(mem.unit("w"), "rad/s");
+  EXPECT_EQ(mem.name(), "arrays");
+  EXPECT_EQ(*mem.find_metadata("operator"), "jd");
+}
+
+TEST(MakeLog, RefusesBadColumnsNamingColumnAndIndex) {
+  Eigen::VectorXd t(4), u(4);
+  t << 0, 1, 2, 3;
+  u << 0, 1, NAN, 3;
+  EXPECT_EQ(input_error_of([&] { make_log({{"t", "", t}, {"u", "", u}}, "mem"); }),
+            "mem: column 'u', index 2: value is NaN or infinite");
+  u(2) = 2;
+  Eigen::VectorXd back = t;
+  back(3) = 1.5;
+  try {
+    make_log({{"t", "", back}, {"u", "", u}}, "mem");
+    ADD_FAILURE() << "decreasing time accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.location(), "column 't', index 3");
+  }
+  EXPECT_THROW(make_log({{"u", "", u}}, "mem"), InputError);                      // no t
+  EXPECT_THROW(make_log({{"t", "", t}, {"u", "", u}, {"u", "", u}}, "mem"), InputError);
+  EXPECT_THROW(make_log({{"t", "", t}}, "mem", -1.0), InputError);                 // bad Ts
+  EXPECT_THROW(make_log({{"t", "", t}}, "mem", {}, {{"units", "x"}}), InputError);  // reserved
+  EXPECT_THROW(make_log({{"t", "ms", t}}, "mem"), InputError);                     // time unit
+}
+
 }  // namespace

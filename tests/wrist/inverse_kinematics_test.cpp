@@ -203,5 +203,24 @@ TEST(WristIK, InvalidChoiceOptionsAreRefused) {
   EXPECT_THROW(choose_theta4(g, Vector3d::UnitZ(), {}, o), std::invalid_argument);
 }
 
+TEST(WristIK, NearestWithinLimitsPicksTheClosestSolutionInsideTheLimits) {
+  const WristGeometry g;
+  const Vector3d v = drill_axis(g, {0.3, -0.4, 0.7});
+  const IkResult r = inverse_kinematics(g, v, 0.3);
+  ASSERT_EQ(r.count, 2);
+  ASSERT_TRUE(r.solutions[0].within_limits && r.solutions[1].within_limits);
+  const auto near0 = nearest_within_limits(r, {0.3, -0.4, 0.6});
+  ASSERT_TRUE(near0);
+  EXPECT_NEAR(near0->theta6, 0.7, 1e-12);
+  const auto near1 = nearest_within_limits(r, {0.3, 0.0, kPi - 0.6});
+  ASSERT_TRUE(near1);
+  EXPECT_NEAR(near1->theta6, kPi - 0.7, 1e-12);
+  IkResult outside = r;
+  outside.solutions[0].within_limits = false;
+  EXPECT_NEAR(nearest_within_limits(outside, {0.3, -0.4, 0.7})->theta6, kPi - 0.7, 1e-12);
+  outside.solutions[1].within_limits = false;
+  EXPECT_FALSE(nearest_within_limits(outside, {}));
+}
+
 }  // namespace
 }  // namespace axisid::wrist
