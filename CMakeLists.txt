@@ -11,9 +11,10 @@ option(AXISID_BUILD_BENCH "Build the axisid-bench Google Benchmark program" ${PR
 option(AXISID_INSTALL "Install the program, the libraries, the headers and the CMake package"
        ${PROJECT_IS_TOP_LEVEL})
 # The Python module (apps/python, docs/python.md): on by default when axisid is the top-level
-# project and pybind11 (Debian pybind11-dev) and a Python 3 with numpy are found.
+# project and pybind11 (Debian pybind11-dev) and a Python 3 with numpy are found; off by default
+# in a sanitizer build (an ASan-instrumented module does not load into Debian's interpreter).
 set(_axisid_python_default OFF)
-if(PROJECT_IS_TOP_LEVEL)
+if(PROJECT_IS_TOP_LEVEL AND NOT AXISID_SANITIZE)
   # Debian's interpreter (the one python3-numpy and python3-pybind11 belong to) unless told
   # otherwise: an interpreter earlier on PATH (pyenv, conda) may lack numpy.
   if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
