@@ -90,3 +90,7 @@ def test_simulate_errors():
         axisid.simulate(m, no_u)
     with pytest.raises(ValueError, match="needs a log, or the arrays t and u"):
         axisid.simulate(m)
+    with pytest.raises(ValueError, match="reference applies to closed loop"):
+        axisid.simulate(m, t=log.t, u=log["u"], reference=log["w_ref"])
+    with pytest.raises(ValueError, match="give a log or arrays"):
+        axisid.simulate(m, log, u=log["u"])

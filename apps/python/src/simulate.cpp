@@ -122,7 +122,10 @@ position, velocity estimate). The arrays are read-only float64 views of the resu
           t = &t_own;
           in = &in_own;
         }
-        if (!closed_loop && !u_arg.is_none() && log) throw py::value_error("u given with a log");
+        if (closed_loop ? !u_arg.is_none() : !ref_arg.is_none()) {
+          throw py::value_error(closed_loop ? "u applies to open loop (closed_loop=False)"
+                                            : "reference applies to closed loop (closed_loop=True)");
+        }
         if (closed_loop) {
           if (!model.file.controller || model.file.controller->type == axis::ControllerType::none) {
             throw InputError(model.source, "key 'controller'",
