@@ -29,7 +29,19 @@ def run_outside(python, tmp_path, env=None):
     return p.stdout.split()
 
 
-def test_pip_install_into_a_fresh_venv(tmp_path):
+@pytest.fixture
+def clean_source_tree():
+    """pip builds in the source folder (apps/python/build, axisid.egg-info): removed afterwards
+    when this test made them."""
+    made = [SOURCE / "apps/python/build", SOURCE / "apps/python/axisid.egg-info"]
+    existed = [p.exists() for p in made]
+    yield
+    for p, was in zip(made, existed):
+        if not was:
+            shutil.rmtree(p, ignore_errors=True)
+
+
+def test_pip_install_into_a_fresh_venv(tmp_path, clean_source_tree):
     python = fresh_venv(tmp_path / "venv")
     env = {**os.environ, "AXISID_CMAKE_BUILD_DIR": str(BUILD), "PYTHONPATH": ""}
     p = subprocess.run([str(python), "-m", "pip", "install", "--no-build-isolation", "--no-index",
