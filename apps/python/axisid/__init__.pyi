@@ -203,7 +203,8 @@ def fit(template: ModelArg, logs: Union[LogArg, Iterable[LogArg]], *, map: Colum
         global_algorithm: str = "crs2", local: str = "lm", global_max_evaluations: int = 400,
         max_iterations: int = 200, local_max_evaluations: int = 1500, multistart: int = 4,
         threads: int = 2, good_fit_cost: float = 0.01, dispersion_starts: int = 0,
-        xtol_rel: float = 1e-8, ftol_rel: float = 1e-10, box_factor: float = 3.0,
+        xtol_rel: float = 1e-8, ftol_rel: float = 1e-10, step_tolerance_se: float = 0.1,
+        box_factor: float = 3.0,
         staged: bool = True, initial_state: str = "model", weight_u: float = 1.0,
         weight_i: float = 1.0, weight_w: float = 1.0, weight_q: float = 0.2, seed: int = 42,
         integrator: str = "exact") -> FitResult: ...

@@ -136,7 +136,8 @@ void init_fit(py::module_& m) {
          py::object progress, const std::string& global_search, const std::string& global,
          const std::string& local, int global_max_evaluations, int max_iterations,
          int local_max_evaluations, int multistart, int threads, double good_fit_cost,
-         int dispersion_starts, double xtol_rel, double ftol_rel, double box_factor, bool staged,
+         int dispersion_starts, double xtol_rel, double ftol_rel, double step_tolerance_se,
+         double box_factor, bool staged,
          const std::string& initial_state, double weight_u, double weight_i, double weight_w,
          double weight_q, std::uint64_t seed, const std::string& integrator) {
         ident::FitOptions o;
@@ -154,6 +155,7 @@ void init_fit(py::module_& m) {
         o.dispersion_starts = dispersion_starts;
         o.xtol_rel = xtol_rel;
         o.ftol_rel = ftol_rel;
+        o.step_tolerance_se = step_tolerance_se;
         o.box_factor = box_factor;
         o.staged = staged;
         o.weight_u = weight_u;
@@ -221,7 +223,8 @@ void init_fit(py::module_& m) {
       py::arg("max_iterations") = 200, py::arg("local_max_evaluations") = 1500,
       py::arg("multistart") = 4, py::arg("threads") = 2, py::arg("good_fit_cost") = 0.01,
       py::arg("dispersion_starts") = 0, py::arg("xtol_rel") = 1e-8, py::arg("ftol_rel") = 1e-10,
-      py::arg("box_factor") = 3.0, py::arg("staged") = true, py::arg("initial_state") = "model",
+      py::arg("step_tolerance_se") = 0.1, py::arg("box_factor") = 3.0, py::arg("staged") = true,
+      py::arg("initial_state") = "model",
       py::arg("weight_u") = 1.0, py::arg("weight_i") = 1.0, py::arg("weight_w") = 1.0,
       py::arg("weight_q") = 0.2, py::arg("seed") = 42, py::arg("integrator") = "exact",
       R"doc(Fits a template's free parameters to one or more logs, as `axisid fit`.
@@ -234,7 +237,8 @@ an exception it raises is re-raised when the fit returns). The options are those
 'isres' | 'direct_l' | 'none'; local 'lm' | 'bobyqa' | 'sbplx' | 'neldermead';
 global_max_evaluations, max_iterations (Levenberg-Marquardt, per start),
 local_max_evaluations (NLopt), multistart, threads, good_fit_cost, dispersion_starts,
-xtol_rel, ftol_rel, box_factor, staged, initial_state 'model' | 'zero' | 'log' | 'estimate',
+xtol_rel, ftol_rel, step_tolerance_se (Levenberg-Marquardt ends when a step moved the
+parameters by about this fraction of their standard errors; 0: only ftol_rel), box_factor, staged, initial_state 'model' | 'zero' | 'log' | 'estimate',
 weight_u/i/w/q, seed, integrator 'exact' | 'cvode' | 'odeint'.
 The estimates are in the log's units (ParameterEstimate.unit: T [s], w0 [rad/s], k
 [(rad/s)/mA] for the paper's axis); costs are dimensionless. Runs without the GIL. Returns a
