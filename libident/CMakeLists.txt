@@ -1,5 +1,6 @@
 # axisid::ident: data sets and log I/O, estimation, metrics, validation, reports.
 add_library(axisid_ident
+  src/compare.cpp
   src/dataset.cpp
   src/filtering.cpp
   src/fit.cpp

@@ -3,7 +3,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
+#include <map>
+#include <algorithm>
 
 #include <fmt/format.h>
 
@@ -47,6 +50,13 @@ void print_json(const nlohmann::json& j, JsonLayout layout) {
   std::cout << (layout == JsonLayout::compact ? j.dump() : j.dump(2)) << std::endl;
 }
 
+double tidy(double v) {
+  if (!std::isfinite(v) || v == 0.0) return v;
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.12g", v);
+  return std::strtod(buf, nullptr);
+}
+
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -68,6 +78,90 @@ FigureTarget parse_figure_option(const std::string& path, bool force, const std:
   t.stem = p;
   t.stem.replace_extension();
   return t;
+}
+
+namespace {
+
+std::vector<const CLI::App*> named_subcommands(const CLI::App& app) {
+  return app.get_subcommands([](const CLI::App* a) { return !a->get_name().empty(); });
+}
+
+std::string command_path(const CLI::App* app) {
+  std::string path;
+  for (const CLI::App* a = app; a != nullptr && a->get_parent() != nullptr; a = a->get_parent()) {
+    path = a->get_name() + (path.empty() ? "" : " " + path);
+  }
+  return path;
+}
+
+}  // namespace
+
+void check_command_line(const CLI::App& app, int argc, const char* const* argv) {
+  const CLI::App* cur = &app;
+  std::map<std::string, int> seen;
+  bool after_values = false;  // past a "--": everything is a value
+  for (int k = 1; k < argc; ++k) {
+    const std::string tok = argv[k];
+    if (tok == "--") after_values = true;
+    if (after_values) continue;
+    if (tok == "--help" || tok == "-h" || tok == "--version") return;  // CLI11 answers these
+    const auto subs = named_subcommands(*cur);
+    if (!subs.empty()) {
+      if (tok.rfind("-", 0) == 0) continue;  // an option of the program or a command group
+      const auto it = std::find_if(subs.begin(), subs.end(),
+                                   [&](const CLI::App* a) { return a->check_name(tok); });
+      if (it == subs.end()) {
+        std::string valid;
+        for (const auto* a : subs) valid += (valid.empty() ? "" : ", ") + a->get_name();
+        const std::string where = command_path(cur);
+        throw UsageError(fmt::format("unknown {}subcommand '{}' (valid: {})",
+                                     where.empty() ? "" : where + " ", tok, valid));
+      }
+      cur = *it;
+      continue;
+    }
+    if (tok.rfind("--", 0) != 0 || tok.size() == 2) continue;  // a value, or "-x"
+    const std::string name = tok.substr(0, tok.find('='));
+    const CLI::Option* opt = cur->get_option_no_throw(name);
+    if (opt == nullptr) {
+      throw UsageError(fmt::format("{}: unknown option '{}'", command_path(cur), name));
+    }
+    if (opt->get_items_expected_max() == 1 && ++seen[opt->get_name()] == 2) {
+      throw UsageError(fmt::format("{}: {} is given twice; it takes one value{}", command_path(cur),
+                                   name,
+                                   command_path(cur) == "validate" && name == "--model"
+                                       ? " (axisid compare --model A --model B compares several)"
+                                       : ""));
+    }
+  }
+}
+
+void check_output_file(const std::string& path, bool force) {
+  const std::filesystem::path p(path);
+  std::error_code ec;
+  if (!force && std::filesystem::exists(p, ec)) {
+    throw InputError(path, "", "output exists; pass --force to overwrite it");
+  }
+  const std::filesystem::path folder = p.parent_path().empty() ? "." : p.parent_path();
+  if (!std::filesystem::is_directory(folder, ec)) {
+    throw InputError(path, "",
+                     fmt::format("the output folder '{}' does not exist", folder.string()));
+  }
+}
+
+void check_outputs(const std::vector<std::string>& outs, std::size_t logs,
+                   const std::string& report, bool force) {
+  if (!outs.empty() && outs.size() != logs) {
+    throw UsageError(fmt::format("--out: one per-sample file per --log is needed ({} --out for {} "
+                                 "--log)",
+                                 outs.size(), logs));
+  }
+  for (const auto& p : outs) check_output_file(p, force);
+  if (!report.empty() && !force &&
+      std::filesystem::exists(std::filesystem::path(report) / "index.html")) {
+    throw InputError((std::filesystem::path(report) / "index.html").string(), "",
+                     "output exists; pass --force to overwrite it");
+  }
 }
 
 }  // namespace axisid::app

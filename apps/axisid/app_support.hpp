@@ -29,6 +29,11 @@ enum class JsonLayout {
 /// Prints one JSON object on stdout, followed by a line break (the --json contract).
 void print_json(const nlohmann::json& j, JsonLayout layout = JsonLayout::indented);
 
+/// `v` rounded to 12 significant digits, so that printed values carry no float noise
+/// (-120.00000000000001 deg from a radian round trip prints as -120): far below the precision of
+/// any input, far above the printed digits. Non-finite values are returned unchanged.
+double tidy(double v);
+
 /// Elapsed wall time in seconds since `start` (steady clock).
 double seconds_since(std::chrono::steady_clock::time_point start);
 
@@ -42,5 +47,22 @@ struct FigureTarget {
 /// or .svg, axisid::InputError when the file exists and !force.
 FigureTarget parse_figure_option(const std::string& path, bool force,
                                  const std::string& option = "--figure");
+
+/// Names what CLI11 would misreport before it parses (its requirement checks run before its
+/// check for unexpected arguments): an unknown subcommand (`axisid fitt`: "unknown subcommand
+/// 'fitt' (valid: ...)"), an unknown option of the chosen subcommand (`fit --bogus`: "fit: unknown
+/// option '--bogus'"), and a single-valued option given twice (`validate --model A --model B`).
+/// @throws UsageError (exit 2).
+void check_command_line(const CLI::App& app, int argc, const char* const* argv);
+
+/// Checks an output file before any work is done: @throws axisid::InputError (exit 1) when it
+/// exists and !force, or when its folder does not exist or is not a folder.
+void check_output_file(const std::string& path, bool force);
+
+/// The output checks of validate and compare: `outs` (per-sample CSV files) must be one per log
+/// (UsageError otherwise) and pass check_output_file(); `report`'s index.html must not exist
+/// unless force.
+void check_outputs(const std::vector<std::string>& outs, std::size_t logs,
+                   const std::string& report, bool force);
 
 }  // namespace axisid::app

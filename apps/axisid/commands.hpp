@@ -21,6 +21,7 @@ void add_simulate(CLI::App& app);
 void add_generate(CLI::App& app);
 void add_fit(CLI::App& app);
 void add_validate(CLI::App& app);
+void add_compare(CLI::App& app);
 void add_wrist(CLI::App& app);
 
 }  // namespace axisid::app

@@ -47,9 +47,7 @@ int run_fit(FitCmd& o) {
   }
   o.fit.staged = !o.no_stages;
   if (auto msg = o.fit.check(); !msg.empty()) throw UsageError(msg);
-  if (!o.force && std::filesystem::exists(o.out)) {
-    throw InputError(o.out, "", "output exists; pass --force to overwrite it");
-  }
+  check_output_file(o.out, o.force);  // before the fit, which can take minutes
   // Refused before the fit, which can take minutes (write_fit_report checks again at the end).
   if (!o.report.empty() && !o.force &&
       std::filesystem::exists(std::filesystem::path(o.report) / "index.html")) {
@@ -175,11 +173,9 @@ void add_fit(CLI::App& app) {
   c->add_option("--template", o->tmpl,
                 "Model file whose parameters may be partial (starting values), with optional "
                 "\"fixed\" and \"bounds\"")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several experiments")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   c->add_option("--map", o->map, "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg)");
   c->add_option("--fix", o->fix, "Fix a parameter: name=value (repeatable)");
   c->add_option("--out", o->out, "Output model file (JSON)")->required();

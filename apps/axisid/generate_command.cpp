@@ -27,6 +27,7 @@ int run_generate(GenerateCmd& o) {
     throw UsageError(e.what());
   }
   if (auto msg = o.gen.check(); !msg.empty()) throw UsageError(msg);
+  check_output_file(o.out, o.force);
   const auto mf = axis::load_model_file(o.model);
   ident::Experiment e = ident::generate_log(mf, o.gen);
   e.set_metadata("model", o.model);
@@ -55,8 +56,7 @@ void add_generate(CLI::App& app) {
   auto o = std::make_shared<GenerateCmd>();
   auto* c = app.add_subcommand("generate", "Generate a synthetic identification log from a model");
   c->add_option("--model", o->model, "Model file (JSON); closed-loop kinds use its controller")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   c->add_option("--out", o->out, "Output CSV log")->required();
   c->add_option("--kind", o->kind,
                 "current_steps (open loop, 10 kHz) | velocity_steps | prbs | chirp");

@@ -10,6 +10,7 @@
 #include <exception>
 
 #include "axisid/axis/errors.hpp"
+#include "app_support.hpp"
 #include "commands.hpp"
 
 int main(int argc, char** argv) {
@@ -24,12 +25,16 @@ int main(int argc, char** argv) {
                "dental-implant robot"};
   app.set_version_flag("--version", std::string("axisid ") + AXISID_VERSION);
   app.require_subcommand(1);
+  // --help shows every option's default (the value of its field before parsing).
+  app.option_defaults()->always_capture_default();
   axisid::app::add_simulate(app);
   axisid::app::add_generate(app);
   axisid::app::add_fit(app);
   axisid::app::add_validate(app);
+  axisid::app::add_compare(app);
   axisid::app::add_wrist(app);
   try {
+    axisid::app::check_command_line(app, argc, argv);
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     // --help and --version are ParseErrors with the success code: CLI11 prints them.

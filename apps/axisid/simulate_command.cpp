@@ -38,6 +38,7 @@ int run_simulate(const SimulateOptions& o) {
   if (o.initial != "model" && o.initial != "log" && o.initial != "zero") {
     throw UsageError("--initial-state must be model, log or zero");
   }
+  check_output_file(o.out, o.force);
   const ModelFile mf = load_model_file(o.model);
   ident::LogReadOptions ro;
   try {
@@ -105,10 +106,9 @@ void add_simulate(CLI::App& app) {
   auto* c = app.add_subcommand("simulate",
                                "Simulate a model on a log's command (open loop) or reference "
                                "(--closed-loop); writes t,u,i,w,q,q_m,w_m");
-  c->add_option("--model", o->model, "Model file (JSON)")->required()->check(CLI::ExistingFile);
+  c->add_option("--model", o->model, "Model file (JSON)")->required();
   c->add_option("--input", o->input, "Log with u (open loop) or w_ref/q_ref [and d]")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   c->add_option("--out", o->out, "Output CSV log")->required();
   c->add_flag("--closed-loop", o->closed_loop,
               "Run the model's controller on the logged reference (w_ref for velocity_pi, else "

@@ -12,6 +12,7 @@
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/model_file.hpp"
 #include "axisid/axis/simulator.hpp"
+#include "axisid/ident/compare.hpp"
 #include "axisid/ident/log_io.hpp"
 #include "axisid/ident/validation.hpp"
 
@@ -20,7 +21,7 @@ namespace {
 
 struct ValidateOptions {
   std::string model, integrator = "exact", initial = "model", outputs = "sensor", derived = "state", report;
-  std::vector<std::string> logs, map;
+  std::vector<std::string> logs, map, out;
   bool closed_loop = false, force = false, json = false, no_derived_velocity = false;
   long skip = 0;
   int max_lag = 25;
@@ -136,9 +137,7 @@ int run_validate(const ValidateOptions& o) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(fmt::format("--map: {}", e.what()));
   }
-  if (!o.report.empty() && !o.force && std::filesystem::exists(o.report + "/index.html")) {
-    throw InputError(o.report + "/index.html", "", "output exists; pass --force to overwrite it");
-  }
+  check_outputs(o.out, o.logs.size(), o.report, o.force);
 
   const ModelFile mf = load_model_file(o.model);
   if (o.closed_loop && (!mf.controller || mf.controller->type == ControllerType::none)) {
@@ -146,9 +145,11 @@ int run_validate(const ValidateOptions& o) {
                      "--closed-loop needs a controller in the model file");
   }
   std::vector<ident::ValidationResult> results;
+  std::vector<ident::Experiment> per_sample;  // with --out: model, measured, residual columns
   for (const auto& path : o.logs) {
     const ident::Experiment log = ident::read_log(path, ro);
     results.push_back(ident::validate_model(mf, log, vo));
+    if (!o.out.empty()) per_sample.push_back(ident::per_sample_log(log, {results.back()}, {o.model}));
   }
   std::string index;
   if (!o.report.empty()) {
@@ -156,6 +157,9 @@ int run_validate(const ValidateOptions& o) {
     rep.model_label = o.model;
     rep.overwrite = o.force;
     index = ident::write_validation_report(o.report, results, rep).string();
+  }
+  for (std::size_t k = 0; k < per_sample.size(); ++k) {
+    ident::write_log_csv(o.out[k], per_sample[k], o.force);
   }
   const double secs = seconds_since(t_start);
   if (o.json) {
@@ -168,10 +172,12 @@ int run_validate(const ValidateOptions& o) {
     j["integrator"] = std::string(to_string(vo.simulation.integrator));
     j["seconds"] = secs;
     if (!index.empty()) j["report"] = index;
+    if (!o.out.empty()) j["out"] = o.out;
     print_json(j);
   } else {
     for (std::size_t k = 0; k < results.size(); ++k) print_table(results[k], o.logs[k]);
     if (!index.empty()) fmt::print("report: {}\n", index);
+    for (const auto& p : o.out) fmt::print("per-sample output: {}\n", p);
     fmt::print(stderr, "axisid validate: {} log(s), {} integrator, {:.3f} s\n", results.size(),
                to_string(vo.simulation.integrator), secs);
   }
@@ -187,10 +193,9 @@ void add_validate(CLI::App& app) {
       "Validate a model on logs: simulation (open loop on u, or --closed-loop with the model's "
       "controller on the logged reference), fit %, relerr %, RMSE, max |error| per channel, "
       "residual whiteness and cross-correlation; --report writes an HTML page with figures");
-  c->add_option("--model", o->model, "Model file (JSON)")->required()->check(CLI::ExistingFile);
+  c->add_option("--model", o->model, "Model file (JSON)")->required();
   c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several logs")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   c->add_option("--map", o->map,
                 "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg,d=pulses_N)");
   c->add_flag("--closed-loop", o->closed_loop,
@@ -217,7 +222,10 @@ void add_validate(CLI::App& app) {
               "Do not derive w from q when the log has no w");
   c->add_option("--max-lag", o->max_lag, "Lags of the residual tests (default 25)");
   c->add_option("--report", o->report, "Folder for index.html and the figures (SVG and PNG)");
-  c->add_flag("--force", o->force, "Overwrite an existing report");
+  c->add_option("--out", o->out,
+                "Per-sample CSV, one per --log in order: t, inputs, ch, ch_model, ch_residual "
+                "(measured - model) per compared channel, with units (docs/data-formats.md)");
+  c->add_flag("--force", o->force, "Overwrite existing outputs");
   c->add_flag("--json", o->json,
               "Print one JSON object: fit_percent, relerr_percent, rmse, max_abs_error by "
               "channel for the first log, and \"logs\" with every log's");

@@ -31,7 +31,7 @@ struct ErrorMapCliOptions {
   std::string geometry;
   std::string pair = "t4t5";
   double step_deg = 2.0;
-  std::string range = "-180,180";
+  std::string range;  // empty: each joint over its limits
   std::string out;
   std::string figure;
   std::string at;
@@ -105,11 +105,21 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   } else {
     throw UsageError("--pair must be one of t4t5, t4t6, t5t6; got '" + o.pair + "'");
   }
-  const auto r = parse_numbers(o.range, "--range", 2);
-  if (!(r[1] > r[0])) throw UsageError("--range LO,HI needs LO < HI");
   if (!(o.step_deg > 0)) throw UsageError("--step must be > 0");
-  mo.lower = r[0] * kDeg;
-  mo.upper = r[1] * kDeg;
+  const int ja = o.pair[1] - '4', jb = o.pair[3] - '4';  // joint indices 0..2 of the pair
+  const auto& L = g.limits();
+  const wrist::JointRange lim[3] = {L.theta4, L.theta5, L.theta6};
+  if (o.range.empty()) {  // each joint over its limits
+    mo.lower = lim[ja].lower;
+    mo.upper = lim[ja].upper;
+    mo.second_lower = lim[jb].lower;
+    mo.second_upper = lim[jb].upper;
+  } else {
+    const auto r = parse_numbers(o.range, "--range", 2);
+    if (!(r[1] > r[0])) throw UsageError("--range LO,HI needs LO < HI");
+    mo.lower = mo.second_lower = r[0] * kDeg;
+    mo.upper = mo.second_upper = r[1] * kDeg;
+  }
   mo.step = o.step_deg * kDeg;
   if (!o.out.empty() && !o.force && std::filesystem::exists(o.out)) {
     throw InputError(o.out, "", "output exists; pass --force to overwrite it");
@@ -138,7 +148,12 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
     ident::HeatmapOptions ho;
     ho.zlabel = "mm";
     ho.equal_axes = true;
-    ident::plot_heatmap(figure->stem, m.first / kDeg, m.second / kDeg, m.worst_mm, fo, ho);
+    // The joint limits drawn (visible when --range goes beyond them; at the border otherwise).
+    ho.x_marks = {tidy(lim[ja].lower / kDeg), tidy(lim[ja].upper / kDeg)};
+    ho.y_marks = {tidy(lim[jb].lower / kDeg), tidy(lim[jb].upper / kDeg)};
+    ident::plot_heatmap(figure->stem, m.first.unaryExpr([](double v) { return tidy(v / kDeg); }),
+                        m.second.unaryExpr([](double v) { return tidy(v / kDeg); }), m.worst_mm,
+                        fo, ho);
   }
   if (!o.out.empty()) {
     std::string csv = fmt::format("{}_deg,{}_deg,worst_mm,upper_bound_mm\n", a, b);
@@ -156,17 +171,23 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
                 {"pair", o.pair},
                 {"points", m.first.size() * m.second.size()},
                 {"step_deg", o.step_deg},
-                {"argmax_deg", {m.first[imax] / kDeg, m.second[jmax] / kDeg}},
-                {"argmin_deg", {m.first[imin] / kDeg, m.second[jmin] / kDeg}},
+                {"argmax_deg", {tidy(m.first[imax] / kDeg), tidy(m.second[jmax] / kDeg)}},
+                {"argmin_deg", {tidy(m.first[imin] / kDeg), tidy(m.second[jmin] / kDeg)}},
+                {"range_deg", {{tidy(m.first[0] / kDeg), tidy(m.first[m.first.size() - 1] / kDeg)},
+                               {tidy(m.second[0] / kDeg),
+                                tidy(m.second[m.second.size() - 1] / kDeg)}}},
                 {"max_gap_mm", m.max_gap_mm},
                 {"seconds", seconds}},
                JsonLayout::compact);
   } else {
     fmt::print("{} x {} worst-case map over {}, {} in {:.3f} s\n", m.first.size(),
                m.second.size(), a, b, seconds);
+    fmt::print("{} over [{}, {}] deg, {} over [{}, {}] deg\n", a, tidy(m.first[0] / kDeg),
+               tidy(m.first[m.first.size() - 1] / kDeg), b, tidy(m.second[0] / kDeg),
+               tidy(m.second[m.second.size() - 1] / kDeg));
     fmt::print("min {:.6f} mm at ({}, {}) deg, max {:.6f} mm at ({}, {}) deg\n", m.min_mm,
-               m.first[imin] / kDeg, m.second[jmin] / kDeg, m.max_mm, m.first[imax] / kDeg,
-               m.second[jmax] / kDeg);
+               tidy(m.first[imin] / kDeg), tidy(m.second[jmin] / kDeg), m.max_mm,
+               tidy(m.first[imax] / kDeg), tidy(m.second[jmax] / kDeg));
     fmt::print("proven upper bound exceeds the attained worst case by at most {:.6f} mm\n",
                m.max_gap_mm);
   }
@@ -183,7 +204,9 @@ void add_wrist_errormap(CLI::App& wrist) {
   c->add_option("--geometry", o->geometry, "Geometry file (JSON); default: built-in wrist");
   c->add_option("--pair", o->pair, "Joints swept: t4t5, t4t6 or t5t6")->capture_default_str();
   c->add_option("--step", o->step_deg, "Grid step, degrees")->capture_default_str();
-  c->add_option("--range", o->range, "LO,HI of both sweeps, degrees")->capture_default_str();
+  c->add_option("--range", o->range,
+                "LO,HI of both sweeps, degrees (default: each joint over its limits, drawn on the "
+                "figure)");
   c->add_option("--out", o->out, "Write the map as CSV (long format)");
   c->add_option("--figure", o->figure, "Write a heat map, .png or .svg (gnuplot)");
   c->add_option("--at", o->at, "T4,T5,T6 degrees: one configuration instead of a map");

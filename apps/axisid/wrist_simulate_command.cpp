@@ -149,7 +149,8 @@ Eigen::VectorXd column(const std::vector<double>& v, double scale = 1.0) {
 }
 
 void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResult& r,
-                  const wrist::Scenario& sc, const nlohmann::json& metrics, bool force) {
+                  const wrist::Scenario& sc, const nlohmann::json& metrics,
+                  const std::array<axis::ModelFile, 3>& axes, bool force) {
   if (!ident::gnuplot_available()) {
     throw ident::PlotError("--report needs gnuplot on PATH (Debian: apt-get install gnuplot)");
   }
@@ -176,14 +177,32 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
       dir / "error", {{"angular error", t, column(L.error, 1.0 / kDeg), false},
                       {"threshold", t, thr, false}},
       fo);
+  // One colour per joint in every figure; a joint's set-point is its colour, dashed.
+  constexpr const char* kColour[3] = {"#1f77b4", "#d62728", "#2ca02c"};
   std::vector<ident::Curve> joints, speeds, currents;
   for (int j = 0; j < 3; ++j) {
-    joints.push_back({std::string(kJoint[j]), t, column(L.q[j], 1.0 / kDeg), false});
-    joints.push_back({std::string(kJoint[j]) + " set-point", t, column(L.setpoint[j], 1.0 / kDeg),
-                      false});
-    speeds.push_back({std::string(kJoint[j]), t, column(L.w[j], 1.0 / kDeg), false});
-    currents.push_back({std::string(kJoint[j]), t, column(L.i[j]), false});
+    ident::Curve q{std::string(kJoint[j]), t, column(L.q[j], 1.0 / kDeg), false};
+    q.colour = kColour[j];
+    ident::Curve sp{std::string(kJoint[j]) + " set-point", t, column(L.setpoint[j], 1.0 / kDeg),
+                    false};
+    sp.colour = kColour[j];
+    sp.dashed = true;
+    joints.push_back(q);
+    joints.push_back(sp);
+    ident::Curve w{std::string(kJoint[j]), t, column(L.w[j], 1.0 / kDeg), false};
+    w.colour = kColour[j];
+    speeds.push_back(w);
+    // Currents in the model file's unit of i (the label says which when the axes differ).
+    const std::string& unit = axes[j].units.i;
+    ident::Curve i{std::string(kJoint[j]) + (unit.empty() ? "" : " [" + unit + "]"), t,
+                   column(L.i[j]), false};
+    i.colour = kColour[j];
+    currents.push_back(i);
   }
+  const bool same_unit = axes[0].units.i == axes[1].units.i && axes[1].units.i == axes[2].units.i;
+  const std::string current_label =
+      same_unit && !axes[0].units.i.empty() ? "current [" + axes[0].units.i + "]"
+                                            : "current [unit of each axis, see key]";
   fo.title = "Joint angles and set-points";
   fo.ylabel = "angle [deg]";
   const auto jf = ident::plot_time_series(dir / "joints", joints, fo);
@@ -191,7 +210,7 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
   fo.ylabel = "speed [deg/s]";
   const auto sf = ident::plot_time_series(dir / "speeds", speeds, fo);
   fo.title = "Axis currents";
-  fo.ylabel = "current [axis units]";
+  fo.ylabel = current_label;
   const auto cf = ident::plot_time_series(dir / "currents", currents, fo);
 
   rep.add_section("Metrics");
@@ -215,8 +234,8 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
   for (int j = 0; j < 3; ++j) {
     prow.push_back({kJoint[j], fmt::format("{:.3f}", r.metrics.peak_speed[j] / kDeg),
                     fmt::format("{:.3f}", sc.limits.speed[j] / kDeg),
-                    fmt::format("{:.2f}", r.metrics.peak_current[j]),
-                    fmt::format("{:.2f}", sc.limits.current[j]),
+                    fmt::format("{:.2f} {}", r.metrics.peak_current[j], axes[j].units.i),
+                    fmt::format("{:.2f} {}", sc.limits.current[j], axes[j].units.i),
                     fmt::format("[{:.3f}, {:.3f}]", r.metrics.joint_min[j] / kDeg,
                                 r.metrics.joint_max[j] / kDeg)});
   }
@@ -271,7 +290,7 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const nlohmann::json metrics = metrics_json(r, sc, paths, wall);
   if (!o.out.empty()) write_file_atomic(o.out, wrist::format_log_csv(r, sc), o.force);
-  if (!o.report.empty()) write_report(o.report, r, sc, metrics, o.force);
+  if (!o.report.empty()) write_report(o.report, r, sc, metrics, axes, o.force);
   if (o.json) {
     print_json(metrics, JsonLayout::compact);
     return;

@@ -130,6 +130,7 @@ std::string FitSummary::full_report() const {
     if (!st.solver_message.empty()) s += "    solver: " + st.solver_message + "\n";
     if (!st.decision.empty()) s += "    global search: " + st.decision + "\n";
   }
+  for (const auto& l : logs) s += "  " + l + "\n";
   for (const auto& n : notes) s += "  initial guess: " + n + "\n";
   for (const auto& w : warnings) s += "  warning: " + w + "\n";
   return s;
@@ -153,6 +154,7 @@ struct Residual {
 struct Setup {
   const Experiment* e = nullptr;
   Kind kind = Kind::open_loop;
+  std::string why;  ///< the classification and its reason, for the summary
   Eigen::VectorXd ref, dist;
   std::optional<Eigen::VectorXd> u, i, w, q;
   axis::InitialState x0;
@@ -230,10 +232,20 @@ std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& dat
     s.i = opt_ch("i");
     s.w = opt_ch("w");
     s.q = opt_ch("q");
-    if (s.u && s.i && e.Ts() <= 2e-4 && !e.has("w_ref") && !e.has("q_ref")) {
+    // Current loop: u and i, sampled at 0.2 ms or faster, no reference. Closed loop: the
+    // controller's reference. Otherwise open loop on u. The reason goes into the summary.
+    const bool has_ref = e.has("w_ref") || e.has("q_ref");
+    const std::string head = fmt::format("log '{}' (Ts = {:g} s): ", e.name(), e.Ts());
+    if (s.u && s.i && e.Ts() <= 2e-4 && !has_ref) {
       s.kind = Kind::current_loop;
+      s.why = head + "current loop (it has u and i, Ts <= 0.0002 s and no reference): fits the "
+                     "electronic stage";
     } else if (has_ctl && e.has(ref_name)) {
       s.kind = Kind::closed_loop;
+      s.why = head + fmt::format("closed loop on {}{} (the template's {} controller and the "
+                                 "log's {})",
+                                 ref_name, e.has("d") ? " + d" : "",
+                                 axis::to_string(tmpl.controller->type), ref_name);
       s.ref = e.channel(ref_name);
       if (e.has("d")) s.dist = e.channel("d");
       if (std::abs(e.Ts() - tmpl.controller->Ts) > 1e-3 * tmpl.controller->Ts) {
@@ -250,7 +262,21 @@ std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& dat
                                  : "missing: an open-loop log needs the command u");
       }
       s.kind = Kind::open_loop;
+      std::vector<std::string> why;
+      if (s.u && s.i && !has_ref) {
+        why.push_back(fmt::format("it has u and i, but Ts = {:g} s is above the current-loop "
+                                  "rule Ts <= 0.0002 s",
+                                  e.Ts()));
+      }
+      if (!has_ctl) {
+        why.push_back("the template has no controller");
+      } else if (!e.has(ref_name)) {
+        why.push_back(fmt::format("the log has no {} for the template's controller", ref_name));
+      }
+      s.why = head + "open loop on the logged u" +
+              (why.empty() ? std::string() : fmt::format(" ({})", fmt::join(why, "; ")));
     }
+    report(o, s.why);
     if (!s.i && !s.w && !s.q && !(s.kind == Kind::closed_loop && s.u)) {
       throw InputError(e.source(), "", "no output channel to compare (i, w or q)");
     }
@@ -1363,9 +1389,13 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
         }
       }
     }
-    // Clipped to the search bounds (a zero tau_z cannot have a negative interval).
-    pe.ci_low = std::max(pe.value - 1.96 * pe.std_error, std::min(pe.lower, pe.value));
-    pe.ci_high = std::min(pe.value + 1.96 * pe.std_error, std::max(pe.upper, pe.value));
+    // Clipped to the search bounds and to the parameter's valid range (a zero tau_z cannot
+    // have a negative interval).
+    const auto [valid_lo, valid_hi] = axis::parameter_valid_range(p);
+    pe.ci_low = std::max({pe.value - 1.96 * pe.std_error, std::min(pe.lower, pe.value),
+                          std::min(valid_lo, pe.value)});
+    pe.ci_high = std::min({pe.value + 1.96 * pe.std_error, std::max(pe.upper, pe.value),
+                           std::max(valid_hi, pe.value)});
     if (!pe.fixed) {
       rec.std = pe.std_error;
       rec.ci95 = std::array<double, 2>{pe.ci_low, pe.ci_high};
@@ -1384,6 +1414,7 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   res.summary.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   res.summary.notes = guess.notes;
+  for (const auto& su : setups) res.summary.logs.push_back(su.why);
   return res;
 }
 

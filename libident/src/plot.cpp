@@ -193,9 +193,23 @@ FigureFiles render(const fs::path& stem, const std::string& data, const std::str
   return files;
 }
 
+bool valid_colour(const std::string& c) {
+  const auto hex = [](char h) {
+    return (h >= '0' && h <= '9') || (h >= 'a' && h <= 'f') || (h >= 'A' && h <= 'F');
+  };
+  return c.size() == 7 && c[0] == '#' && std::all_of(c.begin() + 1, c.end(), hex);
+}
+
 void check_curves(const std::vector<Curve>& curves) {
   if (curves.empty()) throw std::invalid_argument("plot: no curves");
   for (const auto& c : curves) {
+    if (!c.colour.empty() && !valid_colour(c.colour)) {
+      throw std::invalid_argument("plot: curve '" + c.title + "': colour must be #rrggbb (got '" +
+                                  c.colour + "')");
+    }
+    if (!std::isfinite(c.line_width) || c.line_width < 0) {
+      throw std::invalid_argument("plot: curve '" + c.title + "': line width must be >= 0");
+    }
     if (c.x.size() != c.y.size()) {
       throw std::invalid_argument("plot: curve '" + c.title + "' has " +
                                   std::to_string(c.x.size()) + " x and " +
@@ -217,19 +231,68 @@ std::string curves_data(const std::vector<Curve>& curves) {
   return d;
 }
 
-std::string curves_plot(const std::vector<Curve>& curves, bool all_points) {
-  std::string p = "set grid\nset key outside top center horizontal\nplot ";
+/// The gnuplot style of a curve: lines or points, width, colour, dash.
+std::string curve_style(const Curve& c, bool points) {
+  const double w = c.line_width > 0 ? c.line_width : 1.5;
+  std::string s = points ? "with points pt 7 ps " + num(0.2 * w) : "with lines lw " + num(w);
+  if (!c.colour.empty()) s += " lc rgb '" + c.colour + "'";
+  if (c.dashed && !points) s += " dt 2";
+  return s;
+}
+
+/// `plot` of curves number first..first+n-1 of the data file.
+std::string plot_command(const std::vector<Curve>& curves, std::size_t first, bool all_points) {
+  std::string p = "plot ";
   for (std::size_t i = 0; i < curves.size(); ++i) {
     if (i > 0) p += ", \\\n     ";
-    const bool points = all_points || curves[i].points;
-    p += "DATA index " + std::to_string(i) + " using 1:2 " +
-         (points ? "with points pt 7 ps 0.3" : "with lines lw 1.5") + " title " +
+    p += "DATA index " + std::to_string(first + i) + " using 1:2 " +
+         curve_style(curves[i], all_points || curves[i].points) + " title " +
          quoted(curves[i].title);
   }
   return p;
 }
 
+std::string curves_plot(const std::vector<Curve>& curves, bool all_points) {
+  return "set grid\nset key outside top center horizontal\n" +
+         plot_command(curves, 0, all_points);
+}
+
 }  // namespace
+
+Curve envelope_curve(std::string title, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
+                     Eigen::Index max_points) {
+  Curve c;
+  c.title = std::move(title);
+  const Eigen::Index n = x.size();
+  if (n <= max_points) {
+    c.x = x;
+    c.y = y;
+    return c;
+  }
+  const Eigen::Index buckets = std::max<Eigen::Index>(1, max_points / 2);
+  std::vector<double> xs, ys;
+  xs.reserve(2 * buckets + 2);
+  ys.reserve(2 * buckets + 2);
+  for (Eigen::Index b = 0; b < buckets; ++b) {
+    const Eigen::Index lo = b * n / buckets, hi = (b + 1) * n / buckets;
+    if (hi <= lo) continue;
+    Eigen::Index imin = lo, imax = lo;
+    for (Eigen::Index k = lo; k < hi; ++k) {
+      if (y(k) < y(imin)) imin = k;
+      if (y(k) > y(imax)) imax = k;
+    }
+    const Eigen::Index a = std::min(imin, imax), z = std::max(imin, imax);
+    xs.push_back(x(a));
+    ys.push_back(y(a));
+    if (z != a) {
+      xs.push_back(x(z));
+      ys.push_back(y(z));
+    }
+  }
+  c.x = Eigen::Map<Eigen::VectorXd>(xs.data(), static_cast<Eigen::Index>(xs.size()));
+  c.y = Eigen::Map<Eigen::VectorXd>(ys.data(), static_cast<Eigen::Index>(ys.size()));
+  return c;
+}
 
 bool gnuplot_available() {
   try {
@@ -248,6 +311,41 @@ FigureFiles plot_time_series(const fs::path& stem, const std::vector<Curve>& cur
   return render(stem, curves_data(curves), curves_plot(curves, false), options);
 }
 
+FigureFiles plot_with_residuals(const fs::path& stem, const std::vector<Curve>& curves,
+                                const std::vector<Curve>& residuals, const FigureOptions& options,
+                                const std::string& residual_ylabel) {
+  check_curves(curves);
+  check_curves(residuals);
+  std::vector<Curve> all = curves;
+  all.insert(all.end(), residuals.begin(), residuals.end());
+  double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin;
+  for (const auto& c : all) {
+    for (Eigen::Index k = 0; k < c.x.size(); ++k) {
+      if (std::isfinite(c.x[k])) {
+        xmin = std::min(xmin, c.x[k]);
+        xmax = std::max(xmax, c.x[k]);
+      }
+    }
+  }
+  // The title and the key sit above the upper panel; the x label only under the lower one.
+  // Both panels share the left and right margins so that their time axes line up.
+  std::string body = "set grid\nset lmargin 12\nset rmargin 3\nunset xlabel\n"
+                     "set key outside top center horizontal\n";
+  if (xmax > xmin) body += "set xrange [" + num(xmin) + ":" + num(xmax) + "]\n";
+  body += "set multiplot\nset size 1,0.66\nset origin 0,0.34\nset bmargin 1\n"
+          "set format x ''\n";
+  body += plot_command(curves, 0, false) + "\n";
+  body += "unset title\nset size 1,0.34\nset origin 0,0\nset tmargin 0.5\nset bmargin 3.5\n"
+          "set format x '% h'\nset key inside top right horizontal opaque\n";
+  body += "set xlabel " + quoted(options.xlabel) + "\nset ylabel " + quoted(residual_ylabel) +
+          "\n";
+  body += plot_command(residuals, curves.size(), false) +
+          ", \\\n     0 with lines lc rgb '#606060' lw 0.8 notitle\nunset multiplot";
+  FigureOptions o = options;
+  o.xlabel.clear();  // set inside the body, on the lower panel only
+  return render(stem, curves_data(all), body, o);
+}
+
 FigureFiles plot_xy(const fs::path& stem, const std::vector<Curve>& curves,
                     const FigureOptions& options) {
   check_curves(curves);
@@ -264,11 +362,13 @@ FigureFiles plot_correlation(const fs::path& stem, const CorrelationResult& r,
     d += std::to_string(r.lags[k]) + " " + num(r.values[k]) + "\n";
   }
   const std::string b = num(r.bound);
+  char shown[32];  // the legend: three significant digits
+  std::snprintf(shown, sizeof shown, "%.3g", r.bound);
   const std::string body =
       "set grid\nset key outside top center horizontal\nset xrange [" +
       std::to_string(r.lags[0] - 1) + ":" + std::to_string(r.lags[r.lags.size() - 1] + 1) +
       "]\nplot DATA using 1:2 with impulses lw 2 title 'correlation', \\\n     " + b +
-      " with lines dt 2 lc rgb 'red' title " + quoted("99 % bound +-" + b) + ", \\\n     -" + b +
+      " with lines dt 2 lc rgb 'red' title " + quoted(std::string("99 % bound +-") + shown) + ", \\\n     -" + b +
       " with lines dt 2 lc rgb 'red' notitle";
   return render(stem, d, body, options);
 }
@@ -334,6 +434,26 @@ FigureFiles plot_heatmap(const fs::path& stem, const Eigen::VectorXd& x, const E
     };
     body += ", \\\n     DATA using 1:2:(" + channel(0) + "):(" + channel(1) + "):(" + channel(2) +
             "):($4 * 255) with rgbalpha notitle";
+  }
+  // Marks (joint limits) as dashed black lines over the map (arrows in front of the image), and
+  // one key entry for all of them.
+  const double xlo = x.minCoeff(), xhi = x.maxCoeff(), ylo_v = y.minCoeff(), yhi_v = y.maxCoeff();
+  std::string arrows;
+  const std::string style = " nohead front dt 2 lw 2.5 lc rgb 'black'\n";
+  for (const double v : h.x_marks) {
+    if (std::isfinite(v) && v >= xlo && v <= xhi) {
+      arrows += "set arrow from " + num(v) + "," + ylo + " to " + num(v) + "," + yhi + style;
+    }
+  }
+  for (const double v : h.y_marks) {
+    if (std::isfinite(v) && v >= ylo_v && v <= yhi_v) {
+      arrows += "set arrow from " + num(xlo) + "," + num(v) + " to " + num(xhi) + "," + num(v) +
+                style;
+    }
+  }
+  if (!arrows.empty()) {
+    body = arrows + "set key outside bottom center horizontal\n" + body +
+           ", \\\n     NaN with lines dt 2 lw 2.5 lc rgb 'black' title " + quoted(h.marks_title);
   }
   return render(stem, d, body, options);
 }

@@ -331,43 +331,6 @@ std::vector<ValidationResult> validate_fitted_logs(
 
 namespace {
 
-// Curve of y(x), reduced to at most about `max_points`: per bucket of consecutive samples its
-// minimum and maximum, in time order (the envelope and every peak survive).
-Curve envelope_curve(std::string title, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
-                     Eigen::Index max_points) {
-  Curve c;
-  c.title = std::move(title);
-  const Eigen::Index n = x.size();
-  if (n <= max_points) {
-    c.x = x;
-    c.y = y;
-    return c;
-  }
-  const Eigen::Index buckets = std::max<Eigen::Index>(1, max_points / 2);
-  std::vector<double> xs, ys;
-  xs.reserve(2 * buckets + 2);
-  ys.reserve(2 * buckets + 2);
-  for (Eigen::Index b = 0; b < buckets; ++b) {
-    const Eigen::Index lo = b * n / buckets, hi = (b + 1) * n / buckets;
-    if (hi <= lo) continue;
-    Eigen::Index imin = lo, imax = lo;
-    for (Eigen::Index k = lo; k < hi; ++k) {
-      if (y(k) < y(imin)) imin = k;
-      if (y(k) > y(imax)) imax = k;
-    }
-    const Eigen::Index a = std::min(imin, imax), z = std::max(imin, imax);
-    xs.push_back(x(a));
-    ys.push_back(y(a));
-    if (z != a) {
-      xs.push_back(x(z));
-      ys.push_back(y(z));
-    }
-  }
-  c.x = Eigen::Map<Eigen::VectorXd>(xs.data(), static_cast<Eigen::Index>(xs.size()));
-  c.y = Eigen::Map<Eigen::VectorXd>(ys.data(), static_cast<Eigen::Index>(ys.size()));
-  return c;
-}
-
 // Points (x, y), every k-th sample so that at most about `max_points` remain.
 Curve thinned_points(std::string title, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
                      Eigen::Index max_points) {
@@ -544,13 +507,27 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
                       const std::string& caption, const std::string& meas_title,
                       const std::string& model_title) {
       const std::string ylabel = with_unit(channel_label(c.metrics.channel), c.metrics.unit);
-      page.add_figure(
-          plot_time_series(stem(fig),
-                           {envelope_curve(meas_title, t, c.measured, P),
-                            envelope_curve(model_title, t, c.simulated, P)},
-                           opts(fmt::format("{}: measured vs model ({})", what, tag), "time [s]",
-                                ylabel)),
-          caption);
+      // The measured trace wide and light under the model, thin and dark; the residual
+      // (measured - model) in a panel of its own scale below, where a 99.9 % fit still shows.
+      auto overlay = [&](const fs::path& s, Eigen::Index lo, Eigen::Index m, FigureOptions f) {
+        const auto tt = t.segment(lo, m);
+        Curve meas = envelope_curve(meas_title, tt, c.measured.segment(lo, m), P);
+        meas.colour = kMeasuredColour;
+        meas.line_width = kMeasuredWidth;
+        Curve model = envelope_curve(model_title, tt, c.simulated.segment(lo, m), P);
+        model.colour = kModelColours[0];
+        model.line_width = kModelWidth;
+        Curve res = envelope_curve("measured - model", tt,
+                                   c.measured.segment(lo, m) - c.simulated.segment(lo, m), P);
+        res.colour = kModelColours[0];
+        res.line_width = kModelWidth;
+        return plot_with_residuals(s, {meas, model}, {res}, f,
+                                   with_unit("residual", c.metrics.unit));
+      };
+      FigureOptions tall = opts(fmt::format("{}: measured vs model ({})", what, tag), "time [s]",
+                                ylabel);
+      tall.height_px = ro.height_px * 4 / 3;
+      page.add_figure(overlay(stem(fig), 0, t.size(), tall), caption);
       const Eigen::Index n = t.size();
       const Eigen::Index width = std::clamp<Eigen::Index>(n / 20, std::min<Eigen::Index>(n, 200),
                                                           std::min<Eigen::Index>(n, 2000));
@@ -559,17 +536,15 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
       (c.measured.tail(n - r.skip) - c.simulated.tail(n - r.skip)).cwiseAbs().maxCoeff(&peak);
       peak += r.skip;
       const Eigen::Index lo = std::clamp<Eigen::Index>(peak - width / 2, 0, n - width);
-      page.add_figure(
-          plot_time_series(stem(fig + "_zoom"),
-                           {envelope_curve(meas_title, t.segment(lo, width),
-                                           c.measured.segment(lo, width), P),
-                            envelope_curve(model_title, t.segment(lo, width),
-                                           c.simulated.segment(lo, width), P)},
-                           opts(fmt::format("{}, zoom on the largest error at t = {:.4g} s ({})",
+      FigureOptions zoom = opts(fmt::format("{}, zoom on the largest error at t = {:.4g} s ({})",
                                             what, t(peak), tag),
-                                "time [s]", ylabel)),
-          fmt::format("{}: {:.4g} s around the largest error ({} {}).", what,
-                      static_cast<double>(width) * r.Ts, fmt_num(c.metrics.max_abs_error),
+                                "time [s]", ylabel);
+      zoom.height_px = tall.height_px;
+      page.add_figure(
+          overlay(stem(fig + "_zoom"), lo, width, zoom),
+          fmt::format("{}: {:.4g} s around the largest error ({} {}); the lower panel shows the "
+                      "difference at its own scale.",
+                      what, static_cast<double>(width) * r.Ts, fmt_num(c.metrics.max_abs_error),
                       c.metrics.unit));
     };
     if (const auto* c = r.find("w")) {

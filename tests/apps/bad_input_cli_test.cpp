@@ -197,12 +197,9 @@ TEST_F(BadInputCli, BadOptionsExitTwo) {
     EXPECT_EQ(r.exit_code, 2) << extra << ": " << r.err;
     EXPECT_FALSE(r.err.empty()) << extra;
   }
-  // A required option missing, a missing input file, no subcommand, unknown subcommand.
+  // A required option missing, no subcommand, unknown subcommand (a missing input file is bad
+  // data, exit 1: cli_messages_test.cpp).
   EXPECT_EQ(at::run_axisid("simulate --model " + quoted(model())).exit_code, 2);
-  EXPECT_EQ(at::run_axisid("simulate --model " + quoted(dir_ / "absent.json") + " --input " +
-                           quoted(log()) + " --out " + quoted(out()))
-                .exit_code,
-            2);
   EXPECT_EQ(at::run_axisid("").exit_code, 2);
   EXPECT_EQ(at::run_axisid("simulte").exit_code, 2);
   expect_unchanged_folder(before);

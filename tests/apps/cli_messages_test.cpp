@@ -2,6 +2,9 @@
 // CLI11's parser or the program itself, the message starts with "axisid: error: " and the exit
 // code is 2; --help and --version still print on stdout and exit 0.
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
 
 #include <filesystem>
 #include <string>
@@ -29,8 +32,152 @@ TEST(CliMessages, ParserErrorsCarryTheProgramPrefixAndExitTwo) {
   expect_usage_error("wrist fk", "--joints is required");
   expect_usage_error("wrist fk --joints 0,0,0 --no-such-option", "--no-such-option");
   expect_usage_error("wrist errormap --step fast", "fast");
-  expect_usage_error("validate --model " + model + " --log " + model, "absent.json");
   expect_usage_error("fit", "is required");
+  fs::remove_all(dir);
+}
+
+// Issue 14: each message names what is wrong, not what CLI11 checked first.
+TEST(CliMessages, AnUnknownSubcommandIsNamedAsSuch) {
+  expect_usage_error("fitt", "unknown subcommand 'fitt' (valid: simulate, generate, fit, validate, "
+                             "compare, wrist)");
+  expect_usage_error("wrist fkk", "unknown wrist subcommand 'fkk' (valid: fk, ik");
+  const auto r = at::run_axisid("");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("subcommand is required"), std::string::npos) << r.err;
+}
+
+TEST(CliMessages, AnUnknownOptionIsNamedBeforeMissingRequiredOnes) {
+  expect_usage_error("fit --bogus", "fit: unknown option '--bogus'");
+  expect_usage_error("validate --bogus=3", "validate: unknown option '--bogus'");
+  expect_usage_error("wrist errormap --pairs t4t5", "wrist errormap: unknown option '--pairs'");
+  const auto r = at::run_axisid("fit --bogus");
+  EXPECT_EQ(r.err.find("required"), std::string::npos) << r.err;
+}
+
+TEST(CliMessages, ARepeatedSingleOptionIsNamed) {
+  expect_usage_error("validate --model a.json --model b.json --log l.csv",
+                     "validate: --model is given twice; it takes one value (axisid compare "
+                     "--model A --model B compares several)");
+  expect_usage_error("fit --out a.json --out b.json", "fit: --out is given twice");
+  // Repeatable options stay repeatable: no complaint about --log (the missing file is bad data).
+  const auto r = at::run_axisid("validate --model a.json --log l1.csv --log l2.csv");
+  EXPECT_EQ(r.err.find("twice"), std::string::npos) << r.err;
+}
+
+TEST(CliMessages, AMissingInputFileIsBadDataWhateverTheOption) {
+  const auto dir = at::temp_dir("cli-missing-input");
+  const std::string absent = "'" + (dir / "absent.file").string() + "'";
+  const std::string src = at::source_dir().string();
+  const std::string model = "'" + src + "/datasets/models/theta4.json'";
+  const std::string log = "'" + src + "/datasets/theta4/validation_chirp.csv'";
+  const std::string out = "'" + (dir / "out").string() + "'";
+  for (const std::string& args :
+       {"validate --model " + absent + " --log " + log, "validate --model " + model + " --log " + absent,
+        "compare --model " + model + " --model " + absent + " --log " + log,
+        "fit --template " + absent + " --log " + log + " --out " + out,
+        "fit --template " + model + " --log " + absent + " --out " + out,
+        "simulate --model " + absent + " --input " + log + " --out " + out,
+        "generate --model " + absent + " --out " + out,
+        "wrist simulate --scenario " + absent + " --axes " + model + "," + model + "," + model,
+        "wrist simulate --scenario '" + src + "/datasets/scenarios/steady_hold.json' --axes " +
+            absent + "," + model + "," + model,
+        "wrist fk --joints 0,0,0 --geometry " + absent}) {
+    const auto r = at::run_axisid(args);
+    EXPECT_EQ(r.exit_code, 1) << args << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("axisid: error: ", 0), 0u) << args << ": " << r.err;
+    EXPECT_NE(r.err.find("absent.file"), std::string::npos) << args << ": " << r.err;
+  }
+  fs::remove_all(dir);
+}
+
+TEST(CliMessages, AMissingOutputFolderIsReportedBeforeTheFit) {
+  const std::string src = at::source_dir().string();
+  const auto r = at::run_axisid("fit --template '" + src + "/datasets/templates/theta4.json' --log '" +
+                                src + "/datasets/theta4/estimation_velocity.csv' --out "
+                                "/nonexistent-folder/m.json");
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("/nonexistent-folder/m.json: the output folder '/nonexistent-folder' does "
+                       "not exist"),
+            std::string::npos)
+      << r.err;
+  // No fit ran: no progress line from a stage.
+  EXPECT_EQ(r.err.find("stage"), std::string::npos) << r.err;
+}
+
+TEST(CliMessages, HelpShowsTheDefaults) {
+  const auto r = at::run_axisid("validate --help");
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("--integrator TEXT=exact"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--max-lag INT=25"), std::string::npos) << r.out;
+}
+
+TEST(CliMessages, PrintedAnglesCarryNoFloatNoise) {
+  const auto r = at::run_axisid("wrist errormap --pair t4t5 --step 20");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("theta4 over [-120, 120] deg, theta5 over [-60, 60] deg"),
+            std::string::npos)
+      << r.out;
+  for (const char* noise : {"00000000", "99999999"}) {
+    EXPECT_EQ(r.out.find(noise), std::string::npos) << r.out;
+  }
+  const auto j = at::run_axisid("wrist errormap --pair t4t5 --step 20 --json");
+  ASSERT_EQ(j.exit_code, 0) << j.err;
+  const auto v = nlohmann::json::parse(j.out);
+  EXPECT_EQ(v["range_deg"], nlohmann::json::parse("[[-120, 120], [-60, 60]]")) << j.out;
+  // Grid points at multiples of 20 deg: the arg-extremes print as whole numbers.
+  for (const char* key : {"argmax_deg", "argmin_deg"}) {
+    for (const auto& x : v[key]) {
+      EXPECT_EQ(x.get<double>(), std::round(x.get<double>())) << key << ": " << j.out;
+    }
+  }
+}
+
+TEST(CliMessages, TheFitSaysHowItClassifiedEachLogAndWhy) {
+  const auto dir = at::temp_dir("cli-classify");
+  const std::string src = at::source_dir().string();
+  const std::string log = (dir / "steps_1khz.csv").string();
+  auto r = at::run_axisid("generate --model '" + src + "/datasets/models/theta4.json' --kind "
+                          "current_steps --rate 1000 --duration 1 --noise-i 2 --out '" + log + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = at::run_axisid("fit --template '" + src + "/datasets/templates/theta4.json' --log '" + log +
+                     "' --log '" + src + "/datasets/theta4/estimation_velocity.csv' --out '" +
+                     (dir / "m.json").string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string why =
+      "log 'steps_1khz' (Ts = 0.001 s): open loop on the logged u (it has u and i, but Ts = "
+      "0.001 s is above the current-loop rule Ts <= 0.0002 s; the log has no w_ref for the "
+      "template's controller)";
+  EXPECT_NE(r.out.find(why), std::string::npos) << r.out;  // in the summary
+  EXPECT_NE(r.err.find(why), std::string::npos) << r.err;  // and as progress, when decided
+  EXPECT_NE(r.out.find("log 'estimation_velocity' (Ts = 0.001 s): closed loop on w_ref"),
+            std::string::npos)
+      << r.out;
+  fs::remove_all(dir);
+}
+
+TEST(CliMessages, IntervalsAreClippedToTheValidRange) {
+  const auto dir = at::temp_dir("cli-intervals");
+  const std::string src = at::source_dir().string();
+  const auto model = dir / "theta4.json";
+  const auto r = at::run_axisid(
+      "fit --template '" + src + "/datasets/templates/theta4.json' --log '" + src +
+      "/datasets/theta4/estimation_current.csv' --log '" + src +
+      "/datasets/theta4/estimation_velocity.csv' --quiet --out '" + model.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(at::read_text(model));
+  ASSERT_TRUE(j.contains("ci95")) << j.dump();
+  for (const char* p : {"w0", "xi", "tau_z", "h", "d", "T"}) {  // >= 0 or > 0
+    ASSERT_TRUE(j["ci95"].contains(p)) << p;
+    EXPECT_GE(j["ci95"][p][0].get<double>(), 0.0) << p << ": " << j["ci95"][p].dump();
+    EXPECT_LE(j["ci95"][p][0].get<double>(), j["parameters"][p].get<double>()) << p;
+  }
+  // The printed table shows the clipped interval too: no negative low end for tau_z.
+  const auto row = r.out.find("\ntau_z");
+  ASSERT_NE(row, std::string::npos) << r.out;
+  const std::string line = r.out.substr(row + 1, r.out.find('\n', row + 1) - row - 1);
+  const auto open = line.find('[');
+  ASSERT_NE(open, std::string::npos) << line;
+  EXPECT_GE(std::stod(line.substr(open + 1)), 0.0) << line;
   fs::remove_all(dir);
 }
 

@@ -1,6 +1,7 @@
 #include "axisid/axis/axis_model.hpp"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -60,6 +61,18 @@ std::string parameter_names_list() {
     s += n;
   }
   return s;
+}
+
+std::pair<double, double> parameter_valid_range(Param p) noexcept {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  switch (p) {
+    case Param::K:
+    case Param::k:
+    case Param::offset:
+      return {-inf, inf};
+    default:
+      return {0.0, inf};
+  }
 }
 
 std::string parameter_unit(Param p, std::string_view u, std::string_view i, std::string_view w) {

@@ -7,6 +7,7 @@
 #include <numbers>
 #include <random>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 namespace axisid::wrist {
@@ -313,20 +314,30 @@ ErrorMap worst_case_error_map(const WristGeometry& g, const ToleranceBox& box,
   if (!(o.step > 0.0) || !std::isfinite(o.step)) {
     throw std::invalid_argument("error map: step must be > 0");
   }
-  if (!(o.upper > o.lower) || !std::isfinite(o.lower) || !std::isfinite(o.upper)) {
-    throw std::invalid_argument("error map: range must satisfy lower < upper");
+  const double lo2 = std::isnan(o.second_lower) ? o.lower : o.second_lower;
+  const double hi2 = std::isnan(o.second_upper) ? o.upper : o.second_upper;
+  for (const auto& [lo, hi] : {std::pair{o.lower, o.upper}, std::pair{lo2, hi2}}) {
+    if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi)) {
+      throw std::invalid_argument("error map: range must satisfy lower < upper");
+    }
   }
-  const double count = std::floor((o.upper - o.lower) / o.step + 1e-9) + 1.0;
-  if (count * count > 1e7) throw std::invalid_argument("error map: grid above 10^7 points");
-  const int n = static_cast<int>(count);
+  const auto grid = [&](double lo, double hi) { return std::floor((hi - lo) / o.step + 1e-9) + 1.0; };
+  const double n1 = grid(o.lower, o.upper), n2 = grid(lo2, hi2);
+  if (n1 * n2 > 1e7) throw std::invalid_argument("error map: grid above 10^7 points");
+  const int n = static_cast<int>(n1), m2 = static_cast<int>(n2);
   ErrorMap map;
-  map.first.resize(n);
-  for (int i = 0; i < n; ++i) map.first[i] = o.lower + i * o.step;
-  map.second = map.first;
-  map.worst_mm.resize(n, n);
-  map.upper_bound_mm.resize(n, n);
+  // lower + i * step; the last value exactly at the end when the step divides the range.
+  const auto fill = [&](Eigen::VectorXd& v, int count, double lo, double hi) {
+    v.resize(count);
+    for (int i = 0; i < count; ++i) v[i] = lo + i * o.step;
+    if (count > 1 && std::abs(v[count - 1] - hi) <= 1e-9 * o.step) v[count - 1] = hi;
+  };
+  fill(map.first, n, o.lower, o.upper);
+  fill(map.second, m2, lo2, hi2);
+  map.worst_mm.resize(n, m2);
+  map.upper_bound_mm.resize(n, m2);
   for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < n; ++j) {
+    for (int j = 0; j < m2; ++j) {
       Joints q;
       const double a = map.first[i], b = map.second[j];
       switch (o.pair) {

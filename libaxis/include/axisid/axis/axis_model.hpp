@@ -10,6 +10,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <utility>
 #include <string_view>
 #include <vector>
 
@@ -76,6 +77,11 @@ std::string parameter_names_list();
 /// Unit of a parameter, composed from the log's units of u, i, w (e.g. "mA/mA", "(rad/s)/mA").
 std::string parameter_unit(Param p, std::string_view u_unit, std::string_view i_unit,
                            std::string_view w_unit);
+
+/// The closed range of values a parameter may take (the checks of AxisModel::check): [0, inf)
+/// for the parameters that are > 0 or >= 0, (-inf, inf) for K, k and offset (K and k != 0 is
+/// not a range). Used to clip confidence intervals.
+std::pair<double, double> parameter_valid_range(Param p) noexcept;
 
 std::string_view to_string(Electronic e) noexcept;
 std::string_view to_string(Nonlinearity n) noexcept;

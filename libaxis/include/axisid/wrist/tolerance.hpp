@@ -7,6 +7,8 @@
 
 #include <Eigen/Core>
 
+#include <limits>
+
 #include <array>
 #include <cstdint>
 #include <string_view>
@@ -111,6 +113,10 @@ struct ErrorMapOptions {
   double lower = -3.14159265358979323846;  ///< rad, start of both sweeps
   double upper = 3.14159265358979323846;   ///< rad, end of both sweeps (included), > lower
   double step = 2.0 * 3.14159265358979323846 / 180.0;  ///< rad, > 0 (default 2 deg: 181 x 181)
+  /// rad, the second joint's sweep when it differs from the first's (e.g. each joint over its
+  /// limits); NaN (default): the same as lower/upper.
+  double second_lower = std::numeric_limits<double>::quiet_NaN();
+  double second_upper = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Worst-case tip error (WorstCaseTipError::attained_mm) over a grid of two joints.

@@ -157,6 +157,10 @@ struct FitSummary {
   std::vector<StageSummary> stages;
   std::vector<std::string> warnings;  ///< identifiability and bound warnings
   std::vector<std::string> notes;     ///< how the initial guess was derived
+  /// How each log was classified (current loop, closed loop, open loop) and why, one per log in
+  /// order, e.g. "log 'steps' (1 kHz): open loop on u: it has u and i but Ts = 0.001 s is above
+  /// the current-loop rule Ts <= 0.0002 s, and no q_ref for the controller".
+  std::vector<std::string> logs;
   std::string brief_report() const;
   std::string full_report() const;
 };

@@ -29,7 +29,22 @@ struct Curve {
   Eigen::VectorXd x;  ///< abscissa (time in s, or a signal for an XY plot)
   Eigen::VectorXd y;  ///< ordinate, same length as x
   bool points = false;  ///< draw points instead of lines
+  /// Line or point colour "#rrggbb"; empty: gnuplot's next colour.
+  std::string colour{};
+  /// Line width (points: point size is 0.3 times it); 0: the default 1.5.
+  double line_width = 0.0;
+  bool dashed = false;  ///< dashed line (e.g. a set-point drawn in its joint's colour)
 };
+
+/// Colours of overlays: the measured trace wide and light, drawn first, so that a model on top
+/// of it (thin and dark) leaves it visible even at a 99.9 % fit.
+inline constexpr const char* kMeasuredColour = "#a6c8e6";
+inline constexpr double kMeasuredWidth = 6.0;
+/// Dark, distinguishable colours of model traces, in order (the first is the single model of a
+/// validation).
+inline constexpr const char* kModelColours[] = {"#b2182b", "#1a1a1a", "#1b7837", "#762a83",
+                                                "#e08214", "#2166ac"};
+inline constexpr double kModelWidth = 1.2;
 
 /// Which files a figure writes.
 enum class FigureFormats {
@@ -56,6 +71,12 @@ struct FigureFiles {
   std::filesystem::path png;
 };
 
+/// Curve of y(x) reduced to at most about `max_points` points: per bucket of consecutive samples
+/// its minimum and maximum, in order (the envelope and every peak survive); unchanged when it
+/// has no more points than that.
+Curve envelope_curve(std::string title, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
+                     Eigen::Index max_points);
+
 /// True when a `gnuplot` program is found on PATH and runs.
 bool gnuplot_available();
 
@@ -65,6 +86,14 @@ bool gnuplot_available();
 /// missing or fails, axisid::InputError when an output exists and overwrite is false.
 FigureFiles plot_time_series(const std::filesystem::path& stem, const std::vector<Curve>& curves,
                              const FigureOptions& options);
+
+/// An overlay of `curves` (upper panel, about two thirds of the height) over a residual panel
+/// (`residuals`, e.g. measured - model for each model) on the same abscissa range, labelled
+/// `residual_ylabel`; a zero line is drawn in the residual panel. Same throws as
+/// plot_time_series (also for empty or mismatched residuals).
+FigureFiles plot_with_residuals(const std::filesystem::path& stem, const std::vector<Curve>& curves,
+                                const std::vector<Curve>& residuals, const FigureOptions& options,
+                                const std::string& residual_ylabel);
 
 /// XY signature plot (e.g. velocity against current, the paper's Fig. 9): every curve is drawn
 /// as points. Same throws as plot_time_series.
@@ -84,6 +113,10 @@ struct HeatmapOptions {
   /// Colour of the cells whose z is NaN (e.g. directions that cannot be reached), "#rrggbb".
   /// The colour bar spans the finite values only.
   std::string nan_colour = "#cccccc";
+  /// Vertical and horizontal lines drawn over the map (e.g. joint limits), in the units of x
+  /// and y; values outside the map's range are ignored. Labelled `marks_title` in the key.
+  std::vector<double> x_marks, y_marks;
+  std::string marks_title = "joint limits";
 };
 
 /// Heat map of z(i, j) at (x(i), y(j)) (z has x.size() rows and y.size() columns, x and y

@@ -1,0 +1,226 @@
+// axisid compare: several models on the same logs (MATLAB's compare(z, m1, m2, ...)): one table
+// with the parameter count, AIC, BIC and FPE per model and fit %, relerr %, RMSE per log and
+// channel; --report draws every model over the measured trace, --out writes per-sample CSV.
+// Conventions: docs/validation.md, "Comparing models".
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <numeric>
+
+#include <fmt/format.h>
+
+#include "app_support.hpp"
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/model_file.hpp"
+#include "axisid/ident/compare.hpp"
+#include "axisid/ident/log_io.hpp"
+
+namespace axisid::app {
+namespace {
+
+struct CompareOptions {
+  std::string integrator = "exact", initial = "model", outputs = "sensor", derived = "state",
+              report;
+  std::vector<std::string> models, logs, map, out;
+  bool closed_loop = false, force = false, json = false, no_derived_velocity = false;
+  long skip = 0;
+  double velocity_cutoff = 100.0;
+};
+
+nlohmann::json number_or_null(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
+
+// Ranks (1 = lowest) of the AIC values, ties sharing the better rank.
+std::vector<int> ranks(const std::vector<ident::InformationCriteria>& c) {
+  std::vector<int> r(c.size(), 1);
+  for (std::size_t a = 0; a < c.size(); ++a) {
+    for (std::size_t b = 0; b < c.size(); ++b) {
+      if (c[b].aic < c[a].aic) ++r[a];
+    }
+  }
+  return r;
+}
+
+int run_compare(const CompareOptions& o) {
+  using namespace axisid::axis;
+  const auto t_start = std::chrono::steady_clock::now();
+  ident::ValidationOptions vo;
+  try {
+    vo.simulation.integrator = parse_integrator(o.integrator);
+    vo.initial_state = ident::parse_initial_state_policy(o.initial);
+    vo.outputs = ident::parse_model_outputs(o.outputs);
+    vo.derived_velocity_model = ident::parse_derived_velocity_model(o.derived);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  vo.closed_loop = o.closed_loop;
+  vo.skip = o.skip;
+  vo.derive_velocity = !o.no_derived_velocity;
+  vo.velocity_cutoff_hz = o.velocity_cutoff;
+  if (std::string why; !vo.is_valid(&why)) throw UsageError(why);
+  if (o.models.size() < 2) throw UsageError("--model: compare needs at least two models");
+  ident::LogReadOptions ro;
+  try {
+    ro.column_map = ident::parse_column_map(o.map);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(fmt::format("--map: {}", e.what()));
+  }
+  check_outputs(o.out, o.logs.size(), o.report, o.force);
+
+  std::vector<ident::ComparedModel> models;
+  for (const auto& path : o.models) {
+    const ModelFile mf = load_model_file(path);
+    if (o.closed_loop && (!mf.controller || mf.controller->type == ControllerType::none)) {
+      throw InputError(path, "key 'controller'", "--closed-loop needs a controller in the model file");
+    }
+    for (const auto& m : models) {
+      if (m.label == path) throw UsageError(fmt::format("--model '{}' is given twice", path));
+    }
+    models.push_back({path, mf});
+  }
+  ident::DataSet data;
+  for (const auto& path : o.logs) data.experiments.push_back(ident::read_log(path, ro));
+  const ident::ModelComparison cmp = ident::compare_models(models, data, vo);
+
+  std::string index;
+  if (!o.report.empty()) {
+    ident::ValidationReportOptions rep;
+    rep.title = "axisid model comparison";
+    rep.overwrite = o.force;
+    index = ident::write_comparison_report(o.report, cmp, rep).string();
+  }
+  for (std::size_t l = 0; l < o.out.size(); ++l) {
+    std::vector<ident::ValidationResult> per_model;
+    for (const auto& r : cmp.results) per_model.push_back(r[l]);
+    ident::write_log_csv(o.out[l], ident::per_sample_log(data.experiments[l], per_model, o.models),
+                         o.force);
+  }
+  const double secs = seconds_since(t_start);
+  const auto rank = ranks(cmp.criteria);
+  if (o.json) {
+    nlohmann::json jm = nlohmann::json::array();
+    for (std::size_t m = 0; m < models.size(); ++m) {
+      const auto& ic = cmp.criteria[m];
+      nlohmann::json per_log = nlohmann::json::array();
+      for (std::size_t l = 0; l < o.logs.size(); ++l) {
+        nlohmann::json fit = nlohmann::json::object(), rel = fit, rms = fit;
+        for (const auto& ch : cmp.channels[l]) {
+          const auto& mt = cmp.results[m][l].find(ch)->metrics;
+          fit[ch] = number_or_null(mt.fit_percent);
+          rel[ch] = number_or_null(mt.relerr_percent);
+          rms[ch] = number_or_null(mt.rmse);
+        }
+        per_log.push_back({{"log", o.logs[l]},
+                           {"fit_percent", fit},
+                           {"relerr_percent", rel},
+                           {"rmse", rms}});
+      }
+      jm.push_back({{"model", o.models[m]},
+                    {"parameters", cmp.parameter_counts[m]},
+                    {"residuals", ic.samples},
+                    {"aic", number_or_null(ic.aic)},
+                    {"bic", number_or_null(ic.bic)},
+                    {"fpe", number_or_null(ic.fpe)},
+                    {"rank_aic", rank[m]},
+                    {"logs", per_log}});
+    }
+    nlohmann::json j = {{"models", jm},
+                        {"closed_loop", o.closed_loop},
+                        {"skip", o.skip},
+                        {"criterion", "simulation"},
+                        {"integrator", std::string(to_string(vo.simulation.integrator))},
+                        {"seconds", secs}};
+    nlohmann::json units = nlohmann::json::array();
+    for (std::size_t l = 0; l < o.logs.size(); ++l) {
+      nlohmann::json u = nlohmann::json::object();
+      for (const auto& ch : cmp.channels[l]) u[ch] = cmp.results[0][l].find(ch)->metrics.unit;
+      units.push_back(u);
+    }
+    j["units"] = units;
+    if (!index.empty()) j["report"] = index;
+    if (!o.out.empty()) j["out"] = o.out;
+    print_json(j);
+  } else {
+    const auto& r0 = cmp.results.front().front();
+    fmt::print("{} models on {} log(s), {}, criterion simulation, skip {}\n", models.size(),
+               o.logs.size(),
+               r0.closed_loop ? fmt::format("closed loop on {}{}", r0.input_name,
+                                            r0.disturbance ? " + d" : "")
+                              : std::string("open loop on u"),
+               o.skip);
+    std::size_t wl = 5;
+    for (const auto& m : o.models) wl = std::max(wl, m.size());
+    fmt::print("  {:<2} {:<{}} {:>6} {:>10} {:>14} {:>14} {:>11}  {}\n", "#", "model", wl,
+               "params", "residuals", "AIC", "BIC", "FPE", "rank (AIC)");
+    for (std::size_t m = 0; m < models.size(); ++m) {
+      const auto& ic = cmp.criteria[m];
+      fmt::print("  {:<2} {:<{}} {:>6} {:>10} {:>14.1f} {:>14.1f} {:>11.4g}  {}\n", m + 1,
+                 o.models[m], wl, cmp.parameter_counts[m], ic.samples, ic.aic, ic.bic, ic.fpe,
+                 rank[m]);
+    }
+    for (std::size_t l = 0; l < o.logs.size(); ++l) {
+      fmt::print("{}: {} samples\n", o.logs[l], data.experiments[l].size());
+      fmt::print("  {:<3} {:<2} {:>10} {:>12} {:>12}  {}\n", "ch", "#", "fit %", "relerr %",
+                 "RMSE", "unit");
+      for (const auto& ch : cmp.channels[l]) {
+        for (std::size_t m = 0; m < models.size(); ++m) {
+          const auto& mt = cmp.results[m][l].find(ch)->metrics;
+          fmt::print("  {:<3} {:<2} {:>10.3f} {:>12.4g} {:>12.4g}  {}\n", ch, m + 1,
+                     mt.fit_percent, mt.relerr_percent, mt.rmse, mt.unit);
+        }
+      }
+    }
+    if (!index.empty()) fmt::print("report: {}\n", index);
+    for (const auto& p : o.out) fmt::print("per-sample output: {}\n", p);
+    fmt::print(stderr, "axisid compare: {} models, {} log(s), {:.3f} s\n", models.size(),
+               o.logs.size(), secs);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_compare(CLI::App& app) {
+  auto o = std::make_shared<CompareOptions>();
+  auto* c = app.add_subcommand(
+      "compare",
+      "Compare several models on the same logs (open loop on u, or --closed-loop): fit %, "
+      "relerr %, RMSE per channel, parameter count, AIC, BIC, FPE; --report draws every model "
+      "over the measured traces, --out writes model, measured and residual columns per sample");
+  // Input files are not checked by the parser: a missing one is bad data, refused by its reader
+  // with exit 1 like every other input option (docs/reliability.md).
+  c->add_option("--model", o->models, "Model file (JSON); repeat: --model A.json --model B.json")
+      ->required();
+  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several logs")->required();
+  c->add_option("--map", o->map, "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg,d=pulses_N)");
+  c->add_flag("--closed-loop", o->closed_loop,
+              "Run each model's controller on the logged reference, adding a logged disturbance "
+              "d after saturation; compares u too");
+  c->add_option("--initial-state", o->initial, "zero | model | log")->capture_default_str();
+  c->add_option("--skip", o->skip, "Samples left out of the metrics at the start (EMPS: 50)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  c->add_option("--integrator", o->integrator, "cvode | odeint | exact")->capture_default_str();
+  c->add_option("--outputs", o->outputs, "Model signals compared with q and w: sensor | state")
+      ->capture_default_str();
+  c->add_option("--derived-velocity-model", o->derived,
+                "Model velocity against a velocity derived from q: state | filtered")
+      ->capture_default_str();
+  c->add_option("--velocity-cutoff", o->velocity_cutoff,
+                "Cut-off (Hz) of the filter deriving w from q when the log has no w")
+      ->capture_default_str();
+  c->add_flag("--no-derived-velocity", o->no_derived_velocity,
+              "Do not derive w from q when the log has no w");
+  c->add_option("--report", o->report, "Folder for index.html and the figures (SVG and PNG)");
+  c->add_option("--out", o->out,
+                "Per-sample CSV, one per --log in order: t, inputs, ch, ch_model<k>, "
+                "ch_residual<k> (docs/data-formats.md)");
+  c->add_flag("--force", o->force, "Overwrite existing outputs");
+  c->add_flag("--json", o->json,
+              "Print one JSON object: per model parameters, aic, bic, fpe, rank_aic and per log "
+              "fit_percent, relerr_percent, rmse by channel");
+  c->callback([o] { run_compare(*o); });
+}
+
+}  // namespace axisid::app

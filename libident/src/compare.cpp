@@ -1,0 +1,263 @@
+// Several models on the same logs: validation of each, information criteria, per-sample output
+// and the comparison report (docs/validation.md, "Comparing models").
+#include "axisid/ident/compare.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <set>
+#include <stdexcept>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/ident/plot.hpp"
+#include "axisid/ident/report.hpp"
+
+namespace axisid::ident {
+
+namespace fs = std::filesystem;
+
+int estimated_parameter_count(const axis::ModelFile& model) {
+  if (!model.fit_json.empty()) {
+    const auto j = nlohmann::json::parse(model.fit_json, nullptr, /*allow_exceptions=*/false);
+    if (j.is_object() && j.contains("free_parameters") && j["free_parameters"].is_array()) {
+      return static_cast<int>(j["free_parameters"].size());
+    }
+  }
+  int n = 0;
+  for (const auto p : axis::structure_parameters(model.model.structure())) {
+    if (!model.record(p).fixed) ++n;
+  }
+  return n;
+}
+
+namespace {
+
+InformationCriteria criteria_of(const std::vector<ValidationResult>& results,
+                                const std::vector<std::vector<std::string>>& channels, int d) {
+  InformationCriteria ic;
+  ic.parameters = d;
+  double sum_log = 0.0;
+  for (std::size_t l = 0; l < results.size(); ++l) {
+    const ValidationResult& r = results[l];
+    for (const auto& ch : channels[l]) {
+      const ChannelValidation* c = r.find(ch);
+      const Eigen::Index nb = c->measured.size() - r.skip;
+      const Eigen::VectorXd e = c->measured.tail(nb) - c->simulated.tail(nb);
+      const double s = e.squaredNorm() / static_cast<double>(nb);
+      const double ls = s > 0 ? std::log(s) : -std::numeric_limits<double>::infinity();
+      ic.samples += nb;
+      sum_log += static_cast<double>(nb) * ls;
+      ic.neg2_log_likelihood +=
+          static_cast<double>(nb) * (std::log(2.0 * std::numbers::pi) + 1.0) +
+          static_cast<double>(nb) * ls;
+    }
+  }
+  const double N = static_cast<double>(ic.samples);
+  ic.aic = ic.neg2_log_likelihood + 2.0 * d;
+  ic.bic = ic.neg2_log_likelihood + d * std::log(N);
+  ic.fpe = d < N ? std::exp(sum_log / N) * (1.0 + d / N) / (1.0 - d / N)
+                 : std::numeric_limits<double>::infinity();
+  return ic;
+}
+
+std::string file_token(const std::string& s) {
+  std::string out;
+  for (const char c : s) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '-' || c == '_';
+    out += ok ? c : '_';
+  }
+  return out.empty() ? std::string("log") : out;
+}
+
+std::string with_unit(const std::string& what, const std::string& unit) {
+  return unit.empty() ? what : what + " [" + unit + "]";
+}
+
+std::string channel_label(const std::string& ch) {
+  if (ch == "w") return "velocity w";
+  if (ch == "q") return "position q";
+  if (ch == "u") return "command u";
+  if (ch == "i") return "current i";
+  return ch;
+}
+
+std::string g4(double v) {
+  if (std::isnan(v)) return "-";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  return fmt::format("{:.4g}", v);
+}
+
+}  // namespace
+
+ModelComparison compare_models(const std::vector<ComparedModel>& models, const DataSet& logs,
+                               const ValidationOptions& options) {
+  if (models.empty()) throw std::invalid_argument("compare: no model");
+  if (logs.experiments.empty()) throw std::invalid_argument("compare: no log");
+  ModelComparison c;
+  std::set<std::string> seen;
+  for (const auto& m : models) {
+    if (!seen.insert(m.label).second) {
+      throw std::invalid_argument("compare: the model '" + m.label + "' is given twice");
+    }
+    c.labels.push_back(m.label);
+    c.parameter_counts.push_back(estimated_parameter_count(m.model));
+    std::vector<ValidationResult> per_log;
+    for (const auto& log : logs.experiments) per_log.push_back(validate_model(m.model, log, options));
+    c.results.push_back(std::move(per_log));
+  }
+  for (std::size_t l = 0; l < logs.experiments.size(); ++l) {
+    std::vector<std::string> common;
+    for (const auto& ch : c.results.front()[l].channels) {
+      const bool everywhere = std::all_of(c.results.begin(), c.results.end(), [&](const auto& r) {
+        return r[l].find(ch.metrics.channel) != nullptr;
+      });
+      if (everywhere) common.push_back(ch.metrics.channel);
+    }
+    c.channels.push_back(std::move(common));
+  }
+  for (std::size_t m = 0; m < models.size(); ++m) {
+    c.criteria.push_back(criteria_of(c.results[m], c.channels, c.parameter_counts[m]));
+  }
+  return c;
+}
+
+Experiment per_sample_log(const Experiment& log, const std::vector<ValidationResult>& results,
+                          const std::vector<std::string>& labels) {
+  if (results.empty()) throw std::invalid_argument("per_sample_log: no result");
+  if (labels.size() != results.size()) {
+    throw std::invalid_argument("per_sample_log: one label per result needed");
+  }
+  const ValidationResult& r0 = results.front();
+  for (const auto& r : results) {
+    if (r.source != log.source() || r.t.size() != log.size()) {
+      throw std::invalid_argument("per_sample_log: the results are not on the same log");
+    }
+  }
+  Experiment e(r0.experiment, log.source(), log.t(), log.Ts());
+  const bool several = results.size() > 1;
+  for (std::size_t k = 0; k < labels.size(); ++k) {
+    e.set_metadata(several ? fmt::format("model{}", k + 1) : "model", labels[k]);
+  }
+  e.set_metadata("criterion", std::string(to_string(r0.criterion)));
+  e.set_metadata("mode", r0.closed_loop ? "closed_loop" : "open_loop");
+  e.set_metadata("skip", std::to_string(r0.skip));
+  // Inputs as logged: the simulation input, and the disturbance d in closed loop.
+  std::vector<std::string> inputs{r0.input_name};
+  if (r0.closed_loop && r0.disturbance) inputs.push_back("d");
+  for (const auto& name : inputs) {
+    if (log.has(name) && r0.find(name) == nullptr) e.add_channel(log.channel_info(name));
+  }
+  for (const auto& c : r0.channels) {
+    const std::string& ch = c.metrics.channel;
+    e.add_channel({ch, c.metrics.unit, c.measured});
+    for (std::size_t k = 0; k < results.size(); ++k) {
+      const ChannelValidation* ck = results[k].find(ch);
+      if (ck == nullptr) continue;
+      const std::string suffix = several ? std::to_string(k + 1) : std::string();
+      e.add_channel({ch + "_model" + suffix, c.metrics.unit, ck->simulated});
+      e.add_channel({ch + "_residual" + suffix, c.metrics.unit, c.measured - ck->simulated});
+    }
+  }
+  return e;
+}
+
+fs::path write_comparison_report(const fs::path& dir, const ModelComparison& cmp,
+                                 const ValidationReportOptions& ro) {
+  if (cmp.results.empty() || cmp.results.front().empty()) {
+    throw std::invalid_argument("comparison report: no results");
+  }
+  if (ro.max_plot_points < 100) {
+    throw std::invalid_argument("comparison report: max_plot_points must be >= 100");
+  }
+  const fs::path index = dir / "index.html";
+  if (!ro.overwrite && fs::exists(index)) {
+    throw InputError(index.string(), "", "output exists; pass --force to overwrite it");
+  }
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw InputError(dir.string(), "", "cannot create the report folder: " + ec.message());
+
+  const std::size_t M = cmp.labels.size();
+  HtmlReport page(ro.title == "axisid validation report" ? "axisid model comparison" : ro.title);
+  const ValidationResult& first = cmp.results.front().front();
+  page.add_paragraph(fmt::format(
+      "{} models on {} log(s), criterion {}, {}; the same options for every model. fit% = 100 "
+      "(1 - ||y - y_sim|| / ||y - mean(y)||), relerr% = 100 ||y - y_sim|| / ||y||. AIC, BIC and "
+      "FPE from the residuals of every compared channel and log (each channel its own noise "
+      "variance; lower is better; meaningful on the logs the models were fitted on). See "
+      "docs/validation.md, \"Comparing models\".",
+      M, cmp.results.front().size(), to_string(first.criterion),
+      first.closed_loop ? "closed loop" : "open loop"));
+
+  std::vector<std::vector<std::string>> crit;
+  for (std::size_t m = 0; m < M; ++m) {
+    const auto& ic = cmp.criteria[m];
+    crit.push_back({std::to_string(m + 1), cmp.labels[m], std::to_string(cmp.parameter_counts[m]),
+                    std::to_string(ic.samples), fmt::format("{:.1f}", ic.aic),
+                    fmt::format("{:.1f}", ic.bic), g4(ic.fpe)});
+  }
+  page.add_table("Models", {"#", "model", "parameters", "residuals N", "AIC", "BIC", "FPE"}, crit);
+
+  FigureOptions base;
+  base.width_px = ro.width_px;
+  base.height_px = ro.height_px * 4 / 3;
+  base.overwrite = ro.overwrite;
+  const auto P = ro.max_plot_points;
+  for (std::size_t l = 0; l < cmp.results.front().size(); ++l) {
+    const ValidationResult& r = cmp.results.front()[l];
+    page.add_section(fmt::format("Log {}: {} ({})", l + 1, r.experiment, r.source));
+    std::vector<std::vector<std::string>> rows;
+    for (const auto& ch : cmp.channels[l]) {
+      for (std::size_t m = 0; m < M; ++m) {
+        const auto& mt = cmp.results[m][l].find(ch)->metrics;
+        rows.push_back({ch, std::to_string(m + 1), cmp.labels[m], g4(mt.fit_percent),
+                        g4(mt.relerr_percent), g4(mt.rmse), mt.unit});
+      }
+    }
+    page.add_table(fmt::format("Metrics, samples {} to {}", r.skip, r.t.size() - 1),
+                   {"channel", "#", "model", "fit %", "relerr %", "RMSE", "unit"}, rows);
+    const std::string prefix = fmt::format("{}_{}_", l + 1, file_token(r.experiment));
+    for (const auto& ch : cmp.channels[l]) {
+      const ChannelValidation* c0 = r.find(ch);
+      std::vector<Curve> curves, residuals;
+      Curve meas = envelope_curve("measured", r.t, c0->measured, P);
+      meas.colour = kMeasuredColour;
+      meas.line_width = kMeasuredWidth;
+      curves.push_back(std::move(meas));
+      constexpr std::size_t kColours = sizeof(kModelColours) / sizeof(kModelColours[0]);
+      for (std::size_t m = 0; m < M; ++m) {
+        const ChannelValidation* c = cmp.results[m][l].find(ch);
+        Curve mc = envelope_curve(fmt::format("{} {}: fit {:.2f} %", m + 1, cmp.labels[m],
+                                              c->metrics.fit_percent),
+                                  r.t, c->simulated, P);
+        mc.colour = kModelColours[m % kColours];
+        mc.line_width = kModelWidth;
+        mc.dashed = m >= kColours;
+        Curve rc = envelope_curve(fmt::format("{}", m + 1), r.t, c0->measured - c->simulated, P);
+        rc.colour = mc.colour;
+        rc.line_width = kModelWidth;
+        rc.dashed = mc.dashed;
+        curves.push_back(std::move(mc));
+        residuals.push_back(std::move(rc));
+      }
+      FigureOptions f = base;
+      f.title = fmt::format("{}: measured and {} models ({}, {})", channel_label(ch), M,
+                            r.experiment, r.closed_loop ? "closed loop" : "open loop");
+      f.xlabel = "time [s]";
+      f.ylabel = with_unit(channel_label(ch), c0->metrics.unit);
+      page.add_figure(plot_with_residuals(dir / (prefix + file_token(ch)), curves, residuals, f,
+                                          with_unit("measured - model", c0->metrics.unit)),
+                      fmt::format("{} of {}: the measured trace (wide, light) under each model; "
+                                  "below, each model's residual.",
+                                  channel_label(ch), r.experiment));
+    }
+  }
+  return page.write(dir, ro.overwrite);
+}
+
+}  // namespace axisid::ident

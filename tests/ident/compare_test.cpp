@@ -1,0 +1,184 @@
+// Tests of libident/src/compare.cpp: several models on one synthetic log made by one of them
+// (the true model ranks first by every criterion and fit %), the information criteria against
+// their definitions, the parameter count, the per-sample output (residual = measured - model,
+// through the CSV writer and reader) and the comparison report.
+#include "axisid/ident/compare.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/model_file.hpp"
+#include "axisid/ident/log_io.hpp"
+#include "axisid/ident/plot.hpp"
+#include "axisid/ident/synthetic.hpp"
+#include "test_support.hpp"
+
+namespace axisid::ident {
+namespace {
+
+namespace fs = std::filesystem;
+using axis::Param;
+
+axis::ModelFile theta4() {
+  return axis::load_model_file(axisid::testing::source_dir() / "datasets/models/theta4.json");
+}
+
+// A noisy closed-loop log made by the theta4 model.
+Experiment noisy_log() {
+  GenerateOptions g;
+  g.kind = Excitation::velocity_steps;
+  g.duration = 3.0;
+  g.noise_i = 3.0;    // mA
+  g.noise_w = 0.02;   // rad/s
+  g.seed = 7;
+  return generate_log(theta4(), g);
+}
+
+ValidationOptions closed_loop() {
+  ValidationOptions o;
+  o.closed_loop = true;
+  o.outputs = ModelOutputs::sensor;
+  return o;
+}
+
+TEST(Compare, TheModelThatMadeTheLogRanksFirst) {
+  const auto truth = theta4();
+  auto slow = truth;
+  slow.model.set(Param::T, 1.3 * truth.model[Param::T]);
+  auto no_play = truth;
+  no_play.model.set(Param::h, 0.0);
+  DataSet data;
+  data.experiments.push_back(noisy_log());
+  const auto cmp = compare_models({{"slow", slow}, {"truth", truth}, {"no_play", no_play}}, data,
+                                  closed_loop());
+  ASSERT_EQ(cmp.criteria.size(), 3u);
+  ASSERT_EQ(cmp.channels.size(), 1u);
+  EXPECT_NE(std::find(cmp.channels[0].begin(), cmp.channels[0].end(), "w"), cmp.channels[0].end());
+  for (const std::size_t other : {0u, 2u}) {
+    EXPECT_LT(cmp.criteria[1].aic, cmp.criteria[other].aic) << cmp.labels[other];
+    EXPECT_LT(cmp.criteria[1].bic, cmp.criteria[other].bic) << cmp.labels[other];
+    EXPECT_LT(cmp.criteria[1].fpe, cmp.criteria[other].fpe) << cmp.labels[other];
+    for (const auto& ch : cmp.channels[0]) {
+      EXPECT_GT(cmp.results[1][0].find(ch)->metrics.fit_percent,
+                cmp.results[other][0].find(ch)->metrics.fit_percent)
+          << cmp.labels[other] << " " << ch;
+    }
+  }
+}
+
+TEST(Compare, CriteriaFollowTheirDefinitions) {
+  const auto truth = theta4();
+  auto slow = truth;
+  slow.model.set(Param::T, 1.1 * truth.model[Param::T]);
+  DataSet data;
+  data.experiments.push_back(noisy_log());
+  ValidationOptions o = closed_loop();
+  o.skip = 10;
+  const auto cmp = compare_models({{"truth", truth}, {"slow", slow}}, data, o);
+  for (std::size_t m = 0; m < 2; ++m) {
+    double L = 0, sum_log = 0;
+    Eigen::Index N = 0;
+    const auto& r = cmp.results[m][0];
+    for (const auto& ch : cmp.channels[0]) {
+      const auto* c = r.find(ch);
+      const Eigen::Index nb = c->measured.size() - 10;
+      const Eigen::VectorXd e = c->measured.tail(nb) - c->simulated.tail(nb);
+      const double s = e.squaredNorm() / static_cast<double>(nb);
+      L += static_cast<double>(nb) * (std::log(2 * std::numbers::pi * s) + 1);
+      sum_log += static_cast<double>(nb) * std::log(s);
+      N += nb;
+    }
+    const auto& ic = cmp.criteria[m];
+    const double d = cmp.parameter_counts[m];
+    EXPECT_EQ(ic.samples, N);
+    EXPECT_NEAR(ic.aic, L + 2 * d, 1e-6 * std::abs(L));
+    EXPECT_NEAR(ic.bic, L + d * std::log(static_cast<double>(N)), 1e-6 * std::abs(L));
+    const double Nd = static_cast<double>(N);
+    EXPECT_NEAR(ic.fpe, std::exp(sum_log / Nd) * (1 + d / Nd) / (1 - d / Nd), 1e-9 * ic.fpe);
+  }
+}
+
+TEST(Compare, ParameterCountIsTheFittedFreeParametersOrTheUnfixedOnes) {
+  auto mf = theta4();
+  EXPECT_EQ(estimated_parameter_count(mf), 8);  // K w0 xi tau_z h d k T
+  mf.record(Param::tau_z).fixed = true;
+  EXPECT_EQ(estimated_parameter_count(mf), 7);
+  mf.fit_json = R"({"free_parameters": ["K", "w0", "xi", "h", "d", "k"]})";
+  EXPECT_EQ(estimated_parameter_count(mf), 6);
+  // The fitted model file in datasets/fitted records its free parameters.
+  const auto fitted =
+      axis::load_model_file(axisid::testing::source_dir() / "datasets/fitted/theta4.json");
+  EXPECT_GE(estimated_parameter_count(fitted), 7);
+}
+
+TEST(Compare, RefusesNoModelNoLogAndARepeatedLabel) {
+  DataSet data;
+  data.experiments.push_back(noisy_log());
+  EXPECT_THROW(compare_models({}, data), std::invalid_argument);
+  EXPECT_THROW(compare_models({{"a", theta4()}}, DataSet{}), std::invalid_argument);
+  EXPECT_THROW(compare_models({{"a", theta4()}, {"a", theta4()}}, data), std::invalid_argument);
+}
+
+TEST(Compare, PerSampleResidualIsMeasuredMinusModelThroughTheCsv) {
+  const auto truth = theta4();
+  auto slow = truth;
+  slow.model.set(Param::T, 1.2 * truth.model[Param::T]);
+  const Experiment log = noisy_log();
+  DataSet data;
+  data.experiments.push_back(log);
+  const auto cmp = compare_models({{"truth", truth}, {"slow", slow}}, data, closed_loop());
+  const Experiment out =
+      per_sample_log(log, {cmp.results[0][0], cmp.results[1][0]}, {"truth.json", "slow.json"});
+  const Experiment back = parse_log_csv(format_log_csv(out), "per-sample.csv");
+  ASSERT_EQ(back.size(), log.size());
+  EXPECT_TRUE(back.has("w_ref"));  // the input
+  ASSERT_NE(back.find_metadata("model2"), nullptr);
+  EXPECT_EQ(*back.find_metadata("model2"), "slow.json");
+  for (const auto& ch : cmp.channels[0]) {
+    for (const int k : {1, 2}) {
+      const auto& y = back.channel(ch);
+      const auto& ym = back.channel(ch + "_model" + std::to_string(k));
+      const auto& e = back.channel(ch + "_residual" + std::to_string(k));
+      EXPECT_EQ((e - (y - ym)).cwiseAbs().maxCoeff(), 0.0) << ch << k;
+      EXPECT_EQ(ym, cmp.results[k - 1][0].find(ch)->simulated) << ch << k;
+      EXPECT_EQ(back.unit(ch + "_residual" + std::to_string(k)), log.unit(ch)) << ch;
+    }
+  }
+  // One model: no number suffix.
+  const Experiment one = per_sample_log(log, {cmp.results[0][0]}, {"truth.json"});
+  EXPECT_TRUE(one.has("w_model"));
+  EXPECT_TRUE(one.has("w_residual"));
+  EXPECT_EQ(*one.find_metadata("model"), "truth.json");
+  EXPECT_THROW(per_sample_log(log, {cmp.results[0][0]}, {}), std::invalid_argument);
+}
+
+TEST(Compare, ReportHasTheTableAndOneFigurePerChannel) {
+  if (!gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  const auto truth = theta4();
+  auto slow = truth;
+  slow.model.set(Param::T, 1.2 * truth.model[Param::T]);
+  DataSet data;
+  data.experiments.push_back(noisy_log());
+  const auto cmp = compare_models({{"truth", truth}, {"slow", slow}}, data, closed_loop());
+  const auto dir = axisid::testing::temp_dir("compare-report");
+  ValidationReportOptions ro;
+  ro.max_plot_points = 1000;
+  const fs::path index = write_comparison_report(dir, cmp, ro);
+  const std::string html = axisid::testing::read_text(index);
+  EXPECT_NE(html.find("AIC"), std::string::npos);
+  EXPECT_NE(html.find("slow"), std::string::npos);
+  for (const auto& ch : cmp.channels[0]) {
+    const std::string stem = "1_" + data.experiments[0].name() + "_" + ch;
+    EXPECT_TRUE(fs::exists(dir / (stem + ".svg"))) << stem;
+    EXPECT_TRUE(fs::exists(dir / (stem + ".png"))) << stem;
+  }
+  EXPECT_THROW(write_comparison_report(dir, cmp, ro), InputError);  // exists, no overwrite
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace axisid::ident
