@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <memory>
@@ -141,8 +142,11 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
                            third);
     fo.xlabel = a + " (deg)";
     fo.ylabel = b + " (deg)";
+    // Equal axes: the height follows the map's aspect, plus room for the title and the key.
+    const double aspect = (m.second[m.second.size() - 1] - m.second[0]) /
+                          (m.first[m.first.size() - 1] - m.first[0]);
     fo.width_px = 900;
-    fo.height_px = 700;
+    fo.height_px = std::clamp(static_cast<int>(640 * aspect) + 240, 450, 1000);
     fo.overwrite = o.force;
     fo.formats = figure->format;
     ident::HeatmapOptions ho;

@@ -180,6 +180,7 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
   // One colour per joint in every figure; a joint's set-point is its colour, dashed.
   constexpr const char* kColour[3] = {"#1f77b4", "#d62728", "#2ca02c"};
   std::vector<ident::Curve> joints, speeds, currents;
+  const bool same_unit = axes[0].units.i == axes[1].units.i && axes[1].units.i == axes[2].units.i;
   for (int j = 0; j < 3; ++j) {
     ident::Curve q{std::string(kJoint[j]), t, column(L.q[j], 1.0 / kDeg), false};
     q.colour = kColour[j];
@@ -194,12 +195,11 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
     speeds.push_back(w);
     // Currents in the model file's unit of i (the label says which when the axes differ).
     const std::string& unit = axes[j].units.i;
-    ident::Curve i{std::string(kJoint[j]) + (unit.empty() ? "" : " [" + unit + "]"), t,
+    ident::Curve i{std::string(kJoint[j]) + (same_unit || unit.empty() ? "" : " [" + unit + "]"), t,
                    column(L.i[j]), false};
     i.colour = kColour[j];
     currents.push_back(i);
   }
-  const bool same_unit = axes[0].units.i == axes[1].units.i && axes[1].units.i == axes[2].units.i;
   const std::string current_label =
       same_unit && !axes[0].units.i.empty() ? "current [" + axes[0].units.i + "]"
                                             : "current [unit of each axis, see key]";

@@ -215,7 +215,8 @@ fs::path write_comparison_report(const fs::path& dir, const ModelComparison& cmp
     for (const auto& ch : cmp.channels[l]) {
       for (std::size_t m = 0; m < M; ++m) {
         const auto& mt = cmp.results[m][l].find(ch)->metrics;
-        rows.push_back({ch, std::to_string(m + 1), cmp.labels[m], g4(mt.fit_percent),
+        rows.push_back({ch, std::to_string(m + 1), cmp.labels[m],
+                        std::isfinite(mt.fit_percent) ? fmt::format("{:.3f}", mt.fit_percent) : "-",
                         g4(mt.relerr_percent), g4(mt.rmse), mt.unit});
       }
     }
@@ -232,7 +233,7 @@ fs::path write_comparison_report(const fs::path& dir, const ModelComparison& cmp
       constexpr std::size_t kColours = sizeof(kModelColours) / sizeof(kModelColours[0]);
       for (std::size_t m = 0; m < M; ++m) {
         const ChannelValidation* c = cmp.results[m][l].find(ch);
-        Curve mc = envelope_curve(fmt::format("{} {}: fit {:.2f} %", m + 1, cmp.labels[m],
+        Curve mc = envelope_curve(fmt::format("{} {}: fit {:.3f} %", m + 1, cmp.labels[m],
                                               c->metrics.fit_percent),
                                   r.t, c->simulated, P);
         mc.colour = kModelColours[m % kColours];

@@ -1283,6 +1283,8 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   const axis::ModelFile tmpl = hold_redundant_offset(tmpl_in, &redundancy_note);
 
   std::vector<Setup> setups = classify_logs(tmpl, data, o);
+  std::vector<std::string> classification;  // for the summary (setups are moved on)
+  for (const auto& su : setups) classification.push_back(su.why);
   Guess guess = initial_guess(tmpl, data, setups, o);
   if (!redundancy_note.empty()) {
     guess.notes.insert(guess.notes.begin(), redundancy_note);
@@ -1414,7 +1416,7 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   res.summary.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   res.summary.notes = guess.notes;
-  for (const auto& su : setups) res.summary.logs.push_back(su.why);
+  res.summary.logs = classification;
   return res;
 }
 

@@ -329,8 +329,12 @@ FigureFiles plot_with_residuals(const fs::path& stem, const std::vector<Curve>& 
   }
   // The title and the key sit above the upper panel; the x label only under the lower one.
   // Both panels share the left and right margins so that their time axes line up.
+  // Every setting the lower panel changes is set again here: the script draws the same body
+  // once per format (SVG, then PNG).
   std::string body = "set grid\nset lmargin 12\nset rmargin 3\nunset xlabel\n"
-                     "set key outside top center horizontal\n";
+                     "set tmargin\nset key outside top center horizontal noopaque\n";
+  body += options.title.empty() ? "unset title\n" : "set title " + quoted(options.title) + "\n";
+  body += options.ylabel.empty() ? "unset ylabel\n" : "set ylabel " + quoted(options.ylabel) + "\n";
   if (xmax > xmin) body += "set xrange [" + num(xmin) + ":" + num(xmax) + "]\n";
   body += "set multiplot\nset size 1,0.66\nset origin 0,0.34\nset bmargin 1\n"
           "set format x ''\n";
