@@ -3,6 +3,7 @@
 #include <ctime>
 #include <filesystem>
 #include <memory>
+#include <optional>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -20,7 +21,7 @@ namespace axisid::app {
 namespace {
 
 struct FitCmd {
-  std::string tmpl, out, report, initial = "model", global = "crs2", global_search = "auto",
+  std::string tmpl, out, report, truth, initial = "model", global = "crs2", global_search = "auto",
       local = "lm", integrator = "exact";
   std::vector<std::string> logs, map, fix;
   ident::FitOptions fit;
@@ -55,6 +56,14 @@ int run_fit(FitCmd& o) {
                      "output exists; pass --force to overwrite it");
   }
   axis::ModelFile tmpl = axis::load_model_file(o.tmpl, /*partial=*/true);
+  // --truth: a known model (synthetic round trip), read before the fit.
+  std::optional<axis::ModelFile> truth;
+  if (!o.truth.empty()) {
+    truth = axis::load_model_file(o.truth);
+    if (!(truth->model.structure() == tmpl.model.structure())) {
+      throw InputError(o.truth, "key 'structure'", "--truth must have the template's structure");
+    }
+  }
   for (const auto& item : o.fix) {
     const auto eq = item.find('=');
     if (eq == std::string::npos) throw UsageError(fmt::format("--fix '{}': expected name=value", item));
@@ -133,12 +142,13 @@ int run_fit(FitCmd& o) {
 
   if (o.json) {
     json params = json::object(), stds = json::object(), stat = json::object(),
-         num = json::object();
+         num = json::object(), errs = json::object();
     for (const auto& p : r.parameters) {
       params[p.name] = p.value;
       stds[p.name] = p.std_error;
       stat[p.name] = p.std_statistical;
       num[p.name] = p.std_numerical;
+      if (truth) errs[p.name] = p.value - truth->model[p.id];
     }
     print_json({{"parameters", params},
                 {"std", stds},
@@ -149,7 +159,8 @@ int run_fit(FitCmd& o) {
                 {"evaluations", r.summary.evaluations},
                 {"converged", r.summary.converged},
                 {"warnings", r.summary.warnings},
-                {"out", o.out}});
+                {"out", o.out},
+                {"truth_error", truth ? errs : json(nullptr)}});
   } else {
     fmt::print("{}", r.summary.full_report());
     fmt::print("{:<8} {:>14} {:>11} {:>11} {:>11} {:>28}  {}\n", "param", "value", "std",
@@ -158,6 +169,15 @@ int run_fit(FitCmd& o) {
       fmt::print("{:<8} {:>14.7g} {:>11.4g} {:>11.4g} {:>11.4g} [{:>12.6g}, {:>12.6g}]  {}{}\n",
                  p.name, p.value, p.std_error, p.std_statistical, p.std_numerical, p.ci_low,
                  p.ci_high, p.unit, p.fixed ? " (fixed)" : "");
+    }
+    if (truth) {
+      fmt::print("against --truth {}:\n{:<8} {:>14} {:>14} {:>12} {:>10}\n", o.truth, "param",
+                 "estimate", "truth", "error", "error/std");
+      for (const auto& p : r.parameters) {
+        const double tv = truth->model[p.id], err = p.value - tv;
+        fmt::print("{:<8} {:>14.7g} {:>14.7g} {:>12.4g} {:>10}\n", p.name, p.value, tv, err,
+                   p.std_error > 0 ? fmt::format("{:.2f}", err / p.std_error) : "-");
+      }
     }
     fmt::print("model written to {}\n", o.out);
   }
@@ -180,6 +200,9 @@ void add_fit(CLI::App& app) {
   c->add_option("--fix", o->fix, "Fix a parameter: name=value (repeatable)");
   c->add_option("--out", o->out, "Output model file (JSON)")->required();
   c->add_option("--report", o->report, "Write an HTML report with figures into this folder");
+  c->add_option("--truth", o->truth,
+                "A known model file (e.g. the one a synthetic log was generated from): print each "
+                "estimate's error against it, and error/std");
   c->add_option("--initial-state", o->initial, "model (default: the template's initial_state, else rest) | zero | log | estimate");
   c->add_option("--global-search", o->global_search,
                 "When the global search runs: auto (default: only when the local solver from the "

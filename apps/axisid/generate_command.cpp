@@ -34,8 +34,10 @@ int run_generate(GenerateCmd& o) {
   e.set_metadata("command",
                  fmt::format("axisid generate --model {} --kind {} --duration {} --rate {} "
                              "--amplitude {} --step-period {} --noise-i {} --noise-w {} --seed {}",
-                             o.model, o.kind, o.gen.duration, 1.0 / e.Ts(), o.gen.amplitude,
-                             o.gen.step_period, o.gen.noise_i, o.gen.noise_w, o.gen.seed));
+                             o.model, o.kind, o.gen.duration, tidy(1.0 / e.Ts()),
+                             // the values used, defaults resolved (generate_log records them)
+                             *e.find_metadata("amplitude"), *e.find_metadata("step_period"),
+                             o.gen.noise_i, o.gen.noise_w, o.gen.seed));
   ident::write_log_csv(o.out, e, o.force);
   if (o.json) {
     print_json({{"out", o.out},
@@ -44,7 +46,7 @@ int run_generate(GenerateCmd& o) {
                 {"channels", e.channel_names()},
                 {"seconds", seconds_since(t0)}});
   } else {
-    fmt::print(stderr, "axisid generate: {} samples at {} Hz ({}) -> {}\n", e.size(), 1.0 / e.Ts(),
+    fmt::print(stderr, "axisid generate: {} samples at {} Hz ({}) -> {}\n", e.size(), tidy(1.0 / e.Ts()),
                o.kind, o.out);
   }
   return 0;

@@ -8,6 +8,11 @@
 
 #include <cstdio>
 #include <exception>
+#include <iostream>
+#include <string>
+#include <string_view>
+
+#include <nlohmann/json.hpp>
 
 #include "axisid/axis/errors.hpp"
 #include "app_support.hpp"
@@ -33,6 +38,22 @@ int main(int argc, char** argv) {
   axisid::app::add_validate(app);
   axisid::app::add_compare(app);
   axisid::app::add_wrist(app);
+  // Under --json a failure also prints one JSON object on stdout (the --json contract: one
+  // object), {"error": message, "file": the input or output named (or null), "exit": code}.
+  bool json = false;
+  for (int k = 1; k < argc; ++k) json = json || std::string_view(argv[k]) == "--json";
+  const auto fail = [&](int code, const std::string& prefix, const std::string& message,
+                        const std::string& file, bool usage) {
+    fmt::print(stderr, "axisid: {}: {}\n{}", prefix, message,
+               usage ? "Run with --help for usage.\n" : "");
+    if (json) {
+      nlohmann::json j = {{"error", message},
+                          {"file", file.empty() ? nlohmann::json(nullptr) : nlohmann::json(file)},
+                          {"exit", code}};
+      std::cout << j.dump() << std::endl;
+    }
+    return code;
+  };
   try {
     axisid::app::check_command_line(app, argc, argv);
     app.parse(argc, argv);
@@ -40,23 +61,17 @@ int main(int argc, char** argv) {
     // --help and --version are ParseErrors with the success code: CLI11 prints them.
     if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return app.exit(e);
     // Every other one is bad usage, printed like the program's own usage errors.
-    fmt::print(stderr, "axisid: error: {}\nRun with --help for usage.\n", e.what());
-    return 2;
+    return fail(2, "error", e.what(), "", true);
   } catch (const axisid::app::UsageError& e) {
-    fmt::print(stderr, "axisid: error: {}\nRun with --help for usage.\n", e.what());
-    return 2;
+    return fail(2, "error", e.what(), "", true);
   } catch (const std::invalid_argument& e) {
-    fmt::print(stderr, "axisid: error: {}\n", e.what());
-    return 2;
+    return fail(2, "error", e.what(), "", false);
   } catch (const axisid::InputError& e) {
-    fmt::print(stderr, "axisid: error: {}\n", e.what());
-    return 1;
+    return fail(1, "error", e.what(), e.source(), false);
   } catch (const axisid::NumericalError& e) {
-    fmt::print(stderr, "axisid: numerical failure: {}\n", e.what());
-    return 1;
+    return fail(1, "numerical failure", e.what(), "", false);
   } catch (const std::exception& e) {
-    fmt::print(stderr, "axisid: error: {}\n", e.what());
-    return 1;
+    return fail(1, "error", e.what(), "", false);
   }
   return 0;
 }

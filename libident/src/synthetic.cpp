@@ -172,6 +172,10 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
   e.set_metadata("generator", "axisid generate");
   e.set_metadata("excitation", std::string(to_string(o.kind)));
   e.set_metadata("seed", std::to_string(o.seed));
+  // The values actually used (a 0 option means "the default", which is resolved above).
+  e.set_metadata("amplitude", fmt::format("{}", amp));
+  e.set_metadata("step_period", fmt::format("{}", period));
+  e.set_metadata("duration", fmt::format("{}", o.duration));
   e.set_metadata("noise_i", fmt::format("{}", o.noise_i));
   e.set_metadata("noise_w", fmt::format("{}", o.noise_w));
   e.set_metadata("controller", open_loop ? "none" : std::string(to_string(mf.controller->type)));

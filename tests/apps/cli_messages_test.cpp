@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include <filesystem>
+#include <sstream>
 #include <string>
 
 #include "test_support.hpp"
@@ -104,6 +105,51 @@ TEST(CliMessages, AMissingOutputFolderIsReportedBeforeTheFit) {
   EXPECT_EQ(r.err.find("stage"), std::string::npos) << r.err;
 }
 
+TEST(CliMessages, UnderJsonAFailureAlsoPrintsAJsonErrorObject) {
+  const auto dir = at::temp_dir("cli-json-error");
+  const std::string absent = (dir / "absent.json").string();
+  auto r = at::run_axisid("validate --model '" + absent + "' --log '" + absent + "' --json");
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("axisid: error: " + absent), std::string::npos) << r.err;  // the line too
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["exit"], 1);
+  EXPECT_EQ(j["file"], absent);
+  EXPECT_NE(j["error"].get<std::string>().find("cannot open"), std::string::npos) << r.out;
+  r = at::run_axisid("fit --bogus --json");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["exit"], 2);
+  EXPECT_TRUE(j["file"].is_null());
+  EXPECT_EQ(j["error"], "fit: unknown option '--bogus'");
+  // Without --json, stdout stays empty on failure.
+  r = at::run_axisid("fit --bogus");
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  fs::remove_all(dir);
+}
+
+TEST(CliMessages, GenerateRecordsTheValuesItUsed) {
+  const auto dir = at::temp_dir("cli-generate-record");
+  const std::string src = at::source_dir().string();
+  const auto first = dir / "a.csv", again = dir / "b.csv";
+  auto r = at::run_axisid("generate --model '" + src + "/datasets/models/theta4.json' --duration 2 "
+                          "--noise-i 1 --out '" + first.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string text = at::read_text(first);
+  const auto cmd = text.find("# command: ");
+  ASSERT_NE(cmd, std::string::npos);
+  const std::string line = text.substr(cmd + 11, text.find('\n', cmd) - cmd - 11);
+  EXPECT_EQ(line.find("--amplitude 0 "), std::string::npos) << line;   // not "the default"
+  EXPECT_EQ(line.find("--step-period 0 "), std::string::npos) << line;
+  EXPECT_NE(text.find("# amplitude: "), std::string::npos);
+  // Running the recorded command (the model path was given absolute) gives the same samples.
+  const std::string args = line.substr(line.find(' ') + 1);  // without "axisid"
+  r = at::run_axisid(args + " --out '" + again.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << args << ": " << r.err;
+  const auto data = [](const std::string& t) { return t.substr(t.find("\nt,")); };
+  EXPECT_EQ(data(at::read_text(again)), data(text)) << args;
+  fs::remove_all(dir);
+}
+
 TEST(CliMessages, HelpShowsTheDefaults) {
   const auto r = at::run_axisid("validate --help");
   EXPECT_EQ(r.exit_code, 0) << r.err;
@@ -162,7 +208,8 @@ TEST(CliMessages, IntervalsAreClippedToTheValidRange) {
   const auto r = at::run_axisid(
       "fit --template '" + src + "/datasets/templates/theta4.json' --log '" + src +
       "/datasets/theta4/estimation_current.csv' --log '" + src +
-      "/datasets/theta4/estimation_velocity.csv' --quiet --out '" + model.string() + "'");
+      "/datasets/theta4/estimation_velocity.csv' --quiet --out '" + model.string() +
+      "' --truth '" + src + "/datasets/models/theta4.json'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(at::read_text(model));
   ASSERT_TRUE(j.contains("ci95")) << j.dump();
@@ -178,6 +225,18 @@ TEST(CliMessages, IntervalsAreClippedToTheValidRange) {
   const auto open = line.find('[');
   ASSERT_NE(open, std::string::npos) << line;
   EXPECT_GE(std::stod(line.substr(open + 1)), 0.0) << line;
+  // --truth: each estimate's error against the model the logs were made with (T = 0.539 s).
+  const auto truth = r.out.find("against --truth");
+  ASSERT_NE(truth, std::string::npos) << r.out;
+  const auto trow = r.out.find("\nT ", truth);
+  ASSERT_NE(trow, std::string::npos) << r.out;
+  std::istringstream in(r.out.substr(trow + 1));
+  std::string name;
+  double estimate = 0, true_value = 0, error = 0;
+  in >> name >> estimate >> true_value >> error;
+  EXPECT_DOUBLE_EQ(true_value, 0.539);
+  EXPECT_NEAR(error, estimate - 0.539, 1e-6);
+  EXPECT_LT(std::abs(error), 1e-3) << r.out;
   fs::remove_all(dir);
 }
 
