@@ -2,10 +2,10 @@
 // with the parameter count, AIC, BIC and FPE per model and fit %, relerr %, RMSE per log and
 // channel; --report draws every model over the measured trace, --out writes per-sample CSV.
 // Conventions: docs/validation.md, "Comparing models".
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
-#include <numeric>
 
 #include <fmt/format.h>
 
