@@ -46,7 +46,14 @@ std::vector<double> parse_numbers(const std::string& text, const std::string& op
   return out;
 }
 
+namespace {
+bool g_json_printed = false;
+}  // namespace
+
+bool json_printed() noexcept { return g_json_printed; }
+
 void print_json(const nlohmann::json& j, JsonLayout layout) {
+  g_json_printed = true;
   std::cout << (layout == JsonLayout::compact ? j.dump() : j.dump(2)) << std::endl;
 }
 

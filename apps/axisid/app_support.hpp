@@ -29,6 +29,10 @@ enum class JsonLayout {
 /// Prints one JSON object on stdout, followed by a line break (the --json contract).
 void print_json(const nlohmann::json& j, JsonLayout layout = JsonLayout::indented);
 
+/// True once print_json() has printed: a failure after that (e.g. `wrist ik` reporting an
+/// unreachable axis with exit 1) prints no second JSON object.
+bool json_printed() noexcept;
+
 /// `v` rounded to 12 significant digits, so that printed values carry no float noise
 /// (-120.00000000000001 deg from a radian round trip prints as -120): far below the precision of
 /// any input, far above the printed digits. Non-finite values are returned unchanged.

@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
                         const std::string& file, bool usage) {
     fmt::print(stderr, "axisid: {}: {}\n{}", prefix, message,
                usage ? "Run with --help for usage.\n" : "");
-    if (json) {
+    if (json && !axisid::app::json_printed()) {
       nlohmann::json j = {{"error", message},
                           {"file", file.empty() ? nlohmann::json(nullptr) : nlohmann::json(file)},
                           {"exit", code}};

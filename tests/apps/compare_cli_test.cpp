@@ -59,8 +59,11 @@ TEST_F(CompareCli, JsonRanksTheModelThatMadeTheLogFirst) {
   EXPECT_EQ(truth["model"], truth_.string());
   EXPECT_EQ(truth["rank_aic"], 1);
   EXPECT_EQ(slow["rank_aic"], 2);
-  EXPECT_LT(truth["aic"].get<double>(), slow["aic"].get<double>());
-  EXPECT_LT(truth["bic"].get<double>(), slow["bic"].get<double>());
+  // The log's q and u are noise-free: the true model's residual there is exactly zero, so its
+  // AIC and BIC are -infinity (null in JSON) and its FPE 0.
+  EXPECT_TRUE(truth["aic"].is_null()) << truth.dump();
+  EXPECT_TRUE(truth["bic"].is_null()) << truth.dump();
+  EXPECT_TRUE(slow["aic"].is_number()) << slow.dump();
   EXPECT_LT(truth["fpe"].get<double>(), slow["fpe"].get<double>());
   EXPECT_EQ(truth["parameters"], 8);
   for (const char* ch : {"w", "q", "u", "i"}) {

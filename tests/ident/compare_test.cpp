@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <numbers>
 
 #include "axisid/axis/errors.hpp"
@@ -72,13 +73,16 @@ TEST(Compare, TheModelThatMadeTheLogRanksFirst) {
 
 TEST(Compare, CriteriaFollowTheirDefinitions) {
   const auto truth = theta4();
-  auto slow = truth;
+  // Two perturbed models: the true one has an exactly zero residual on the noise-free channels
+  // (q and u of a generated log), hence -infinity (tested below).
+  auto slow = truth, fast = truth;
   slow.model.set(Param::T, 1.1 * truth.model[Param::T]);
+  fast.model.set(Param::T, 0.9 * truth.model[Param::T]);
   DataSet data;
   data.experiments.push_back(noisy_log());
   ValidationOptions o = closed_loop();
   o.skip = 10;
-  const auto cmp = compare_models({{"truth", truth}, {"slow", slow}}, data, o);
+  const auto cmp = compare_models({{"fast", fast}, {"slow", slow}}, data, o);
   for (std::size_t m = 0; m < 2; ++m) {
     double L = 0, sum_log = 0;
     Eigen::Index N = 0;
@@ -100,6 +104,14 @@ TEST(Compare, CriteriaFollowTheirDefinitions) {
     const double Nd = static_cast<double>(N);
     EXPECT_NEAR(ic.fpe, std::exp(sum_log / Nd) * (1 + d / Nd) / (1 - d / Nd), 1e-9 * ic.fpe);
   }
+}
+
+TEST(Compare, AZeroResidualGivesMinusInfinity) {
+  DataSet data;
+  data.experiments.push_back(noisy_log());
+  const auto cmp = compare_models({{"truth", theta4()}}, data, closed_loop());
+  EXPECT_EQ(cmp.criteria[0].aic, -std::numeric_limits<double>::infinity());
+  EXPECT_EQ(cmp.criteria[0].fpe, 0.0);
 }
 
 TEST(Compare, ParameterCountIsTheFittedFreeParametersOrTheUnfixedOnes) {

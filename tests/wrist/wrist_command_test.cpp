@@ -125,8 +125,8 @@ TEST(WristCommand, IkRefusesANonUnitAxisAsBadUsageAndReportsUnreachableAsExitOne
 TEST(WristCommand, ErrormapPrintsMinAndMaxAndWritesTheCsvAndFigure) {
   const auto dir = axisid::testing::temp_dir("wrist-errormap");
   const auto csv = dir / "m.csv", png = dir / "m.png";
-  auto r = run_axisid("wrist errormap --pair t5t6 --step 10 --out '" + csv.string() +
-                      "' --figure '" + png.string() + "' --json");
+  auto r = run_axisid("wrist errormap --pair t5t6 --step 10 --range -180,180 --out '" +
+                      csv.string() + "' --figure '" + png.string() + "' --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json j = json::parse(r.out);
   EXPECT_GT(j["min_mm"].get<double>(), 1.0);
