@@ -66,7 +66,8 @@ def test_errormap_equals_cli():
     assert m["first"].shape == (13,) and m["worst_mm"].max() == m["max_mm"]
     assert np.all(m["upper_bound_mm"] >= m["worst_mm"])
     i, k = np.unravel_index(np.argmax(m["worst_mm"]), m["worst_mm"].shape)
-    assert [m["first"][i] / DEG, m["second"][k] / DEG] == j["argmax_deg"]
+    # the CLI prints angles to 12 significant digits (no float noise from the radian round trip)
+    assert [m["first"][i] / DEG, m["second"][k] / DEG] == pytest.approx(j["argmax_deg"], rel=1e-12, abs=1e-12)
     w = axisid.worst_case_tip_error([m["first"][i], 0.0, m["second"][k]])
     assert w["attained_mm"] == m["max_mm"] and w["worst_errors"].shape == (15,)
 
