@@ -5,6 +5,7 @@ add_library(axisid_ident
   src/filtering.cpp
   src/fit.cpp
   src/initial_guess.cpp
+  src/initial_state.cpp
   src/lm_backend.cpp
   src/log_csv.cpp
   src/log_io.cpp

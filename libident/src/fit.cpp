@@ -17,6 +17,7 @@
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/sensitivity.hpp"
 #include "initial_guess.hpp"
+#include "initial_state.hpp"
 #include "lm_backend.hpp"
 #include "nlopt_backend.hpp"
 
@@ -461,14 +462,23 @@ std::vector<Unknown> search_box(const axis::ModelFile& tmpl, axis::AxisModel& m,
   for (Param p : axis::structure_parameters(st))
     if (!tmpl.record(p).fixed) all.push_back(bounds_for(p));
   if (o.initial_state == FitInitialStatePolicy::estimate) {
+    // q0 and w0 of every log but the current-loop ones (initial_state.hpp: starts and boxes).
     for (std::size_t e = 0; e < setups.size(); ++e) {
-      if (setups[e].kind == Kind::current_loop || !setups[e].q) continue;
-      const double q0 = (*setups[e].q)(0);
-      const double span = std::max(1e-3, spread(*setups[e].q) * 0.1);
-      Unknown uq{std::nullopt, static_cast<int>(e), true,
-                 fmt::format("q0[{}]", setups[e].e->name()), q0 - span, q0 + span, false};
-      setups[e].x0.q = q0;
-      all.push_back(uq);
+      Setup& s = setups[e];
+      if (s.kind == Kind::current_loop) continue;
+      const auto g = detail::guess_initial_state(s.q ? &*s.q : nullptr, s.w ? &*s.w : nullptr,
+                                                 s.e->Ts());
+      const int ex = static_cast<int>(e);
+      if (g.has_q) {
+        s.x0.q = g.q0;
+        all.push_back({std::nullopt, ex, true, fmt::format("q0[{}]", s.e->name()),
+                       g.q0 - g.q_span, g.q0 + g.q_span, false});
+      }
+      if (g.has_w) {
+        s.x0.w = g.w0;
+        all.push_back({std::nullopt, ex, false, fmt::format("w0[{}]", s.e->name()),
+                       g.w0 - g.w_span, g.w0 + g.w_span, false});
+      }
     }
   }
   return all;
