@@ -14,6 +14,31 @@
 
 namespace axisid::app {
 
+namespace {
+std::string& command_line_storage() {
+  static std::string line;
+  return line;
+}
+
+std::string shell_quoted(const std::string& a) {
+  const bool plain = !a.empty() && a.find_first_not_of(
+                                       "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                       "0123456789-_./=,:+@%") == std::string::npos;
+  if (plain) return a;
+  std::string q = "'";
+  for (char c : a) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+}  // namespace
+
+void set_command_line(int argc, const char* const* argv) {
+  std::string line = "axisid";
+  for (int k = 1; k < argc; ++k) line += " " + shell_quoted(argv[k]);
+  command_line_storage() = line;
+}
+
+const std::string& command_line() { return command_line_storage(); }
+
 std::vector<double> parse_numbers(const std::string& text, const std::string& option,
                                   std::size_t expected) {
   std::vector<double> out;

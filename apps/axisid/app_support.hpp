@@ -37,6 +37,12 @@ bool json_printed() noexcept;
 /// (-120.00000000000001 deg from a radian round trip prints as -120): far below the precision of
 /// any input, far above the printed digits. Non-finite values are returned unchanged.
 double tidy(double v);
+/// Records the program's command line (main() calls it before parsing), for the provenance of
+/// what a run writes.
+void set_command_line(int argc, const char* const* argv);
+/// The recorded command line: "axisid" and the arguments, each quoted for a POSIX shell when it
+/// holds anything but letters, digits and `-_./=,:+@%` (empty before set_command_line).
+const std::string& command_line();
 
 /// Elapsed wall time in seconds since `start` (steady clock).
 double seconds_since(std::chrono::steady_clock::time_point start);

@@ -97,6 +97,7 @@ int run_fit(FitCmd& o) {
   json prov = {{"tool", "axisid"},
                {"version", axisid::version()},
                {"date", utc_now()},
+               {"command", command_line()},
                {"template", {{"path", o.tmpl}, {"sha256", sha256_hex(read_file(o.tmpl))}}},
                {"logs", json::array()},
                {"options",
@@ -127,7 +128,13 @@ int run_fit(FitCmd& o) {
                {"converged", r.summary.converged},
                {"termination", ident::to_string(r.summary.termination)},
                {"warnings", r.summary.warnings},
-               {"free_parameters", r.free_names}};
+               {"free_parameters", r.free_names},
+               {"initial_states", json::array()}};
+  // Where each log's simulation started (estimated with --initial-state estimate).
+  for (std::size_t e = 0; e < r.initial_states.size(); ++e) {
+    fitj["initial_states"].push_back(
+        {{"log", o.logs.at(e)}, {"q", r.initial_states[e].q}, {"w", r.initial_states[e].w}});
+  }
   json corr = json::array();
   for (Eigen::Index a = 0; a < r.correlation.rows(); ++a) {
     json row = json::array();
@@ -159,6 +166,7 @@ int run_fit(FitCmd& o) {
                 {"evaluations", r.summary.evaluations},
                 {"converged", r.summary.converged},
                 {"warnings", r.summary.warnings},
+                {"initial_states", fitj["initial_states"]},
                 {"out", o.out},
                 {"truth_error", truth ? errs : json(nullptr)}});
   } else {
@@ -177,6 +185,12 @@ int run_fit(FitCmd& o) {
         const double tv = truth->model[p.id], err = p.value - tv;
         fmt::print("{:<8} {:>14.7g} {:>14.7g} {:>12.4g} {:>10}\n", p.name, p.value, tv, err,
                    p.std_error > 0 ? fmt::format("{:.2f}", err / p.std_error) : "-");
+      }
+    }
+    if (o.fit.initial_state != ident::FitInitialStatePolicy::model) {
+      for (std::size_t e = 0; e < r.initial_states.size(); ++e) {
+        fmt::print("initial state ({}) of {}: q0 = {:.9g}, w0 = {:.9g}\n", o.initial, o.logs.at(e),
+                   r.initial_states[e].q, r.initial_states[e].w);
       }
     }
     fmt::print("model written to {}\n", o.out);

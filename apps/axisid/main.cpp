@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   // a choice of this process, not of the libraries.
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  axisid::app::set_command_line(argc, argv);
   CLI::App app{"axisid: identification and dynamics of robot axes, and the wrist of a "
                "dental-implant robot"};
   app.set_version_flag("--version", std::string("axisid ") + AXISID_VERSION);
