@@ -31,13 +31,21 @@ int run_generate(GenerateCmd& o) {
   const auto mf = axis::load_model_file(o.model);
   ident::Experiment e = ident::generate_log(mf, o.gen);
   e.set_metadata("model", o.model);
-  e.set_metadata("command",
-                 fmt::format("axisid generate --model {} --kind {} --duration {} --rate {} "
-                             "--amplitude {} --step-period {} --noise-i {} --noise-w {} --seed {}",
-                             o.model, o.kind, o.gen.duration, tidy(1.0 / e.Ts()),
-                             // the values used, defaults resolved (generate_log records them)
-                             *e.find_metadata("amplitude"), *e.find_metadata("step_period"),
-                             o.gen.noise_i, o.gen.noise_w, o.gen.seed));
+  // Every setting the numbers depend on, so that the recorded command makes the same log (the
+  // values used, defaults resolved: generate_log records them).
+  std::string command =
+      fmt::format("axisid generate --model {} --kind {} --duration {} --rate {} --amplitude {} "
+                  "--step-period {} --noise-i {} --noise-w {} --seed {}",
+                  o.model, o.kind, o.gen.duration, tidy(1.0 / e.Ts()),
+                  *e.find_metadata("amplitude"), *e.find_metadata("step_period"), o.gen.noise_i,
+                  o.gen.noise_w, o.gen.seed);
+  if (o.gen.kind == ident::Excitation::chirp) {
+    command += fmt::format(" --chirp-f0 {} --chirp-f1 {}", o.gen.chirp_f0, o.gen.chirp_f1);
+  }
+  if (o.gen.simulation.integrator != axis::IntegratorKind::exact) {
+    command += fmt::format(" --integrator {}", o.integrator);
+  }
+  e.set_metadata("command", command);
   ident::write_log_csv(o.out, e, o.force);
   if (o.json) {
     print_json({{"out", o.out},
