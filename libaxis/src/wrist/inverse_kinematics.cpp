@@ -218,8 +218,12 @@ FeasibleTheta4 feasible_theta4(const WristGeometry& g, const Eigen::Vector3d& v)
     if (full5) break;
     const double s5 = std::sin(L5), c5 = std::cos(L5);
     if (std::abs(c5) < 1e-12) continue;
-    const double c6 = -(v.y() + s5 * ca) / (c5 * sa);
-    if (std::abs(c6) > 1.0) continue;
+    // |c6| = 1 is a tangency (theta5 touches its limit at one theta4 only); rounding can put it
+    // a hair above 1, and without this candidate the midpoint test of the segment around it
+    // lands on the tangency and declares the whole segment feasible.
+    const double c6_raw = -(v.y() + s5 * ca) / (c5 * sa);
+    if (std::abs(c6_raw) > 1.0 + 1e-9) continue;
+    const double c6 = std::clamp(c6_raw, -1.0, 1.0);
     const double s6abs = std::sqrt(std::max(0.0, 1.0 - c6 * c6));
     for (const double s6 : {s6abs, -s6abs}) {
       const double wx = s6 * sa, uy = -c6 * sa;
