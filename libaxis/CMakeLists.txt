@@ -18,6 +18,7 @@ add_library(axisid_axis
   src/wrist/inverse_kinematics.cpp
   src/wrist/kinematics.cpp
   src/wrist/orientation_controller.cpp
+  src/wrist/pose_prediction.cpp
   src/wrist/scenario.cpp
   src/wrist/tolerance.cpp
   src/wrist/workspace.cpp)

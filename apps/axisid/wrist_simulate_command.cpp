@@ -45,6 +45,7 @@ struct SimulateCliOptions {
   std::string strategy;
   bool force = false;
   bool json = false;
+  bool no_prediction = false;
 };
 
 std::vector<std::string> split_paths(const std::string& text) {
@@ -127,6 +128,14 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
                             {"speed", m.speed_limits_respected},
                             {"current", m.current_limits_respected}}},
       {"safety_events", ev},
+      {"steady_hold", {{"current_ripple", per_joint(m.current_ripple)},
+                       {"ripple_limit", sc.ripple_limit},
+                       {"ripple_within_limit", m.ripple_within_limit},
+                       {"max_error_deg", m.quiet_max_error / kDeg},
+                       {"seconds", m.quiet_seconds}}},
+      {"prediction", {{"enabled", sc.prediction.enabled},
+                      {"lead_s", sc.prediction.lead},
+                      {"acceleration_noise_deg_s2", sc.prediction.acceleration_noise / kDeg}}},
       {"counts", {{"controller_steps", m.controller_steps},
                   {"stale_steps", m.stale_steps},
                   {"unreachable_steps", m.unreachable_steps},
@@ -273,6 +282,7 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
   }
   wrist::Scenario sc = wrist::load_scenario(o.scenario);
   if (!o.strategy.empty()) sc.theta4_strategy = parse_strategy(o.strategy);
+  if (o.no_prediction) sc.prediction.enabled = false;
   const wrist::WristGeometry g = wrist_cli::load_geometry_option(o.geometry);
   std::array<axis::ModelFile, 3> axes;
   for (int j = 0; j < 3; ++j) axes[j] = axis::load_model_file(paths[j]);
@@ -310,6 +320,12 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
                kJoint[j], m.peak_speed[j] / kDeg, sc.limits.speed[j] / kDeg, m.peak_current[j],
                sc.limits.current[j]);
   }
+  if (m.quiet_seconds > 0) {
+    fmt::print("steady hold ({:.2f} s): current ripple {:.1f}, {:.1f}, {:.1f} peak to peak "
+               "(bound {:g}), max error {:.4f} deg\n",
+               m.quiet_seconds, m.current_ripple[0], m.current_ripple[1], m.current_ripple[2],
+               sc.ripple_limit, m.quiet_max_error / kDeg);
+  }
   for (const auto& e : m.events) {
     fmt::print("event {:.3f} s {}: {}\n", e.time, wrist::to_string(e.kind), e.detail);
   }
@@ -333,6 +349,8 @@ void add_wrist_simulate(CLI::App& wrist) {
   c->add_option("--integrator", o->integrator, "exact, cvode or odeint")->capture_default_str();
   c->add_option("--strategy", o->strategy,
                 "Override the scenario's theta4 choice: paper_step, least_motion, largest_margin");
+  c->add_flag("--no-prediction", o->no_prediction,
+              "Use the newest poses as measured, without prediction or velocity feed-forward");
   c->add_flag("--force", o->force, "Overwrite existing output files");
   c->add_flag("--json", o->json, "Print the metrics as one JSON object");
   c->callback([o] { run_wrist_simulate(*o); });

@@ -124,6 +124,7 @@ std::string_view to_string(SafetyEventKind k) noexcept {
     case SafetyEventKind::target_reachable: return "target_reachable";
     case SafetyEventKind::encoder_jump: return "encoder_jump";
     case SafetyEventKind::stopped: return "stopped";
+    case SafetyEventKind::current_ripple: return "current_ripple";
   }
   return "?";
 }
@@ -261,6 +262,7 @@ JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTun
   so.max_setpoint_speed = speed_margin * speed_limit;
   so.jump_threshold = std::max(jump_factor * speed_limit * Ts, 4.0 * c.sensor.resolution);
   so.velocity_feedforward = tuning.velocity_feedforward;
+  so.hold_window = tuning.hold_window;
   return so;
 }
 
@@ -283,6 +285,13 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   copt.speed_limit = sc.limits.speed;
   copt.encoder_jump_factor = sc.limits.encoder_jump_factor;
   copt.stale_periods = sc.limits.stale_periods;
+  copt.prediction.enabled = sc.prediction.enabled;
+  copt.prediction.filter.measurement_noise =
+      sc.prediction.measurement_noise ? *sc.prediction.measurement_noise
+                                      : std::max(sc.navigation.rotation_noise, 0.002 * kDeg);
+  copt.prediction.filter.acceleration_noise = sc.prediction.acceleration_noise;
+  copt.prediction.lead = sc.prediction.lead;
+  copt.prediction.speed_fraction = sc.limits.speed_margin;
   OrientationController ctl(g, copt);
   const WristGeometry& safe = ctl.safe_geometry();
 
@@ -352,6 +361,31 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   std::vector<double> error(static_cast<std::size_t>(n));
   for (int j = 0; j < 3; ++j) M.joint_min[j] = M.joint_max[j] = joint_of(q0, j);
 
+  // Quiet windows (steady hold): the run less [0, quiet_after) and less every disturbance from
+  // its start to quiet_after past its end; as sample-index ranges [first, last].
+  std::vector<std::pair<long, long>> quiet;
+  {
+    std::vector<std::pair<double, double>> busy{{0.0, sc.quiet_after}};
+    for (const Disturbance& d : disturbances_of(sc)) {
+      busy.emplace_back(d.start, d.end + sc.quiet_after);
+    }
+    std::sort(busy.begin(), busy.end());
+    double from = 0.0;
+    const auto add = [&](double a, double b) {
+      const long i0 = static_cast<long>(std::ceil(a * sc.axis_hz - 1e-9));
+      const long i1 = std::min(n - 1, static_cast<long>(std::ceil(b * sc.axis_hz - 1e-9)) - 1);
+      if (i1 > i0) quiet.emplace_back(i0, i1);
+    };
+    for (const auto& [a, b] : busy) {
+      if (a > from) add(from, a);
+      from = std::max(from, b);
+    }
+    if (sc.duration > from) add(from, sc.duration + 1.0 / sc.axis_hz);
+  }
+  std::size_t quiet_index = 0;
+  std::array<double, 3> qmin{}, qmax{};
+  bool in_quiet = false;
+
   ControllerState prev_state = ControllerState::waiting_for_navigation;
   bool stop_reported = false;
   std::uint32_t servo_flags = 0;
@@ -374,7 +408,8 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
         for (auto& s : servos) s.stop();
       } else {
         for (int j = 0; j < 3; ++j) {
-          servos[j].set_target(joint_of(out.setpoint, j), period);
+          servos[j].set_target(joint_of(out.setpoint, j), joint_of(out.setpoint_velocity, j),
+                               period);
           if (servos[j].rate_limited()) servo_flags |= controller_flag::rate_limited;
           if (servos[j].clamped()) servo_flags |= controller_flag::setpoint_clamped;
         }
@@ -446,6 +481,25 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
     const Eigen::Vector3d actual = sc.arm.rotation_at(t) * drill_axis(g, q);
     const double e = angle_between(actual, desired(t));
     error[static_cast<std::size_t>(k)] = e;
+    while (quiet_index < quiet.size() && k > quiet[quiet_index].second) {
+      quiet_index++;
+      in_quiet = false;
+    }
+    if (quiet_index < quiet.size() && k >= quiet[quiet_index].first) {
+      for (int j = 0; j < 3; ++j) {
+        const double i = sims[j].current();
+        if (!in_quiet) {
+          qmin[j] = qmax[j] = i;
+        } else {
+          qmin[j] = std::min(qmin[j], i);
+          qmax[j] = std::max(qmax[j], i);
+        }
+        M.current_ripple[j] = std::max(M.current_ripple[j], qmax[j] - qmin[j]);
+      }
+      in_quiet = true;
+      M.quiet_max_error = std::max(M.quiet_max_error, e);
+      M.quiet_seconds += Ts;
+    }
     for (int j = 0; j < 3; ++j) {
       const double qj = joint_of(q, j);
       M.joint_min[j] = std::min(M.joint_min[j], qj);
@@ -494,6 +548,16 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
     if (M.joint_min[j] < r.lower || M.joint_max[j] > r.upper) M.joint_limits_respected = false;
     if (M.peak_speed[j] > sc.limits.speed[j]) M.speed_limits_respected = false;
     if (M.peak_current[j] > sc.limits.current[j]) M.current_limits_respected = false;
+  }
+  for (int j = 0; j < 3; ++j) {
+    if (M.current_ripple[j] > sc.ripple_limit) {
+      M.ripple_within_limit = false;
+      M.events.push_back(
+          {quiet.empty() ? 0.0 : static_cast<double>(quiet.front().first) * Ts,
+           SafetyEventKind::current_ripple, j,
+           fmt::format("{} current swings {:.1f} peak to peak at steady hold (bound {:g}): the "
+                       "axis hunts", kJointNames[j], M.current_ripple[j], sc.ripple_limit)});
+    }
   }
   const auto index_at = [&](double t) {
     return std::clamp<long>(static_cast<long>(std::ceil(t * sc.axis_hz - 1e-9)), 0, n - 1);

@@ -1,5 +1,7 @@
 #include "axisid/wrist/kinematics.hpp"
 
+#include <Eigen/Geometry>
+
 #include <cmath>
 
 namespace axisid::wrist {
@@ -37,6 +39,20 @@ Eigen::Vector3d drill_axis(const WristGeometry& g, const Joints& q) noexcept {
   const double wy = -c5 * c6 * sa - s5 * ca;
   const double wz = -s5 * c6 * sa + c5 * ca;
   return {c4 * wx + s4 * wz, wy, -s4 * wx + c4 * wz};
+}
+
+Eigen::Matrix3d drill_axis_jacobian(const WristGeometry& g, const Joints& q) noexcept {
+  const Eigen::Vector3d a = drill_axis(g, q);
+  const double s4 = std::sin(q.theta4), c4 = std::cos(q.theta4);
+  const double s5 = std::sin(q.theta5), c5 = std::cos(q.theta5);
+  const Eigen::Vector3d z4(0, 1, 0);         // theta4 turns about the flag y axis
+  const Eigen::Vector3d z5(c4, 0, -s4);      // Ry(t4) e_x
+  const Eigen::Vector3d z6(s4 * c5, -s5, c4 * c5);  // Ry(t4) Rx(t5) e_z
+  Eigen::Matrix3d j;
+  j.col(0) = z4.cross(a);
+  j.col(1) = z5.cross(a);
+  j.col(2) = z6.cross(a);
+  return j;
 }
 
 WristPose forward_kinematics(const WristGeometry& g, const Joints& q) noexcept {

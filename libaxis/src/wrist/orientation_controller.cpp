@@ -1,6 +1,11 @@
 #include "axisid/wrist/orientation_controller.hpp"
 
+#include "axisid/wrist/kinematics.hpp"
+
 #include <fmt/format.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
 
 #include <algorithm>
 #include <cmath>
@@ -58,6 +63,40 @@ std::string_view to_string(ControllerState s) noexcept {
   return "?";
 }
 
+std::string PredictionOptions::check() const {
+  if (auto m = filter.check(); !m.empty()) return m;
+  if (!(lead >= 0) || !std::isfinite(lead)) return "prediction lead must be >= 0";
+  if (!(speed_fraction > 0 && speed_fraction <= 1)) {
+    return "prediction speed_fraction must lie in (0, 1]";
+  }
+  return {};
+}
+
+Joints joint_velocity_for(const WristGeometry& g, const Joints& q, const Eigen::Vector3d& rate,
+                          const Theta4ChoiceOptions& choice) {
+  const Eigen::Matrix3d j = drill_axis_jacobian(g, q);
+  // Weighted least speed: minimise sum w_j qdot_j^2 subject to J qdot = rate, i.e. qdot =
+  // W^-1/2 (J W^-1/2)^+ rate; paper_step holds theta4 (its weight infinite). The pseudo-inverse
+  // is damped (sigma / (sigma^2 + lambda^2)) so a near-singular pose cannot ask for huge speeds.
+  Eigen::Vector3d s;
+  if (choice.strategy == Theta4Strategy::paper_step) {
+    s << 0.0, 1.0, 1.0;
+  } else {
+    const JointWeights& w = choice.weights;
+    s << 1.0 / std::sqrt(std::max(w.theta4, 1e-6)), 1.0 / std::sqrt(std::max(w.theta5, 1e-6)),
+        1.0 / std::sqrt(std::max(w.theta6, 1e-6));
+  }
+  const Eigen::Matrix3d js = j * s.asDiagonal();
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(js, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Vector3d sv = svd.singularValues();
+  constexpr double lambda = 0.02;  // rad/rad: about 1 deg of axis per deg of joint at worst
+  Eigen::Vector3d inv;
+  for (int k = 0; k < 3; ++k) inv(k) = sv(k) / (sv(k) * sv(k) + lambda * lambda);
+  const Eigen::Vector3d x =
+      s.asDiagonal() * (svd.matrixV() * (inv.asDiagonal() * (svd.matrixU().transpose() * rate)));
+  return Joints{x(0), x(1), x(2)};
+}
+
 std::string OrientationControllerOptions::check() const {
   if (!(rate_hz > 0) || !std::isfinite(rate_hz)) return "rate_hz must be > 0";
   if (!planned_axis.allFinite() || !(std::abs(planned_axis.norm() - 1.0) < 1e-9)) {
@@ -74,15 +113,18 @@ std::string OrientationControllerOptions::check() const {
   if (!(encoder_jump_factor > 1)) return "encoder_jump_factor must be > 1";
   if (!(encoder_tolerance >= 0)) return "encoder_tolerance must be >= 0";
   if (stale_periods < 1) return "stale_periods must be >= 1";
+  if (auto m = prediction.check(); !m.empty()) return m;
   return {};
 }
 
 OrientationController::OrientationController(const WristGeometry& geometry,
                                              const OrientationControllerOptions& options)
-    : geometry_(geometry), opt_(options) {
-  if (auto msg = options.check(); !msg.empty()) {
-    throw std::invalid_argument("orientation controller: " + msg);
-  }
+    : geometry_(geometry), opt_(options), flag_filter_([&] {
+        if (auto msg = options.check(); !msg.empty()) {
+          throw std::invalid_argument("orientation controller: " + msg);
+        }
+        return options.prediction.filter;
+      }()), jaw_filter_(options.prediction.filter) {
   JointLimits safe;
   for (int j = 0; j < 3; ++j) {
     range_of(safe, j) = shrink(range_of(geometry.limits(), j), opt_.joint_margin, kJointNames[j]);
@@ -101,6 +143,8 @@ OrientationController::OrientationController(const WristGeometry& geometry,
 void OrientationController::reset(const Joints& encoders, double t) {
   flag_.reset();
   jaw_.reset();
+  flag_filter_.reset();
+  jaw_filter_.reset();
   flag_seen_ = t;
   jaw_seen_ = t;
   prev_encoders_ = encoders;
@@ -129,6 +173,8 @@ ControllerOutput OrientationController::step(double t, const NavigationInput& na
   out.flags = 0;
   out.blocking_joints = 0;
   out.ik_evaluations = 0;
+  out.setpoint_velocity = Joints{};  // holding unless tracking below
+  out.aim_time = t;
 
   // Latched stop.
   if (out_.state == ControllerState::stopped) {
@@ -167,12 +213,14 @@ ControllerOutput OrientationController::step(double t, const NavigationInput& na
   if (nav.flag && (!flag_ || nav.flag->capture_time > flag_->capture_time)) {
     flag_ = nav.flag;
     flag_seen_ = t;
+    if (opt_.prediction.enabled) flag_filter_.update(flag_->capture_time, flag_->rotation);
   } else {
     out.flags |= flag_unseen;
   }
   if (nav.jaw && (!jaw_ || nav.jaw->capture_time > jaw_->capture_time)) {
     jaw_ = nav.jaw;
     jaw_seen_ = t;
+    if (opt_.prediction.enabled) jaw_filter_.update(jaw_->capture_time, jaw_->rotation);
   } else {
     out.flags |= jaw_unseen;
   }
@@ -190,8 +238,21 @@ ControllerOutput OrientationController::step(double t, const NavigationInput& na
     return out;
   }
 
-  // Desired drill axis in the flag frame (paper: V_x0, V_y0, V_z0).
-  Eigen::Vector3d v = flag_->rotation.transpose() * (jaw_->rotation * planned_jaw_);
+  // Desired drill axis in the flag frame (paper: V_x0, V_y0, V_z0), from the newest poses or,
+  // with prediction, from both markers' filtered poses extrapolated to the aim time.
+  Eigen::Vector3d v, v_rate = Eigen::Vector3d::Zero();
+  if (opt_.prediction.enabled) {
+    out.aim_time = t + opt_.prediction.lead;
+    const Eigen::Matrix3d rf = flag_filter_.rotation_at(out.aim_time);
+    const Eigen::Matrix3d rj = jaw_filter_.rotation_at(out.aim_time);
+    const Eigen::Vector3d a_cam = rj * planned_jaw_;
+    v = rf.transpose() * a_cam;
+    // d/dt (R_F^T R_J a) with R' = [w] R (spatial rates): R_F^T ((w_J - w_F) x R_J a).
+    v_rate = rf.transpose() *
+             (jaw_filter_.angular_velocity() - flag_filter_.angular_velocity()).cross(a_cam);
+  } else {
+    v = flag_->rotation.transpose() * (jaw_->rotation * planned_jaw_);
+  }
   v.normalize();
   out.target_axis = v;
 
@@ -215,6 +276,23 @@ ControllerOutput OrientationController::step(double t, const NavigationInput& na
     q = clamped;
   }
   out.setpoint = sp;
+  if (opt_.prediction.enabled) {
+    Joints qd = joint_velocity_for(geometry_, sp, v_rate, opt_.theta4);
+    double scale = 1.0;
+    for (int j = 0; j < 3; ++j) {
+      const double lim = opt_.prediction.speed_fraction * opt_.speed_limit[j];
+      const double a = std::abs(joint_of(qd, j));
+      if (a > lim) scale = std::min(scale, lim / a);
+    }
+    for (int j = 0; j < 3; ++j) {
+      double& d = joint_of(qd, j);
+      d *= scale;
+      // A set-point held at a (shrunk) limit does not move further out.
+      const double q = joint_of(sp, j);
+      if ((q >= range_of(L, j).upper && d > 0) || (q <= range_of(L, j).lower && d < 0)) d = 0;
+    }
+    out.setpoint_velocity = qd;
+  }
   out.state = ControllerState::tracking;
   out_ = out;
   return out;
@@ -274,6 +352,8 @@ std::string JointServoOptions::check() const {
   if (!(command_limit >= loop.u_max) || !std::isfinite(command_limit)) {
     return "command_limit must be finite and >= loop.u_max";
   }
+  if (!(hold_window >= 0) || !std::isfinite(hold_window)) return "hold_window must be >= 0";
+  if (hold_still_samples < 1) return "hold_still_samples must be >= 1";
   return {};
 }
 
@@ -296,11 +376,29 @@ void JointServo::reset(double q_m) {
   play_state_ = 0.0;
   current_cmd_ = 0.0;
   direction_ = 0;
+  holding_ = false;
+  still_ = 0;
+}
+
+void JointServo::set_target(double q_target, double velocity, double period) {
+  set_target(q_target + velocity * period, period);
 }
 
 void JointServo::set_target(double q_target, double period) {
   const double c = std::clamp(q_target, opt_.limits.lower, opt_.limits.upper);
   clamped_ = c != q_target;
+  if (holding_) {
+    if (std::abs(c - q_prev_) <= opt_.hold_window) {
+      // Still in position: the new set-point is taken without moving (no ramp, no force).
+      ref_ = target_ = c;
+      slope_ = 0.0;
+      rate_limited_ = false;
+      return;
+    }
+    holding_ = false;
+    still_ = 0;
+    ctl_.reset(q_prev_);
+  }
   target_ = c;
   const double want = (target_ - ref_) / period;
   slope_ = std::clamp(want, -opt_.max_setpoint_speed, opt_.max_setpoint_speed);
@@ -316,9 +414,24 @@ double JointServo::step(double q_m) {
       stopped_ = true;
     }
   }
+  still_ = q_m == q_prev_ ? still_ + 1 : 0;
   q_prev_ = q_m;
   if (stopped_) return 0.0;
   const double Ts = opt_.loop.Ts;
+  if (opt_.hold_window > 0) {
+    const bool at_rest = ref_ == target_ && slope_ == 0.0;
+    if (holding_ && !(std::abs(target_ - q_m) <= opt_.hold_window)) {
+      holding_ = false;  // drifted out: control again from a fresh PI
+      ctl_.reset(q_m);
+    } else if (!holding_ && at_rest && still_ >= opt_.hold_still_samples &&
+               std::abs(target_ - q_m) <= opt_.hold_window) {
+      holding_ = true;
+    }
+    if (holding_) {
+      ctl_.reset(q_m);
+      return std::clamp(neutral_command(), -opt_.command_limit, opt_.command_limit);
+    }
+  }
   // Reference ramp: reaches the target without overshooting it.
   double slope_now = slope_;
   const double remaining = target_ - ref_;
@@ -326,9 +439,37 @@ double JointServo::step(double q_m) {
   const double ff = opt_.velocity_feedforward ? slope_now : 0.0;
   // position_p_velocity_pi: w_ref = clamp(kpos (q_ref - q_m), w_max); the feedforward enters as
   // an offset of the position reference, ff / kpos, so that w_ref = kpos (ref - q_m) + ff.
-  double u = ctl_.step(ref_ + ff / opt_.loop.kpos, q_m);
+  const double u = ctl_.step(ref_ + ff / opt_.loop.kpos, q_m);
   ref_ += slope_now * Ts;
-  if (slope_now != slope_) slope_ = 0.0;
+  if (slope_now != slope_) {
+    slope_ = 0.0;
+    ref_ = target_;  // exactly at rest (no round-off left from the ramp)
+  }
+  return std::clamp(compensate(u), -opt_.command_limit, opt_.command_limit);
+}
+
+double JointServo::neutral_command() {
+  const NonlinearityCompensation& c = opt_.compensation;
+  if (!c.enabled()) return 0.0;
+  // Keep the play output where the model estimates it, pulled inside the compensated dead
+  // zone (whose edges lie inside the true ones when the fraction is < 1): no force, and the
+  // command stays constant while holding.
+  const double p_n = std::clamp(play_state_, c.offset - c.dead_neg, c.offset + c.dead_pos);
+  if (p_n < play_state_) {
+    current_cmd_ = p_n - c.play_half;
+    direction_ = -1;
+  } else if (p_n > play_state_) {
+    current_cmd_ = p_n + c.play_half;
+    direction_ = 1;
+  } else if (std::abs(current_cmd_ - play_state_) > c.play_half) {
+    current_cmd_ = play_state_;
+  }
+  if (current_cmd_ - play_state_ > c.play_half) play_state_ = current_cmd_ - c.play_half;
+  if (current_cmd_ - play_state_ < -c.play_half) play_state_ = current_cmd_ + c.play_half;
+  return current_cmd_ / c.gain;
+}
+
+double JointServo::compensate(double u) {
   const NonlinearityCompensation& c = opt_.compensation;
   if (c.enabled()) {
     // Desired force -> play output p* through the inverse dead zone (linear within
@@ -358,7 +499,7 @@ double JointServo::step(double q_m) {
     if (current_cmd_ - play_state_ < -c.play_half) play_state_ = current_cmd_ + c.play_half;
     u = current_cmd_ / c.gain;
   }
-  return std::clamp(u, -opt_.command_limit, opt_.command_limit);
+  return u;
 }
 
 }  // namespace axisid::wrist

@@ -329,11 +329,25 @@ std::string Scenario::check() const {
   if (!(servo.compensation >= 0 && servo.compensation <= 1)) {
     return "servo.compensation must lie in [0, 1]";
   }
+  if (!(servo.hold_window >= 0)) return "servo.hold_window_deg must be >= 0";
   for (const auto& f : faults) {
     if (f.joint < 0 || f.joint > 2) return "faults: joint must be theta4, theta5 or theta6";
     if (!(f.offset != 0) || !std::isfinite(f.offset)) return "faults: offset_deg must be != 0";
   }
   if (!(settle_threshold > 0)) return "metrics.settle_threshold_deg must be > 0";
+  if (!(ripple_limit > 0)) return "metrics.ripple_limit must be > 0";
+  if (!(quiet_after >= 0) || !(quiet_after <= kMaxSeconds)) {
+    return fmt::format("metrics.quiet_after must lie in [0, {}] s", kMaxSeconds);
+  }
+  if (prediction.measurement_noise && !(*prediction.measurement_noise > 0)) {
+    return "prediction.measurement_noise_deg must be > 0";
+  }
+  if (!(prediction.acceleration_noise > 0)) {
+    return "prediction.acceleration_noise_deg_s2 must be > 0";
+  }
+  if (!(prediction.lead >= 0) || !(prediction.lead <= 1.0)) {
+    return "prediction.lead must lie in [0, 1] s";
+  }
   // Times index samples (simulator integers): each within [0, kMaxSeconds].
   const auto time_ok = [](double t) { return t >= 0 && t <= kMaxSeconds; };
   for (const MarkerMotion* m : {&arm, &jaw}) {
@@ -474,6 +488,19 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
     s.servo.velocity_feedforward = v.bool_or("velocity_feedforward", true);
     s.servo.compensation = v.nonnegative_or("compensation", 0.9, 1.0);
     s.servo.compensation_smoothing = v.positive_or("compensation_smoothing", 5.0);
+    s.servo.hold_window = v.nonnegative_or("hold_window_deg", 0.01, 10.0, " deg") * kDeg;
+    v.finish();
+  }
+  if (r.has("prediction")) {
+    Reader v = r.object("prediction");
+    s.prediction.enabled = v.bool_or("enabled", true);
+    if (v.has("measurement_noise_deg")) {
+      s.prediction.measurement_noise =
+          v.positive_or("measurement_noise_deg", 0.02, 180.0, " deg") * kDeg;
+    }
+    s.prediction.acceleration_noise =
+        v.positive_or("acceleration_noise_deg_s2", 0.5, 1e6, " deg/s^2") * kDeg;
+    s.prediction.lead = v.nonnegative_or("lead", 0.0, 1.0, " s");
     v.finish();
   }
   if (r.has("faults")) {
@@ -498,6 +525,8 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
   if (r.has("metrics")) {
     Reader m = r.object("metrics");
     s.settle_threshold = m.positive_or("settle_threshold_deg", 0.5, 180.0, " deg") * kDeg;
+    s.ripple_limit = m.positive_or("ripple_limit", 10.0, 1e9);
+    s.quiet_after = m.nonnegative_or("quiet_after", 0.5, kMaxSeconds, " s");
     m.finish();
   }
   r.finish();

@@ -49,6 +49,7 @@ enum class SafetyEventKind : std::uint8_t {
   target_reachable,     ///< the target is reachable again
   encoder_jump,         ///< a servo or the controller saw an implausible encoder change
   stopped,              ///< drives disabled
+  current_ripple,       ///< a joint's current swings more than the bound at steady hold
 };
 std::string_view to_string(SafetyEventKind k) noexcept;
 
@@ -89,6 +90,14 @@ struct ClosedLoopMetrics {
   long rate_limited_steps = 0; ///< controller steps where a servo ramp was speed-limited
   long saturated_samples = 0;  ///< axis samples where a command was saturated
   long switching_events = 0;   ///< located by the integrators, all axes
+  /// Steady hold (issue 13): per joint, the largest peak-to-peak current over the quiet
+  /// windows (Scenario::quiet_after after t = 0 and after each disturbance's end, until the
+  /// next disturbance); 0 when the scenario leaves no quiet window.
+  std::array<double, 3> current_ripple{};
+  /// Largest drill-axis error over the quiet windows, rad.
+  double quiet_max_error = 0.0;
+  double quiet_seconds = 0.0;      ///< total length of the quiet windows, s
+  bool ripple_within_limit = true; ///< every current_ripple <= Scenario::ripple_limit
   ControllerState final_state = ControllerState::waiting_for_navigation;
   std::vector<SafetyEvent> events;
 };

@@ -24,6 +24,11 @@ WristPose forward_kinematics(const WristGeometry& geometry, const Joints& q) noe
 /// Drill axis only; depends on the rotations alone (theta4, theta5, theta6, alpha).
 Eigen::Vector3d drill_axis(const WristGeometry& geometry, const Joints& q) noexcept;
 
+/// d drill_axis / d(theta4, theta5, theta6): column j is (joint j's axis) x (drill axis), the
+/// joint axes in the flag frame being e_y, Ry(theta4) e_x and Ry(theta4) Rx(theta5) e_z. The
+/// drill axis is a unit vector, so the columns lie in its tangent plane (rank <= 2).
+Eigen::Matrix3d drill_axis_jacobian(const WristGeometry& geometry, const Joints& q) noexcept;
+
 /// The homogeneous transform T of eq. (2) as the plain product of its six 4x4 matrices
 /// (reference implementation, slow).
 Eigen::Matrix4d chain_transform(const WristGeometry& geometry, const Joints& q);

@@ -29,6 +29,7 @@
 #include "axisid/axis/controllers.hpp"
 #include "axisid/wrist/geometry.hpp"
 #include "axisid/wrist/inverse_kinematics.hpp"
+#include "axisid/wrist/pose_prediction.hpp"
 
 namespace axisid::wrist {
 
@@ -68,6 +69,29 @@ inline constexpr std::uint32_t rate_limited = 1u << 7;        ///< (servos) set-
 inline constexpr std::uint32_t saturated = 1u << 8;           ///< (servos) command saturated
 }  // namespace controller_flag
 
+/// Prediction of the navigation and joint-velocity feed-forward (issue 13). When enabled, each
+/// marker's poses go through a PosePredictor (orientation and angular velocity from the pose
+/// stream and its capture times); the target is the planned axis where it will be at the step
+/// time plus `lead`, and the set-point comes with the joint velocities that keep the drill on
+/// it (drill-axis Jacobian; docs/closed_loop.md, "Prediction and feed-forward").
+struct PredictionOptions {
+  bool enabled = false;          ///< false: the newest poses as measured, no velocity
+  PosePredictorOptions filter;   ///< one filter per marker
+  /// s, >= 0: aim this far beyond the controller step (the servos' tracking delay).
+  double lead = 0.0;
+  /// Joint velocities are scaled down together so that none exceeds this fraction of its
+  /// speed limit, (0, 1].
+  double speed_fraction = 0.6;
+  std::string check() const;
+};
+
+/// Joint velocities (rad/s) that move the drill axis at `axis_rate` (a tangent vector of the
+/// unit sphere at drill_axis(g, q), flag frame, rad/s): theta4 held (paper_step) or the
+/// least weighted joint speed (least_motion, largest_margin), by a damped pseudo-inverse of
+/// drill_axis_jacobian (well-behaved near the theta6 = +-90 deg singularity).
+Joints joint_velocity_for(const WristGeometry& geometry, const Joints& q,
+                          const Eigen::Vector3d& axis_rate, const Theta4ChoiceOptions& choice);
+
 struct OrientationControllerOptions {
   double rate_hz = 20.0;  ///< controller rate, Hz, > 0 (paper: 20 Hz)
   /// Planned implant axis in the jaw's image frame, unit vector.
@@ -84,6 +108,7 @@ struct OrientationControllerOptions {
   double encoder_tolerance = 1e-4;   ///< rad, >= 0 (a few encoder counts)
   /// Navigation is stale when a marker has not been seen for more than this many periods.
   int stale_periods = 2;
+  PredictionOptions prediction;  ///< off by default
   /// Empty when valid, else the problem naming the field.
   std::string check() const;
 };
@@ -92,6 +117,10 @@ struct ControllerOutput {
   ControllerState state = ControllerState::waiting_for_navigation;
   std::uint32_t flags = 0;  ///< controller_flag bits
   Joints setpoint;          ///< rad, within the limits shrunk by the margin
+  /// rad/s: the set-point's rate of change (feed-forward; zero without prediction or holding).
+  Joints setpoint_velocity;
+  /// s: the time the set-point is for (the step time plus the prediction's lead).
+  double aim_time = 0.0;
   /// Desired drill axis in the flag frame from the newest poses (NaN before any).
   Eigen::Vector3d target_axis = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   /// Holding unreachable: bit j set when relaxing joint j's limits alone would reach the axis.
@@ -133,6 +162,7 @@ class OrientationController {
   double flag_seen_ = 0.0, jaw_seen_ = 0.0;  ///< step time of the newest arrival (or reset)
   std::optional<Joints> prev_encoders_;
   ControllerOutput out_;
+  PosePredictor flag_filter_, jaw_filter_;
 };
 
 /// A sentence saying why a held output was refused (holding_unreachable) or stopped, for logs;
@@ -166,6 +196,13 @@ struct JointServoOptions {
   NonlinearityCompensation compensation;  ///< none by default
   /// Final command limit after compensation, command units, > 0 (>= loop.u_max).
   double command_limit = 1000.0;
+  /// In-position hold (issue 13, against hunting), rad, >= 0; 0 disables it. When the
+  /// reference is at rest, the encoder has not changed for `hold_still_samples` samples and
+  /// is within hold_window of the reference, the servo holds: the PI is reset and the command
+  /// keeps the (estimated) play output inside the compensated dead zone, so no force and no
+  /// current swing. It resumes when the encoder or a new set-point leaves the window.
+  double hold_window = 0.0;
+  int hold_still_samples = 20;  ///< >= 1
   std::string check() const;
 };
 
@@ -178,6 +215,9 @@ class JointServo {
   /// A new set-point: clamped into the limits, reached by a ramp over `period` s whose slope is
   /// limited to max_setpoint_speed (rate_limited() tells).
   void set_target(double q_target, double period);
+  /// A set-point moving at `velocity` (rad/s, the controller's feed-forward): the ramp aims at
+  /// q_target + velocity * period at the end of the period (same clamps).
+  void set_target(double q_target, double velocity, double period);
   /// One axis sample with encoder reading q_m: the command to hold until the next sample
   /// (0 when stopped). Detects encoder jumps.
   double step(double q_m);
@@ -191,6 +231,8 @@ class JointServo {
   bool rate_limited() const noexcept { return rate_limited_; }
   bool saturated() const noexcept { return ctl_.saturated(); }
   bool clamped() const noexcept { return clamped_; }
+  /// In the in-position hold (JointServoOptions::hold_window).
+  bool holding() const noexcept { return holding_; }
   const JointServoOptions& options() const noexcept { return opt_; }
 
  private:
@@ -202,6 +244,10 @@ class JointServo {
   double play_state_ = 0.0;  ///< estimate of the plant's play output p
   double current_cmd_ = 0.0; ///< the compensated current command
   int direction_ = 0;        ///< +1 / -1: direction the play is engaged in, 0: not yet
+  bool holding_ = false;     ///< in-position hold
+  int still_ = 0;            ///< samples the encoder has not changed
+  double compensate(double u);
+  double neutral_command();
 };
 
 }  // namespace axisid::wrist

@@ -114,6 +114,21 @@ struct ServoTuning {
   /// Current units, > 0: the dead-zone inverse is linear for forces below this, and the play
   /// inverse reverses only when the wanted play output falls back by more than this.
   double compensation_smoothing = 5.0;
+  /// In-position hold window, rad, >= 0 (0: off): JointServoOptions::hold_window. Default
+  /// 0.01 deg, about 6 counts of the paper's encoder.
+  double hold_window = 0.01 * 3.14159265358979323846 / 180.0;
+};
+
+/// Prediction of the navigation and joint-velocity feed-forward (issue 13,
+/// docs/closed_loop.md "Prediction and feed-forward"); on by default in scenarios.
+struct PredictionTuning {
+  bool enabled = true;
+  /// rad, std per rotation-vector component the filters assume; default: the navigation's
+  /// rotation noise (at least 0.002 deg, so that noise-free navigation stays well-posed).
+  std::optional<double> measurement_noise;
+  /// rad/s^2 per sqrt(Hz): the filters' angular-acceleration noise (how fast rates change).
+  double acceleration_noise = 0.5 * 3.14159265358979323846 / 180.0;
+  double lead = 0.0;  ///< s, >= 0: aim beyond the controller step by this much
 };
 
 struct Scenario {
@@ -137,8 +152,15 @@ struct Scenario {
   Theta4Strategy theta4_strategy = Theta4Strategy::least_motion;
   SafetyLimits limits;
   ServoTuning servo;
+  PredictionTuning prediction;
   std::vector<EncoderFault> faults;
   double settle_threshold = 0.008726646259971648;  ///< rad (0.5 deg), for the metrics
+  /// Current ripple bound at steady hold, axis current units, > 0 (issue 13: 10 mA): a joint
+  /// whose current swings more than this peak to peak in a quiet window is flagged.
+  double ripple_limit = 10.0;
+  /// s, >= 0: a quiet window starts this long after t = 0 and after each disturbance's end,
+  /// and lasts until the next disturbance starts (or the run ends).
+  double quiet_after = 0.5;
 
   /// Empty when consistent, else the problem naming the field (file key names).
   std::string check() const;
