@@ -59,10 +59,12 @@ json full() {
                "speed_margin": 0.5, "encoder_jump_factor": 4, "stale_periods": 3},
     "servo": {"velocity_bandwidth": 120, "damping": 0.7, "position_gain": 12, "kp": 2.5,
               "ki": 30, "velocity_feedforward": false, "compensation": 0.5,
-              "compensation_smoothing": 4},
+              "compensation_smoothing": 4, "hold_window_deg": 0.02},
+    "prediction": {"enabled": true, "measurement_noise_deg": 0.03,
+                   "acceleration_noise_deg_s2": 1, "lead": 0.01},
     "faults": [{"type": "encoder_jump", "joint": "theta5", "time": 1.5, "offset_deg": 5},
                {"type": "encoder_jump", "joint": "theta6", "time": 2.5, "offset_deg": -3}],
-    "metrics": {"settle_threshold_deg": 0.25}
+    "metrics": {"settle_threshold_deg": 0.25, "ripple_limit": 12, "quiet_after": 0.4}
   })");
 }
 
@@ -408,6 +410,21 @@ std::vector<BadCase> bad_cases() {
        "key 'faults[1].time'", {"must be <= 3600 s"}},
       {"fault_offset_zero", with(full(), "/faults/1/offset_deg", 0),
        "key 'faults[1].offset_deg'", {"must be != 0"}},
+      {"hold_window_negative", with(full(), "/servo/hold_window_deg", -0.01),
+       "key 'servo.hold_window_deg'", {"must be >= 0"}},
+      {"prediction_lead_negative", with(full(), "/prediction/lead", -0.01),
+       "key 'prediction.lead'", {"must be >= 0"}},
+      {"prediction_lead_beyond_a_second", with(full(), "/prediction/lead", 2),
+       "key 'prediction.lead'", {"must be <= 1 s"}},
+      {"prediction_acceleration_noise_zero",
+       with(full(), "/prediction/acceleration_noise_deg_s2", 0),
+       "key 'prediction.acceleration_noise_deg_s2'", {"must be > 0"}},
+      {"prediction_enabled_string", with(full(), "/prediction/enabled", "yes"),
+       "key 'prediction.enabled'", {"must be true or false"}},
+      {"prediction_unknown_key", with(full(), "/prediction/horizon", 1),
+       "key 'prediction.horizon'", {"unknown key", "lead"}},
+      {"ripple_limit_zero", with(full(), "/metrics/ripple_limit", 0),
+       "key 'metrics.ripple_limit'", {"must be > 0"}},
       {"settle_threshold_zero", with(full(), "/metrics/settle_threshold_deg", 0),
        "key 'metrics.settle_threshold_deg'", {"must be > 0"}},
       {"settle_threshold_above_180", with(full(), "/metrics/settle_threshold_deg", 360),
@@ -577,6 +594,14 @@ TEST(GoodScenarioFile, EveryKeyOfTheFormatIsReadInItsUnits) {
   EXPECT_EQ(s.faults[1].offset, -3 * kDeg);
   EXPECT_EQ(s.faults[0].time, 1.5);
   EXPECT_EQ(s.settle_threshold, 0.25 * kDeg);
+  EXPECT_DOUBLE_EQ(s.servo.hold_window, 0.02 * kDeg);
+  EXPECT_TRUE(s.prediction.enabled);
+  ASSERT_TRUE(s.prediction.measurement_noise.has_value());
+  EXPECT_DOUBLE_EQ(*s.prediction.measurement_noise, 0.03 * kDeg);
+  EXPECT_DOUBLE_EQ(s.prediction.acceleration_noise, 1.0 * kDeg);
+  EXPECT_EQ(s.prediction.lead, 0.01);
+  EXPECT_EQ(s.ripple_limit, 12.0);
+  EXPECT_EQ(s.quiet_after, 0.4);
 }
 
 TEST(GoodScenarioFile, OnlyThePlannedAxisIsRequiredAndEverythingElseHasItsDefault) {
