@@ -71,6 +71,16 @@ bool PosePredictor::update(double capture_time, const Eigen::Matrix3d& rotation)
   }
   const double dt = capture_time - t_;
   if (!(dt > 0)) return false;
+  if (count_ == 1) {
+    // Two-point start: the rate from the first two frames and their covariance (no prior on
+    // the rate to bias it), so a constant-rate motion is exact from the second frame on.
+    w_ = rotation_log(rotation * r_.transpose()) / dt;
+    r_ = rotation;
+    p_ << s2, s2 / dt, s2 / dt, 2.0 * s2 / (dt * dt);
+    t_ = capture_time;
+    count_ = 2;
+    return true;
+  }
   // Predict to the capture time.
   const Eigen::Matrix3d r_pred = rotation_exp(w_ * dt) * r_;
   const Eigen::Vector3d z = rotation_log(rotation * r_pred.transpose());  // the innovation

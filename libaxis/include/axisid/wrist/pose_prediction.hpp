@@ -38,7 +38,8 @@ struct PosePredictorOptions {
   /// rest stays smoothed.
   double maneuver_threshold = 14.2;
   double maneuver_factor = 400.0;
-  /// Initial angular-velocity standard deviation, rad/s, > 0 (before two frames: unknown).
+  /// Angular-velocity standard deviation after the first frame, rad/s, > 0 (the rate is then
+  /// unknown; the second frame sets it by a two-point difference).
   double initial_rate_std = 1.0;
   /// Predictions further than this beyond the newest capture are held at this horizon, s, > 0
   /// (no long extrapolation through a dropout).
