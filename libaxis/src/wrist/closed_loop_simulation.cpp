@@ -559,6 +559,9 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
                        "axis hunts", kJointNames[j], M.current_ripple[j], sc.ripple_limit)});
     }
   }
+  // In time order (the ripple flags are found after the run).
+  std::stable_sort(M.events.begin(), M.events.end(),
+                   [](const SafetyEvent& a, const SafetyEvent& b) { return a.time < b.time; });
   const auto index_at = [&](double t) {
     return std::clamp<long>(static_cast<long>(std::ceil(t * sc.axis_hz - 1e-9)), 0, n - 1);
   };
