@@ -26,7 +26,11 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
   if (!fs::is_directory(dir)) {
     throw InputError(path.string(), "", "output folder does not exist");
   }
-  std::string tmpl = (dir / ("." + path.filename().string() + ".tmp-XXXXXX")).string();
+  // Appended, not "." + name: GCC 12 warns (-Wrestrict, a false positive) on that insert.
+  std::string hidden = ".";
+  hidden += path.filename().string();
+  hidden += ".tmp-XXXXXX";
+  std::string tmpl = (dir / hidden).string();
   const int fd = ::mkstemp(tmpl.data());
   if (fd < 0) {
     throw InputError(path.string(), "", std::string("cannot create a temporary file: ") +
