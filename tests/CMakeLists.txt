@@ -13,6 +13,11 @@ function(axisid_test_area area)
                              ${PROJECT_SOURCE_DIR}/libaxis/src ${PROJECT_SOURCE_DIR}/libident/src)
   target_link_libraries(${target} PRIVATE axisid::ident axisid::axis axisid_warnings
                         GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json fmt::fmt)
+  # GCC 12 warns -Wrestrict on `"literal" + std::string` (a false positive, GCC bug 105329),
+  # which the tests build their command lines with.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    target_compile_options(${target} PRIVATE -Wno-restrict)
+  endif()
   target_compile_definitions(${target} PRIVATE
     AXISID_SHARED_DIR="${AXISID_SHARED_DIR}"
     AXISID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
