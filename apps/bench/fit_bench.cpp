@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
+#include <optional>
 
 #include "axisid/axis/model_file.hpp"
 #include "axisid/axis/sensitivity.hpp"
@@ -58,19 +59,26 @@ void fit_emps(benchmark::State& state, bool open_loop) {
 void BM_FitEmps(benchmark::State& state) { fit_emps(state, false); }
 void BM_FitEmpsOpenLoop(benchmark::State& state) { fit_emps(state, true); }
 
-// One closed-loop simulation of DATA_EMPS with the IDIM-LS parameters, with and without the
-// sensitivities to M, Fv, Fc and offset (buffers reused, as in a fit).
-void emps_simulation(benchmark::State& state, bool sensitivities) {
-  const fs::path src = AXISID_SOURCE_DIR;
+// DATA_EMPS with the column map, or nothing (and the benchmark skipped) without ../shared.
+std::optional<ident::Experiment> emps_log(benchmark::State& state, const char* map) {
   const fs::path mat = fs::path(AXISID_SHARED_DIR) / "datasets/emps/DATA_EMPS.mat";
   if (!fs::exists(mat)) {
     state.SkipWithError("../shared/datasets/emps/DATA_EMPS.mat not present");
-    return;
+    return std::nullopt;
   }
-  const auto mf = axis::load_model_file(src / "datasets/emps/idim_ls_reference.json");
   ident::LogReadOptions ro;
-  ro.column_map = ident::parse_column_map({"u=vir,q=qm,q_ref=qg"});
-  const auto log = ident::read_log(mat, ro);
+  ro.column_map = ident::parse_column_map({map});
+  return ident::read_log(mat, ro);
+}
+
+// One closed-loop simulation of DATA_EMPS with the IDIM-LS parameters, with and without the
+// sensitivities to M, Fv, Fc and offset (buffers reused, as in a fit).
+void emps_simulation(benchmark::State& state, bool sensitivities) {
+  const auto found = emps_log(state, "u=vir,q=qm,q_ref=qg");
+  if (!found) return;
+  const auto& log = *found;
+  const auto mf = axis::load_model_file(fs::path(AXISID_SOURCE_DIR) /
+                                        "datasets/emps/idim_ls_reference.json");
   axis::SensitivityRequest req;
   req.parameters = {axis::Param::M, axis::Param::Fv, axis::Param::Fc, axis::Param::offset};
   req.outputs = {true, false, false, true, false};  // u and q, as the fit compares
@@ -92,16 +100,11 @@ void BM_EmpsSensitivities(benchmark::State& state) { emps_simulation(state, true
 // The open-loop simulation of the nonlinear_benchmarks protocol (u = vir, from q0 = qm(0),
 // w0 = 0), with and without the sensitivities to M, Fv, Fc and offset, output q only.
 void emps_open_loop_simulation(benchmark::State& state, bool sensitivities) {
-  const fs::path src = AXISID_SOURCE_DIR;
-  const fs::path mat = fs::path(AXISID_SHARED_DIR) / "datasets/emps/DATA_EMPS.mat";
-  if (!fs::exists(mat)) {
-    state.SkipWithError("../shared/datasets/emps/DATA_EMPS.mat not present");
-    return;
-  }
-  const auto mf = axis::load_model_file(src / "datasets/emps/idim_ls_reference.json");
-  ident::LogReadOptions ro;
-  ro.column_map = ident::parse_column_map({"u=vir,q=qm"});
-  const auto log = ident::read_log(mat, ro);
+  const auto found = emps_log(state, "u=vir,q=qm");
+  if (!found) return;
+  const auto& log = *found;
+  const auto mf = axis::load_model_file(fs::path(AXISID_SOURCE_DIR) /
+                                        "datasets/emps/idim_ls_reference.json");
   axis::SensitivityRequest req;
   req.parameters = {axis::Param::M, axis::Param::Fv, axis::Param::Fc, axis::Param::offset};
   req.outputs = {false, false, false, true, false};  // q, as the open-loop fit compares
