@@ -78,6 +78,8 @@ if(AXISID_STATIC_MATIO)
     set(AXISID_STATIC_MATIO OFF)
   endif()
 endif()
+# libhdf5 (serial, the one libmatio links): the .mat reader checks v7.3 files before libmatio reads them.
+pkg_check_modules(HDF5 REQUIRED IMPORTED_TARGET hdf5-serial)
 
 # Per-target settings, applied through this interface target.
 add_library(axisid_warnings INTERFACE)

@@ -25,3 +25,12 @@ endif()
 if(AXISID_BUILD_PYTHON)
   add_subdirectory(python)
 endif()
+
+# The readers' time and memory against the input size (docs/reliability.md, "Budgets").
+if(AXISID_BUILD_BENCH)
+  add_executable(axisid-bench-readers bench/reader_bench.cpp)
+  target_link_libraries(axisid-bench-readers PRIVATE axisid::ident axisid::axis axisid_warnings)
+  target_compile_definitions(axisid-bench-readers PRIVATE AXISID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  set_target_properties(axisid-bench-readers PROPERTIES
+                        RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+endif()

@@ -9,6 +9,7 @@ add_library(axisid_axis
   src/axis/file_io.cpp
   src/axis/hybrid_plant.cpp
   src/axis/model_file.cpp
+  src/axis/number.cpp
   src/axis/odeint_integrator.cpp
   src/axis/sensitivity.cpp
   src/axis/simulator.cpp

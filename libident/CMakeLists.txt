@@ -34,10 +34,14 @@ target_link_libraries(axisid_ident
 if(AXISID_STATIC_MATIO)
   target_link_libraries(axisid_ident PRIVATE
     "$<BUILD_INTERFACE:$<IF:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>,axisid_matio_static,PkgConfig::MATIO>>"
-    "$<INSTALL_INTERFACE:PkgConfig::MATIO>")
+    "$<BUILD_INTERFACE:$<$<NOT:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>>:PkgConfig::HDF5>>"
+    "$<INSTALL_INTERFACE:PkgConfig::MATIO>" "$<INSTALL_INTERFACE:PkgConfig::HDF5>")
 else()
-  target_link_libraries(axisid_ident PRIVATE PkgConfig::MATIO)
+  target_link_libraries(axisid_ident PRIVATE PkgConfig::MATIO PkgConfig::HDF5)
 endif()
+# The .mat reader calls libhdf5 itself (docs/reliability.md): its headers, and the same libhdf5
+# as libmatio's (the static archive in the programs, above).
+target_include_directories(axisid_ident PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(axisid_ident PRIVATE AXISID_VERSION="${PROJECT_VERSION}")
 set_target_properties(axisid_ident PROPERTIES OUTPUT_NAME axisid-ident POSITION_INDEPENDENT_CODE ON
                       EXPORT_NAME ident)

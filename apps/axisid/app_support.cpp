@@ -2,8 +2,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <iostream>
 #include <map>
 #include <algorithm>
@@ -72,12 +74,36 @@ std::vector<double> parse_numbers(const std::string& text, const std::string& op
 }
 
 namespace {
+
+/// The key path of the first number that is NaN or infinite (JSON would print null), or "".
+std::string first_non_finite(const nlohmann::json& j, const std::string& path) {
+  if (j.is_number_float()) return std::isfinite(j.get<double>()) ? "" : (path.empty() ? "." : path);
+  if (j.is_object()) {
+    for (const auto& [k, v] : j.items()) {
+      if (auto p = first_non_finite(v, path.empty() ? k : path + "." + k); !p.empty()) return p;
+    }
+  } else if (j.is_array()) {
+    for (std::size_t i = 0; i < j.size(); ++i) {
+      if (auto p = first_non_finite(j[i], path + "[" + std::to_string(i) + "]"); !p.empty()) {
+        return p;
+      }
+    }
+  }
+  return "";
+}
+
 bool g_json_printed = false;
+
 }  // namespace
 
 bool json_printed() noexcept { return g_json_printed; }
 
 void print_json(const nlohmann::json& j, JsonLayout layout) {
+  // A NaN is not a result: it would print as null and pass with exit 0.
+  if (const auto p = first_non_finite(j, ""); !p.empty()) {
+    throw NumericalError("result '" + p + "' is not a finite number (NaN or infinite): the "
+                         "options or inputs drive the computation out of range; nothing printed");
+  }
   g_json_printed = true;
   std::cout << (layout == JsonLayout::compact ? j.dump() : j.dump(2)) << std::endl;
 }
@@ -89,8 +115,36 @@ double tidy(double v) {
   return std::strtod(buf, nullptr);
 }
 
+CLI::Validator whole_number() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        if (s.empty() || s.size() > 20 || s.find_first_not_of("0123456789") != std::string::npos) {
+          return "'" + s.substr(0, 40) + "' is not a whole number in [0, 2^64)";
+        }
+        return {};
+      },
+      "UINT", "whole_number");
+}
+
+int check_stdout() {
+  std::cout.flush();
+  errno = 0;
+  const bool failed = !std::cout || std::fflush(stdout) != 0 || std::ferror(stdout);
+  if (!failed) return 0;
+  const int e = errno;
+  fmt::print(stderr, "axisid: error: <stdout>: cannot write the output: {}\n",
+             e != 0 ? std::strerror(e) : "write error");
+  return 1;
+}
+
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+std::filesystem::path stage_figure(OutputSet& outputs, const std::string& figure) {
+  std::filesystem::path staged = outputs.add_file_path(figure);
+  staged.replace_extension();
+  return staged;
 }
 
 FigureTarget parse_figure_option(const std::string& path, bool force, const std::string& option) {
@@ -104,9 +158,7 @@ FigureTarget parse_figure_option(const std::string& path, bool force, const std:
   } else {
     throw UsageError(option + " must end in .png or .svg, got '" + path + "'");
   }
-  if (!force && std::filesystem::exists(p)) {
-    throw InputError(path, "", "output exists; pass --force to overwrite it");
-  }
+  OutputSet(force).check_file(p);  // its folder exists; absent, or a regular file with --force
   t.stem = p;
   t.stem.replace_extension();
   return t;
@@ -169,31 +221,18 @@ void check_command_line(const CLI::App& app, int argc, const char* const* argv) 
 }
 
 void check_output_file(const std::string& path, bool force) {
-  const std::filesystem::path p(path);
-  std::error_code ec;
-  if (!force && std::filesystem::exists(p, ec)) {
-    throw InputError(path, "", "output exists; pass --force to overwrite it");
-  }
-  const std::filesystem::path folder = p.parent_path().empty() ? "." : p.parent_path();
-  if (!std::filesystem::is_directory(folder, ec)) {
-    throw InputError(path, "",
-                     fmt::format("the output folder '{}' does not exist", folder.string()));
-  }
+  OutputSet(force).check_file(path);
 }
 
-void check_outputs(const std::vector<std::string>& outs, std::size_t logs,
-                   const std::string& report, bool force) {
+void check_outputs(const OutputSet& outputs, const std::vector<std::string>& outs,
+                   std::size_t logs, const std::string& report) {
   if (!outs.empty() && outs.size() != logs) {
     throw UsageError(fmt::format("--out: one per-sample file per --log is needed ({} --out for {} "
                                  "--log)",
                                  outs.size(), logs));
   }
-  for (const auto& p : outs) check_output_file(p, force);
-  if (!report.empty() && !force &&
-      std::filesystem::exists(std::filesystem::path(report) / "index.html")) {
-    throw InputError((std::filesystem::path(report) / "index.html").string(), "",
-                     "output exists; pass --force to overwrite it");
-  }
+  for (const auto& p : outs) outputs.check_file(p);
+  if (!report.empty()) outputs.check_folder(report);
 }
 
 }  // namespace axisid::app

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "axisid/axis/file_io.hpp"
 #include "axisid/ident/plot.hpp"
 #include "commands.hpp"
 
@@ -19,6 +20,10 @@ namespace axisid::app {
 /// `expected` is not 0, when the count differs.
 std::vector<double> parse_numbers(const std::string& text, const std::string& option,
                                   std::size_t expected = 0);
+
+/// Validator of an unsigned whole-number option (a seed): digits only, so that "-1" is refused
+/// instead of wrapping to 2^64-1.
+CLI::Validator whole_number();
 
 /// Layout of print_json's output.
 enum class JsonLayout {
@@ -44,6 +49,10 @@ void set_command_line(int argc, const char* const* argv);
 /// holds anything but letters, digits and `-_./=,:+@%` (empty before set_command_line).
 const std::string& command_line();
 
+/// Flushes stdout; on a write error (a full disk, a closed pipe) prints one line naming standard
+/// output and returns 1, else 0.
+int check_stdout();
+
 /// Elapsed wall time in seconds since `start` (steady clock).
 double seconds_since(std::chrono::steady_clock::time_point start);
 
@@ -52,6 +61,10 @@ struct FigureTarget {
   std::filesystem::path stem;
   ident::FigureFormats format = ident::FigureFormats::png;
 };
+
+/// Stages the figure `figure` (a .png or .svg path) in `outputs` and returns the stem to render
+/// it to (the hidden staged file without its extension).
+std::filesystem::path stage_figure(OutputSet& outputs, const std::string& figure);
 
 /// Checks a `--figure` value before any work is done. @throws UsageError unless it ends in .png
 /// or .svg, axisid::InputError when the file exists and !force.
@@ -65,14 +78,15 @@ FigureTarget parse_figure_option(const std::string& path, bool force,
 /// @throws UsageError (exit 2).
 void check_command_line(const CLI::App& app, int argc, const char* const* argv);
 
-/// Checks an output file before any work is done: @throws axisid::InputError (exit 1) when it
-/// exists and !force, or when its folder does not exist or is not a folder.
+/// Checks an output file before any work is done (OutputSet::check_file): @throws
+/// axisid::InputError (exit 1) when it exists and !force, when it exists and is not a regular
+/// file, or when its folder does not exist.
 void check_output_file(const std::string& path, bool force);
 
-/// The output checks of validate and compare: `outs` (per-sample CSV files) must be one per log
-/// (UsageError otherwise) and pass check_output_file(); `report`'s index.html must not exist
-/// unless force.
-void check_outputs(const std::vector<std::string>& outs, std::size_t logs,
-                   const std::string& report, bool force);
+/// The output checks of validate and compare, before any work: `outs` (per-sample CSV files)
+/// must be one per log (UsageError otherwise) and pass outputs.check_file(); `report` must pass
+/// outputs.check_folder() (absent, empty, or a previous report with --force).
+void check_outputs(const OutputSet& outputs, const std::vector<std::string>& outs,
+                   std::size_t logs, const std::string& report);
 
 }  // namespace axisid::app

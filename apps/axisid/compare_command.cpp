@@ -66,7 +66,10 @@ int run_compare(const CompareOptions& o) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(fmt::format("--map: {}", e.what()));
   }
-  check_outputs(o.out, o.logs.size(), o.report, o.force);
+  // The outputs (report, per-sample files) are checked before any work and committed together
+  // at the end (docs/reliability.md, "Outputs").
+  OutputSet outputs(o.force);
+  check_outputs(outputs, o.out, o.logs.size(), o.report);
 
   std::vector<ident::ComparedModel> models;
   for (const auto& path : o.models) {
@@ -87,15 +90,17 @@ int run_compare(const CompareOptions& o) {
   if (!o.report.empty()) {
     ident::ValidationReportOptions rep;
     rep.title = "axisid model comparison";
-    rep.overwrite = o.force;
-    index = ident::write_comparison_report(o.report, cmp, rep).string();
+    rep.overwrite = true;  // the staging folder
+    ident::write_comparison_report(outputs.add_folder(o.report), cmp, rep);
+    index = (std::filesystem::path(o.report) / "index.html").string();
   }
   for (std::size_t l = 0; l < o.out.size(); ++l) {
     std::vector<ident::ValidationResult> per_model;
     for (const auto& r : cmp.results) per_model.push_back(r[l]);
-    ident::write_log_csv(o.out[l], ident::per_sample_log(data.experiments[l], per_model, o.models),
-                         o.force);
+    outputs.add_file(o.out[l], ident::format_log_csv(
+                                   ident::per_sample_log(data.experiments[l], per_model, o.models)));
   }
+  outputs.commit();
   const double secs = seconds_since(t_start);
   const auto rank = ranks(cmp.criteria);
   if (o.json) {

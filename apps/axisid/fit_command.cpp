@@ -1,4 +1,5 @@
 // axisid fit: estimates a model's parameters from one or more logs (docs/identification.md).
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <filesystem>
@@ -48,14 +49,15 @@ int run_fit(FitCmd& o) {
   }
   o.fit.staged = !o.no_stages;
   if (auto msg = o.fit.check(); !msg.empty()) throw UsageError(msg);
-  check_output_file(o.out, o.force);  // before the fit, which can take minutes
-  // Refused before the fit, which can take minutes (write_fit_report checks again at the end).
-  if (!o.report.empty() && !o.force &&
-      std::filesystem::exists(std::filesystem::path(o.report) / "index.html")) {
-    throw InputError((std::filesystem::path(o.report) / "index.html").string(), "",
-                     "output exists; pass --force to overwrite it");
-  }
-  axis::ModelFile tmpl = axis::load_model_file(o.tmpl, /*partial=*/true);
+  // The outputs (model, report) are checked before the fit, which can take minutes, and
+  // committed together at the end (docs/reliability.md, "Outputs").
+  OutputSet outputs(o.force);
+  outputs.check_file(o.out);
+  if (!o.report.empty()) outputs.check_folder(o.report);
+  // The template and the logs are read once; their hashes are of the bytes parsed.
+  const std::string tmpl_bytes = read_input(o.tmpl, limits::json_bytes);
+  axis::ModelFile tmpl = axis::parse_model_file(tmpl_bytes, o.tmpl, /*partial=*/true);
+  if (auto msg = tmpl.model.check(); !msg.empty()) throw InputError(o.tmpl, "parameters", msg);
   // --truth: a known model (synthetic round trip), read before the fit.
   std::optional<axis::ModelFile> truth;
   if (!o.truth.empty()) {
@@ -64,6 +66,7 @@ int run_fit(FitCmd& o) {
       throw InputError(o.truth, "key 'structure'", "--truth must have the template's structure");
     }
   }
+  std::vector<std::string> fixed_names;
   for (const auto& item : o.fix) {
     const auto eq = item.find('=');
     if (eq == std::string::npos) throw UsageError(fmt::format("--fix '{}': expected name=value", item));
@@ -73,12 +76,16 @@ int run_fit(FitCmd& o) {
       throw UsageError(fmt::format("--fix: unknown parameter '{}' (valid: {})", name,
                                    axis::parameter_names_list()));
     }
+    if (std::find(fixed_names.begin(), fixed_names.end(), name) != fixed_names.end()) {
+      throw UsageError(fmt::format("--fix: parameter '{}' given twice", name));
+    }
+    fixed_names.push_back(name);
     const auto v = parse_numbers(item.substr(eq + 1), "--fix " + name, 1);
     tmpl.model.set(*p, v[0]);
     tmpl.record(*p).fixed = true;
     tmpl.record(*p).given = true;
+    if (auto msg = tmpl.model.check(); !msg.empty()) throw UsageError("--fix " + item + ": " + msg);
   }
-  if (auto msg = tmpl.model.check(); !msg.empty()) throw InputError(o.tmpl, "parameters", msg);
 
   ident::LogReadOptions ro;
   try {
@@ -87,7 +94,8 @@ int run_fit(FitCmd& o) {
     throw UsageError(fmt::format("--map: {}", e.what()));
   }
   std::vector<std::filesystem::path> paths(o.logs.begin(), o.logs.end());
-  const ident::DataSet data = ident::read_logs(paths, ro);
+  std::vector<std::string> log_hashes;
+  const ident::DataSet data = ident::read_logs(paths, ro, &log_hashes);
   if (!o.quiet) {
     o.fit.progress = [](std::string_view msg) { fmt::print(stderr, "axisid fit: {}\n", msg); };
   }
@@ -98,7 +106,7 @@ int run_fit(FitCmd& o) {
                {"version", axisid::version()},
                {"date", utc_now()},
                {"command", command_line()},
-               {"template", {{"path", o.tmpl}, {"sha256", sha256_hex(read_file(o.tmpl))}}},
+               {"template", {{"path", o.tmpl}, {"sha256", sha256_hex(tmpl_bytes)}}},
                {"logs", json::array()},
                {"options",
                 {{"global", o.global},
@@ -119,7 +127,9 @@ int run_fit(FitCmd& o) {
                               {"q", o.fit.weight_q}}},
                  {"map", o.map},
                  {"fix", o.fix}}}};
-  for (const auto& l : o.logs) prov["logs"].push_back({{"path", l}, {"sha256", sha256_hex(read_file(l))}});
+  for (std::size_t k = 0; k < o.logs.size(); ++k) {
+    prov["logs"].push_back({{"path", o.logs[k]}, {"sha256", log_hashes[k]}});
+  }
   out.provenance_json = prov.dump();
   json fitj = {{"cost", r.summary.final_cost},
                {"initial_cost", r.summary.initial_cost},
@@ -143,9 +153,11 @@ int run_fit(FitCmd& o) {
   }
   fitj["correlation"] = corr;
   out.fit_json = fitj.dump();
-  write_file_atomic(o.out, axis::format_model_file(out), o.force);
-
-  if (!o.report.empty()) write_fit_report(o.report, out, o.out, r, data, o.force);
+  outputs.add_file(o.out, axis::format_model_file(out));
+  if (!o.report.empty()) {
+    write_fit_report(outputs.add_folder(o.report), out, o.out, r, data, /*overwrite=*/true);
+  }
+  outputs.commit();
 
   if (o.json) {
     json params = json::object(), stds = json::object(), stat = json::object(),
@@ -239,7 +251,7 @@ void add_fit(CLI::App& app) {
                 "standard errors (std_numerical; default 0)");
   c->add_option("--good-fit", o->fit.good_fit_cost,
                 "Cost per unit weight under which no global search is needed (default 0.01)");
-  c->add_option("--seed", o->fit.seed, "Seed of the global stage");
+  c->add_option("--seed", o->fit.seed, "Seed of the global stage")->check(whole_number());
   c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
   c->add_option("--weight-u", o->fit.weight_u, "Weight of the command residual (closed loop)");
   c->add_option("--weight-i", o->fit.weight_i, "Weight of the current residual");

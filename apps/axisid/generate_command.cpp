@@ -79,7 +79,7 @@ void add_generate(CLI::App& app) {
   c->add_option("--chirp-f1", o->gen.chirp_f1, "Chirp end frequency in Hz");
   c->add_option("--noise-i", o->gen.noise_i, "Standard deviation of the current noise");
   c->add_option("--noise-w", o->gen.noise_w, "Standard deviation of the velocity noise");
-  c->add_option("--seed", o->gen.seed, "Random seed");
+  c->add_option("--seed", o->gen.seed, "Random seed")->check(whole_number());
   c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
   c->add_flag("--force", o->force, "Overwrite an existing output");
   c->add_flag("--json", o->json, "Print a JSON summary on stdout");

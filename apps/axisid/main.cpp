@@ -14,11 +14,14 @@
 
 #include <nlohmann/json.hpp>
 
-#include "axisid/axis/errors.hpp"
 #include "app_support.hpp"
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
 #include "commands.hpp"
 
 int main(int argc, char** argv) {
+  // SIGINT/SIGTERM/SIGHUP remove the staged outputs and temporaries (before any thread starts).
+  axisid::install_interrupt_cleanup();
   // A fit allocates and frees the same few megabytes of simulation and Jacobian buffers at every
   // evaluation. glibc would hand blocks of this size back to the kernel (mmap/trim) each time,
   // and on a virtual machine the fresh pages cost about 3 ms per MB to touch again, more than
@@ -74,5 +77,5 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     return fail(1, "error", e.what(), "", false);
   }
-  return 0;
+  return axisid::app::check_stdout();  // --json > /dev/full is a failure too
 }

@@ -1,6 +1,7 @@
 // axisid simulate: replays a logged command open loop, or runs the model's controller on the
 // logged reference (--closed-loop), and writes t,u,i,w,q (+ q_m, w_m) as a CSV log.
 #include <chrono>
+#include <cmath>
 #include <memory>
 
 #include <fmt/format.h>
@@ -60,6 +61,14 @@ int run_simulate(const SimulateOptions& o) {
     if (!mf.controller || mf.controller->type == ControllerType::none) {
       throw InputError(o.model, "key 'controller'",
                        "--closed-loop needs a controller in the model file");
+    }
+    // The controller runs at its Ts on the log's samples: a log at another rate would give a
+    // trajectory no real loop could produce (Ts = 2 ms on a 1 kHz log), so it is refused.
+    if (std::abs(log.Ts() - mf.controller->Ts) > 1e-3 * mf.controller->Ts) {
+      throw InputError(o.input, "sample time",
+                       fmt::format("{:g} s differs from the controller's Ts = {:g} s in {}: a "
+                                   "closed-loop simulation needs the log at the controller's rate",
+                                   log.Ts(), mf.controller->Ts, o.model));
     }
     const bool velocity = mf.controller->type == ControllerType::velocity_pi;
     const char* ref = velocity ? "w_ref" : "q_ref";

@@ -137,7 +137,10 @@ int run_validate(const ValidateOptions& o) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(fmt::format("--map: {}", e.what()));
   }
-  check_outputs(o.out, o.logs.size(), o.report, o.force);
+  // The outputs (report, per-sample files) are checked before any work and committed together
+  // at the end (docs/reliability.md, "Outputs").
+  OutputSet outputs(o.force);
+  check_outputs(outputs, o.out, o.logs.size(), o.report);
 
   const ModelFile mf = load_model_file(o.model);
   if (o.closed_loop && (!mf.controller || mf.controller->type == ControllerType::none)) {
@@ -155,12 +158,14 @@ int run_validate(const ValidateOptions& o) {
   if (!o.report.empty()) {
     ident::ValidationReportOptions rep;
     rep.model_label = o.model;
-    rep.overwrite = o.force;
-    index = ident::write_validation_report(o.report, results, rep).string();
+    rep.overwrite = true;  // the staging folder
+    ident::write_validation_report(outputs.add_folder(o.report), results, rep);
+    index = (std::filesystem::path(o.report) / "index.html").string();
   }
   for (std::size_t k = 0; k < per_sample.size(); ++k) {
-    ident::write_log_csv(o.out[k], per_sample[k], o.force);
+    outputs.add_file(o.out[k], ident::format_log_csv(per_sample[k]));
   }
+  outputs.commit();
   const double secs = seconds_since(t_start);
   if (o.json) {
     // Top-level metrics are those of the first log; "logs" lists every log's.

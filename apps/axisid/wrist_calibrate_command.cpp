@@ -5,6 +5,8 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <string_view>
 #include <filesystem>
 #include <memory>
 #include <sstream>
@@ -23,8 +25,6 @@ namespace axisid::app {
 namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
-const char* const kColumns[] = {"t4_deg", "t5_deg", "t6_deg", "tip_x", "tip_y",
-                                "tip_z",  "axis_x", "axis_y", "axis_z"};
 
 struct CalibrateCliOptions {
   std::string geometry;
@@ -41,69 +41,6 @@ struct CalibrateCliOptions {
   bool force = false;
   bool json = false;
 };
-
-std::vector<wrist::Measurement> read_measurements(const std::string& path) {
-  const std::string text = read_file(path);
-  std::istringstream in(text);
-  std::string line;
-  int lineno = 0;
-  std::vector<int> col;  // column index of each kColumns entry
-  std::vector<wrist::Measurement> out;
-  auto split = [](const std::string& s) {
-    std::vector<std::string> f;
-    std::stringstream ss(s);
-    std::string x;
-    while (std::getline(ss, x, ',')) {
-      x.erase(0, x.find_first_not_of(" \t\r"));
-      x.erase(x.find_last_not_of(" \t\r") + 1);
-      f.push_back(x);
-    }
-    return f;
-  };
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (line.empty() || line[0] == '#' || line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    const auto f = split(line);
-    if (col.empty()) {
-      for (const char* name : kColumns) {
-        const auto it = std::find(f.begin(), f.end(), name);
-        if (it == f.end()) {
-          throw InputError(path, fmt::format("line {}", lineno),
-                           fmt::format("header lacks column '{}' (needs t4_deg,t5_deg,t6_deg,"
-                                       "tip_x,tip_y,tip_z,axis_x,axis_y,axis_z)", name));
-        }
-        col.push_back(static_cast<int>(it - f.begin()));
-      }
-      continue;
-    }
-    double v[9];
-    for (int k = 0; k < 9; ++k) {
-      const std::string where = fmt::format("line {}, column '{}'", lineno, kColumns[k]);
-      if (col[k] >= static_cast<int>(f.size())) throw InputError(path, where, "missing value");
-      std::size_t used = 0;
-      try {
-        v[k] = std::stod(f[col[k]], &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used == 0 || used != f[col[k]].size() || !std::isfinite(v[k])) {
-        throw InputError(path, where, "'" + f[col[k]] + "' is not a number");
-      }
-    }
-    wrist::Measurement m;
-    m.joints = {v[0] * kDeg, v[1] * kDeg, v[2] * kDeg};
-    m.tip = {v[3], v[4], v[5]};
-    m.axis = {v[6], v[7], v[8]};
-    if (std::abs(m.axis.norm() - 1.0) > 1e-3) {
-      throw InputError(path, fmt::format("line {}", lineno), "axis is not a unit vector");
-    }
-    m.axis.normalize();
-    out.push_back(m);
-  }
-  if (col.empty()) throw InputError(path, "", "no header row");
-  if (out.size() < 3) throw InputError(path, "", "needs at least 3 measurements");
-  return out;
-}
 
 std::string measurements_csv(const std::vector<wrist::Measurement>& ms) {
   std::string s = "t4_deg,t5_deg,t6_deg,tip_x,tip_y,tip_z,axis_x,axis_y,axis_z\n";
@@ -134,16 +71,16 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
   if (o.simulate == !o.measurements.empty()) {
     throw UsageError("give exactly one of --measurements FILE or --simulate");
   }
-  if (!(o.noise_mm > 0) || !(o.noise_deg > 0)) throw UsageError("noise levels must be > 0");
+  if (!(o.noise_mm > 0 && o.noise_mm <= 1000)) throw UsageError("--noise-mm must lie in (0, 1000]");
+  if (!(o.noise_deg > 0 && o.noise_deg <= 180)) throw UsageError("--noise-deg must lie in (0, 180]");
   if (o.configs < 3) throw UsageError("--configs must be >= 3");
   if (o.trials < 1) throw UsageError("--trials must be >= 1");
   if (o.choose != "informative" && o.choose != "random") {
     throw UsageError("--choose must be informative or random; got '" + o.choose + "'");
   }
+  OutputSet outputs(o.force);  // --out and --write-measurements, committed together
   for (const auto& p : {o.out, o.write_measurements}) {
-    if (!p.empty() && !o.force && std::filesystem::exists(p)) {
-      throw InputError(p, "", "output exists; pass --force to overwrite it");
-    }
+    if (!p.empty()) outputs.check_file(p);
   }
   wrist::CalibrationOptions copt;
   copt.noise.tip_mm = o.noise_mm;
@@ -152,7 +89,7 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
   nlohmann::json summary;
   wrist::CalibrationResult res;
   if (!o.simulate) {
-    res = wrist::calibrate(g, read_measurements(o.measurements), copt);
+    res = wrist::calibrate(g, wrist::load_measurements(o.measurements), copt);
   } else {
     // Worst case before/after over many configurations within the limits.
     const auto check = wrist::random_configurations(g, 2000, o.seed + 7777);
@@ -165,7 +102,7 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
                           : wrist::random_configurations(g, o.configs, s + 1);
       const auto ms = wrist::simulate_measurements(g, truth, qs, copt.noise, s + 2);
       if (t == 0 && !o.write_measurements.empty()) {
-        write_file_atomic(o.write_measurements, measurements_csv(ms), o.force);
+        outputs.add_file(o.write_measurements, measurements_csv(ms));
       }
       const auto r = wrist::calibrate(g, ms, copt);
       const double before = wrist::max_tip_discrepancy(g, truth, wrist::ErrorVector::Zero(), check);
@@ -206,8 +143,9 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
                                  {"standard_error", summary["standard_error"]},
                                  {"not_identifiable", summary["not_identifiable"]},
                                  {"units", summary["units"]}};
-    write_file_atomic(o.out, file.dump(2) + "\n", o.force);
+    outputs.add_file(o.out, file.dump(2) + "\n");
   }
+  outputs.commit();
   if (o.json) {
     print_json(summary, JsonLayout::compact);
   } else {
@@ -246,7 +184,7 @@ void add_wrist_calibrate(CLI::App& wrist) {
       ->capture_default_str();
   c->add_option("--choose", o->choose, "Configurations: informative (D-optimal) or random")
       ->capture_default_str();
-  c->add_option("--seed", o->seed, "Seed of the simulation")->capture_default_str();
+  c->add_option("--seed", o->seed, "Seed of the simulation")->check(whole_number())->capture_default_str();
   c->add_option("--trials", o->trials, "Number of simulated wrists")->capture_default_str();
   c->add_option("--noise-mm", o->noise_mm, "Tip noise (std per coordinate), mm")
       ->capture_default_str();

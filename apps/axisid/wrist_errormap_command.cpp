@@ -57,6 +57,7 @@ int run_at(const ErrorMapCliOptions& o, const wrist::WristGeometry& g,
   const wrist::WorstCaseTipError w = wrist::worst_case_tip_error(g, box, q);
   wrist::MonteCarloOptions mc;
   mc.samples = o.samples;
+  check_allocation(o.samples, sizeof(double), "--samples", "the Monte-Carlo draws");
   mc.seed = o.seed;
   const auto uni = wrist::monte_carlo_tip_error(g, box, q, mc);
   mc.distribution = wrist::ToleranceDistribution::normal;
@@ -91,7 +92,8 @@ int run_at(const ErrorMapCliOptions& o, const wrist::WristGeometry& g,
 
 int run_wrist_errormap(const ErrorMapCliOptions& o) {
   const wrist::WristGeometry g = wrist_cli::load_geometry_option(o.geometry);
-  if (!(o.tol_mm >= 0) || !(o.tol_deg >= 0)) throw UsageError("tolerances must be >= 0");
+  if (!(o.tol_mm >= 0 && o.tol_mm <= 1000)) throw UsageError("--tolerance-mm must lie in [0, 1000]");
+  if (!(o.tol_deg >= 0 && o.tol_deg <= 90)) throw UsageError("--tolerance-deg must lie in [0, 90]");
   wrist::ToleranceBox box;
   box.length_mm = o.tol_mm;
   box.angle_rad = o.tol_deg * kDeg;
@@ -122,9 +124,8 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
     mo.upper = mo.second_upper = r[1] * kDeg;
   }
   mo.step = o.step_deg * kDeg;
-  if (!o.out.empty() && !o.force && std::filesystem::exists(o.out)) {
-    throw InputError(o.out, "", "output exists; pass --force to overwrite it");
-  }
+  OutputSet outputs(o.force);  // the figure and --out, committed together
+  if (!o.out.empty()) outputs.check_file(o.out);
   std::optional<FigureTarget> figure;
   if (!o.figure.empty()) figure = parse_figure_option(o.figure, o.force);
   const auto t0 = std::chrono::steady_clock::now();
@@ -147,7 +148,7 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
                           (m.first[m.first.size() - 1] - m.first[0]);
     fo.width_px = 900;
     fo.height_px = std::clamp(static_cast<int>(640 * aspect) + 240, 450, 1000);
-    fo.overwrite = o.force;
+    fo.overwrite = true;  // the staged file
     fo.formats = figure->format;
     ident::HeatmapOptions ho;
     ho.zlabel = "mm";
@@ -155,7 +156,7 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
     // The joint limits drawn (visible when --range goes beyond them; at the border otherwise).
     ho.x_marks = {tidy(lim[ja].lower / kDeg), tidy(lim[ja].upper / kDeg)};
     ho.y_marks = {tidy(lim[jb].lower / kDeg), tidy(lim[jb].upper / kDeg)};
-    ident::plot_heatmap(figure->stem, m.first.unaryExpr([](double v) { return tidy(v / kDeg); }),
+    ident::plot_heatmap(stage_figure(outputs, o.figure), m.first.unaryExpr([](double v) { return tidy(v / kDeg); }),
                         m.second.unaryExpr([](double v) { return tidy(v / kDeg); }), m.worst_mm,
                         fo, ho);
   }
@@ -167,8 +168,9 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
                            m.worst_mm(i, j), m.upper_bound_mm(i, j));
       }
     }
-    write_file_atomic(o.out, csv, o.force);
+    outputs.add_file(o.out, csv);
   }
+  outputs.commit();
   if (o.json) {
     print_json({{"min_mm", m.min_mm},
                 {"max_mm", m.max_mm},
@@ -215,7 +217,7 @@ void add_wrist_errormap(CLI::App& wrist) {
   c->add_option("--figure", o->figure, "Write a heat map, .png or .svg (gnuplot)");
   c->add_option("--at", o->at, "T4,T5,T6 degrees: one configuration instead of a map");
   c->add_option("--samples", o->samples, "Monte-Carlo draws with --at")->capture_default_str();
-  c->add_option("--seed", o->seed, "Monte-Carlo seed")->capture_default_str();
+  c->add_option("--seed", o->seed, "Monte-Carlo seed")->check(whole_number())->capture_default_str();
   c->add_flag("--vertices", o->vertices, "With --at: also enumerate the 2^15 box vertices");
   c->add_option("--tolerance-mm", o->tol_mm, "Length tolerance, mm")->capture_default_str();
   c->add_option("--tolerance-deg", o->tol_deg, "Orthogonality tolerance, degrees")

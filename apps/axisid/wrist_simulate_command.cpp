@@ -273,13 +273,9 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--integrator: ") + e.what());
   }
-  if (!o.out.empty() && !o.force && std::filesystem::exists(o.out)) {
-    throw InputError(o.out, "", "output exists; pass --force to overwrite it");
-  }
-  if (!o.report.empty() && !o.force && std::filesystem::exists(std::filesystem::path(o.report) /
-                                                              "index.html")) {
-    throw InputError(o.report + "/index.html", "", "output exists; pass --force to overwrite it");
-  }
+  OutputSet outputs(o.force);  // --out and --report, committed together
+  if (!o.out.empty()) outputs.check_file(o.out);
+  if (!o.report.empty()) outputs.check_folder(o.report);
   wrist::Scenario sc = wrist::load_scenario(o.scenario);
   if (!o.strategy.empty()) sc.theta4_strategy = parse_strategy(o.strategy);
   if (o.no_prediction) sc.prediction.enabled = false;
@@ -299,8 +295,9 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const nlohmann::json metrics = metrics_json(r, sc, paths, wall);
-  if (!o.out.empty()) write_file_atomic(o.out, wrist::format_log_csv(r, sc), o.force);
-  if (!o.report.empty()) write_report(o.report, r, sc, metrics, axes, o.force);
+  if (!o.out.empty()) outputs.add_file(o.out, wrist::format_log_csv(r, sc));
+  if (!o.report.empty()) write_report(outputs.add_folder(o.report), r, sc, metrics, axes, true);
+  outputs.commit();
   if (o.json) {
     print_json(metrics, JsonLayout::compact);
     return;

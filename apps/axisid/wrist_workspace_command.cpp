@@ -37,13 +37,16 @@ struct WorkspaceCliOptions {
 void run_wrist_workspace(const WorkspaceCliOptions& o) {
   const wrist::WristGeometry g = wrist_cli::load_geometry_option(o.geometry);
   if (!(o.step_deg >= 0.01 && o.step_deg <= 90)) throw UsageError("--step must lie in [0.01, 90]");
-  if (!o.out.empty() && !o.force && std::filesystem::exists(o.out)) {
-    throw InputError(o.out, "", "output exists; pass --force to overwrite it");
-  }
+  OutputSet outputs(o.force);  // the figure and --out, committed together
+  if (!o.out.empty()) outputs.check_file(o.out);
   std::optional<FigureTarget> figure;
   if (!o.figure.empty()) figure = parse_figure_option(o.figure, o.force);
   wrist::WorkspaceOptions wo;
   wo.step = o.step_deg * kDeg;
+  // The grid (and its CSV rows with --out) within the memory budget, before it is allocated.
+  check_allocation((180.0 / o.step_deg + 1) * (360.0 / o.step_deg + 1),
+                   sizeof(wrist::WorkspaceSample) + (o.out.empty() ? 0.0 : 100.0), "--step",
+                   "the workspace grid");
   const wrist::Workspace w = wrist::reachable_workspace(g, wo);
   int reachable = 0;
   for (const auto& s : w.samples) reachable += s.reachable;
@@ -74,12 +77,12 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
     fo.ylabel = "tilt of the axis from +z (deg)";
     fo.width_px = 900;
     fo.height_px = 700;
-    fo.overwrite = o.force;
+    fo.overwrite = true;  // the staged file
     fo.formats = figure->format;
     ident::HeatmapOptions ho;
     ho.zlabel = "feasible theta4 (deg)";
     ho.reverse_y = true;
-    ident::plot_heatmap(figure->stem, azimuth, tilt, measure, fo, ho);
+    ident::plot_heatmap(stage_figure(outputs, o.figure), azimuth, tilt, measure, fo, ho);
   }
   if (!o.out.empty()) {
     std::string csv = "tilt_deg,azimuth_deg,x,y,z,reachable,theta4_measure_deg\n";
@@ -88,8 +91,9 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
                          s.azimuth / kDeg, s.axis.x(), s.axis.y(), s.axis.z(),
                          s.reachable ? 1 : 0, s.theta4_measure / kDeg);
     }
-    write_file_atomic(o.out, csv, o.force);
+    outputs.add_file(o.out, csv);
   }
+  outputs.commit();
   if (o.json) {
     print_json({{"reachable_fraction", w.reachable_fraction},
                 {"directions", w.samples.size()},

@@ -16,7 +16,10 @@ bool is_key_char(char c) {
 
 std::string list_names(const std::vector<Channel>& channels) {
   std::string s;
-  for (const auto& c : channels) s += (s.empty() ? "" : ", ") + c.name;
+  for (std::size_t j = 0; j < channels.size(); ++j) {
+    if (j == 20) return s + ", ... (" + std::to_string(channels.size()) + " channels)";
+    s += (s.empty() ? "" : ", ") + channels[j].name.substr(0, 60);
+  }
   return s.empty() ? std::string("none") : s;
 }
 
@@ -54,7 +57,18 @@ void Experiment::add_channel(Channel channel) {
                                 std::to_string(channel.values.size()) + " samples, t has " +
                                 std::to_string(t_.size()));
   }
+  channel_index_.emplace(channel.name, channels_.size());
   channels_.push_back(std::move(channel));
+}
+
+std::size_t Experiment::find_channel(std::string_view name) const noexcept {
+  const auto it = channel_index_.find(std::string(name));
+  return it == channel_index_.end() ? std::string::npos : it->second;
+}
+
+void Experiment::rebuild_channel_index() {
+  channel_index_.clear();
+  for (std::size_t j = 0; j < channels_.size(); ++j) channel_index_.emplace(channels_[j].name, j);
 }
 
 void Experiment::set_channel(Channel channel) {
@@ -76,6 +90,7 @@ bool Experiment::remove_channel(std::string_view name) {
   for (auto it = channels_.begin(); it != channels_.end(); ++it) {
     if (it->name == name) {
       channels_.erase(it);
+      rebuild_channel_index();
       return true;
     }
   }
@@ -95,27 +110,22 @@ void Experiment::rename_channel(std::string_view from, std::string to) {
     throw std::invalid_argument("Experiment::rename_channel: channel '" + to +
                                 "' already present");
   }
-  for (auto& c : channels_) {
-    if (c.name == from) {
-      c.name = std::move(to);
-      return;
-    }
+  if (const auto j = find_channel(from); j != std::string::npos) {
+    channel_index_.erase(channels_[j].name);
+    channels_[j].name = std::move(to);
+    channel_index_.emplace(channels_[j].name, j);
+    return;
   }
   throw std::invalid_argument("Experiment::rename_channel: no channel '" + std::string(from) +
                               "'");
 }
 
 bool Experiment::has(std::string_view name) const noexcept {
-  for (const auto& c : channels_) {
-    if (c.name == name) return true;
-  }
-  return false;
+  return find_channel(name) != std::string::npos;
 }
 
 const Channel& Experiment::channel_info(std::string_view name) const {
-  for (const auto& c : channels_) {
-    if (c.name == name) return c;
-  }
+  if (const auto j = find_channel(name); j != std::string::npos) return channels_[j];
   throw InputError(source_.empty() ? name_ : source_, "column '" + std::string(name) + "'",
                    "missing channel '" + std::string(name) + "' (channels present: " +
                        list_names(channels_) + ")");
@@ -133,10 +143,8 @@ std::vector<std::string> Experiment::channel_names() const {
 }
 
 const std::string* Experiment::find_metadata(std::string_view key) const noexcept {
-  for (const auto& [k, v] : metadata_) {
-    if (k == key) return &v;
-  }
-  return nullptr;
+  const auto it = metadata_index_.find(std::string(key));
+  return it == metadata_index_.end() ? nullptr : &metadata_[it->second].second;
 }
 
 void Experiment::set_metadata(std::string key, std::string value) {
@@ -155,12 +163,11 @@ void Experiment::set_metadata(std::string key, std::string value) {
     throw std::invalid_argument("Experiment::set_metadata: value of '" + key +
                                 "' contains a line break");
   }
-  for (auto& [k, v] : metadata_) {
-    if (k == key) {
-      v = std::move(value);
-      return;
-    }
+  if (const auto it = metadata_index_.find(key); it != metadata_index_.end()) {
+    metadata_[it->second].second = std::move(value);
+    return;
   }
+  metadata_index_.emplace(key, metadata_.size());
   metadata_.emplace_back(std::move(key), std::move(value));
 }
 
@@ -174,7 +181,9 @@ Experiment Experiment::segment(Eigen::Index first, Eigen::Index count) const {
   for (const auto& c : channels_) {
     e.channels_.push_back(Channel{c.name, c.unit, c.values.segment(first, count)});
   }
+  e.channel_index_ = channel_index_;
   e.metadata_ = metadata_;
+  e.metadata_index_ = metadata_index_;
   return e;
 }
 

@@ -448,6 +448,8 @@ std::vector<Unknown> search_box(const axis::ModelFile& tmpl, axis::AxisModel& m,
       u.lo = 0;
       u.hi = std::max(o.box_factor * scale, 1e-6);
     }
+    u.hi = std::min(u.hi, axis::parameter_upper_limit(p));  // bounds the integrators' work
+    u.lo = std::min(u.lo, u.hi);
     u.log_scale = u.lo > 0 && u.hi / u.lo > 4;
     // A play or dead zone of width exactly 0 is absent from the simulated trajectory, and so is
     // the derivative with respect to its width: the box keeps the widths a hair above 0.

@@ -62,6 +62,11 @@ std::vector<std::pair<std::string, std::string>> parse_units(const std::string& 
                                                              const std::string& source,
                                                              const std::string& where);
 
+/// Parses the bytes of a MATLAB .mat log (read_log_mat on bytes already read); `name` is the
+/// experiment's name. Throws InputError.
+Experiment parse_log_mat(std::string_view bytes, const std::string& source, const std::string& name,
+                         const LogReadOptions& options);
+
 /// Formats a double with %.17g.
 std::string format_double(double v);
 

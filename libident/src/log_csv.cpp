@@ -7,9 +7,12 @@
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 #include "axisid/axis/errors.hpp"
+#include "axisid/axis/number.hpp"
 #include "axisid/ident/log_io.hpp"
 #include "log_common.hpp"
 
@@ -26,7 +29,7 @@ std::string_view trim(std::string_view s) {
 std::string line_at(std::size_t line) { return "line " + std::to_string(line); }
 
 std::string where(std::size_t line, const std::string& column) {
-  return line_at(line) + ", column '" + column + "'";
+  return line_at(line) + ", column '" + detail::printable_name(column) + "'";
 }
 
 bool is_key(std::string_view k) {
@@ -114,6 +117,7 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
   std::optional<std::string> units_spec;
   std::size_t units_line = 0;
   bool have_header = false;
+  std::unordered_set<std::string> metadata_keys;
   while (next_line(line)) {
     const auto s = trim(line);
     if (s.empty()) continue;
@@ -128,19 +132,16 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
     if (!is_key(key)) continue;  // free-text comment that happens to contain ':'
     const std::string value(trim(body.substr(colon + 1)));
     const std::string k(key);
-    for (const auto& [mk, mv] : raw.metadata) {
-      if (mk == k) {
-        throw InputError(src, line_at(line_no) + ", key '" + k + "'",
-                         "duplicate metadata key '" + k + "'");
-      }
+    if (!metadata_keys.insert(k).second) {
+      throw InputError(src, line_at(line_no) + ", key '" + detail::printable_name(k) + "'",
+                       "duplicate metadata key '" + detail::printable_name(k) + "'");
     }
     if (k == "units") {
       units_spec = value;
       units_line = line_no;
     } else if (k == "sample_time") {
       double ts = 0.0;
-      const auto r = std::from_chars(value.data(), value.data() + value.size(), ts);
-      if (r.ec != std::errc() || r.ptr != value.data() + value.size() || !std::isfinite(ts) ||
+      if (axisid::parse_number(value, ts) != axisid::NumberStatus::ok || !std::isfinite(ts) ||
           !(ts > 0.0)) {
         throw InputError(src, line_at(line_no) + ", key 'sample_time'",
                          "sample time '" + printable(value) +
@@ -162,6 +163,8 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
     throw InputError(src, raw.header_location,
                      "header has a single column; columns must be separated by commas");
   }
+  std::unordered_map<std::string_view, std::size_t> column_index;
+  column_index.reserve(header.size());
   for (std::size_t j = 0; j < header.size(); ++j) {
     auto name = trim(header[j]);
     if (name.size() >= 2 && name.front() == '"' && name.back() == '"') {
@@ -171,11 +174,9 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
       throw InputError(src, raw.header_location + ", column " + std::to_string(j + 1),
                        "empty column name in the header");
     }
-    for (const auto& c : raw.columns) {
-      if (c.file_name == name) {
-        throw InputError(src, raw.header_location + ", column '" + std::string(name) + "'",
-                         "duplicate column '" + std::string(name) + "'");
-      }
+    if (!column_index.emplace(name, j).second) {
+      throw InputError(src, where(header_line, std::string(name)),
+                       "duplicate column '" + detail::printable_name(name) + "'");
     }
     raw.columns.push_back(detail::RawColumn{std::string(name), "", {}});
   }
@@ -187,28 +188,23 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
                          "time unit '" + unit + "' is not 's' (time must be in seconds)");
       }
       bool found = false;
-      for (auto& c : raw.columns) {
-        if (c.file_name == col) {
-          c.unit = unit;
-          found = true;
-        }
-      }
-      if (!found) {
+      if (const auto c = column_index.find(col); c != column_index.end()) {
+        raw.columns[c->second].unit = unit;
+        found = true;
+      } else {
         // A units line written with canonical names for a mapped file is accepted too.
         for (const auto& m : options.column_map) {
-          if (m.channel == col) {
-            for (auto& c : raw.columns) {
-              if (c.file_name == m.column) {
-                c.unit = unit;
-                found = true;
-              }
-            }
+          if (m.channel != col) continue;
+          if (const auto c2 = column_index.find(m.column); c2 != column_index.end()) {
+            raw.columns[c2->second].unit = unit;
+            found = true;
           }
         }
       }
       if (!found) {
         throw InputError(src, line_at(units_line) + ", key 'units'",
-                         "unit given for column '" + col + "', which is not in the header");
+                         "unit given for column '" + detail::printable_name(col) +
+                             "', which is not in the header");
       }
     }
   }
@@ -242,17 +238,13 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
       const std::string_view original = f;
       if (f.front() == '+') f.remove_prefix(1);
       double v = 0.0;
-      const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
-      if (r.ec == std::errc::result_out_of_range) {
-        // Underflow to (sub)normal zero is harmless; overflow is an absurd value.
-        if (f.find_first_of("eE") != std::string_view::npos &&
-            f.find("e-") == std::string_view::npos && f.find("E-") == std::string_view::npos) {
-          throw InputError(src, where(line_no, col),
-                           "value '" + printable(original) + "' is absurdly large (limit |x| <= " +
-                               short_number(options.max_abs_value) + ")");
-        }
-        v = 0.0;
-      } else if (r.ec != std::errc() || r.ptr != f.data() + f.size()) {
+      const auto status = axisid::parse_number(f, v);
+      if (status == axisid::NumberStatus::overflow) {
+        // Beyond a double, with an exponent (1e400) or without (a 400-digit integer).
+        throw InputError(src, where(line_no, col),
+                         "value '" + printable(original) + "' is absurdly large (limit |x| <= " +
+                             short_number(options.max_abs_value) + ")");
+      } else if (status != axisid::NumberStatus::ok) {
         throw InputError(src, where(line_no, col),
                          "non-numeric field '" + printable(original) + "'");
       }

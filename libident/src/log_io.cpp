@@ -4,8 +4,9 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <stdexcept>
+#include <unordered_map>
+#include <unordered_set>
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
@@ -47,6 +48,7 @@ std::vector<std::pair<std::string, std::string>> parse_units(const std::string& 
                                                              const std::string& source,
                                                              const std::string& where) {
   std::vector<std::pair<std::string, std::string>> units;
+  std::unordered_set<std::string> seen;
   std::size_t start = 0;
   while (start <= spec.size()) {
     auto comma = spec.find(',', start);
@@ -60,15 +62,14 @@ std::vector<std::pair<std::string, std::string>> parse_units(const std::string& 
     const auto space = item.find_first_of(" \t");
     if (space == std::string::npos) {
       throw InputError(source, where + ", key 'units'",
-                       "units item '" + item + "' has no unit (expected 'name unit')");
+                       "units item '" + printable_name(item) +
+                           "' has no unit (expected 'name unit')");
     }
     const std::string name = item.substr(0, space);
     const std::string unit = trim(item.substr(space));
-    for (const auto& [n, u] : units) {
-      if (n == name) {
-        throw InputError(source, where + ", key 'units'",
-                         "duplicate units item for column '" + name + "'");
-      }
+    if (!seen.insert(name).second) {
+      throw InputError(source, where + ", key 'units'",
+                       "duplicate units item for column '" + printable_name(name) + "'");
     }
     units.emplace_back(name, unit);
   }
@@ -81,9 +82,12 @@ Experiment finish_log(RawLog raw, const LogReadOptions& options) {
   std::vector<std::string> names;
   names.reserve(raw.columns.size());
   for (const auto& c : raw.columns) names.push_back(c.file_name);
-  auto present = [&] {
+  auto present = [&] {  // at most 20 names, each cut, so that a refusal stays one short line
     std::string s;
-    for (const auto& c : raw.columns) s += (s.empty() ? "" : ", ") + c.file_name;
+    for (std::size_t j = 0; j < raw.columns.size(); ++j) {
+      if (j == 20) return s + ", ... (" + std::to_string(raw.columns.size()) + " columns)";
+      s += (s.empty() ? "" : ", ") + printable_name(raw.columns[j].file_name);
+    }
     return s;
   };
   for (const auto& m : options.column_map) {
@@ -96,18 +100,24 @@ Experiment finish_log(RawLog raw, const LogReadOptions& options) {
     }
     if (!found) {
       throw InputError(src, raw.column_where(m.column),
-                       "mapped column '" + m.column + "' not found (--map " + m.channel + "=" +
-                           m.column + "); columns present: " + present());
+                       "mapped column '" + printable_name(m.column) + "' not found (--map " +
+                           m.channel + "=" + printable_name(m.column) +
+                           "); columns present: " + present());
     }
   }
+  std::unordered_map<std::string, std::size_t> first_with_name;
+  first_with_name.reserve(names.size());
   for (std::size_t j = 0; j < names.size(); ++j) {
-    for (std::size_t k = 0; k < j; ++k) {
-      if (names[j] == names[k]) {
+    const auto [at, fresh] = first_with_name.emplace(names[j], j);
+    if (!fresh) {
+      const std::size_t k = at->second;
+      {
         const std::string& mapped = raw.columns[j].file_name != names[j]
                                         ? raw.columns[j].file_name
                                         : raw.columns[k].file_name;
         throw InputError(src, raw.column_where(names[j]),
-                         "duplicate column '" + names[j] + "': column '" + mapped +
+                         "duplicate column '" + printable_name(names[j]) + "': column '" +
+                             printable_name(mapped) +
                              "' is mapped onto a name the file already has");
       }
     }
@@ -118,7 +128,7 @@ Experiment finish_log(RawLog raw, const LogReadOptions& options) {
       it = j;
     } else if (!is_valid_channel_name(names[j])) {
       throw InputError(src, raw.column_where(raw.columns[j].file_name),
-                       "invalid column name '" + names[j] +
+                       "invalid column name '" + printable_name(names[j]) +
                            "' (no spaces, commas, quotes, '#' or '=')");
     }
   }
@@ -137,6 +147,11 @@ Experiment finish_log(RawLog raw, const LogReadOptions& options) {
     }
   }
   if (n == 0) throw InputError(src, raw.header_location, "no samples");
+  if (n == 1 && raw.sample_time) {
+    // Every consumer (simulation, fit, validation) needs an interval: refused here, naming the
+    // file, not later as a usage error.
+    throw InputError(src, raw.header_location, "a single sample: a log needs at least 2");
+  }
   // Values: finite and not absurd, reported in file order (row by row).
   for (std::size_t k = 0; k < n; ++k) {
     for (const auto& c : raw.columns) {
@@ -267,28 +282,38 @@ std::vector<ColumnMapping> parse_column_map(const std::vector<std::string>& item
   return map;
 }
 
-Experiment read_log(const std::filesystem::path& path, const LogReadOptions& options) {
+Experiment read_log(const std::filesystem::path& path, const LogReadOptions& options,
+                    std::string* sha256) {
+  detail::check_options(options);
+  // One read of the bytes (a pipe is read once), then everything works on them: the format
+  // sniff, the parse and the provenance hash.
+  const std::string bytes = axisid::read_input(path, axisid::limits::log_bytes);
+  if (sha256 != nullptr) *sha256 = axisid::sha256_hex(bytes);
+  return parse_log(bytes, path, options);
+}
+
+Experiment parse_log(std::string_view bytes, const std::filesystem::path& path,
+                     const LogReadOptions& options) {
   detail::check_options(options);
   auto ext = path.extension().string();
   for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  bool is_mat = ext == ".mat";
-  if (!is_mat) {
-    std::ifstream in(path, std::ios::binary);
-    char head[6] = {};
-    if (in.read(head, 6) && std::string(head, 6) == "MATLAB") is_mat = true;
-  }
-  if (is_mat) return read_log_mat(path, options);
-  const std::string text = axisid::read_file(path);
+  const bool is_mat = ext == ".mat" || bytes.substr(0, 6) == "MATLAB";
   LogReadOptions o = options;
   if (o.experiment_name.empty()) o.experiment_name = path.stem().string();
-  return parse_log_csv(text, path.string(), o);
+  if (is_mat) return detail::parse_log_mat(bytes, path.string(), o.experiment_name, o);
+  return parse_log_csv(bytes, path.string(), o);
 }
 
-DataSet read_logs(const std::vector<std::filesystem::path>& paths,
-                  const LogReadOptions& options) {
+DataSet read_logs(const std::vector<std::filesystem::path>& paths, const LogReadOptions& options,
+                  std::vector<std::string>* sha256) {
   DataSet set;
   set.experiments.reserve(paths.size());
-  for (const auto& p : paths) set.experiments.push_back(read_log(p, options));
+  if (sha256 != nullptr) sha256->clear();
+  for (const auto& p : paths) {
+    std::string h;
+    set.experiments.push_back(read_log(p, options, sha256 != nullptr ? &h : nullptr));
+    if (sha256 != nullptr) sha256->push_back(h);
+  }
   return set;
 }
 
@@ -308,6 +333,21 @@ std::string format_log_csv(const Experiment& e) {
   out += "t";
   for (const auto& c : e.channels()) out += "," + c.name;
   out += "\n";
+  // Never write what the reader refuses (docs/reliability.md): every value finite and within
+  // the reader's default limit (|x| <= 1e12).
+  const double limit = LogReadOptions{}.max_abs_value;
+  for (Eigen::Index k = 0; k < e.size(); ++k) {
+    for (const auto& c : e.channels()) {
+      const double v = c.values[k];
+      if (!std::isfinite(v) || std::abs(v) > limit) {
+        throw axisid::NumericalError(
+            "log '" + e.name() + "': channel '" + c.name + "' at t = " +
+            detail::format_double(e.t()[k]) + " s is " + detail::format_double(v) +
+            (std::isfinite(v) ? ", beyond the log readers' limit |x| <= 1e12" : "") +
+            ": not written (the log readers would refuse it)");
+      }
+    }
+  }
   out.reserve(out.size() + static_cast<std::size_t>(e.size()) * (e.channels().size() + 1) * 24);
   for (Eigen::Index k = 0; k < e.size(); ++k) {
     out += detail::format_double(e.t()[k]);

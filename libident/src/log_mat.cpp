@@ -1,4 +1,5 @@
 // MATLAB .mat logs through libmatio. matio types never leave this file.
+#include <hdf5.h>
 #include <matio.h>
 
 #include <algorithm>
@@ -14,6 +15,7 @@
 #include <vector>
 
 #include <unistd.h>
+#include <unordered_map>
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
@@ -85,24 +87,135 @@ std::string var_where(const std::string& name) {
   return "variable '" + detail::printable_name(name) + "'";
 }
 
+/// libhdf5 prints its error stack on stderr by default (on a corrupt v7.3 file, through
+/// libmatio). Silenced while one file is read, the previous handler put back after.
+class QuietHdf5 {
+ public:
+  QuietHdf5() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
+  QuietHdf5(const QuietHdf5&) = delete;
+  QuietHdf5& operator=(const QuietHdf5&) = delete;
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
+/// What libmatio's v7.3 reader will allocate, checked before it runs: every dataset at the top
+/// level must have its storage written (libhdf5 fills unwritten chunks with the fill value: a
+/// 572 KB file declared 3e8 doubles and took 4.6 GB), and all of them together may declare at
+/// most kMatDeclaredBytes (1 GiB, as the inflated data of a level-5 file).
+constexpr std::uint64_t kMatDeclaredBytes = 1ull << 30;
+
+void check_hdf5_layout(const std::string& path, const std::string& src) {
+  struct Handle {
+    hid_t id;
+    herr_t (*close)(hid_t);
+    ~Handle() {
+      if (id >= 0) close(id);
+    }
+  };
+  Handle file{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+  if (file.id < 0) throw InputError(src, "", "not a readable MATLAB 7.3 .mat file (HDF5)");
+  struct Context {
+    std::string src;
+    std::uint64_t declared = 0;
+    std::string where, problem;
+  } ctx{src, 0, "", ""};
+  auto visit = [](hid_t group, const char* name, const H5L_info_t*, void* op) -> herr_t {
+    auto& c = *static_cast<Context*>(op);
+    H5O_info_t info{};
+    if (H5Oget_info_by_name2(group, name, &info, H5O_INFO_BASIC, H5P_DEFAULT) < 0) {
+      c.where = var_where(name);
+      c.problem = "cannot read the object's header (corrupt file)";
+      return 1;
+    }
+    if (info.type != H5O_TYPE_DATASET) return 0;
+    Handle d{H5Dopen2(group, name, H5P_DEFAULT), H5Dclose};
+    if (d.id < 0) {
+      c.where = var_where(name);
+      c.problem = "cannot open its data (corrupt file)";
+      return 1;
+    }
+    Handle space{H5Dget_space(d.id), H5Sclose};
+    Handle type{H5Dget_type(d.id), H5Tclose};
+    const hssize_t n = space.id >= 0 ? H5Sget_simple_extent_npoints(space.id) : -1;
+    const std::size_t size = type.id >= 0 ? H5Tget_size(type.id) : 0;
+    H5D_space_status_t status{};
+    if (n < 0 || size == 0 || H5Dget_space_status(d.id, &status) < 0) {
+      c.where = var_where(name);
+      c.problem = "cannot read its dimensions or type (corrupt file)";
+      return 1;
+    }
+    if (n > 0 && status != H5D_SPACE_STATUS_ALLOCATED) {
+      c.where = var_where(name);
+      c.problem = "declares " + std::to_string(n) +
+                  " values but its storage is not (fully) written (corrupt file)";
+      return 1;
+    }
+    c.declared += static_cast<std::uint64_t>(n) * size;
+    if (c.declared > kMatDeclaredBytes) {
+      c.where = var_where(name);
+      c.problem = "the variables declare more than 1 GiB of data (the limit for a .mat log)";
+      return 1;
+    }
+    return 0;
+  };
+  const herr_t r = H5Literate(file.id, H5_INDEX_NAME, H5_ITER_NATIVE, nullptr, visit, &ctx);
+  if (!ctx.problem.empty()) throw InputError(src, ctx.where, ctx.problem);
+  if (r < 0) throw InputError(src, "", "cannot list the variables (corrupt HDF5 file)");
+}
+
+/// The bytes read once, in a private file libmatio (which reads from a path) opens: created in
+/// $TMPDIR, unlinked at once and opened as /proc/self/fd/N, so nothing is left behind even by
+/// SIGKILL, and the bytes checked are the bytes parsed (a file replaced meanwhile does not matter).
+class AnonymousCopy {
+ public:
+  AnonymousCopy(std::string_view bytes, const std::string& src) {
+    std::string tmpl = (std::filesystem::temp_directory_path() / "axisid-mat-XXXXXX").string();
+    fd_ = ::mkstemp(tmpl.data());
+    if (fd_ < 0) throw InputError(src, "", "cannot create a temporary copy for libmatio");
+    ::unlink(tmpl.c_str());
+    std::size_t done = 0;
+    while (done < bytes.size()) {
+      const ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) throw InputError(src, "", "cannot write a temporary copy for libmatio");
+      done += static_cast<std::size_t>(n);
+    }
+    path_ = "/proc/self/fd/" + std::to_string(fd_);
+  }
+  ~AnonymousCopy() { ::close(fd_); }
+  AnonymousCopy(const AnonymousCopy&) = delete;
+  AnonymousCopy& operator=(const AnonymousCopy&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  int fd_ = -1;
+  std::string path_;
+};
+
 }  // namespace
 
 Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions& options) {
   detail::check_options(options);
+  const std::string bytes = axisid::read_input(path, axisid::limits::log_bytes);
+  return detail::parse_log_mat(bytes, path.string(),
+                               options.experiment_name.empty() ? path.stem().string()
+                                                               : options.experiment_name,
+                               options);
+}
+
+namespace detail {
+
+Experiment parse_log_mat(std::string_view bytes, const std::string& src, const std::string& name,
+                         const LogReadOptions& options) {
+  check_options(options);
   quiet_matio();
-  const std::string src = path.string();
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    throw InputError(src, "", std::filesystem::exists(path, ec) ? "is not a regular file"
-                                                                 : "cannot open file");
-  }
-  if (std::filesystem::file_size(path, ec) == 0) {
-    throw InputError(src, "", "empty file: not a MATLAB .mat file");
-  }
-  const std::string bytes = axisid::read_file(path);
-  // Level 5 and 7.3 files start with a 128-byte header ending in the version (0x0100 or
-  // 0x0200) and the endian mark "IM"/"MI". Anything else would be tried by libmatio as a
-  // MATLAB 4 file, whose header fields it trusts (a 59-byte file made it clear gigabytes).
+  if (bytes.empty()) throw InputError(src, "", "empty file: not a MATLAB .mat file");
   const bool v5_header =
       bytes.size() >= 128 &&
       ((bytes[126] == 'I' && bytes[127] == 'M' && bytes[124] == 0 && (bytes[125] == 1 || bytes[125] == 2)) ||
@@ -114,14 +227,17 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
   // A level-5 file is read by libmatio one variable at a time, each only after the layout
   // check (mat5_layout.hpp) passed it; 7.3 files are HDF5 and go to libmatio unchecked.
   const bool level5 = bytes[126] == 'I' ? bytes[125] == 1 : bytes[124] == 1;
-  detail::mat5::Walker layout(bytes);
-  MatFile mat(Mat_Open(src.c_str(), MAT_ACC_RDONLY));
+  mat5::Walker layout(bytes);
+  const AnonymousCopy copy(bytes, src);
+  const QuietHdf5 quiet_hdf5;  // libhdf5's own stderr lines, for this read only
+  if (!level5) check_hdf5_layout(copy.path(), src);
+  MatFile mat(Mat_Open(copy.path().c_str(), MAT_ACC_RDONLY));
   if (!mat) {
     throw InputError(src, "", "not a readable MATLAB .mat file (level 5 or 7.3)");
   }
-  detail::RawLog raw;
+  RawLog raw;
   raw.source = src;
-  raw.name = options.experiment_name.empty() ? path.stem().string() : options.experiment_name;
+  raw.name = name;
   raw.header_location = "";
   raw.column_where = [](const std::string& var) { return var_where(var); };
   raw.locate = [](std::size_t row, const std::string& var) {
@@ -130,7 +246,7 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
   std::size_t count = 0;
   std::set<std::string> seen;
   while (true) {
-    detail::mat5::Variable checked;
+    mat5::Variable checked;
     if (level5) {
       if (!layout.next(&checked)) break;  // every element read
       if (!checked.problem.empty()) throw InputError(src, checked.where, checked.problem);
@@ -149,9 +265,9 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
     if (info->name == nullptr) {
       throw InputError(src, "variable " + std::to_string(count), "variable without a name");
     }
-    const std::string name = info->name;
-    const std::string where = var_where(name);
-    if (!seen.insert(name).second) {
+    const std::string vname = info->name;
+    const std::string where = var_where(vname);
+    if (!seen.insert(vname).second) {
       throw InputError(src, where, "appears twice in the file (corrupt file)");
     }
     if (info->class_type == MAT_C_CELL || info->class_type == MAT_C_STRUCT ||
@@ -179,7 +295,7 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
                                        " elements, more than the file can hold (corrupt file)");
     }
     MatVar read_by_name;
-    if (!level5) read_by_name.reset(Mat_VarRead(mat.get(), name.c_str()));
+    if (!level5) read_by_name.reset(Mat_VarRead(mat.get(), vname.c_str()));
     const matvar_t* var = level5 ? info.get() : read_by_name.get();
     if (var == nullptr || var->data == nullptr) {
       throw InputError(src, where, "cannot read its data (truncated or corrupt file)");
@@ -192,60 +308,61 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
     }
     if (var->class_type == MAT_C_CHAR) {
       const std::string text = to_text(*var, n);
-      if (name == "units") {
+      if (vname == "units") {
         for (const auto& [col, unit] : detail::parse_units(text, src, where)) {
           (void)col;
           (void)unit;
         }
       }
-      raw.metadata.emplace_back(name, text);
+      raw.metadata.emplace_back(vname, text);
       continue;
     }
     std::vector<double> values;
     if (!to_doubles(*var, n, values)) {
       throw InputError(src, where, "unsupported data type");
     }
-    if (n == 1 && name != "t") {
-      if (name == "sample_time") {
+    if (n == 1 && vname != "t") {
+      if (vname == "sample_time") {
         if (!(std::isfinite(values[0]) && values[0] > 0.0)) {
           throw InputError(src, where, "sample time is not a positive number of seconds");
         }
         raw.sample_time = values[0];
       }
-      raw.metadata.emplace_back(name, detail::format_double(values[0]));
+      raw.metadata.emplace_back(vname, detail::format_double(values[0]));
       continue;
     }
-    raw.columns.push_back(detail::RawColumn{name, "", std::move(values)});
+    raw.columns.push_back(detail::RawColumn{vname, "", std::move(values)});
   }
   if (count == 0) throw InputError(src, "", "no variables: empty or corrupt .mat file");
   for (const auto& [k, v] : raw.metadata) {
     if (k != "units") continue;
+    std::unordered_map<std::string, std::size_t> index;
+    for (std::size_t j = 0; j < raw.columns.size(); ++j) index.emplace(raw.columns[j].file_name, j);
     for (const auto& [col, unit] : detail::parse_units(v, src, var_where("units"))) {
       bool found = false;
-      for (auto& c : raw.columns) {
-        if (c.file_name == col) {
-          c.unit = unit;
-          found = true;
-        }
+      if (const auto c = index.find(col); c != index.end()) {
+        raw.columns[c->second].unit = unit;
+        found = true;
       }
       for (const auto& m : options.column_map) {
         if (found) break;
         if (m.channel != col) continue;
-        for (auto& c : raw.columns) {
-          if (c.file_name == m.column) {
-            c.unit = unit;
-            found = true;
-          }
+        if (const auto c = index.find(m.column); c != index.end()) {
+          raw.columns[c->second].unit = unit;
+          found = true;
         }
       }
       if (!found) {
         throw InputError(src, var_where("units"),
-                         "unit given for variable '" + col + "', which is not a vector in the file");
+                         "unit given for variable '" + printable_name(col) +
+                             "', which is not a vector in the file");
       }
     }
   }
   return detail::finish_log(std::move(raw), options);
 }
+
+}  // namespace detail
 
 void write_log_mat(const std::filesystem::path& path, const Experiment& e, bool overwrite) {
   quiet_matio();
@@ -260,11 +377,13 @@ void write_log_mat(const std::filesystem::path& path, const Experiment& e, bool 
   }
   const fs::path dir = tmpl;
   const fs::path tmp = dir / "log.mat";
+  axisid::register_temporary(dir);  // removed on SIGINT/SIGTERM too
   struct Cleanup {
     fs::path d;
     ~Cleanup() {
       std::error_code ec;
       fs::remove_all(d, ec);
+      axisid::unregister_temporary(d);
     }
   } cleanup{dir};
   {

@@ -37,6 +37,7 @@
 #include <cstring>
 #include <limits>
 #include <string>
+#include <string_view>
 
 namespace axisid::ident::detail::mat5 {
 
@@ -120,7 +121,7 @@ class Source {
 /// The bytes [pos, end) of the file.
 class PlainSource final : public Source {
  public:
-  PlainSource(const std::string& b, std::size_t pos, std::size_t end, bool swap)
+  PlainSource(std::string_view b, std::size_t pos, std::size_t end, bool swap)
       : Source(swap, pos), b_(b), end_(end) {}
   bool read(char* dst, std::size_t n) override {
     if (n > end_ - pos_) return false;
@@ -130,7 +131,7 @@ class PlainSource final : public Source {
   }
 
  private:
-  const std::string& b_;
+  std::string_view b_;
   std::size_t end_;
 };
 
@@ -138,7 +139,7 @@ class PlainSource final : public Source {
 /// nothing is kept but a 32 KiB window.
 class InflateSource final : public Source {
  public:
-  InflateSource(const std::string& b, std::size_t at, std::size_t n, std::size_t limit, bool swap,
+  InflateSource(std::string_view b, std::size_t at, std::size_t n, std::size_t limit, bool swap,
                 std::size_t tag_at)
       : Source(swap, 0), limit_(limit), what_("compressed element at byte " + std::to_string(tag_at)) {
     zs_.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(b.data() + at));
@@ -384,7 +385,7 @@ inline void check_variable(Source& s, std::size_t at, std::size_t end, const std
 /// "IM" or "MI" byte order) in file order, checking each before libmatio reads it.
 class Walker {
  public:
-  explicit Walker(const std::string& bytes)
+  explicit Walker(std::string_view bytes)
       : bytes_(bytes), swap_(bytes.size() >= 128 && bytes[126] == 'M' && bytes[127] == 'I') {}
 
   /// The next top-level element into *out; false at the end of the file (or after an element
@@ -431,7 +432,7 @@ class Walker {
   }
 
  private:
-  const std::string& bytes_;
+  std::string_view bytes_;
   bool swap_;
   std::size_t pos_ = 128, index_ = 0, inflated_ = 0;
   bool stopped_ = false;

@@ -2,6 +2,7 @@
 #include "axisid/ident/plot.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -29,19 +30,29 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// A private temporary folder, removed with its content.
+/// A private temporary folder beside the figure (hidden: ".axisid-plot-XXXXXX"), removed with
+/// its content, and on SIGINT/SIGTERM (axisid::register_temporary). Beside the figure, not in
+/// $TMPDIR: a run killed outright leaves it next to the outputs, where the user sees it, and a
+/// staged report keeps it inside its own hidden staging folder.
 class TempFolder {
  public:
-  TempFolder() {
-    std::string tmpl = (fs::temp_directory_path() / "axisid-plot-XXXXXX").string();
+  /// Beside `beside` (a figure's stem); in $TMPDIR when it is empty (the gnuplot probe).
+  explicit TempFolder(const fs::path& beside) {
+    const fs::path dir = beside.empty()               ? fs::temp_directory_path()
+                         : beside.has_parent_path() ? beside.parent_path()
+                                                    : fs::path(".");
+    std::string tmpl = (dir / ".axisid-plot-XXXXXX").string();
     if (::mkdtemp(tmpl.data()) == nullptr) {
-      throw PlotError(std::string("cannot create a temporary folder: ") + std::strerror(errno));
+      throw PlotError(std::string("cannot create a temporary folder beside ") + beside.string() +
+                      ": " + std::strerror(errno));
     }
     path_ = tmpl;
+    axisid::register_temporary(path_);
   }
   ~TempFolder() {
     std::error_code ec;
     fs::remove_all(path_, ec);
+    axisid::unregister_temporary(path_);
   }
   TempFolder(const TempFolder&) = delete;
   TempFolder& operator=(const TempFolder&) = delete;
@@ -91,19 +102,33 @@ int run_gnuplot(const fs::path& script, const fs::path& log) {
   posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
   posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
   posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  // The program may block SIGINT/SIGTERM in its threads (axisid::install_interrupt_cleanup);
+  // gnuplot starts with none blocked, so an interrupt ends it too.
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  sigset_t none;
+  sigemptyset(&none);
+  posix_spawnattr_setsigmask(&attr, &none);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK);
   std::string prog = "gnuplot", arg = script.string();
   char* argv[] = {prog.data(), arg.data(), nullptr};
   pid_t pid = 0;
-  const int rc = ::posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
+  const int rc = ::posix_spawnp(&pid, "gnuplot", &actions, &attr, argv, environ);
   posix_spawn_file_actions_destroy(&actions);
+  posix_spawnattr_destroy(&attr);
   if (rc != 0) {
     errno = rc;
     return -1;
   }
+  axisid::register_child(pid);
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) return -1;
+    if (errno != EINTR) {
+      axisid::unregister_child(pid);
+      return -1;
+    }
   }
+  axisid::unregister_child(pid);
   if (WIFEXITED(status)) return WEXITSTATUS(status);
   return 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
 }
@@ -140,7 +165,7 @@ FigureFiles render(const fs::path& stem, const std::string& data, const std::str
       }
     }
   }
-  TempFolder tmp;
+  TempFolder tmp(stem);
   const fs::path data_path = tmp.path() / "data.txt";
   const fs::path svg = tmp.path() / "figure.svg";
   const fs::path png = tmp.path() / "figure.png";
@@ -296,7 +321,7 @@ Curve envelope_curve(std::string title, const Eigen::VectorXd& x, const Eigen::V
 
 bool gnuplot_available() {
   try {
-    TempFolder tmp;
+    TempFolder tmp{fs::path()};
     const fs::path script = tmp.path() / "probe.gp";
     write_plain(script, "exit\n");
     return run_gnuplot(script, tmp.path() / "probe.log") == 0;

@@ -7,6 +7,8 @@
 
 #include <fmt/format.h>
 
+#include "axisid/axis/file_io.hpp"
+
 namespace axisid::ident {
 
 using axis::ControllerType;
@@ -35,7 +37,9 @@ std::string GenerateOptions::check() const {
   if (!(rate_hz >= 0) || !std::isfinite(rate_hz)) return "rate must be >= 0 (0: default)";
   if (!(amplitude >= 0) || !std::isfinite(amplitude)) return "amplitude must be >= 0";
   if (!(step_period >= 0) || !std::isfinite(step_period)) return "step period must be >= 0";
-  if (!(noise_i >= 0) || !(noise_w >= 0)) return "noise levels must be >= 0";
+  if (!(noise_i >= 0) || !(noise_w >= 0) || !std::isfinite(noise_i) || !std::isfinite(noise_w)) {
+    return "noise levels must be finite and >= 0";
+  }
   if (!(chirp_f0 > 0 && chirp_f1 > chirp_f0)) return "chirp needs 0 < f0 < f1";
   return simulation.check();
 }
@@ -79,6 +83,10 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
         1.0 / mf.controller->Ts, rate));
   }
   const double Ts = 1.0 / rate;
+  // Before anything is allocated: the samples of every channel, the simulation's copies and the
+  // CSV text come to about 300 bytes per sample.
+  axisid::check_allocation(o.duration * rate + 1, 300, "--duration x --rate",
+                           "the generated log");
   const auto n = static_cast<Eigen::Index>(std::floor(o.duration * rate + 1e-9)) + 1;
   Eigen::VectorXd t(n);
   for (Eigen::Index k = 0; k < n; ++k) t(k) = k * Ts;

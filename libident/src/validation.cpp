@@ -79,8 +79,11 @@ bool ValidationOptions::is_valid(std::string* why) const {
     return false;
   };
   if (skip < 0) return fail(fmt::format("skip must be >= 0 (got {})", skip));
-  if (!(velocity_cutoff_hz > 0) || !std::isfinite(velocity_cutoff_hz)) {
-    return fail(fmt::format("velocity cut-off must be > 0 Hz (got {})", velocity_cutoff_hz));
+  // Below a millihertz the Butterworth design's coefficients underflow (1e-300 Hz made every
+  // velocity metric NaN).
+  if (!(velocity_cutoff_hz >= 1e-3) || !std::isfinite(velocity_cutoff_hz)) {
+    return fail(fmt::format("velocity cut-off must be a finite number >= 0.001 Hz (got {})",
+                            velocity_cutoff_hz));
   }
   if (initial_state == InitialStatePolicy::given &&
       !(std::isfinite(given_initial_state.q) && std::isfinite(given_initial_state.w))) {

@@ -247,6 +247,23 @@ std::vector<BadCase> bad_cases() {
                                 "mechanics": "inertia"}, "parameters": {"K": 1, "M": 1, "Fv": 0},
                                 "initial_state": {"q": 0, "w": -1e400}})",
        false, "line 3, column", {"-1e400", "finite number"}},
+      // --- ranges that bound the integrators' work, bounds and fixed values (issue 16)
+      {"w0_beyond_the_work_limit", R"({"structure": {"electronic": "second_order", "nonlinearity": "none",
+                          "mechanics": "first_order"}, "parameters": {"K": 1, "w0": 1e12, "xi": 0.5,
+                          "tau_z": 0, "k": 1, "T": 0.5}})",
+       false, "key 'parameters.w0'", {"<= 100000", "got 1e+12"}},
+      {"bounds_reach_beyond_the_work_limit", R"({"structure": {"electronic": "second_order", "nonlinearity": "none", "mechanics": "first_order"},
+           "parameters": {"K": 1, "w0": 700, "xi": 0.5, "k": 1, "T": 0.5}, "bounds": {"w0": [100, 1e12]}})",
+       true, "key 'bounds.w0[1]'", {"<= 100000"}},
+      {"bounds_lower_end_invalid", R"({"structure": {"electronic": "second_order", "nonlinearity": "none", "mechanics": "first_order"},
+           "parameters": {"K": 1, "w0": 700, "xi": 0.5, "k": 1, "T": 0.5}, "bounds": {"xi": [-1, 1]}})",
+       true, "key 'bounds.xi[0]'", {"'xi' must be > 0"}},
+      {"bounds_across_zero_for_a_gain", R"({"structure": {"electronic": "second_order", "nonlinearity": "none", "mechanics": "first_order"},
+           "parameters": {"K": 1, "w0": 700, "xi": 0.5, "k": 1, "T": 0.5}, "bounds": {"K": [-1, 1]}})",
+       true, "key 'bounds.K'", {"includes 0", "nonzero"}},
+      {"fixed_without_value", R"({"structure": {"electronic": "static", "nonlinearity": "none",
+                          "mechanics": "first_order"}, "parameters": {"k": 1}, "fixed": ["K"]})",
+       true, "key 'fixed[0]'", {"'K' is fixed but has no value"}},
       // --- controller
       {"controller_not_object", with(brief(), "/controller", "velocity_pi"), false,
        "key 'controller'", {"must be an object"}},
@@ -539,7 +556,7 @@ TEST(GoodModelFile, PartialTemplateWithFixedAndBounds) {
   const std::string text = R"({
     "structure": {"electronic": "second_order", "nonlinearity": "deadzone_hysteresis",
                   "mechanics": "first_order"},
-    "parameters": {"K": 1.0, "w0": 700.0, "T": 0.5},
+    "parameters": {"K": 1.0, "w0": 700.0, "T": 0.5, "tau_z": 0.0},
     "fixed": ["tau_z", "K"],
     "bounds": {"w0": [100, 2000], "h": [0, 200], "T": [0.5, 0.5]}
   })";

@@ -21,7 +21,9 @@ set(axis_src ${PROJECT_SOURCE_DIR}/libaxis/src)
 set(ident_src ${PROJECT_SOURCE_DIR}/libident/src)
 add_library(axisid_fuzz_readers STATIC
   ${axis_src}/axis/model_file.cpp ${axis_src}/axis/axis_model.cpp
-  ${axis_src}/axis/controllers.cpp ${axis_src}/axis/file_io.cpp
+  ${axis_src}/axis/controllers.cpp ${axis_src}/axis/file_io.cpp ${axis_src}/axis/number.cpp
+  ${axis_src}/wrist/calibration.cpp ${axis_src}/wrist/kinematics.cpp ${axis_src}/wrist/tolerance.cpp
+  ${axis_src}/wrist/inverse_kinematics.cpp ${axis_src}/wrist/workspace.cpp
   ${axis_src}/json_input.cpp ${axis_src}/wrist/geometry.cpp ${axis_src}/wrist/scenario.cpp
   ${ident_src}/log_csv.cpp ${ident_src}/log_io.cpp ${ident_src}/log_mat.cpp
   ${ident_src}/dataset.cpp)
@@ -31,9 +33,10 @@ target_include_directories(axisid_fuzz_readers
 target_compile_features(axisid_fuzz_readers PUBLIC cxx_std_20)
 target_compile_options(axisid_fuzz_readers PRIVATE ${AXISID_FUZZ_FLAGS})
 target_link_libraries(axisid_fuzz_readers PUBLIC Eigen3::Eigen
-  PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::NETTLE PkgConfig::MATIO ZLIB::ZLIB)
+  PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::NETTLE PkgConfig::MATIO PkgConfig::HDF5 ZLIB::ZLIB)
 
-set(AXISID_FUZZ_HARNESSES fuzz_log_csv fuzz_log_mat fuzz_model_file fuzz_geometry fuzz_scenario)
+set(AXISID_FUZZ_HARNESSES fuzz_log_csv fuzz_log_mat fuzz_model_file fuzz_geometry fuzz_scenario
+    fuzz_measurements)
 add_custom_target(fuzz)
 foreach(h ${AXISID_FUZZ_HARNESSES})
   add_executable(${h} ${h}.cpp)

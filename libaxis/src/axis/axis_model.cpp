@@ -48,6 +48,10 @@ std::string_view enum_name(E e, const std::array<std::pair<std::string_view, E>,
 
 std::string_view parameter_name(Param p) noexcept { return kNames[static_cast<int>(p)]; }
 
+double parameter_upper_limit(Param p) noexcept {
+  return p == Param::w0 ? 1e5 : std::numeric_limits<double>::infinity();
+}
+
 std::optional<Param> parse_parameter(std::string_view name) noexcept {
   for (int i = 0; i < kParamCount; ++i)
     if (kNames[i] == name) return static_cast<Param>(i);
@@ -174,6 +178,11 @@ std::string AxisModel::check() const {
     const auto name = parameter_name(p);
     if (std::isnan(v) || (std::isinf(v) && p != Param::i_max)) {
       return fmt::format("parameter '{}' must be a finite number (got {})", name, v);
+    }
+    if (v > parameter_upper_limit(p)) {
+      return fmt::format("parameter '{}' must be <= {} (got {}; larger values make the "
+                         "integration's work grow without bound)",
+                         name, parameter_upper_limit(p), v);
     }
     switch (p) {
       case Param::w0:

@@ -216,7 +216,19 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
   }
   if (j.contains("bounds")) {
     for (const auto& [k, v] : c.object(j["bounds"], "bounds").items()) {
-      f.record(param_key(c, k, "bounds." + k, s)).bounds = c.pair(v, "bounds." + k);
+      const Param p = param_key(c, k, "bounds." + k, s);
+      const auto b = c.pair(v, "bounds." + k);
+      // Both ends must be valid values of the parameter (a fit moves anywhere in between).
+      for (int e = 0; e < 2; ++e) {
+        AxisModel probe = f.model;
+        probe.set(p, b[e]);
+        if (auto msg = probe.check(); !msg.empty()) c.fail(fmt::format("bounds.{}[{}]", k, e), msg);
+      }
+      if ((p == Param::K || p == Param::k) && b[0] < 0 && b[1] > 0) {
+        c.fail("bounds." + k, fmt::format("[{}, {}] includes 0, where '{}' is invalid (it must be "
+                                          "nonzero)", b[0], b[1], k));
+      }
+      f.record(p).bounds = b;
     }
   }
   if (j.contains("fixed")) {
@@ -224,7 +236,12 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
     if (!jf.is_array()) c.fail("fixed", "must be an array of parameter names");
     for (std::size_t n = 0; n < jf.size(); ++n) {
       const std::string key = fmt::format("fixed[{}]", n);
-      f.record(param_key(c, c.string(jf[n], key), key, s)).fixed = true;
+      const Param p = param_key(c, c.string(jf[n], key), key, s);
+      if (!f.record(p).given) {
+        c.fail(key, fmt::format("'{}' is fixed but has no value in \"parameters\" (a fixed "
+                                "parameter needs its value)", parameter_name(p)));
+      }
+      f.record(p).fixed = true;
     }
   }
   if (j.contains("controller") && !j["controller"].is_null()) {
@@ -258,7 +275,7 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
 }
 
 ModelFile load_model_file(const std::filesystem::path& path, bool partial) {
-  return parse_model_file(read_file(path), path.string(), partial);
+  return parse_model_file(read_input(path, limits::json_bytes), path.string(), partial);
 }
 
 std::string format_model_file(const ModelFile& f) {

@@ -7,6 +7,13 @@
 #include <cmath>
 #include <random>
 #include <stdexcept>
+#include <string>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
+#include "axisid/axis/number.hpp"
+
+#include <fmt/format.h>
 
 namespace axisid::wrist {
 
@@ -108,11 +115,107 @@ std::vector<Joints> informative_configurations(const WristGeometry& g, int count
   return out;
 }
 
+namespace {
+
+constexpr double kDegree = 3.14159265358979323846 / 180.0;
+const char* const kMeasurementColumns[] = {"t4_deg", "t5_deg", "t6_deg", "tip_x", "tip_y",
+                                           "tip_z",  "axis_x", "axis_y", "axis_z"};
+
+std::string_view trim_blanks(std::string_view s) {
+  const auto b = s.find_first_not_of(" \t\r");
+  if (b == std::string_view::npos) return {};
+  return s.substr(b, s.find_last_not_of(" \t\r") - b + 1);
+}
+
+std::string shown(std::string_view s) {
+  std::string out;
+  for (const char c : s.substr(0, 40)) out += static_cast<unsigned char>(c) < 0x20 ? '?' : c;
+  return s.size() > 40 ? out + "..." : out;
+}
+
+}  // namespace
+
+std::vector<Measurement> parse_measurements(std::string_view text, const std::string& source) {
+  std::vector<int> col;  // field index of each kMeasurementColumns entry
+  std::vector<Measurement> out;
+  std::vector<std::string_view> f;
+  std::size_t pos = 0;
+  int lineno = 0;
+  while (pos < text.size()) {
+    auto nl = text.find('\n', pos);
+    if (nl == std::string_view::npos) nl = text.size();
+    const std::string_view line = text.substr(pos, nl - pos);
+    pos = nl + 1;
+    ++lineno;
+    if (trim_blanks(line).empty() || line[0] == '#') continue;
+    f.clear();
+    for (std::size_t s = 0;;) {
+      const auto comma = line.find(',', s);
+      f.push_back(trim_blanks(line.substr(s, comma == std::string_view::npos ? comma : comma - s)));
+      if (comma == std::string_view::npos) break;
+      s = comma + 1;
+    }
+    if (col.empty()) {
+      for (const char* name : kMeasurementColumns) {
+        const auto it = std::find(f.begin(), f.end(), std::string_view(name));
+        if (it == f.end()) {
+          throw InputError(source, fmt::format("line {}", lineno),
+                           fmt::format("header lacks column '{}' (needs t4_deg,t5_deg,t6_deg,"
+                                       "tip_x,tip_y,tip_z,axis_x,axis_y,axis_z)", name));
+        }
+        col.push_back(static_cast<int>(it - f.begin()));
+      }
+      continue;
+    }
+    double v[9];
+    for (int k = 0; k < 9; ++k) {
+      const std::string where = fmt::format("line {}, column '{}'", lineno, kMeasurementColumns[k]);
+      if (col[k] >= static_cast<int>(f.size())) throw InputError(source, where, "missing value");
+      std::string_view field = f[col[k]];
+      if (!field.empty() && field.front() == '+') field.remove_prefix(1);
+      if (parse_number(field, v[k]) != NumberStatus::ok || !std::isfinite(v[k])) {
+        throw InputError(source, where, "'" + shown(f[col[k]]) + "' is not a finite number");
+      }
+      // Joints in degrees, the tip in mm (the geometry's lengths are within 10 m), unit axes.
+      const double bound = k < 3 ? 360.0 : k < 6 ? 10000.0 : 2.0;
+      if (std::abs(v[k]) > bound) {
+        throw InputError(source, where,
+                         fmt::format("value {} is outside [-{}, {}]", shown(f[col[k]]), bound, bound));
+      }
+    }
+    Measurement m;
+    m.joints = {v[0] * kDegree, v[1] * kDegree, v[2] * kDegree};
+    m.tip = {v[3], v[4], v[5]};
+    m.axis = {v[6], v[7], v[8]};
+    if (std::abs(m.axis.norm() - 1.0) > 1e-3) {
+      throw InputError(source, fmt::format("line {}", lineno), "axis is not a unit vector");
+    }
+    m.axis.normalize();
+    out.push_back(m);
+  }
+  if (col.empty()) throw InputError(source, "", "no header row");
+  if (out.size() < 3) throw InputError(source, "", "needs at least 3 measurements");
+  return out;
+}
+
+std::vector<Measurement> load_measurements(const std::filesystem::path& path) {
+  return parse_measurements(read_input(path, limits::table_bytes), path.string());
+}
+
 CalibrationResult calibrate(const WristGeometry& g, const std::vector<Measurement>& ms,
                             const CalibrationOptions& o) {
   if (ms.size() < 3) throw std::invalid_argument("calibration: needs at least 3 measurements");
-  if (!(o.noise.tip_mm > 0) || !(o.noise.axis_rad > 0)) {
-    throw std::invalid_argument("calibration: noise levels must be > 0 (they weight residuals)");
+  if (!(o.noise.tip_mm > 0) || !(o.noise.axis_rad > 0) || !std::isfinite(o.noise.tip_mm) ||
+      !std::isfinite(o.noise.axis_rad)) {
+    throw std::invalid_argument(
+        "calibration: noise levels must be finite and > 0 (they weight residuals)");
+  }
+  for (std::size_t i = 0; i < ms.size(); ++i) {
+    if (!ms[i].tip.allFinite() || !ms[i].axis.allFinite() ||
+        !std::isfinite(ms[i].joints.theta4 + ms[i].joints.theta5 + ms[i].joints.theta6)) {
+      throw NumericalError("calibration: measurement " + std::to_string(i + 1) +
+                           " is not finite");
+    }
   }
   if (!(o.rank_tolerance > 0 && o.rank_tolerance < 1) || o.max_iterations < 1) {
     throw std::invalid_argument("calibration: rank_tolerance in (0, 1), max_iterations >= 1");
@@ -142,6 +245,17 @@ CalibrationResult calibrate(const WristGeometry& g, const std::vector<Measuremen
   CalibrationResult res;
   // Identifiability from the Jacobian at zero error: column-pivoted QR of the scaled problem.
   const Eigen::MatrixXd J0 = jacobian(ErrorVector::Zero());
+  // Eigen's pivoting QR reads out of bounds on a non-finite matrix (a SIGSEGV with 1e308 mm
+  // measurements): every matrix handed to it is checked first.
+  auto require_finite = [](const Eigen::MatrixXd& m, const char* what) {
+    if (!m.allFinite()) {
+      throw NumericalError(std::string("calibration: the ") + what +
+                           " is not finite (measurements or noise levels too large for a "
+                           "double)");
+    }
+  };
+  require_finite(J0, "Jacobian at zero error");
+  require_finite(residual(ErrorVector::Zero()), "residual at zero error");
   const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(J0);
   const Eigen::MatrixXd R = qr.matrixR().topLeftCorner(kErrorCount, kErrorCount)
                                 .template triangularView<Eigen::Upper>();
@@ -164,6 +278,7 @@ CalibrationResult calibrate(const WristGeometry& g, const std::vector<Measuremen
     const Eigen::MatrixXd J = jacobian(d);
     Js.resize(rows, res.rank);
     for (int c = 0; c < res.rank; ++c) Js.col(c) = J.col(res.identified[c]);
+    require_finite(Js, "Jacobian");
     const Eigen::VectorXd step = Js.colPivHouseholderQr().solve(r);
     double lambda = 1.0;
     bool improved = false;

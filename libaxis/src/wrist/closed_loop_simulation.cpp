@@ -1,5 +1,7 @@
 #include "axisid/wrist/closed_loop_simulation.hpp"
 
+#include "axisid/axis/file_io.hpp"
+
 #include <fmt/format.h>
 
 #include <Eigen/Geometry>
@@ -350,6 +352,10 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   ClosedLoopLog& L = res.log;
   if (opt.log_every > 0) {
     const std::size_t rows = static_cast<std::size_t>(n / opt.log_every + 1);
+    // 24 doubles, a byte and a word per row, and about 400 bytes of CSV text when written.
+    axisid::check_allocation(static_cast<double>(rows), 24 * 8 + 5 + 400,
+                             "the scenario's duration x axis_hz (a time log row per axis step)",
+                             "the time log of --out/--report");
     L.t.reserve(rows);
     L.error.reserve(rows);
     L.state.reserve(rows);

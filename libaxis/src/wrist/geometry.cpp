@@ -169,7 +169,7 @@ WristGeometry parse_geometry(std::string_view json_text, const std::string& sour
 }
 
 WristGeometry load_geometry(const std::filesystem::path& path) {
-  return parse_geometry(read_file(path), path.string());
+  return parse_geometry(read_input(path, limits::json_bytes), path.string());
 }
 
 std::string geometry_to_json(const WristGeometry& g) {

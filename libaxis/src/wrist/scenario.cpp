@@ -536,7 +536,7 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
 }
 
 Scenario load_scenario(const std::filesystem::path& path) {
-  const std::string text = read_file(path);
+  const std::string text = read_input(path, limits::json_bytes);
   Scenario s = parse_scenario(text, path.string());
   if (s.name.empty()) s.name = path.stem().string();
   return s;

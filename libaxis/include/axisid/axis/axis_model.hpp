@@ -70,6 +70,12 @@ inline constexpr int kParamCount = static_cast<int>(Param::Fv_neg) + 1;
 
 /// Name as written in model files ("w0", "Fc_pos", ...).
 std::string_view parameter_name(Param p) noexcept;
+/// Largest value a parameter may take (+infinity when unbounded above). It bounds the
+/// integrators' work: the default integrator's steps grow with the current loop's natural
+/// frequency, so w0 is limited to 1e5 rad/s (16 kHz, well above any PWM current loop;
+/// w0 = 1e8 took 6.4 s on a 0.3 s log, 1e12 would take hours). Model files, fit bounds and the
+/// fit's own search box all stay within it (docs/reliability.md, "Budgets").
+double parameter_upper_limit(Param p) noexcept;
 /// Parses a parameter name; std::nullopt when unknown.
 std::optional<Param> parse_parameter(std::string_view name) noexcept;
 /// Every valid parameter name, comma-separated (for error messages).

@@ -8,6 +8,9 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "axisid/wrist/geometry.hpp"
@@ -21,6 +24,17 @@ struct Measurement {
   Eigen::Vector3d tip = Eigen::Vector3d::Zero();    ///< mm, flag frame
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  ///< unit drill axis, flag frame
 };
+
+/// Parses a measurement table (CSV: a header naming t4_deg,t5_deg,t6_deg,tip_x,tip_y,tip_z,
+/// axis_x,axis_y,axis_z in any order, `#` comment lines, one pose per row); `source` names it in
+/// messages. Numbers follow the readers' rule (axisid/axis/number.hpp); joints within
+/// [-360, 360] deg, tip coordinates within [-10000, 10000] mm, axes unit vectors (within 1e-3);
+/// at least 3 poses. Linear in the size of the text. @throws axisid::InputError naming the
+/// source, the line and the column.
+std::vector<Measurement> parse_measurements(std::string_view text, const std::string& source);
+
+/// Reads and parses a measurement table (axisid::read_input, at most limits::table_bytes).
+std::vector<Measurement> load_measurements(const std::filesystem::path& path);
 
 /// Measurement noise (standard deviations), also the weights of the least squares.
 struct MeasurementNoise {

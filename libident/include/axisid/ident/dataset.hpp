@@ -9,6 +9,7 @@
 #include <string>
 #include <string_view>
 #include <utility>
+#include <unordered_map>
 #include <vector>
 
 namespace axisid::ident {
@@ -98,6 +99,11 @@ class Experiment {
   double Ts_ = 0.0;
   std::vector<Channel> channels_;
   std::vector<std::pair<std::string, std::string>> metadata_;
+  // Name -> position in channels_ / metadata_: adding n channels or keys is linear, not
+  // quadratic (a log of 100 000 columns or metadata lines).
+  std::unordered_map<std::string, std::size_t> channel_index_, metadata_index_;
+  std::size_t find_channel(std::string_view name) const noexcept;  ///< npos when absent
+  void rebuild_channel_index();
 };
 
 /// Several experiments for one fit or validation (different lengths and rates allowed).

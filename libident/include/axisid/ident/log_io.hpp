@@ -48,14 +48,24 @@ struct LogReadOptions {
 std::vector<ColumnMapping> parse_column_map(const std::vector<std::string>& items);
 
 /// Reads a log, by extension: ".mat" through libmatio, anything else as CSV (a file that starts
-/// with a MATLAB 5 header is read as .mat whatever its name).
+/// with a MATLAB 5 header is read as .mat whatever its name). The file is read once
+/// (axisid::read_input: a regular file or a pipe, at most limits::log_bytes); `sha256`, when
+/// given, receives the SHA-256 of exactly the bytes parsed.
 /// @throws axisid::InputError on bad content (see docs/data-formats.md),
 /// std::invalid_argument on invalid options.
-Experiment read_log(const std::filesystem::path& path, const LogReadOptions& options = {});
+Experiment read_log(const std::filesystem::path& path, const LogReadOptions& options = {},
+                    std::string* sha256 = nullptr);
 
-/// Reads several logs into one data set (each with its own name: the file stem).
+/// Parses a log already read (`bytes`) as read_log does; `path` names it (messages, the
+/// experiment's name, the ".mat" extension).
+Experiment parse_log(std::string_view bytes, const std::filesystem::path& path,
+                     const LogReadOptions& options = {});
+
+/// Reads several logs into one data set (each with its own name: the file stem); `sha256`, when
+/// given, receives one hash per log (of the bytes parsed).
 DataSet read_logs(const std::vector<std::filesystem::path>& paths,
-                  const LogReadOptions& options = {});
+                  const LogReadOptions& options = {},
+                  std::vector<std::string>* sha256 = nullptr);
 
 /// Parses CSV log text; `source` names it in error messages (and in Experiment::source()).
 Experiment parse_log_csv(std::string_view text, const std::string& source,
