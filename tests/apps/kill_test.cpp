@@ -46,7 +46,7 @@ pid_t spawn(const std::vector<std::string>& args) {
 /// The figures an index.html refers to (src="..." and href="..." of .png/.svg files).
 std::vector<std::string> figures_of(const std::string& html) {
   std::vector<std::string> out;
-  const std::regex ref(R"((?:src|href)="([^"]+\.(?:png|svg))")");
+  const std::regex ref(R"re((?:src|href)="([^"]+\.(?:png|svg))")re");
   for (auto it = std::sregex_iterator(html.begin(), html.end(), ref); it != std::sregex_iterator();
        ++it) {
     out.push_back((*it)[1]);

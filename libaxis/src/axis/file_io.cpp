@@ -279,6 +279,10 @@ fs::path OutputSet::add_folder(const fs::path& target) {
   }
   register_temporary(tmpl);
   items_.push_back({target, tmpl, true});
+  // mkdtemp creates 0700; a report folder gets what mkdir would give it (0777 & ~umask).
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  ::chmod(tmpl.c_str(), 0777 & ~mask);
   return tmpl;
 }
 
