@@ -1,7 +1,7 @@
 // axisid-bench-readers: time and peak memory of every input reader against the input's size
 // (docs/reliability.md, "Budgets"). Not a timed test: it prints figures, one run of each reader
-// and size in its own child process, so that the peak resident memory (ru_maxrss of the child)
-// belongs to that parse alone.
+// and size in its own child process, whose peak resident memory is reset (/proc/self/clear_refs)
+// once the input is made, so that the peak counted belongs to that parse alone.
 //
 //   axisid-bench-readers [--max-mb 100] [--reader NAME]
 //
@@ -161,10 +161,26 @@ const std::vector<Reader>& readers() {
   return r;
 }
 
-long rss_kb() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return u.ru_maxrss;
+/// A field of /proc/self/status in kB ("VmRSS", "VmHWM").
+long status_kb(const char* key) {
+  FILE* f = std::fopen("/proc/self/status", "r");
+  if (f == nullptr) return -1;
+  char line[256];
+  long v = -1;
+  const std::size_t n = std::strlen(key);
+  while (std::fgets(line, sizeof line, f) != nullptr) {
+    if (std::strncmp(line, key, n) == 0 && line[n] == ':') v = std::atol(line + n + 1);
+  }
+  std::fclose(f);
+  return v;
+}
+
+/// Resets the peak resident size (VmHWM) to the current one (Linux: clear_refs "5").
+void reset_peak() {
+  if (FILE* f = std::fopen("/proc/self/clear_refs", "w")) {
+    std::fputs("5", f);
+    std::fclose(f);
+  }
 }
 
 }  // namespace
@@ -194,7 +210,8 @@ int main(int argc, char** argv) {
       if (pid == 0) {
         ::close(pipefd[0]);
         const std::string text = rd.make(static_cast<std::size_t>(mb * (1 << 20)));
-        const long before = rss_kb();
+        reset_peak();  // the input's own making does not count
+        const long before = status_kb("VmRSS");
         timespec c0{}, c1{};
         clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
         const auto t0 = std::chrono::steady_clock::now();
@@ -206,10 +223,11 @@ int main(int argc, char** argv) {
         }
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
+        const long peak = status_kb("VmHWM");
         const double cpu = double(c1.tv_sec - c0.tv_sec) + 1e-9 * double(c1.tv_nsec - c0.tv_nsec);
         char buf[512];
-        const int n = std::snprintf(buf, sizeof buf, "%.17g %.17g %ld %zu %.200s", s, cpu, before,
-                                    text.size(), status.c_str());
+        const int n = std::snprintf(buf, sizeof buf, "%.17g %.17g %ld %zu %.200s", s, cpu,
+                                    peak - before, text.size(), status.c_str());
         (void)!::write(pipefd[1], buf, static_cast<std::size_t>(n));
         ::_exit(0);
       }
@@ -223,16 +241,15 @@ int main(int argc, char** argv) {
       }
       ::close(pipefd[0]);
       int wstatus = 0;
-      rusage ru{};
-      ::wait4(pid, &wstatus, 0, &ru);
+      ::waitpid(pid, &wstatus, 0);
       double s = 0, cpu = 0;
-      long before_kb = 0;
+      long parse_kb = 0;
       std::size_t size = 0;
       char status[256] = "crashed";
-      if (got > 0) std::sscanf(buf, "%lf %lf %ld %zu %255[^\n]", &s, &cpu, &before_kb, &size, status);
+      if (got > 0) std::sscanf(buf, "%lf %lf %ld %zu %255[^\n]", &s, &cpu, &parse_kb, &size, status);
       const double in_mb = double(size) / (1 << 20);
-      // The parse's own peak: the child's peak minus what it held before parsing (the input).
-      const double parse_mb = double(ru.ru_maxrss - before_kb) / 1024.0;
+      // The parse's own peak: the peak since the reset minus what the child held (the input).
+      const double parse_mb = double(parse_kb) / 1024.0;
       std::printf("%-20s %9.1f %9.3f %9.3f %10.1f %12.4f %12.2f  %s\n", rd.name, in_mb, s, cpu,
                   parse_mb, cpu / in_mb, parse_mb / in_mb, status);
       std::fflush(stdout);

@@ -63,6 +63,75 @@ std::string key_path(const std::vector<Frame>& stack, std::size_t max_chars) {
   return p;
 }
 
+/// The SAX pass of parse(): nesting depth and duplicate keys, with key paths for the messages.
+/// Syntax errors and number overflows are left to the DOM pass (which reports their position).
+class DuplicateChecker : public nlohmann::json_sax<json> {
+ public:
+  DuplicateChecker(const std::string& source, ParseOptions options)
+      : source_(source), options_(options) {}
+
+  bool null() override { return value(); }
+  bool boolean(bool) override { return value(); }
+  bool number_integer(number_integer_t) override { return value(); }
+  bool number_unsigned(number_unsigned_t) override { return value(); }
+  bool number_float(number_float_t, const string_t&) override { return value(); }
+  bool string(string_t&) override { return value(); }
+  bool binary(binary_t&) override { return value(); }
+  bool start_object(std::size_t) override { return open(false); }
+  bool start_array(std::size_t) override { return open(true); }
+  bool end_object() override { return close(); }
+  bool end_array() override { return close(); }
+  bool key(string_t& k) override {
+    depth_check();
+    if (!stack_.empty()) {
+      Frame& top = stack_.back();
+      top.key = k;
+      if (!top.seen.insert(top.key).second) {
+        const std::string where =
+            options_.full_key_paths ? key_path(stack_, 200) : printable(top.key);
+        throw InputError(source_, "key '" + where + "'", "duplicate key");
+      }
+    }
+    return true;
+  }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
+    return false;
+  }
+
+ private:
+  // The depth rule of nlohmann's callback parser, which this replaces: an event is refused when
+  // more than max_depth containers are open around it (before a container's own push).
+  void depth_check() const {
+    if (static_cast<int>(stack_.size()) > options_.max_depth) {
+      throw InputError(source_, stack_.empty() ? "" : "key '" + key_path(stack_, 60) + "'",
+                       fmt::format("JSON nested deeper than {} levels", options_.max_depth));
+    }
+  }
+  void completed() {
+    if (!stack_.empty() && stack_.back().array) ++stack_.back().index;
+  }
+  bool value() {
+    depth_check();
+    completed();
+    return true;
+  }
+  bool open(bool array) {
+    depth_check();
+    stack_.emplace_back();
+    stack_.back().array = array;
+    return true;
+  }
+  bool close() {
+    if (!stack_.empty()) stack_.pop_back();
+    completed();
+    return true;
+  }
+
+  const std::string& source_;
+  ParseOptions options_;
+  std::vector<Frame> stack_;
+};
+
 }  // namespace
 
 std::string line_col(std::string_view text, std::size_t byte) {
@@ -85,44 +154,17 @@ json parse(std::string_view text, const std::string& source, ParseOptions option
   if (body.find_first_not_of(" \t\r\n") == std::string_view::npos) {
     throw InputError(source, "", "empty file: not valid JSON");
   }
-  std::vector<Frame> stack;
-  const json::parser_callback_t check = [&](int depth, json::parse_event_t event, json& parsed) {
-    if (depth > options.max_depth) {
-      throw InputError(source,
-                       stack.empty() ? "" : "key '" + key_path(stack, 60) + "'",
-                       fmt::format("JSON nested deeper than {} levels", options.max_depth));
-    }
-    const auto completed = [&] {
-      if (!stack.empty() && stack.back().array) ++stack.back().index;
-    };
-    switch (event) {
-      case json::parse_event_t::object_start: stack.emplace_back(); break;
-      case json::parse_event_t::array_start:
-        stack.emplace_back();
-        stack.back().array = true;
-        break;
-      case json::parse_event_t::object_end:
-      case json::parse_event_t::array_end:
-        if (!stack.empty()) stack.pop_back();
-        completed();
-        break;
-      case json::parse_event_t::value: completed(); break;
-      case json::parse_event_t::key:
-        if (!stack.empty()) {
-          Frame& top = stack.back();
-          top.key = parsed.get<std::string>();
-          if (!top.seen.insert(top.key).second) {
-            const std::string where =
-                options.full_key_paths ? key_path(stack, 200) : printable(top.key);
-            throw InputError(source, "key '" + where + "'", "duplicate key");
-          }
-        }
-        break;
-    }
-    return true;
-  };
+  // Pass 1, SAX: depth, duplicate keys and key paths (nlohmann's callback parser did this in
+  // one pass, but its end_object scans the whole parent container each time: quadratic in an
+  // array of objects, 2 s for a 10 MB model file). Pass 2: the DOM, without a callback.
+  DuplicateChecker checker(source, options);
   try {
-    return json::parse(text.begin(), text.end(), check);
+    json::sax_parse(text.begin(), text.end(), &checker);
+  } catch (const json::exception&) {
+    // reported by pass 2 with its position
+  }
+  try {
+    return json::parse(text.begin(), text.end());
   } catch (const json::parse_error& e) {
     throw InputError(source, line_col(text, e.byte), "not valid JSON");
   } catch (const json::out_of_range& e) {

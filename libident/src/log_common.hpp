@@ -30,6 +30,11 @@ inline std::string printable_name(std::string_view name) {
   return out;
 }
 
+/// Most columns (channels) and metadata entries a log may have (CSV columns and `# key:`
+/// lines, .mat variables): a log has a handful; this bounds the readers' memory per input byte
+/// (docs/reliability.md, "Budgets").
+inline constexpr std::size_t kMaxLogColumns = 10000;
+
 /// A column as read from a file, before the column map is applied.
 struct RawColumn {
   std::string file_name;  ///< name in the file

@@ -132,6 +132,11 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
     if (!is_key(key)) continue;  // free-text comment that happens to contain ':'
     const std::string value(trim(body.substr(colon + 1)));
     const std::string k(key);
+    if (metadata_keys.size() >= detail::kMaxLogColumns) {
+      throw InputError(src, line_at(line_no),
+                       "more than " + std::to_string(detail::kMaxLogColumns) +
+                           " metadata lines (the most a log may have)");
+    }
     if (!metadata_keys.insert(k).second) {
       throw InputError(src, line_at(line_no) + ", key '" + detail::printable_name(k) + "'",
                        "duplicate metadata key '" + detail::printable_name(k) + "'");
@@ -162,6 +167,11 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
                              line.find('\t') != std::string_view::npos)) {
     throw InputError(src, raw.header_location,
                      "header has a single column; columns must be separated by commas");
+  }
+  if (header.size() > detail::kMaxLogColumns) {
+    throw InputError(src, raw.header_location,
+                     "header has " + std::to_string(header.size()) + " columns, more than the " +
+                         std::to_string(detail::kMaxLogColumns) + " a log may have");
   }
   std::unordered_map<std::string_view, std::size_t> column_index;
   column_index.reserve(header.size());

@@ -262,6 +262,10 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
                            " (corrupt file)");
     }
     ++count;
+    if (count > kMaxLogColumns) {
+      throw InputError(src, "", "more than " + std::to_string(kMaxLogColumns) +
+                                    " variables, more than a log may have");
+    }
     if (info->name == nullptr) {
       throw InputError(src, "variable " + std::to_string(count), "variable without a name");
     }

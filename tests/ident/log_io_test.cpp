@@ -487,6 +487,7 @@ const BadCase kBadCases[] = {
     {"overflow_integer_no_exponent.csv", "", 3, "column 'u'", "absurdly large"},
     {"single_sample_with_sample_time.csv", "", 2, "", "single sample"},
     {"huge_invalid_column_name.csv", "", 1, "column 'aaaaaaaaaa", "invalid column name"},
+    {"too_many_columns.csv", "", 1, "", "10001 columns, more than the 10000"},
 };
 
 class BadInput : public ::testing::TestWithParam<BadCase> {};
