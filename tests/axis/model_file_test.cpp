@@ -251,7 +251,7 @@ std::vector<BadCase> bad_cases() {
       {"w0_beyond_the_work_limit", R"({"structure": {"electronic": "second_order", "nonlinearity": "none",
                           "mechanics": "first_order"}, "parameters": {"K": 1, "w0": 1e12, "xi": 0.5,
                           "tau_z": 0, "k": 1, "T": 0.5}})",
-       false, "key 'parameters.w0'", {"<= 100000", "got 1e+12"}},
+       false, "key 'parameters.w0'", {"<= 100000", "got 1000000000000"}},
       {"bounds_reach_beyond_the_work_limit", R"({"structure": {"electronic": "second_order", "nonlinearity": "none", "mechanics": "first_order"},
            "parameters": {"K": 1, "w0": 700, "xi": 0.5, "k": 1, "T": 0.5}, "bounds": {"w0": [100, 1e12]}})",
        true, "key 'bounds.w0[1]'", {"<= 100000"}},
