@@ -169,32 +169,54 @@ void check_hdf5_layout(const std::string& path, const std::string& src) {
   if (r < 0) throw InputError(src, "", "cannot list the variables (corrupt HDF5 file)");
 }
 
-/// The bytes read once, in a private file libmatio (which reads from a path) opens: created in
-/// $TMPDIR, unlinked at once and opened as /proc/self/fd/N, so nothing is left behind even by
-/// SIGKILL, and the bytes checked are the bytes parsed (a file replaced meanwhile does not matter).
+/// The bytes read once, in a private file libmatio (which reads from a path) opens, so the bytes
+/// checked are the bytes parsed (a file replaced meanwhile does not matter). A level-5 file is
+/// created in $TMPDIR, unlinked at once and opened as /proc/self/fd/N, so nothing is left behind
+/// even by SIGKILL. libhdf5 cannot open a deleted file through /proc/self/fd/N (it resolves the
+/// link to the file's former name), so a 7.3 file keeps a hidden name in $TMPDIR until the read
+/// ends, removed on SIGINT/SIGTERM/SIGHUP too (register_temporary).
 class AnonymousCopy {
  public:
-  AnonymousCopy(std::string_view bytes, const std::string& src) {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "axisid-mat-XXXXXX").string();
+  AnonymousCopy(std::string_view bytes, const std::string& src, bool named) {
+    std::string tmpl = (std::filesystem::temp_directory_path() / ".axisid-mat-XXXXXX").string();
     fd_ = ::mkstemp(tmpl.data());
     if (fd_ < 0) throw InputError(src, "", "cannot create a temporary copy for libmatio");
-    ::unlink(tmpl.c_str());
+    if (named) {
+      name_ = tmpl;
+      axisid::register_temporary(name_);
+    } else {
+      ::unlink(tmpl.c_str());
+    }
     std::size_t done = 0;
     while (done < bytes.size()) {
       const ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
       if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) throw InputError(src, "", "cannot write a temporary copy for libmatio");
+      if (n <= 0) {
+        remove_name();
+        ::close(fd_);
+        throw InputError(src, "", "cannot write a temporary copy for libmatio");
+      }
       done += static_cast<std::size_t>(n);
     }
-    path_ = "/proc/self/fd/" + std::to_string(fd_);
+    path_ = named ? name_ : "/proc/self/fd/" + std::to_string(fd_);
   }
-  ~AnonymousCopy() { ::close(fd_); }
+  ~AnonymousCopy() {
+    remove_name();
+    ::close(fd_);
+  }
   AnonymousCopy(const AnonymousCopy&) = delete;
   AnonymousCopy& operator=(const AnonymousCopy&) = delete;
   const std::string& path() const { return path_; }
 
  private:
+  void remove_name() {
+    if (name_.empty()) return;
+    ::unlink(name_.c_str());
+    axisid::unregister_temporary(name_);
+    name_.clear();
+  }
   int fd_ = -1;
+  std::string name_;
   std::string path_;
 };
 
@@ -228,7 +250,7 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
   // check (mat5_layout.hpp) passed it; 7.3 files are HDF5 and go to libmatio unchecked.
   const bool level5 = bytes[126] == 'I' ? bytes[125] == 1 : bytes[124] == 1;
   mat5::Walker layout(bytes);
-  const AnonymousCopy copy(bytes, src);
+  const AnonymousCopy copy(bytes, src, /*named=*/!level5);
   const QuietHdf5 quiet_hdf5;  // libhdf5's own stderr lines, for this read only
   if (!level5) check_hdf5_layout(copy.path(), src);
   MatFile mat(Mat_Open(copy.path().c_str(), MAT_ACC_RDONLY));

@@ -151,6 +151,15 @@ const CliCase kCases[] = {
      "mkfifo {dir}/dev && {bin} simulate --model {dir}/model.json --input {dir}/log.csv --out "
      "{dir}/dev --force; r=$?; test -p {dir}/dev || echo REPLACED >&2; exit $r",
      1, {"dev", "not a regular file"}},
+    {"ValidateOutDeviceWithForce",
+     "mkfifo {dir}/dev && {bin} validate --model {dir}/model.json --log {dir}/log.csv --out "
+     "{dir}/dev --force; r=$?; test -p {dir}/dev || echo REPLACED >&2; exit $r",
+     1, {"dev", "not a regular file"}},
+    {"CompareOutDeviceWithForce",
+     "mkfifo {dir}/dev && cp {dir}/model.json {dir}/model2.json && {bin} compare --model "
+     "{dir}/model.json --model {dir}/model2.json --log {dir}/log.csv --out {dir}/dev --force; "
+     "r=$?; test -p {dir}/dev || echo REPLACED >&2; exit $r",
+     1, {"dev", "not a regular file"}},
     {"JsonToAFullDisk",
      "{bin} wrist fk --joints 10,20,30 --json > /dev/full", 1, {"<stdout>", "cannot write"}},
     // 7. pipes
@@ -268,7 +277,16 @@ TEST_F(ReliabilityCliRun, PipeInputIsReadOnce) {
                      "/dev/stdin --out {dir}/s2.csv",
                      dir_);
   EXPECT_EQ(r2.exit_code, 0) << r2.err;
-  EXPECT_EQ(at::read_text(dir_ / "s.csv"), at::read_text(dir_ / "s2.csv"));
+  // The same outputs but for the "# input:" line, which names each run's input path.
+  const auto without_input = [](std::string text) {
+    const auto b = text.find("# input: ");
+    if (b != std::string::npos) text.erase(b, text.find('\n', b) + 1 - b);
+    return text;
+  };
+  const std::string s1 = at::read_text(dir_ / "s.csv"), s2 = at::read_text(dir_ / "s2.csv");
+  EXPECT_NE(s1.find("# input: /dev/fd/"), std::string::npos);
+  EXPECT_NE(s2.find("# input: /dev/stdin"), std::string::npos);
+  EXPECT_EQ(without_input(s1), without_input(s2));
 }
 
 TEST_F(ReliabilityCliRun, FitProvenanceHashesTheBytesParsed) {
@@ -308,6 +326,30 @@ TEST_F(ReliabilityCliRun, ErrormapWritesFigureAndOutTogetherOrNeither) {
                     dir_);
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_EQ(listing(dir_), (std::set<std::string>{"bin", "log.csv", "model.json"}));
+}
+
+TEST_F(ReliabilityCliRun, ValidateAndCompareWriteReportAndOutTogetherOrNeither) {
+  // No gnuplot on PATH: the report fails; the per-sample --out must not be left behind alone.
+  const auto v = sh("mkdir -p {dir}/bin && PATH={dir}/bin {bin} validate --model {dir}/model.json "
+                    "--log {dir}/log.csv --out {dir}/v.csv --report {dir}/rep",
+                    dir_);
+  EXPECT_EQ(v.exit_code, 1) << v.err;
+  EXPECT_NE(v.err.find("gnuplot"), std::string::npos) << v.err;
+  EXPECT_EQ(listing(dir_), (std::set<std::string>{"bin", "log.csv", "model.json"}));
+  at::write_text(dir_ / "model2.json", kModel);
+  const auto c = sh("PATH={dir}/bin {bin} compare --model {dir}/model.json --model "
+                    "{dir}/model2.json --log {dir}/log.csv --out {dir}/c.csv --report {dir}/rep",
+                    dir_);
+  EXPECT_EQ(c.exit_code, 1) << c.err;
+  EXPECT_NE(c.err.find("gnuplot"), std::string::npos) << c.err;
+  EXPECT_EQ(listing(dir_), (std::set<std::string>{"bin", "log.csv", "model.json", "model2.json"}));
+  // Without the report the same run writes --out, and leaves no temporary.
+  const auto ok = sh("{bin} validate --model {dir}/model.json --log {dir}/log.csv --out "
+                     "{dir}/v.csv",
+                     dir_);
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_TRUE(fs::is_regular_file(dir_ / "v.csv"));
+  for (const auto& name : listing(dir_)) EXPECT_NE(name.rfind(".", 0), 0u) << name;
 }
 
 TEST_F(ReliabilityCliRun, SignalDuringAReportLeavesNothingBehind) {
