@@ -1295,6 +1295,31 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   const axis::ModelFile tmpl = hold_redundant_offset(tmpl_in, &redundancy_note);
 
   std::vector<Setup> setups = classify_logs(tmpl, data, o);
+  // Data that cannot identify anything are refused, not "fitted": a log whose drive (the
+  // reference and disturbance in closed loop, u otherwise) and every measured channel are
+  // constant carries no information on the dynamics; when no log carries any, the solver would
+  // stop at once on a flat cost and call that converged.
+  {
+    auto constant = [](const std::optional<Eigen::VectorXd>& y) {
+      return !y || y->size() == 0 || y->maxCoeff() == y->minCoeff();
+    };
+    bool excited = false;
+    for (const auto& su : setups) {
+      const bool drive_constant =
+          su.kind == Kind::closed_loop
+              ? su.ref.maxCoeff() == su.ref.minCoeff() &&
+                    (su.dist.size() == 0 || su.dist.maxCoeff() == su.dist.minCoeff())
+              : constant(su.u);
+      const bool outputs_constant = constant(su.i) && constant(su.w) && constant(su.q) &&
+                                    (su.kind != Kind::closed_loop || constant(su.u));
+      excited = excited || !(drive_constant && outputs_constant);
+    }
+    if (!excited) {
+      throw InputError(data.experiments.size() == 1 ? data.experiments[0].source() : "fit", "",
+                       "no excitation: in every log the input and every measured channel are "
+                       "constant, so no parameter can be identified");
+    }
+  }
   std::vector<std::string> classification;  // for the summary (setups are moved on)
   for (const auto& su : setups) classification.push_back(su.why);
   Guess guess = initial_guess(tmpl, data, setups, o);
@@ -1306,6 +1331,17 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   if (all.empty()) throw std::invalid_argument("every parameter is fixed: nothing to fit");
 
   Problem prob(guess.start, std::move(setups), o);
+  // Fewer residuals than unknowns: an underdetermined problem (every point of a manifold fits,
+  // and the noise variance cost / (N - P) is undefined).
+  prob.configure(Stage::joint, all);
+  if (prob.residual_count() > 0 && prob.residual_count() <= static_cast<int>(all.size())) {
+    std::size_t samples = 0;
+    for (const auto& e : data.experiments) samples += static_cast<std::size_t>(e.size());
+    throw InputError(data.experiments.size() == 1 ? data.experiments[0].source() : "fit", "",
+                     fmt::format("too few samples: {} sample(s) give {} residuals for {} unknowns; "
+                                 "a fit needs more residuals than unknowns",
+                                 samples, prob.residual_count(), all.size()));
+  }
   FitResult res;
   auto subset = [&](const std::vector<Param>& ps) {
     std::vector<Unknown> out;

@@ -143,6 +143,12 @@ const CliCase kCases[] = {
      {"cut-off"}},
     {"GenerateInfiniteNoise",
      "{bin} generate --model {dir}/model.json --noise-i inf --out {dir}/g.csv", 2, {"noise"}},
+    {"FitOnTwoSamples",
+     "{bin} fit --template {dir}/tmpl.json --log {dir}/two.csv --out {dir}/m.json --quiet", 1,
+     {"two.csv", "too few samples", "2 sample(s)", "more residuals than unknowns"}},
+    {"FitOnAnAllZeroLog",
+     "{bin} fit --template {dir}/tmpl.json --log {dir}/zero.csv --out {dir}/m.json --quiet", 1,
+     {"zero.csv", "no excitation", "constant"}},
     {"GenerateHugeInitialState",
      "{bin} generate --model {dir}/x0huge.json --duration 0.2 --out {dir}/g.csv", 1,
      {"not written", "readers would refuse it"}},
@@ -196,6 +202,13 @@ class ReliabilityCli : public ::testing::TestWithParam<CliCase> {
     at::write_text(dir_ / "log.csv", log_csv(200));
     at::write_text(dir_ / "log2ms.csv", log_csv(200, 0.002));
     at::write_text(dir_ / "one.csv", "# sample_time: 0.001\nt,u,w_ref\n0,1,1\n");
+    at::write_text(dir_ / "two.csv", "# sample_time: 0.001\nt,u,w_ref,w,q\n0,300,2,0,0\n"
+                                     "0.001,-300,-2,0.01,0\n");
+    {
+      std::string zero = "# sample_time: 0.001\nt,u,w_ref,w,q\n";
+      for (int k = 0; k < 500; ++k) zero += std::to_string(k * 0.001) + ",0,0,0,0\n";
+      at::write_text(dir_ / "zero.csv", zero);
+    }
     at::write_text(dir_ / "tmpl.json",
                    at::read_text(at::source_dir() / "datasets/templates/theta4.json"));
     at::write_text(dir_ / "w0huge.json", replace_all(kModel, "730.97", "1e12"));
