@@ -9,6 +9,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdint>
 #include <cmath>
@@ -121,7 +122,8 @@ std::string read_input(const fs::path& path, std::uint64_t max_bytes) {
       throw InputError(src, "", "file of " + std::to_string(st.st_size) + " bytes is too large (" +
                                     limit_text + ")");
     }
-    out.reserve(static_cast<std::size_t>(st.st_size));
+    // The size and a page more: the read that finds the end needs no new buffer.
+    out.reserve(static_cast<std::size_t>(st.st_size) + 4097);
   } else if (!S_ISFIFO(st.st_mode)) {
     throw InputError(src, "", "is not a regular file or a pipe (a device or a socket): not read");
   }
@@ -144,8 +146,12 @@ std::string read_input(const fs::path& path, std::uint64_t max_bytes) {
       }
     }
     const std::size_t old = out.size();
-    out.resize(old + chunk);
-    const ssize_t n = ::read(f.fd, out.data() + old, chunk);
+    // A regular file is read into the room reserved for it (one copy, no regrowth); a pipe in
+    // chunks.
+    const std::size_t want =
+        pipe ? chunk : std::min(chunk, std::max<std::size_t>(4096, out.capacity() - old));
+    out.resize(old + want);
+    const ssize_t n = ::read(f.fd, out.data() + old, want);
     if (n < 0) {
       out.resize(old);
       if (errno == EINTR || errno == EAGAIN) continue;
@@ -375,11 +381,12 @@ void install_interrupt_cleanup() {
       int sig = 0;
       while (sigwait(&set, &sig) != 0) {
       }
-      {
-        std::lock_guard lock(registry_mutex());
-        for (const pid_t child : children()) ::kill(child, SIGTERM);
-        for (const auto& p : registry()) remove_path(p);
-      }
+      // The lock is held until the process ends: a thread that sees its child die (the plot's
+      // waitpid) blocks in unregister_child instead of reporting "gnuplot failed" and exiting 1
+      // before the signal ends the process.
+      std::lock_guard lock(registry_mutex());
+      for (const pid_t child : children()) ::kill(child, SIGTERM);
+      for (const auto& p : registry()) remove_path(p);
       // End the process by the signal itself, as the default action would have.
       ::signal(sig, SIG_DFL);
       sigset_t one;
