@@ -5,8 +5,12 @@
 #include <fmt/core.h>
 
 #include <malloc.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <iostream>
 #include <string>
@@ -19,16 +23,46 @@
 #include "axisid/axis/file_io.hpp"
 #include "commands.hpp"
 
+namespace {
+
+// The process's memory policy (a choice of this program, not of the libraries, which never touch
+// process-wide state). A fit touches some 15-20 MB of fresh simulation, sensitivity and Jacobian
+// buffers, and on a virtual machine each fresh 4 KB page costs a fault of several microseconds:
+// about a quarter of the EMPS closed-loop fit's CPU time (docs/benchmarks.md). So:
+// - freed memory is kept for reuse, not handed back to the kernel (mmap threshold at glibc's
+//   maximum of 32 MB, trim threshold 1 GB): the same buffer sizes come back at every evaluation;
+// - the heap grows in one 64 MB step at start-up (virtual memory; pages are only backed when
+//   touched), and that range asks the kernel for transparent huge pages (MADV_HUGEPAGE, honoured
+//   when /sys/kernel/mm/transparent_hugepage/enabled is "always" or "madvise"): one fault per
+//   2 MB instead of 512. Threads share the one heap (M_ARENA_MAX 1) so that they use it too;
+//   the fit's threads allocate their buffers once and reuse them, so the lock is not contended.
+// AXISID_HUGE_PAGES=0 keeps glibc's defaults (to compare, or on a machine short of memory).
+void tune_heap() {
+  const char* env = std::getenv("AXISID_HUGE_PAGES");
+  if (env != nullptr && std::string_view(env) == "0") return;
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, 64 << 20);
+  mallopt(M_ARENA_MAX, 1);
+  void* grow = std::malloc(1 << 20);  // extends the heap by the pad
+  if (grow == nullptr) return;
+  auto lo = reinterpret_cast<std::uintptr_t>(grow);
+  const auto hi = reinterpret_cast<std::uintptr_t>(::sbrk(0));
+  std::free(grow);
+  constexpr std::uintptr_t huge = 2u << 20;
+  lo = (lo + huge - 1) & ~(huge - 1);
+  // Only when the block came from the brk heap (not an mmap fallback) and the range is sane.
+  if (hi > lo && hi - lo <= (std::uintptr_t{256} << 20)) {
+    ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // advice: failure is harmless
+  }
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   // SIGINT/SIGTERM/SIGHUP remove the staged outputs and temporaries (before any thread starts).
   axisid::install_interrupt_cleanup();
-  // A fit allocates and frees the same few megabytes of simulation and Jacobian buffers at every
-  // evaluation. glibc would hand blocks of this size back to the kernel (mmap/trim) each time,
-  // and on a virtual machine the fresh pages cost about 3 ms per MB to touch again, more than
-  // the simulations themselves (docs/benchmarks.md). The program keeps its freed memory instead:
-  // a choice of this process, not of the libraries.
-  mallopt(M_MMAP_THRESHOLD, 256 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  tune_heap();
   axisid::app::set_command_line(argc, argv);
   CLI::App app{"axisid: identification and dynamics of robot axes, and the wrist of a "
                "dental-implant robot"};

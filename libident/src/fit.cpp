@@ -667,24 +667,15 @@ class Problem {
       return 1e30;
     }
   }
-  // Number of residuals of the configured stage, and the sum of their channels' weights.
-  // The count does not depend on the parameters; a model that diverges is tried at other
-  // points of the box (its centre, then space-filling points).
+  // Number of residuals of the configured stage, and the sum of their channels' weights. Neither
+  // depends on the parameters: they come from the logs and the stage, without a simulation.
   int residual_count() const {
     if (residual_count_ < 0) {
-      std::vector<Eigen::VectorXd> tries{current(), to_phys(Eigen::VectorXd::Constant(size(), 0.5))};
-      for (const auto& u : halton_points(size(), 8)) tries.push_back(to_phys(u));
-      for (std::size_t k = 0; k < tries.size(); ++k) {
-        try {
-          std::vector<Residual> blocks;
-          residual_count_ = static_cast<int>(evaluate(tries[k], &blocks, nullptr).size());
-          weight_sum_ = 0;
-          for (const auto& b : blocks) weight_sum_ += b.weight;
-          break;
-        } catch (const NumericalError&) {
-          if (k + 1 == tries.size()) throw;
-        }
-      }
+      std::vector<Residual> blocks;
+      residual_count_ =
+          static_cast<int>(evaluate(current(), &blocks, nullptr, /*count_only=*/true).size());
+      weight_sum_ = 0;
+      for (const auto& b : blocks) weight_sum_ += b.weight;
     }
     return residual_count_;
   }
@@ -740,8 +731,11 @@ class Problem {
     std::vector<int> column;  // per unknown, -1 when not in this part
   };
 
+  // count_only: the blocks' sizes and weights without simulating (they do not depend on the
+  // parameters); their values are then the measurements, not residuals.
   Eigen::VectorXd evaluate(const Eigen::VectorXd& p, std::vector<Residual>* blocks_out,
-                           detail::JacobianMap* J) const {
+                           detail::JacobianMap* J, bool count_only = false) const {
+    if (count_only) J = nullptr;
     axis::ModelFile mf = base_;
     std::vector<axis::InitialState> x0(setups_.size());
     for (std::size_t e = 0; e < setups_.size(); ++e) x0[e] = setups_[e].x0;
@@ -867,7 +861,9 @@ class Problem {
           axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor);
         }
       };
-      if (split && parts[e][1].request.columns() > 0) {
+      if (count_only) {
+        // no simulation
+      } else if (split && parts[e][1].request.columns() > 0) {
         std::exception_ptr error;
         std::thread other([&] {
           try {
@@ -893,7 +889,8 @@ class Problem {
       auto add = [&](const char* name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
                      Eigen::MatrixXd axis::SensitivityResult::*dys, double weight) {
         if (weight <= 0) return;
-        blocks.push_back(Residual{e, name, y - ys, spread(y), weight});
+        blocks.push_back(Residual{e, name, count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys),
+                                  spread(y), weight});
         Derivative d;
         d.d[0] = &(sr.*dys);
         d.column[0] = &parts[e][0].column;
