@@ -26,7 +26,7 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
                           fmt::format("{} ({} Jacobians)", s.evaluations, s.jacobian_evaluations),
                           std::to_string(s.iterations), fmt::format("{:.3f}", s.seconds),
                           std::string(ident::to_string(s.termination)),
-                          s.global_search ? "ran" : "not run"});
+                          std::string(ident::to_string(s.search))});
   }
   rep.add_table("Stages (cost: weighted sum of squared normalised residuals)",
                 {"stage", "parameters", "initial cost", "final cost", "simulations",

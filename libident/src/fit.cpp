@@ -88,6 +88,14 @@ GlobalPolicy parse_global_policy(std::string_view s) {
   throw std::invalid_argument(
       fmt::format("unknown global-search policy '{}' (valid: auto, always, never)", s));
 }
+std::string_view to_string(GlobalSearchState s) noexcept {
+  switch (s) {
+    case GlobalSearchState::ran: return "ran";
+    case GlobalSearchState::not_needed: return "not needed";
+    case GlobalSearchState::not_run: return "not run";
+  }
+  return "?";
+}
 std::string_view to_string(Termination t) noexcept {
   switch (t) {
     case Termination::converged: return "converged";
@@ -1077,21 +1085,32 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
     if (ends) ends->emplace_back(e.cost, e.p);
     if (e.cost < best.cost) best = e;
   };
-  const bool search_first = may_search && o.global_policy == GlobalPolicy::always;
+  // A search switched off by the options is never run, whatever the policy: with policy 'always'
+  // and algorithm 'none' (or 0 evaluations) the local solver runs from the data-derived start.
+  const bool search_possible = o.global != GlobalAlgorithm::none && o.global_max_evaluations > 0;
+  const bool search_first = may_search && search_possible && o.global_policy == GlobalPolicy::always;
   bool need_global = search_first;
   if (!search_first) {
     consider(local_solve(prob, p_start, o));
     report(o, fmt::format("{}: {} from the data-derived start: cost {:.6g} -> {:.6g}, {} "
                           "iterations, {}", name, to_string(o.local), st.initial_cost, best.cost,
                           best.iterations, to_string(best.termination)));
-    if (!may_search || o.global_policy == GlobalPolicy::never ||
-        o.global == GlobalAlgorithm::none) {
-      st.decision = may_search ? "not run (disabled)" : "not needed: start prepared by the stages";
+    if (!may_search) {
+      st.search = GlobalSearchState::not_needed;
+      st.decision = "not needed: start prepared by the stages";
+    } else if (o.global_policy == GlobalPolicy::never || !search_possible) {
+      st.search = GlobalSearchState::not_run;
+      st.decision = fmt::format(
+          "not run (disabled: {})",
+          o.global_policy == GlobalPolicy::never ? std::string("global-search policy 'never'")
+          : o.global == GlobalAlgorithm::none    ? std::string("global algorithm 'none'")
+                                                 : std::string("0 global evaluations"));
     } else if (best.cost <= good && (best.cost <= 1e-2 * good ||
                                      (!best.stalled && best.termination == Termination::converged))) {
       // Converged below the good-fit cost; or, on a cost with kinks, below a hundredth of it
       // (every channel within 1 % of its spread: the shallow minima around such an end cannot
       // differ by more than that).
+      st.search = GlobalSearchState::not_needed;
       st.decision = fmt::format("not needed: the local optimum from the data-derived start has "
                                 "cost {:.4g} <= {:.4g} (good_fit_cost x weights{})", best.cost,
                                 good, best.stalled ? "; a cost with kinks, but a hundredth of that" : "");
@@ -1117,6 +1136,7 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
       report(o, fmt::format("{}: {}: {} more local starts over the box: best {:.6g}", name, why,
                             starts.size(), best.cost));
       if (best.cost <= good) {
+        st.search = GlobalSearchState::not_needed;
         st.decision = fmt::format("not needed: {}, so {} more local starts over the box ran; "
                                   "best cost {:.4g} (the data-derived start ended at {:.4g})",
                                   why, starts.size(), best.cost, before);
@@ -1125,7 +1145,7 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
       }
     }
   }
-  if (need_global && o.global != GlobalAlgorithm::none && o.global_max_evaluations > 0) {
+  if (need_global) {
     report(o, fmt::format("{}: global search ({}, {} evaluations) over {} parameters", name,
                           to_string(o.global), o.global_max_evaluations, prob.size()));
     Ends visited;
@@ -1146,6 +1166,7 @@ StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions&
     const double before = best.cost;
     for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
     st.global_search = true;
+    st.search = GlobalSearchState::ran;
     st.decision = search_first
                       ? "run (policy 'always')"
                       : fmt::format("run: the local solver from the data-derived start and over "

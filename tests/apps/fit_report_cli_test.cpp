@@ -97,6 +97,10 @@ TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
     }
   }
   EXPECT_FALSE(fs::exists(rep / "2_current_command.svg")) << "u is the input in open loop";
+  // --global none switched the search off: the column says "not run", the sentence why.
+  EXPECT_NE(html.find("<td>not run</td></tr>"), std::string::npos);
+  EXPECT_NE(html.find("Global search: not run (disabled: global algorithm &#39;none&#39;)"),
+            std::string::npos);
 
   // An existing report is kept, and refused before the fit runs (so nothing is written), unless
   // --force.
@@ -113,6 +117,41 @@ TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
       run_axisid(args + " --force --out '" + (dir / "again.json").string() + "'");
   EXPECT_EQ(forced.exit_code, 0) << forced.err;
   EXPECT_EQ(listing(rep), before);
+  fs::remove_all(dir);
+}
+
+// The "global search" column says what happened in each stage: "not needed" when the fit decided
+// the local optimum from the data-derived start was good enough (never "not run", which is for
+// a search switched off), "ran" when it ran.
+TEST(FitReportCli, TheGlobalSearchColumnSaysNotNeededRanOrNotRun) {
+  if (!ident::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  const fs::path dir = testing::temp_dir("fit-report-search");
+  const axis::ModelFile mf = axis::parse_model_file(kModel, "model");
+  ident::GenerateOptions g;
+  g.duration = 2.0;
+  g.noise_i = 2.0;
+  const fs::path log = dir / "steps.csv";
+  ident::write_log_csv(log, ident::generate_log(mf, g), true);
+  const fs::path tmpl = dir / "template.json";
+  testing::write_text(tmpl, kTemplate);
+  const std::string args = "fit --template '" + tmpl.string() + "' --log '" + log.string() +
+                           "' --quiet --out '" + (dir / "m.json").string() + "' --force ";
+  // Default policy (auto): the staged fit reaches the good-fit cost from the data-derived start.
+  const auto a = run_axisid(args + "--report '" + (dir / "auto").string() + "'");
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  const std::string auto_html = testing::read_text(dir / "auto" / "index.html");
+  EXPECT_NE(auto_html.find("<td>not needed</td></tr>"), std::string::npos);
+  EXPECT_EQ(auto_html.find("<td>not run</td></tr>"), std::string::npos);
+  EXPECT_EQ(auto_html.find("<td>ran</td></tr>"), std::string::npos);
+  EXPECT_NE(auto_html.find("Global search: not needed: the local optimum from the data-derived"),
+            std::string::npos);
+  // Policy always: it ran.
+  const auto b = run_axisid(args + "--global-search always --global-evals 40 --report '" +
+                            (dir / "always").string() + "'");
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const std::string always_html = testing::read_text(dir / "always" / "index.html");
+  EXPECT_NE(always_html.find("<td>ran</td></tr>"), std::string::npos);
+  EXPECT_NE(always_html.find("Global search: run (policy &#39;always&#39;)"), std::string::npos);
   fs::remove_all(dir);
 }
 

@@ -68,6 +68,7 @@ TEST(FitSolver, LevenbergMarquardtRecoversTheAxisFromTheDataDerivedStartWithoutA
   ASSERT_EQ(r.summary.stages.size(), 2u);  // electromechanical (i -> w), then joint
   const auto& st = r.summary.stages.back();
   EXPECT_FALSE(st.global_search);
+  EXPECT_EQ(st.search, ident::GlobalSearchState::not_needed) << st.decision;
   EXPECT_NE(st.decision.find("not needed"), std::string::npos) << st.decision;
   EXPECT_EQ(st.termination, ident::Termination::converged) << st.solver_message;
   EXPECT_GT(st.jacobian_evaluations, 0);
@@ -84,6 +85,7 @@ TEST(FitSolver, AnUnreachableGoodFitCostRunsTheMultiStartAndTheGlobalSearch) {
   const auto r = ident::fit(friction_template(), friction_log(), o);
   const auto& st = r.summary.stages.back();
   EXPECT_TRUE(st.global_search);
+  EXPECT_EQ(st.search, ident::GlobalSearchState::ran) << st.decision;
   EXPECT_NE(st.decision.find("run:"), std::string::npos) << st.decision;
   expect_recovered(r, 1e-3);
 }
@@ -94,13 +96,41 @@ TEST(FitSolver, PolicyNeverAndAlwaysAreObeyed) {
   never.good_fit_cost = 1e-300;
   const auto a = ident::fit(friction_template(), friction_log(), never);
   EXPECT_FALSE(a.summary.stages.back().global_search);
-  EXPECT_NE(a.summary.stages.back().decision.find("disabled"), std::string::npos);
+  EXPECT_EQ(a.summary.stages.back().search, ident::GlobalSearchState::not_run);
+  EXPECT_NE(a.summary.stages.back().decision.find("disabled: global-search policy 'never'"),
+            std::string::npos) << a.summary.stages.back().decision;
   ident::FitOptions always;
   always.global_policy = ident::GlobalPolicy::always;
   always.global_max_evaluations = 40;
   const auto b = ident::fit(friction_template(), friction_log(), always);
   EXPECT_TRUE(b.summary.stages.back().global_search);
+  EXPECT_EQ(b.summary.stages.back().search, ident::GlobalSearchState::ran);
   EXPECT_NE(b.summary.stages.back().decision.find("always"), std::string::npos);
+  expect_recovered(b, 1e-3);
+}
+
+// Policy 'always' with the search switched off (algorithm 'none', or 0 evaluations): the search
+// is "not run", said so, and the local solver still runs from the data-derived start (it once
+// ran nothing, and the stage kept its start).
+TEST(FitSolver, PolicyAlwaysWithTheSearchSwitchedOffStillRunsTheLocalSolver) {
+  ident::FitOptions none;
+  none.global_policy = ident::GlobalPolicy::always;
+  none.global = ident::GlobalAlgorithm::none;
+  const auto a = ident::fit(friction_template(), friction_log(), none);
+  const auto& st = a.summary.stages.back();
+  EXPECT_FALSE(st.global_search);
+  EXPECT_EQ(st.search, ident::GlobalSearchState::not_run);
+  EXPECT_NE(st.decision.find("disabled: global algorithm 'none'"), std::string::npos) << st.decision;
+  EXPECT_LT(st.final_cost, st.initial_cost) << a.summary.full_report();
+  EXPECT_GT(st.iterations, 0) << a.summary.full_report();
+  expect_recovered(a, 1e-3);
+  ident::FitOptions zero = none;
+  zero.global = ident::GlobalAlgorithm::crs2;
+  zero.global_max_evaluations = 0;
+  const auto b = ident::fit(friction_template(), friction_log(), zero);
+  EXPECT_EQ(b.summary.stages.back().search, ident::GlobalSearchState::not_run);
+  EXPECT_NE(b.summary.stages.back().decision.find("disabled: 0 global evaluations"),
+            std::string::npos) << b.summary.stages.back().decision;
   expect_recovered(b, 1e-3);
 }
 

@@ -131,6 +131,17 @@ struct ParameterEstimate {
   bool at_bound = false;            ///< the optimum lies on a bound
 };
 
+/// Whether a stage's global search ran, and if not, why.
+enum class GlobalSearchState {
+  ran,         ///< it ran (policy 'always', or the local starts ended above good_fit_cost)
+  not_needed,  ///< the fit decided it was not needed: the local solver from the data-derived
+               ///< start (or the multi-start) reached good_fit_cost, or the stages prepared
+               ///< the joint stage's start
+  not_run,     ///< switched off by the options: policy 'never', algorithm 'none' or 0 evaluations
+};
+/// "ran", "not needed", "not run": the words of the fit report's "global search" column.
+std::string_view to_string(GlobalSearchState s) noexcept;
+
 /// What one stage of the fit did.
 struct StageSummary {
   std::string name;      ///< "electronic", "electromechanical", "joint"
@@ -142,7 +153,8 @@ struct StageSummary {
   double seconds = 0.0;
   Termination termination = Termination::failure;
   std::string solver_message;  ///< the solver's own words (Ceres's or NLopt's)
-  bool global_search = false;  ///< the global search ran
+  bool global_search = false;  ///< the global search ran (search == GlobalSearchState::ran)
+  GlobalSearchState search = GlobalSearchState::not_run;  ///< ran, not needed, or not run
   std::string decision;        ///< why the global search ran or did not
 };
 
