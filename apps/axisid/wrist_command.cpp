@@ -102,6 +102,15 @@ wrist::Theta4Strategy parse_strategy(const std::string& s) {
                    "'");
 }
 
+// An angle of the text output of `wrist ik`, in degrees to the micro-degree, like its feasible
+// set (1e-6 deg turns a 100 mm tool by 2 nm; the joint encoders resolve about 2e-3 deg); a value
+// that rounds to zero is "0.000000", never "-0.000000". --json keeps every digit.
+std::string deg6(double v) {
+  std::string s = fmt::format("{:.6f}", v);
+  if (s.front() == '-' && s.find_first_not_of("-0.") == std::string::npos) s.erase(0, 1);
+  return s;
+}
+
 const char* status_name(wrist::IkStatus s) {
   switch (s) {
     case wrist::IkStatus::two_solutions: return "two_solutions";
@@ -164,22 +173,17 @@ int run_wrist_ik(const IkOptions& o) {
                 {"strategy", o.theta4_deg ? "given" : o.strategy}},
                JsonLayout::compact);
   } else {
-    fmt::print("status  {}\ntheta4  {:.9f} deg\n", status, theta4 / kDeg);
-    for (const auto& s : sols) {
-      fmt::print("solution  {:.9f} {:.9f} {:.9f} deg\n", s[0].get<double>(), s[1].get<double>(),
-                 s[2].get<double>());
-    }
-    for (const auto& s : outside) {
-      fmt::print("outside limits  {:.9f} {:.9f} {:.9f} deg\n", s[0].get<double>(),
-                 s[1].get<double>(), s[2].get<double>());
-    }
-    if (chosen) {
-      fmt::print("chosen    {:.9f} {:.9f} {:.9f} deg\n", chosen->theta4 / kDeg,
-                 chosen->theta5 / kDeg, chosen->theta6 / kDeg);
-    }
+    const auto three = [](const nlohmann::json& s) {
+      return fmt::format("{} {} {}", deg6(s[0].get<double>()), deg6(s[1].get<double>()),
+                         deg6(s[2].get<double>()));
+    };
+    fmt::print("status  {}\ntheta4  {} deg\n", status, deg6(theta4 / kDeg));
+    for (const auto& s : sols) fmt::print("solution  {} deg\n", three(s));
+    for (const auto& s : outside) fmt::print("outside limits  {} deg\n", three(s));
+    if (chosen) fmt::print("chosen    {} deg\n", three(joints_deg_json(*chosen)));
     for (const auto& f : feasible) {
-      fmt::print("feasible theta4  [{:.6f}, {:.6f}] deg  branch {}\n", f["lower"].get<double>(),
-                 f["upper"].get<double>(), f["branch"].get<int>());
+      fmt::print("feasible theta4  [{}, {}] deg  branch {}\n", deg6(f["lower"].get<double>()),
+                 deg6(f["upper"].get<double>()), f["branch"].get<int>());
     }
   }
   if (!chosen) {

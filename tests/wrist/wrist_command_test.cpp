@@ -13,7 +13,9 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <regex>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -120,6 +122,41 @@ TEST(WristCommand, IkRefusesANonUnitAxisAsBadUsageAndReportsUnreachableAsExitOne
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(json::parse(r.out)["status"], "unreachable");
   EXPECT_TRUE(json::parse(r.out)["chosen"].is_null());
+}
+
+// The text output gives the angles to the micro-degree (the digits of its feasible-set lines),
+// without float noise and without a "-0.000000"; --json keeps every digit for programs.
+TEST(WristCommand, IkTextRoundsAnglesToTheMicroDegreeAndJsonKeepsEveryDigit) {
+  const auto deg6 = [](double v) {
+    std::string s = fmt::format("{:.6f}", v);
+    return s == "-0.000000" ? std::string("0.000000") : s;
+  };
+  int reachable = 0;
+  for (const char* axis : {"0,0.3420,0.9397", "0,0,1", "0.3,-0.4,0.8660254", "-0.2,0.1,0.97467943"}) {
+    const auto jr = run_axisid(std::string("wrist ik --axis ") + axis + " --json");
+    const auto tr = run_axisid(std::string("wrist ik --axis ") + axis);
+    ASSERT_EQ(jr.exit_code, tr.exit_code) << axis;
+    if (jr.exit_code != 0) continue;
+    ++reachable;
+    const json j = json::parse(jr.out);
+    const auto& c = j["chosen"];
+    const std::string chosen = "chosen    " + deg6(c[0].get<double>()) + " " +
+                               deg6(c[1].get<double>()) + " " + deg6(c[2].get<double>()) + " deg\n";
+    EXPECT_NE(tr.out.find(chosen), std::string::npos) << axis << "\n" << chosen << tr.out;
+    EXPECT_NE(tr.out.find("theta4  " + deg6(j["theta4"].get<double>()) + " deg\n"),
+              std::string::npos) << tr.out;
+    EXPECT_EQ(tr.out.find("-0.000000"), std::string::npos) << tr.out;
+    std::istringstream lines(tr.out);
+    for (std::string line; std::getline(lines, line);) {
+      // every number of the text has at most 6 decimals
+      EXPECT_FALSE(std::regex_search(line, std::regex(R"(\.\d{7})"))) << line;
+    }
+  }
+  EXPECT_GE(reachable, 3);
+  // JSON: the full double, not the rounded text (theta5 of this axis is -39.998770869544...).
+  const json j = json::parse(run_axisid("wrist ik --axis 0,0.3420,0.9397 --json").out);
+  const double t5 = j["chosen"][1].get<double>();
+  EXPECT_GT(std::abs(t5 - std::round(t5 * 1e6) / 1e6), 1e-9) << fmt::format("{:.17g}", t5);
 }
 
 TEST(WristCommand, ErrormapPrintsMinAndMaxAndWritesTheCsvAndFigure) {
