@@ -1,5 +1,5 @@
 # axisid: `make demo` and `make test` work on a fresh Debian 12 machine as root.
-.PHONY: deps build test demo bench clean sanitize
+.PHONY: deps build test demo bench clean sanitize guide
 
 deps:
 	@bash .ci/deps.sh
@@ -28,6 +28,11 @@ bench-fit: build
 .PHONY: bench-python
 bench-python: build
 	/usr/bin/python3 apps/bench/python_vs_cpp.py $(ARGS)
+
+# The user guide's outputs written from the current build (docs/tools/guide.py --update; the
+# check is the ctest test docs.guide_check). Options: make guide ARGS="--only fit-theta4"
+guide: build
+	/usr/bin/python3 docs/tools/guide.py --update $(ARGS)
 
 sanitize: deps
 	cmake --preset sanitize

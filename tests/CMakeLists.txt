@@ -49,3 +49,19 @@ if(AXISID_BUILD_PYTHON)
       "PYTHONPATH=${AXISID_PYTHON_DIR};PYTHONDONTWRITEBYTECODE=1;MPLBACKEND=Agg;AXISID_BINARY=$<TARGET_FILE:axisid>;AXISID_SOURCE_DIR=${PROJECT_SOURCE_DIR};AXISID_SHARED_DIR=${AXISID_SHARED_DIR};AXISID_BUILD_DIR=${PROJECT_BINARY_DIR};AXISID_CMAKE=${CMAKE_COMMAND}")
   endforeach()
 endif()
+
+# The user guide's examples against the program (docs/tools/guide.py; docs/user-guide.md, "How
+# this guide is kept true"): every marked command of docs/user-guide.md is run and its output
+# compared with the text (about 15 s), and a test that the check fails on a changed output.
+# Debian's python3 only, no other package. Not in the sanitizer build: the guide holds the
+# release build's output (and the sanitizers' own reports would be differences).
+if(EXISTS /usr/bin/python3 AND NOT AXISID_SANITIZE)
+  add_test(NAME docs.guide_check
+           COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/docs/tools/guide.py --check
+                   --binary $<TARGET_FILE:axisid> --shared ${AXISID_SHARED_DIR})
+  add_test(NAME docs.guide_check_fails_on_a_changed_output
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/docs/guide_check_test.py)
+  set_tests_properties(docs.guide_check docs.guide_check_fails_on_a_changed_output PROPERTIES
+    TIMEOUT 600 ENVIRONMENT
+    "AXISID_BINARY=$<TARGET_FILE:axisid>;AXISID_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1")
+endif()
