@@ -237,11 +237,13 @@ fs::path write_comparison_report(const fs::path& dir, const ModelComparison& cmp
                                               c->metrics.fit_percent),
                                   r.t, c->simulated, P);
         mc.colour = kModelColours[m % kColours];
-        mc.line_width = kModelWidth;
+        // Each model a little wider than the next (drawn over it): where two models coincide,
+        // the earlier one's colour still shows at the edges of the later one.
+        mc.line_width = kModelWidth + 0.8 * static_cast<double>(std::min<std::size_t>(M - 1 - m, 3));
         mc.dashed = m >= kColours;
         Curve rc = envelope_curve(fmt::format("{}", m + 1), r.t, c0->measured - c->simulated, P);
         rc.colour = mc.colour;
-        rc.line_width = kModelWidth;
+        rc.line_width = mc.line_width;
         rc.dashed = mc.dashed;
         curves.push_back(std::move(mc));
         residuals.push_back(std::move(rc));

@@ -40,10 +40,13 @@ struct Curve {
 /// of it (thin and dark) leaves it visible even at a 99.9 % fit.
 inline constexpr const char* kMeasuredColour = "#a6c8e6";
 inline constexpr double kMeasuredWidth = 6.0;
-/// Dark, distinguishable colours of model traces, in order (the first is the single model of a
-/// validation).
-inline constexpr const char* kModelColours[] = {"#b2182b", "#1a1a1a", "#1b7837", "#762a83",
-                                                "#e08214", "#2166ac"};
+/// Colours of model traces, in order (the first is the single model of a validation): the
+/// Okabe-Ito palette (colour-blind safe), without its sky blue and yellow: vermillion, black,
+/// bluish green, reddish purple, orange, blue. Each differs from the others in hue or lightness
+/// (the first two, drawn by every comparison of two models, in both) and from the light-blue
+/// measured trace; a 7th model reuses the colours dashed.
+inline constexpr const char* kModelColours[] = {"#d55e00", "#000000", "#009e73", "#cc79a7",
+                                                "#e69f00", "#0072b2"};
 inline constexpr double kModelWidth = 1.2;
 
 /// Which files a figure writes.
