@@ -29,10 +29,12 @@ bench-fit: build
 bench-python: build
 	/usr/bin/python3 apps/bench/python_vs_cpp.py $(ARGS)
 
-# The user guide's outputs written from the current build (docs/tools/guide.py --update; the
-# check is the ctest test docs.guide_check). Options: make guide ARGS="--only fit-theta4"
+# The outputs of the user guide's examples (and of docs/validation.md's compare examples)
+# written from the current build (docs/tools/guide.py --update; the checks are the ctest tests
+# docs.guide_check and docs.validation_check). One example: make guide ARGS="--only fit-theta4"
 guide: build
 	/usr/bin/python3 docs/tools/guide.py --update $(ARGS)
+	/usr/bin/python3 docs/tools/guide.py --update --guide docs/validation.md
 
 sanitize: deps
 	cmake --preset sanitize

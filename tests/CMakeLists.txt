@@ -59,9 +59,15 @@ if(EXISTS /usr/bin/python3 AND NOT AXISID_SANITIZE)
   add_test(NAME docs.guide_check
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/docs/tools/guide.py --check
                    --binary $<TARGET_FILE:axisid> --shared ${AXISID_SHARED_DIR})
+  # docs/validation.md's compare examples (EMPS and theta4 models), by the same script.
+  add_test(NAME docs.validation_check
+           COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/docs/tools/guide.py --check
+                   --guide ${PROJECT_SOURCE_DIR}/docs/validation.md
+                   --binary $<TARGET_FILE:axisid> --shared ${AXISID_SHARED_DIR})
   add_test(NAME docs.guide_check_fails_on_a_changed_output
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/docs/guide_check_test.py)
-  set_tests_properties(docs.guide_check docs.guide_check_fails_on_a_changed_output PROPERTIES
+  set_tests_properties(docs.guide_check docs.validation_check
+                     docs.guide_check_fails_on_a_changed_output PROPERTIES
     TIMEOUT 600 ENVIRONMENT
     "AXISID_BINARY=$<TARGET_FILE:axisid>;AXISID_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1")
 endif()
