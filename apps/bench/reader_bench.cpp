@@ -71,9 +71,14 @@ std::string csv_units_line(std::size_t bytes) {
   // A units line naming every column of a wide header.
   std::string units = "t s", h = "t", r1 = "0", r2 = "0.001";
   for (std::size_t j = 0; units.size() + h.size() + r1.size() + r2.size() < bytes; ++j) {
-    const std::string c = "c" + std::to_string(j);
-    units += ", " + c + " mA";
-    h += "," + c;
+    // Appended piece by piece: GCC 12 warns (-Wrestrict, a false positive) on "literal" + string.
+    std::string c = "c";
+    c += std::to_string(j);
+    units += ", ";
+    units += c;
+    units += " mA";
+    h += ",";
+    h += c;
     r1 += ",0";
     r2 += ",1";
   }
@@ -111,8 +116,10 @@ std::string model_json(std::size_t bytes) {
                 "k": 0.5969, "T": 0.539},
  "provenance": {"tool": "axisid", "logs": [)";
   for (std::size_t j = 0; s.size() < bytes; ++j) {
-    s += (j ? "," : "") + std::string("{\"path\": \"log") + std::to_string(j) +
-         ".csv\", \"sha256\": \"0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef\"}";
+    if (j) s += ",";
+    s += "{\"path\": \"log";
+    s += std::to_string(j);
+    s += ".csv\", \"sha256\": \"0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef\"}";
   }
   return s + "]}}\n";
 }

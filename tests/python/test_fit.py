@@ -53,6 +53,10 @@ def test_paper_axis_fit_equals_cli_with_options(tmp_path):
     assert r.correlation.shape == (n, n) and r.correlation.dtype == np.float64
     assert np.allclose(np.diag(r.correlation), 1.0)
     assert [s.name for s in r.summary.stages] == ["electronic", "electromechanical", "joint"]
+    for s in r.summary.stages:  # the report's column, consistent with the flag
+        assert s.search in ("ran", "not needed", "not run"), s.search
+        assert (s.search == "ran") == s.global_search, (s.name, s.search, s.decision)
+    assert r.summary.stages[-1].search == "not needed"  # the joint stage starts from the stages'
     p = r.parameters["T"]
     assert p.unit == "s" and p.ci95[0] < p.value < p.ci95[1]
     assert "T" in r.summary.full_report()

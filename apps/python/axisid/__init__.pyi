@@ -163,6 +163,8 @@ class StageSummary:
     def termination(self) -> str: ...
     solver_message: str
     global_search: bool
+    @property
+    def search(self) -> str: ...
     decision: str
 
 class FitSummary:

@@ -68,7 +68,12 @@ void init_fit(py::module_& m) {
           [](const StageSummary& s) { return std::string(ident::to_string(s.termination)); },
           "'converged', 'max_iterations' or 'failure'")
       .def_readonly("solver_message", &StageSummary::solver_message)
-      .def_readonly("global_search", &StageSummary::global_search)
+      .def_readonly("global_search", &StageSummary::global_search, "Whether the global search ran")
+      .def_property_readonly(
+          "search",
+          [](const StageSummary& s) { return std::string(ident::to_string(s.search)); },
+          "'ran', 'not needed' (the fit decided so) or 'not run' (switched off by the options): "
+          "the fit report's 'global search' column")
       .def_readonly("decision", &StageSummary::decision, "Why the global search ran or did not");
 
   using ident::FitSummary;
