@@ -99,6 +99,37 @@ TEST(CurrentPeakGain, EqualsTheTotalVariationOfTheStepResponseForAnUnderdampedLo
   EXPECT_DOUBLE_EQ(current_peak_gain(m), 2.5);
 }
 
+TEST(JointServoDesign, TakesTheScenarioLimitsAndRefusesOnesOutOfRange) {
+  const auto axes = dataset_axes();
+  const Scenario s = scenario("steady_hold");
+  JointServoLimits lim;
+  lim.speed = s.limits.speed[0];
+  lim.speed_margin = s.limits.speed_margin;
+  lim.current = s.limits.current[0];
+  lim.encoder_jump_factor = s.limits.encoder_jump_factor;
+  lim.range = JointRange{-1.0, 1.0};
+  const double Ts = 1.0 / s.axis_hz;
+  const JointServoOptions so = design_joint_servo(axes[0], s.servo, lim, Ts);
+  EXPECT_DOUBLE_EQ(so.max_setpoint_speed, lim.speed_margin * lim.speed);
+  EXPECT_DOUBLE_EQ(so.limits.lower, -1.0);
+  EXPECT_DOUBLE_EQ(so.limits.upper, 1.0);
+  EXPECT_GE(so.jump_threshold, lim.encoder_jump_factor * lim.speed * Ts);
+  // Each limit out of its range is refused with the sentence naming every limit.
+  for (int k = 0; k < 4; ++k) {
+    JointServoLimits bad = lim;
+    if (k == 0) bad.speed = 0.0;
+    if (k == 1) bad.speed_margin = 1.5;
+    if (k == 2) bad.current = -1.0;
+    if (k == 3) bad.encoder_jump_factor = 1.0;
+    try {
+      (void)design_joint_servo(axes[0], s.servo, bad, Ts);
+      ADD_FAILURE() << "limit set " << k << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("limits out of range"), std::string::npos) << e.what();
+    }
+  }
+}
+
 OrientationControllerOptions controller_options(const Scenario& s) {
   OrientationControllerOptions o;
   o.rate_hz = s.controller_hz;

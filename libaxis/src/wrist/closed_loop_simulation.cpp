@@ -168,9 +168,17 @@ double current_peak_gain(const axis::AxisModel& m) {
 }
 
 JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTuning& tuning,
-                                     double speed_limit, double speed_margin,
-                                     double current_limit, double jump_factor,
-                                     const JointRange& limits, double Ts) {
+                                     const JointServoLimits& lim, double Ts) {
+  const double speed_limit = lim.speed, speed_margin = lim.speed_margin;
+  const double current_limit = lim.current, jump_factor = lim.encoder_jump_factor;
+  if (!(speed_limit > 0) || !std::isfinite(speed_limit) || !(speed_margin > 0) ||
+      !(speed_margin <= 1) || !(current_limit > 0) || !std::isfinite(current_limit) ||
+      !(jump_factor > 1) || !std::isfinite(jump_factor) || !(Ts > 0)) {
+    throw std::invalid_argument(fmt::format(
+        "joint servo design: limits out of range (speed {} rad/s > 0, speed margin {} in (0, 1], "
+        "current {} > 0, encoder jump factor {} > 1, Ts {} s > 0)",
+        speed_limit, speed_margin, current_limit, jump_factor, Ts));
+  }
   const axis::AxisModel& m = file.model;
   const double K = m[axis::Param::K];
   double M = 0, Fv = 0;
@@ -260,7 +268,7 @@ JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTun
   }
   if (auto msg = c.check(); !msg.empty()) throw std::invalid_argument("joint servo: " + msg);
   so.loop = c;
-  so.limits = limits;
+  so.limits = lim.range;
   so.max_setpoint_speed = speed_margin * speed_limit;
   so.jump_threshold = std::max(jump_factor * speed_limit * Ts, 4.0 * c.sensor.resolution);
   so.velocity_feedforward = tuning.velocity_feedforward;
@@ -322,10 +330,13 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   sims.reserve(3);
   servos.reserve(3);
   for (int j = 0; j < 3; ++j) {
-    res.servos[j] = design_joint_servo(axes[j], sc.servo, sc.limits.speed[j],
-                                       sc.limits.speed_margin, sc.limits.current[j],
-                                       sc.limits.encoder_jump_factor, range_of(safe.limits(), j),
-                                       Ts);
+    JointServoLimits lim;
+    lim.speed = sc.limits.speed[j];
+    lim.speed_margin = sc.limits.speed_margin;
+    lim.current = sc.limits.current[j];
+    lim.encoder_jump_factor = sc.limits.encoder_jump_factor;
+    lim.range = range_of(safe.limits(), j);
+    res.servos[j] = design_joint_servo(axes[j], sc.servo, lim, Ts);
     sims.emplace_back(axes[j].model, simopt, axis::InitialState{joint_of(q0, j), 0.0});
     const JointServoOptions& so = res.servos[j];
     servos.emplace_back(so);

@@ -28,19 +28,30 @@ namespace axisid::wrist {
 /// I / gain can therefore never make |i| exceed I from rest.
 double current_peak_gain(const axis::AxisModel& model);
 
+/// The limits one joint's servo is designed within (no defaults: they come from the scenario's
+/// SafetyLimits, the one place that holds them).
+struct JointServoLimits {
+  double speed = 0.0;                ///< joint speed limit [rad/s], > 0
+  double speed_margin = 0.0;         ///< fraction of `speed` the set-points and the velocity
+                                     ///< reference may use, in (0, 1]
+  double current = 0.0;              ///< current limit [the model's current unit], > 0
+  double encoder_jump_factor = 0.0;  ///< an encoder change above factor * speed * Ts is a
+                                     ///< fault, > 1
+  JointRange range;                  ///< joint range [rad]
+};
+
 /// The servo of one joint at period Ts: position_p_velocity_pi gains placed from the model
 /// (docs/closed_loop.md, "Servo design") or taken from `tuning`; compensation of the model's
 /// play and dead zone (or Coulomb friction and offset) by `tuning.compensation`; final command
-/// limit current_limit / current_peak_gain (so |i| <= current_limit), the PI's own limit that
-/// less the compensation; velocity-reference clamp and set-point slope speed_margin *
-/// speed_limit; encoder jump threshold jump_factor * speed_limit * Ts (at least 4 counts);
-/// encoder resolution from the model file's controller (else 2 pi / 200000).
-/// @throws std::invalid_argument when the model cannot be tuned (k <= 0, K <= 0, a gain would
-/// not be positive) or the current limit leaves nothing beyond the compensation.
+/// limit limits.current / current_peak_gain (so |i| <= limits.current), the PI's own limit that
+/// less the compensation; velocity-reference clamp and set-point slope limits.speed_margin *
+/// limits.speed; encoder jump threshold limits.encoder_jump_factor * limits.speed * Ts (at least
+/// 4 counts); encoder resolution from the model file's controller (else 2 pi / 200000).
+/// @throws std::invalid_argument when a limit is out of its range, the model cannot be tuned
+/// (k <= 0, K <= 0, a gain would not be positive) or the current limit leaves nothing beyond
+/// the compensation.
 JointServoOptions design_joint_servo(const axis::ModelFile& model, const ServoTuning& tuning,
-                                     double speed_limit, double speed_margin,
-                                     double current_limit, double jump_factor,
-                                     const JointRange& limits, double Ts);
+                                     const JointServoLimits& limits, double Ts);
 
 enum class SafetyEventKind : std::uint8_t {
   navigation_stale,     ///< hold and flag
