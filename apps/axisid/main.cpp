@@ -21,6 +21,7 @@
 #include "app_support.hpp"
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
+#include "axisid/ident/log_io.hpp"
 #include "commands.hpp"
 
 namespace {
@@ -63,6 +64,8 @@ int main(int argc, char** argv) {
   // SIGINT/SIGTERM/SIGHUP remove the staged outputs and temporaries (before any thread starts).
   axisid::install_interrupt_cleanup();
   tune_heap();
+  // Every libmatio problem is an InputError printed as one line: its own printing is off.
+  axisid::ident::set_matio_messages_quiet(true);
   axisid::app::set_command_line(argc, argv);
   CLI::App app{"axisid: identification and dynamics of robot axes, and the wrist of a "
                "dental-implant robot"};

@@ -3,6 +3,7 @@
 #include <matio.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -27,13 +28,23 @@ namespace axisid::ident {
 
 namespace {
 
-// matio reports problems through a log function that prints by default; libraries never print,
-// and every failure is turned into an InputError here, so its messages are dropped.
-void quiet_matio() {
-  static std::once_flag once;
-  std::call_once(once, [] {
+// libmatio's log function is process state: set only when the host asked for it
+// (set_matio_messages_quiet), at the first use of libmatio after the request.
+std::atomic<int> g_matio_wanted{0};  // 0 leave alone, 1 quiet, 2 libmatio's default printer
+std::mutex g_matio_mutex;
+int g_matio_applied = 0;
+
+void apply_matio_messages() {
+  const int want = g_matio_wanted.load(std::memory_order_acquire);
+  if (want == 0) return;
+  std::lock_guard lock(g_matio_mutex);
+  if (want == g_matio_applied) return;
+  if (want == 1) {
     Mat_LogInitFunc("axisid", [](int, char*) {});
-  });
+  } else {
+    Mat_LogInit("axisid");
+  }
+  g_matio_applied = want;
 }
 
 struct MatFileCloser {
@@ -231,12 +242,16 @@ Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions&
                                options);
 }
 
+void set_matio_messages_quiet(bool quiet) noexcept {
+  g_matio_wanted.store(quiet ? 1 : 2, std::memory_order_release);
+}
+
 namespace detail {
 
 Experiment parse_log_mat(std::string_view bytes, const std::string& src, const std::string& name,
                          const LogReadOptions& options) {
   check_options(options);
-  quiet_matio();
+  apply_matio_messages();
   if (bytes.empty()) throw InputError(src, "", "empty file: not a MATLAB .mat file");
   const bool v5_header =
       bytes.size() >= 128 &&
@@ -391,7 +406,7 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
 }  // namespace detail
 
 void write_log_mat(const std::filesystem::path& path, const Experiment& e, bool overwrite) {
-  quiet_matio();
+  apply_matio_messages();
   namespace fs = std::filesystem;
   if (!overwrite && fs::exists(path)) {
     throw InputError(path.string(), "", "output exists; pass --force to overwrite it");

@@ -3,6 +3,7 @@
 #include "axisid/ident/log_io.hpp"
 
 #include <gtest/gtest.h>
+#include <matio.h>
 
 #include <algorithm>
 #include <cmath>
@@ -292,6 +293,33 @@ TEST(MatBadInputTable, ListsEveryRefusalOfTheCorpusAndTheOthersLoad) {
     }
   }
   EXPECT_GE(ok, 6);
+}
+
+// libmatio's log function is the host's: libident replaces it only when asked
+// (set_matio_messages_quiet), at its next use of libmatio. Mat_Warning probes which function
+// is installed.
+int g_host_messages = 0;
+
+TEST(ReadLogMat, LeavesLibmatiosLogFunctionToTheHostUnlessAsked) {
+  Mat_LogInitFunc("host", [](int, char*) { ++g_host_messages; });
+  const auto ok = mat_corpus_dir() / "ok_doubles.mat";
+  (void)read_log(ok);
+  Mat_Warning("probe");
+  EXPECT_EQ(g_host_messages, 1) << "reading a .mat replaced the host's log function";
+  set_matio_messages_quiet(true);
+  EXPECT_EQ((Mat_Warning("probe"), g_host_messages), 2) << "replaced before libmatio's next use";
+  (void)read_log(ok);
+  ::testing::internal::CaptureStderr();
+  Mat_Warning("probe");
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  EXPECT_EQ(g_host_messages, 2) << "the quiet function is not installed";
+  // false: libmatio's default printer (stderr) comes back at the next use.
+  set_matio_messages_quiet(false);
+  (void)read_log(ok);
+  ::testing::internal::CaptureStderr();
+  Mat_Warning("probe");
+  EXPECT_NE(::testing::internal::GetCapturedStderr().find("probe"), std::string::npos);
+  EXPECT_EQ(g_host_messages, 2);
 }
 
 TEST(ReadLogMat, ReadsBothByteOrdersAndTheStorageTypesOfOtherWriters) {

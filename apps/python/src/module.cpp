@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "axisid/axis/errors.hpp"
+#include "axisid/ident/log_io.hpp"
 #include "axisid/ident/plot.hpp"
 #include "axisid/ident/version.hpp"
 #include "common.hpp"
@@ -121,6 +122,9 @@ PYBIND11_MODULE(_axisid, m) {
   m.doc() = "axisid: system identification and axis dynamics of a dental-implant robot wrist "
             "(bindings of libaxis and libident; guide: docs/python.md)";
   m.attr("__version__") = axisid::version();
+  // Every libmatio problem reaches Python as an InputError: libmatio's own printing to stderr is
+  // switched off (process-wide, libmatio's log function; docs/python.md).
+  axisid::ident::set_matio_messages_quiet(true);
 
   // Bad input data (a file's or an array's content): a ValueError, with the library's one-line
   // message naming the source, the location and the problem.

@@ -112,4 +112,14 @@ void write_log_csv(const std::filesystem::path& path, const Experiment& experime
 void write_log_mat(const std::filesystem::path& path, const Experiment& experiment,
                    bool overwrite);
 
+/// libmatio reports the problems of a file by printing them (to stderr, by default) through a
+/// log function that is process-wide state. libident leaves it alone unless the host asks: every
+/// problem of a read or a write is also thrown as an InputError, so a program that prints those
+/// (the axisid program, the Python module) calls `set_matio_messages_quiet(true)` once at
+/// start-up. libident then installs a silent log function at its next use of libmatio (not at
+/// the call: it initialises libhdf5, a few milliseconds), and `false` puts libmatio's default
+/// printer back. This replaces any log function another part of the host installed; a host with
+/// its own matio logging leaves it off.
+void set_matio_messages_quiet(bool quiet) noexcept;
+
 }  // namespace axisid::ident
