@@ -21,7 +21,7 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
   for (const auto& w : r.summary.warnings) rep.add_paragraph(w);
   std::vector<std::vector<std::string>> stage_rows;
   for (const auto& s : r.summary.stages) {
-    stage_rows.push_back({s.name, fmt::format("{}", fmt::join(s.parameters, ", ")),
+    stage_rows.push_back({std::string(ident::to_string(s.stage)), fmt::format("{}", fmt::join(s.parameters, ", ")),
                           fmt::format("{:.6g}", s.initial_cost), fmt::format("{:.6g}", s.final_cost),
                           fmt::format("{} ({} Jacobians)", s.evaluations, s.jacobian_evaluations),
                           std::to_string(s.iterations), fmt::format("{:.3f}", s.seconds),
@@ -34,7 +34,7 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
                 stage_rows);
   // The solver's words and the search decision are sentences: below the table, one per stage.
   for (const auto& s : r.summary.stages) {
-    rep.add_paragraph(fmt::format("{} stage. Solver: {}. Global search: {}.", s.name,
+    rep.add_paragraph(fmt::format("{} stage. Solver: {}. Global search: {}.", ident::to_string(s.stage),
                                   s.solver_message.ends_with('.')
                                       ? s.solver_message.substr(0, s.solver_message.size() - 1)
                                       : s.solver_message,

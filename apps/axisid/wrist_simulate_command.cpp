@@ -81,7 +81,7 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
   const auto& m = r.metrics;
   nlohmann::json d = nlohmann::json::array();
   for (const auto& x : m.disturbances) {
-    d.push_back({{"kind", x.kind},
+    d.push_back({{"kind", std::string(wrist::to_string(x.kind))},
                  {"index", x.index},
                  {"start_s", x.start},
                  {"end_s", x.end},
@@ -230,7 +230,8 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
                   fmt::format("{:.4f}", e["final"].get<double>())}});
   std::vector<std::vector<std::string>> drows;
   for (const auto& d : r.metrics.disturbances) {
-    drows.push_back({d.kind, fmt::format("{}", d.index), fmt::format("{:.3f}", d.start),
+    drows.push_back({std::string(wrist::to_string(d.kind)), fmt::format("{}", d.index),
+                     fmt::format("{:.3f}", d.start),
                      fmt::format("{:.3f}", d.end),
                      d.time_to_within ? fmt::format("{:.3f}", *d.time_to_within) : "never",
                      fmt::format("{:.4f}", d.max_error / kDeg)});
@@ -308,7 +309,8 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
   fmt::print("angular error: RMS {:.4f} deg, max {:.4f} deg, final {:.4f} deg\n",
              m.rms_error / kDeg, m.max_error / kDeg, m.final_error / kDeg);
   for (const auto& d : m.disturbances) {
-    fmt::print("  {} {} ({:.2f}-{:.2f} s): max {:.3f} deg, within {:.2f} deg after {}\n", d.kind,
+    fmt::print("  {} {} ({:.2f}-{:.2f} s): max {:.3f} deg, within {:.2f} deg after {}\n",
+               wrist::to_string(d.kind),
                d.index, d.start, d.end, d.max_error / kDeg, sc.settle_threshold / kDeg,
                d.time_to_within ? fmt::format("{:.3f} s", *d.time_to_within) : "never");
   }

@@ -88,6 +88,15 @@ GlobalPolicy parse_global_policy(std::string_view s) {
   throw std::invalid_argument(
       fmt::format("unknown global-search policy '{}' (valid: auto, always, never)", s));
 }
+std::string_view to_string(FitStage s) noexcept {
+  switch (s) {
+    case FitStage::electronic: return "electronic";
+    case FitStage::electromechanical: return "electromechanical";
+    case FitStage::joint: return "joint";
+  }
+  return "?";
+}
+
 std::string_view to_string(GlobalSearchState s) noexcept {
   switch (s) {
     case GlobalSearchState::ran: return "ran";
@@ -133,7 +142,7 @@ std::string FitSummary::full_report() const {
   for (const auto& st : stages) {
     s += fmt::format("  stage {:<18} [{}]: cost {:.6g} -> {:.6g}, {} evaluations ({} Jacobians), "
                      "{} iterations, {:.3f} s, {}\n",
-                     st.name, fmt::join(st.parameters, ", "), st.initial_cost, st.final_cost,
+                     to_string(st.stage), fmt::join(st.parameters, ", "), st.initial_cost, st.final_cost,
                      st.evaluations, st.jacobian_evaluations, st.iterations, st.seconds,
                      to_string(st.termination));
     if (!st.solver_message.empty()) s += "    solver: " + st.solver_message + "\n";
@@ -148,7 +157,7 @@ std::string FitSummary::full_report() const {
 namespace {
 
 enum class Kind { current_loop, closed_loop, open_loop };
-enum class Stage { electronic, electromechanical, joint };
+using Stage = FitStage;
 
 // One residual channel of one experiment: y - y_sim, its spread (the normalisation) and weight.
 struct Residual {
@@ -1069,11 +1078,12 @@ using Ends = std::vector<std::pair<double, Eigen::VectorXd>>;
 
 // One stage: the local solver from the present values; then, as the policy and the data ask,
 // a cheap multi-start of the local solver and NLopt's global search. Applies the best.
-StageSummary run_stage(Problem& prob, const std::string& name, const FitOptions& o,
-                       bool may_search, Ends* ends = nullptr, int extra_starts = 0) {
+StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool may_search,
+                       Ends* ends = nullptr, int extra_starts = 0) {
   const auto t0 = std::chrono::steady_clock::now();
   StageSummary st;
-  st.name = name;
+  st.stage = stage;
+  const std::string_view name = to_string(stage);
   for (const auto& u : prob.unknowns()) st.parameters.push_back(u.name);
   const int ev0 = prob.evaluations(), jac0 = prob.jacobians();
   const Eigen::VectorXd p_start = prob.current();
@@ -1374,7 +1384,7 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
       if (!u.empty()) {
         prob.configure(Stage::electronic, u);
         if (prob.residual_count() > 0) {  // a zero weight can leave a stage nothing to compare
-          res.summary.stages.push_back(run_stage(prob, "electronic", o, true));
+          res.summary.stages.push_back(run_stage(prob, FitStage::electronic, o, true));
           electronic_done = true;
         }
       }
@@ -1390,7 +1400,7 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
       if (!u.empty()) {
         prob.configure(Stage::electromechanical, u);
         if (prob.residual_count() > 0) {
-          res.summary.stages.push_back(run_stage(prob, "electromechanical", o, true));
+          res.summary.stages.push_back(run_stage(prob, FitStage::electromechanical, o, true));
           mech_done = true;
         }
       }
@@ -1406,7 +1416,7 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   }
   Ends ends;
   res.summary.stages.push_back(
-      run_stage(prob, "joint", o, !prepared, &ends, o.dispersion_starts));
+      run_stage(prob, FitStage::joint, o, !prepared, &ends, o.dispersion_starts));
   const auto& last = res.summary.stages.back();
   res.summary.termination = last.termination;
   res.summary.iterations = last.iterations;

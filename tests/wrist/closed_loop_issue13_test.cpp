@@ -81,8 +81,8 @@ TEST(ClosedLoopIssue13, SmoothMotionsStayWithinTheIssueBounds) {
     EXPECT_LE(m.rms_error, 0.4 * kDeg) << name << ": " << m.rms_error / kDeg;
     EXPECT_LE(m.max_error, 1.0 * kDeg) << name << ": " << m.max_error / kDeg;
     for (const auto& d : m.disturbances) {
-      ASSERT_TRUE(d.time_to_within.has_value()) << name << " " << d.kind;
-      EXPECT_LE(*d.time_to_within, 0.3) << name << " " << d.kind;
+      ASSERT_TRUE(d.time_to_within.has_value()) << name << " " << to_string(d.kind);
+      EXPECT_LE(*d.time_to_within, 0.3) << name << " " << to_string(d.kind);
     }
     EXPECT_TRUE(m.speed_limits_respected && m.current_limits_respected && m.joint_limits_respected);
   }
@@ -101,8 +101,8 @@ TEST(ClosedLoopIssue13, RampAndSineMotionsMeetTheRmsAndSettlingBounds) {
     EXPECT_LE(m.rms_error, 0.4 * kDeg) << name << ": " << m.rms_error / kDeg;
     EXPECT_LE(m.max_error, 1.4 * kDeg) << name << ": " << m.max_error / kDeg;
     for (const auto& d : m.disturbances) {
-      ASSERT_TRUE(d.time_to_within.has_value()) << name << " " << d.kind;
-      EXPECT_LE(*d.time_to_within, 0.3) << name << " " << d.kind;
+      ASSERT_TRUE(d.time_to_within.has_value()) << name << " " << to_string(d.kind);
+      EXPECT_LE(*d.time_to_within, 0.3) << name << " " << to_string(d.kind);
     }
   }
 }

@@ -343,7 +343,7 @@ TEST(ClosedLoop, SurgeonRepositioningIsBackWithinHalfADegreeWithinHalfASecond) {
   const ClosedLoopResult r = run_closed_loop(s, WristGeometry{}, dataset_axes());
   ASSERT_EQ(r.metrics.disturbances.size(), 1u);
   const DisturbanceMetric& d = r.metrics.disturbances[0];
-  EXPECT_EQ(d.kind, "arm_motion");
+  EXPECT_EQ(d.kind, DisturbanceKind::arm_motion);
   ASSERT_TRUE(d.time_to_within.has_value());
   EXPECT_LE(*d.time_to_within, 0.5) << *d.time_to_within;
   // The disturbance was real: without the controller's correction the error would be large.
@@ -384,7 +384,7 @@ TEST(ClosedLoop, StaleNavigationHoldsTheJointsFlagsItInTheLogAndRecovers) {
   // After the dropout the loop catches up with the patient's 2 deg turn.
   const DisturbanceMetric* drop = nullptr;
   for (const auto& d : r.metrics.disturbances) {
-    if (d.kind == "navigation_dropout") drop = &d;
+    if (d.kind == DisturbanceKind::navigation_dropout) drop = &d;
   }
   ASSERT_NE(drop, nullptr);
   EXPECT_GT(drop->max_error, 1.0 * kDeg);  // the held pose really was wrong meanwhile

@@ -78,8 +78,8 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
   ASSERT_EQ(m.disturbances.size(), 2u);
   const auto& turn = m.disturbances[0];
   const auto& rock = m.disturbances[1];
-  EXPECT_EQ(turn.kind, "jaw_motion");
-  EXPECT_EQ(rock.kind, "jaw_motion");
+  EXPECT_EQ(turn.kind, DisturbanceKind::jaw_motion);
+  EXPECT_EQ(rock.kind, DisturbanceKind::jaw_motion);
   EXPECT_NEAR(turn.start, 1.0, 1e-12);
   EXPECT_NEAR(turn.end, 1.3, 1e-12);
   EXPECT_NEAR(rock.start, 3.0, 1e-12);

@@ -151,7 +151,8 @@ class ParameterEstimate:
     at_bound: bool
 
 class StageSummary:
-    name: str
+    @property
+    def name(self) -> str: ...
     parameters: list[str]
     initial_cost: float
     final_cost: float

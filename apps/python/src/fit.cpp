@@ -55,7 +55,9 @@ void init_fit(py::module_& m) {
 
   using ident::StageSummary;
   py::class_<StageSummary>(m, "StageSummary", "What one stage of the fit did")
-      .def_readonly("name", &StageSummary::name, "'electronic', 'electromechanical', 'joint'")
+      .def_property_readonly(
+          "name", [](const StageSummary& s) { return std::string(ident::to_string(s.stage)); },
+          "'electronic', 'electromechanical', 'joint'")
       .def_readonly("parameters", &StageSummary::parameters, "Free parameters of the stage")
       .def_readonly("initial_cost", &StageSummary::initial_cost)
       .def_readonly("final_cost", &StageSummary::final_cost)

@@ -158,7 +158,7 @@ py::dict metrics_dict(const wrist::ClosedLoopMetrics& m) {
   py::list dist;
   for (const auto& x : m.disturbances) {
     py::dict e;
-    e["kind"] = x.kind;
+    e["kind"] = std::string(wrist::to_string(x.kind));
     e["index"] = x.index;
     e["start"] = x.start;
     e["end"] = x.end;

@@ -91,7 +91,7 @@ std::vector<NavFrame> navigation_frames(const Scenario& sc) {
 }
 
 struct Disturbance {
-  std::string kind;
+  DisturbanceKind kind;
   int index;
   double start, end;
 };
@@ -99,17 +99,17 @@ struct Disturbance {
 std::vector<Disturbance> disturbances_of(const Scenario& sc) {
   std::vector<Disturbance> d;
   for (std::size_t i = 0; i < sc.arm.segments.size(); ++i) {
-    d.push_back({"arm_motion", int(i), sc.arm.segments[i].start, sc.arm.segments[i].end()});
+    d.push_back({DisturbanceKind::arm_motion, int(i), sc.arm.segments[i].start, sc.arm.segments[i].end()});
   }
   for (std::size_t i = 0; i < sc.jaw.segments.size(); ++i) {
-    d.push_back({"jaw_motion", int(i), sc.jaw.segments[i].start, sc.jaw.segments[i].end()});
+    d.push_back({DisturbanceKind::jaw_motion, int(i), sc.jaw.segments[i].start, sc.jaw.segments[i].end()});
   }
   for (std::size_t i = 0; i < sc.navigation.dropouts.size(); ++i) {
     const Dropout& x = sc.navigation.dropouts[i];
-    d.push_back({"navigation_dropout", int(i), x.start, x.start + x.duration});
+    d.push_back({DisturbanceKind::navigation_dropout, int(i), x.start, x.start + x.duration});
   }
   for (std::size_t i = 0; i < sc.faults.size(); ++i) {
-    d.push_back({"encoder_fault", int(i), sc.faults[i].time, sc.faults[i].time});
+    d.push_back({DisturbanceKind::encoder_fault, int(i), sc.faults[i].time, sc.faults[i].time});
   }
   std::stable_sort(d.begin(), d.end(),
                    [](const Disturbance& a, const Disturbance& b) { return a.start < b.start; });
@@ -117,6 +117,16 @@ std::vector<Disturbance> disturbances_of(const Scenario& sc) {
 }
 
 }  // namespace
+
+std::string_view to_string(DisturbanceKind k) noexcept {
+  switch (k) {
+    case DisturbanceKind::arm_motion: return "arm_motion";
+    case DisturbanceKind::jaw_motion: return "jaw_motion";
+    case DisturbanceKind::navigation_dropout: return "navigation_dropout";
+    case DisturbanceKind::encoder_fault: return "encoder_fault";
+  }
+  return "?";
+}
 
 std::string_view to_string(SafetyEventKind k) noexcept {
   switch (k) {

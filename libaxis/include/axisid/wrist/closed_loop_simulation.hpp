@@ -72,8 +72,18 @@ struct SafetyEvent {
 };
 
 /// One disturbance of the scenario and how the loop recovered from it.
+/// What disturbed the run: one of the scenario's lists.
+enum class DisturbanceKind : std::uint8_t {
+  arm_motion,          ///< a segment of arm.motions
+  jaw_motion,          ///< a segment of jaw.motions
+  navigation_dropout,  ///< an entry of navigation.dropouts
+  encoder_fault,       ///< an entry of faults
+};
+/// "arm_motion", "jaw_motion", "navigation_dropout", "encoder_fault" (the JSON and report words).
+std::string_view to_string(DisturbanceKind k) noexcept;
+
 struct DisturbanceMetric {
-  std::string kind;   ///< "arm_motion", "jaw_motion", "navigation_dropout", "encoder_fault"
+  DisturbanceKind kind = DisturbanceKind::arm_motion;
   int index = 0;      ///< position in its list in the scenario file
   double start = 0.0; ///< s
   double end = 0.0;   ///< s, when the disturbance stops

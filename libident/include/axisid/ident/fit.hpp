@@ -9,6 +9,7 @@
 /// state, and parameter uncertainty from the Jacobian at the optimum. See docs/identification.md.
 #pragma once
 
+#include <cstdint>
 #include <Eigen/Core>
 
 #include <array>
@@ -142,9 +143,15 @@ enum class GlobalSearchState {
 /// "ran", "not needed", "not run": the words of the fit report's "global search" column.
 std::string_view to_string(GlobalSearchState s) noexcept;
 
+/// The fit's stages: the paper's electronic (u -> i) and electromechanical (i -> w) stages, then
+/// the joint stage over every unknown and channel.
+enum class FitStage : std::uint8_t { electronic, electromechanical, joint };
+/// "electronic", "electromechanical", "joint".
+std::string_view to_string(FitStage s) noexcept;
+
 /// What one stage of the fit did.
 struct StageSummary {
-  std::string name;      ///< "electronic", "electromechanical", "joint"
+  FitStage stage = FitStage::joint;
   std::vector<std::string> parameters;  ///< free parameters of the stage
   double initial_cost = 0.0, final_cost = 0.0;
   int evaluations = 0;           ///< simulations (residual vectors), Jacobians included
