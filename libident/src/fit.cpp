@@ -156,6 +156,8 @@ std::string FitSummary::full_report() const {
 
 namespace {
 
+namespace ch = channel_names;
+
 enum class Kind { current_loop, closed_loop, open_loop };
 using Stage = FitStage;
 
@@ -236,23 +238,24 @@ std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& dat
                                  const FitOptions& o) {
   const bool has_ctl = tmpl.controller && tmpl.controller->type != axis::ControllerType::none;
   const char* ref_name =
-      has_ctl ? (tmpl.controller->type == axis::ControllerType::velocity_pi ? "w_ref" : "q_ref")
+      has_ctl ? (tmpl.controller->type == axis::ControllerType::velocity_pi ? ch::velocity_ref.data()
+                                                                            : ch::position_ref.data())
               : "";
   std::vector<Setup> setups;
   for (const auto& e : data.experiments) {
     Setup s;
     s.e = &e;
-    auto opt_ch = [&](const char* n) -> std::optional<Eigen::VectorXd> {
+    auto opt_ch = [&](std::string_view n) -> std::optional<Eigen::VectorXd> {
       if (e.has(n)) return e.channel(n);
       return std::nullopt;
     };
-    s.u = opt_ch("u");
-    s.i = opt_ch("i");
-    s.w = opt_ch("w");
-    s.q = opt_ch("q");
+    s.u = opt_ch(ch::command);
+    s.i = opt_ch(ch::current);
+    s.w = opt_ch(ch::velocity);
+    s.q = opt_ch(ch::position);
     // Current loop: u and i, sampled at 0.2 ms or faster, no reference. Closed loop: the
     // controller's reference. Otherwise open loop on u. The reason goes into the summary.
-    const bool has_ref = e.has("w_ref") || e.has("q_ref");
+    const bool has_ref = e.has(ch::velocity_ref) || e.has(ch::position_ref);
     const std::string head = fmt::format("log '{}' (Ts = {:g} s): ", e.name(), e.Ts());
     if (s.u && s.i && e.Ts() <= 2e-4 && !has_ref) {
       s.kind = Kind::current_loop;
@@ -262,10 +265,10 @@ std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& dat
       s.kind = Kind::closed_loop;
       s.why = head + fmt::format("closed loop on {}{} (the template's {} controller and the "
                                  "log's {})",
-                                 ref_name, e.has("d") ? " + d" : "",
+                                 ref_name, e.has(ch::disturbance) ? " + d" : "",
                                  axis::to_string(tmpl.controller->type), ref_name);
       s.ref = e.channel(ref_name);
-      if (e.has("d")) s.dist = e.channel("d");
+      if (e.has(ch::disturbance)) s.dist = e.channel(ch::disturbance);
       if (std::abs(e.Ts() - tmpl.controller->Ts) > 1e-3 * tmpl.controller->Ts) {
         throw InputError(e.source(), "",
                          fmt::format("closed-loop log sampled at {} s but the controller runs at "
@@ -903,10 +906,10 @@ class Problem {
       const axis::SensitivityResult& sr = ws[0]->sims[e];
       const bool two = split && parts[e][1].request.columns() > 0;
       const auto& r = sr.sim;
-      auto add = [&](const char* name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
+      auto add = [&](std::string_view name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
                      Eigen::MatrixXd axis::SensitivityResult::*dys, double weight) {
         if (weight <= 0) return;
-        blocks.push_back(Residual{e, name, count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys),
+        blocks.push_back(Residual{e, std::string(name), count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys),
                                   spread(y), weight});
         Derivative d;
         d.d[0] = &(sr.*dys);
@@ -919,13 +922,16 @@ class Problem {
       };
       using SR = axis::SensitivityResult;
       if (stage_ == Stage::electronic || s.kind == Kind::current_loop) {
-        add("i", *s.i, r.i, &SR::di, opt_.weight_i);
+        add(ch::current, *s.i, r.i, &SR::di, opt_.weight_i);
         continue;
       }
-      if (closed && s.u) add("u", *s.u, r.u, &SR::du, opt_.weight_u);
-      if (s.i && !em_stage) add("i", *s.i, r.i, &SR::di, opt_.weight_i);
-      if (s.w) add("w", *s.w, measured_w ? r.w_m : r.w, measured_w ? &SR::dw_m : &SR::dw, opt_.weight_w);
-      if (s.q) add("q", *s.q, r.q_m, &SR::dq, opt_.weight_q);
+      if (closed && s.u) add(ch::command, *s.u, r.u, &SR::du, opt_.weight_u);
+      if (s.i && !em_stage) add(ch::current, *s.i, r.i, &SR::di, opt_.weight_i);
+      if (s.w) {
+        add(ch::velocity, *s.w, measured_w ? r.w_m : r.w, measured_w ? &SR::dw_m : &SR::dw,
+            opt_.weight_w);
+      }
+      if (s.q) add(ch::position, *s.q, r.q_m, &SR::dq, opt_.weight_q);
     }
     Eigen::Index n = 0;
     for (const auto& b : blocks) n += b.y.size();

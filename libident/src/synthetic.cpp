@@ -162,7 +162,8 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
   } else {
     r = axis::simulate_closed_loop(model, *mf.controller, t, ref, Eigen::VectorXd(), o.simulation,
                                    x0);
-    ref_name = position_ref ? "q_ref" : "w_ref";
+    ref_name =
+        std::string(position_ref ? channel_names::position_ref : channel_names::velocity_ref);
   }
 
   Eigen::VectorXd i_log = r.i, w_log = r.w_m, q_log = r.q_m;
@@ -172,11 +173,11 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
   }
   Experiment e(std::string(to_string(o.kind)), "<generated>", t, Ts);
   const auto& u = mf.units;
-  if (!ref_name.empty()) e.add_channel({ref_name, ref_name == "q_ref" ? u.q : u.w, ref});
-  e.add_channel({"u", u.u, r.u});
-  e.add_channel({"i", u.i, i_log});
-  e.add_channel({"w", u.w, w_log});
-  e.add_channel({"q", u.q, q_log});
+  if (!ref_name.empty()) e.add_channel({ref_name, ref_name == channel_names::position_ref ? u.q : u.w, ref});
+  e.add_channel({std::string(channel_names::command), u.u, r.u});
+  e.add_channel({std::string(channel_names::current), u.i, i_log});
+  e.add_channel({std::string(channel_names::velocity), u.w, w_log});
+  e.add_channel({std::string(channel_names::position), u.q, q_log});
   e.set_metadata("generator", "axisid generate");
   e.set_metadata("excitation", std::string(to_string(o.kind)));
   e.set_metadata("seed", std::to_string(o.seed));
