@@ -58,7 +58,7 @@ int run_compare(const CompareOptions& o) {
   vo.skip = o.skip;
   vo.derive_velocity = !o.no_derived_velocity;
   vo.velocity_cutoff_hz = o.velocity_cutoff;
-  if (std::string why; !vo.is_valid(&why)) throw UsageError(why);
+  if (const std::string why = vo.check(); !why.empty()) throw UsageError(why);
   if (o.models.size() < 2) throw UsageError("--model: compare needs at least two models");
   ident::LogReadOptions ro;
   try {

@@ -130,7 +130,7 @@ int run_validate(const ValidateOptions& o) {
   vo.derive_velocity = !o.no_derived_velocity;
   vo.velocity_cutoff_hz = o.velocity_cutoff;
   vo.correlation.max_lag = o.max_lag;
-  if (std::string why; !vo.is_valid(&why)) throw UsageError(why);
+  if (const std::string why = vo.check(); !why.empty()) throw UsageError(why);
   ident::LogReadOptions ro;
   try {
     ro.column_map = ident::parse_column_map(o.map);

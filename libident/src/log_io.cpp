@@ -40,8 +40,9 @@ std::string trim(const std::string& s) {
 }  // namespace
 
 void check_options(const LogReadOptions& options) {
-  std::string why;
-  if (!options.is_valid(&why)) throw std::invalid_argument("LogReadOptions: " + why);
+  if (const std::string why = options.check(); !why.empty()) {
+    throw std::invalid_argument("LogReadOptions: " + why);
+  }
 }
 
 std::vector<std::pair<std::string, std::string>> parse_units(const std::string& spec,
@@ -224,11 +225,8 @@ Experiment finish_log(RawLog raw, const LogReadOptions& options) {
 
 }  // namespace detail
 
-bool LogReadOptions::is_valid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
+std::string LogReadOptions::check() const {
+  auto fail = [](std::string m) { return m; };
   if (!(max_relative_jitter > 0.0 && max_relative_jitter < 1.0)) {
     return fail("max_relative_jitter must lie in (0, 1)");
   }
@@ -244,7 +242,7 @@ bool LogReadOptions::is_valid(std::string* why) const {
       if (column_map[j].column == m.column) return fail("column '" + m.column + "' mapped twice");
     }
   }
-  return true;
+  return {};
 }
 
 std::vector<ColumnMapping> parse_column_map(const std::vector<std::string>& items) {
@@ -277,8 +275,9 @@ std::vector<ColumnMapping> parse_column_map(const std::vector<std::string>& item
   }
   LogReadOptions probe;
   probe.column_map = map;
-  std::string why;
-  if (!probe.is_valid(&why)) throw std::invalid_argument("--map: " + why);
+  if (const std::string why = probe.check(); !why.empty()) {
+    throw std::invalid_argument("--map: " + why);
+  }
   return map;
 }
 

@@ -6,25 +6,23 @@
 
 namespace axisid::ident {
 
-bool CorrelationOptions::is_valid(std::string* why) const {
-  auto fail = [&](const char* m) {
-    if (why) *why = m;
-    return false;
-  };
+std::string CorrelationOptions::check() const {
+  auto fail = [](const char* m) { return std::string(m); };
   if (max_lag < 1) return fail("max_lag must be at least 1");
   if (!(z > 0.0 && std::isfinite(z))) return fail("z must be positive");
   if (!(max_fraction_outside >= 0.0 && max_fraction_outside <= 1.0)) {
     return fail("max_fraction_outside must lie in [0, 1]");
   }
   if (!(strong_factor >= 1.0)) return fail("strong_factor must be at least 1");
-  return true;
+  return {};
 }
 
 namespace {
 
 void check(const CorrelationOptions& o, Eigen::Index n, const char* what) {
-  std::string why;
-  if (!o.is_valid(&why)) throw std::invalid_argument(std::string(what) + ": " + why);
+  if (const std::string why = o.check(); !why.empty()) {
+    throw std::invalid_argument(std::string(what) + ": " + why);
+  }
   if (n < o.max_lag + 2) {
     throw std::invalid_argument(std::string(what) + ": " + std::to_string(n) +
                                 " samples are too few for " + std::to_string(o.max_lag) +

@@ -73,11 +73,8 @@ DerivedVelocityModel parse_derived_velocity_model(std::string_view s) {
       fmt::format("unknown derived-velocity model '{}' (valid: state, filtered)", s));
 }
 
-bool ValidationOptions::is_valid(std::string* why) const {
-  auto fail = [&](std::string m) {
-    if (why != nullptr) *why = std::move(m);
-    return false;
-  };
+std::string ValidationOptions::check() const {
+  auto fail = [](std::string m) { return m; };
   if (skip < 0) return fail(fmt::format("skip must be >= 0 (got {})", skip));
   // Below a millihertz the Butterworth design's coefficients underflow (1e-300 Hz made every
   // velocity metric NaN).
@@ -90,10 +87,9 @@ bool ValidationOptions::is_valid(std::string* why) const {
     return fail(fmt::format("the given initial state must be finite (got q = {}, w = {})",
                             given_initial_state.q, given_initial_state.w));
   }
-  std::string m;
-  if (!correlation.is_valid(&m)) return fail("correlation options: " + m);
-  if (m = simulation.check(); !m.empty()) return fail("simulation options: " + m);
-  return true;
+  if (std::string m = correlation.check(); !m.empty()) return fail("correlation options: " + m);
+  if (std::string m = simulation.check(); !m.empty()) return fail("simulation options: " + m);
+  return {};
 }
 
 const ChannelValidation* ValidationResult::find(std::string_view channel) const noexcept {
@@ -147,8 +143,9 @@ std::string unit_or(const Experiment& log, std::string_view name, const std::str
 
 ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log,
                                 const ValidationOptions& o) {
-  std::string why;
-  if (!o.is_valid(&why)) throw std::invalid_argument("validation options: " + why);
+  if (const std::string why = o.check(); !why.empty()) {
+    throw std::invalid_argument("validation options: " + why);
+  }
   mf.model.validate();
   const Eigen::Index n = log.size();
   if (n < o.skip + 2) {

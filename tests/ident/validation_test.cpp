@@ -264,7 +264,7 @@ TEST(Validation, AGivenInitialStateIsUsedAndRecordedButNotParsed) {
   EXPECT_EQ(to_string(InitialStatePolicy::given), "given");
   EXPECT_THROW(parse_initial_state_policy("given"), std::invalid_argument);
   o.given_initial_state.w = std::nan("");
-  EXPECT_FALSE(o.is_valid());
+  EXPECT_NE(o.check().find("initial state must be finite"), std::string::npos) << o.check();
   EXPECT_THROW(validate_model(mf, log, o), std::invalid_argument);
 }
 

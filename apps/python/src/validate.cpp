@@ -195,7 +195,7 @@ void init_validate(py::module_& m) {
         vo.velocity_cutoff_hz = cutoff;
         vo.correlation.max_lag = max_lag;
         vo.correlation.z = z;
-        if (std::string why; !vo.is_valid(&why)) throw py::value_error(why);
+        if (const std::string why = vo.check(); !why.empty()) throw py::value_error(why);
         if (closed_loop &&
             (!model.file.controller || model.file.controller->type == axis::ControllerType::none)) {
           throw InputError(model.source, "key 'controller'",

@@ -38,8 +38,8 @@ struct LogReadOptions {
   /// Name of the experiment; empty (default) means the file stem.
   std::string experiment_name;
 
-  /// True when the options are usable; otherwise false with the reason in `why` (if given).
-  bool is_valid(std::string* why = nullptr) const;
+  /// Empty when the options are usable, else what is wrong (the project's one check idiom).
+  std::string check() const;
 };
 
 /// Parses `--map` items: each "name=column", or several joined by commas ("u=vir,q=qm").

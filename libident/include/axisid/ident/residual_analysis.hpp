@@ -23,8 +23,8 @@ struct CorrelationOptions {
   double strong_factor = 2.0;
   bool subtract_mean = true;           ///< remove the sample means before correlating
 
-  /// True when usable; otherwise false with the reason in `why`.
-  bool is_valid(std::string* why = nullptr) const;
+  /// Empty when usable, else what is wrong.
+  std::string check() const;
 };
 
 /// A correlation sequence with its bound and verdict.

@@ -100,8 +100,8 @@ struct ValidationOptions {
   /// Integrator and its tolerances. Default: the exact (matrix exponential) path.
   axis::SimulationOptions simulation{};
 
-  /// True when usable; otherwise false with the reason in `why` (if given).
-  bool is_valid(std::string* why = nullptr) const;
+  /// Empty when usable, else what is wrong.
+  std::string check() const;
 };
 
 /// One compared channel: metrics, signals and residual tests.
