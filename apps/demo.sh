@@ -3,10 +3,12 @@
 # logs, validates each on its separate validation log, fits and cross-validates the real EMPS
 # axis when ../shared is present, draws the wrist's tolerance maps, and writes everything with
 # figures under demo-report/ (open demo-report/index.html).
+# AXISID_BINARY and AXISID_DEMO_OUT (an absolute path) choose another program and output folder
+# (the test demo.runs_from_the_build uses both).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-AXISID=./build/apps/axisid
-OUT=demo-report
+AXISID=${AXISID_BINARY:-./build/apps/axisid}
+OUT=${AXISID_DEMO_OUT:-demo-report}
 SHARED=${AXISID_SHARED_DIR:-../shared}
 rm -rf "$OUT"
 mkdir -p "$OUT/models"
@@ -21,6 +23,7 @@ fit_of() {
 }
 for axis in theta4 theta5 theta6; do
   echo "== $axis: fit on datasets/$axis/estimation_*.csv"
+  mkdir -p "$OUT/$axis"  # the program creates a report folder, not its parents
   "$AXISID" fit --template "datasets/templates/$axis.json" \
     --log "datasets/$axis/estimation_current.csv" --log "datasets/$axis/estimation_velocity.csv" \
     --out "$OUT/models/$axis.json" --report "$OUT/$axis/fit" --quiet
@@ -33,6 +36,7 @@ done
 if [ -f "$SHARED/datasets/emps/DATA_EMPS.mat" ]; then
   echo "== EMPS (real data): fit on DATA_EMPS, cross-test on DATA_EMPS_PULSES"
   for variant in fit_template fit_template_asymmetric; do
+    mkdir -p "$OUT/emps/$variant"
     "$AXISID" fit --template "datasets/emps/$variant.json" --log "$SHARED/datasets/emps/DATA_EMPS.mat" \
       --map u=vir,q=qm,q_ref=qg --out "$OUT/models/emps_$variant.json" --report "$OUT/emps/$variant/fit" --quiet
     "$AXISID" validate --model "$OUT/models/emps_$variant.json" \

@@ -66,6 +66,12 @@ if(EXISTS /usr/bin/python3 AND NOT AXISID_SANITIZE)
                    --binary $<TARGET_FILE:axisid> --shared ${AXISID_SHARED_DIR})
   add_test(NAME docs.guide_check_fails_on_a_changed_output
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/docs/guide_check_test.py)
+  # make demo's script from the build, into the build tree: every report and the index written
+  # (the script once broke on a missing parent folder with nothing in the suite to notice).
+  add_test(NAME demo.runs_from_the_build
+           COMMAND bash -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/demo-report' && bash '${PROJECT_SOURCE_DIR}/apps/demo.sh' >/dev/null && for f in index.html theta4/fit/index.html theta5/validation/index.html theta6/validation.json models/theta6.json wrist_t5t6.png; do test -s '${CMAKE_CURRENT_BINARY_DIR}/demo-report/'$f || { echo missing $f; exit 1; }; done")
+  set_tests_properties(demo.runs_from_the_build PROPERTIES TIMEOUT 600 ENVIRONMENT
+    "AXISID_BINARY=$<TARGET_FILE:axisid>;AXISID_DEMO_OUT=${CMAKE_CURRENT_BINARY_DIR}/demo-report;AXISID_SHARED_DIR=${AXISID_SHARED_DIR}")
   set_tests_properties(docs.guide_check docs.validation_check
                      docs.guide_check_fails_on_a_changed_output PROPERTIES
     TIMEOUT 600 ENVIRONMENT
