@@ -3,7 +3,7 @@ add_executable(axisid
   axisid/main.cpp axisid/simulate_command.cpp axisid/validate_command.cpp
   axisid/wrist_calibrate_command.cpp axisid/wrist_command.cpp axisid/wrist_errormap_command.cpp
   axisid/wrist_simulate_command.cpp axisid/wrist_workspace_command.cpp)
-target_link_libraries(axisid PRIVATE axisid::ident axisid::axis axisid_warnings CLI11::CLI11
+target_link_libraries(axisid PRIVATE axisid::report axisid::ident axisid::axis axisid_warnings CLI11::CLI11
                       nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_definitions(axisid PRIVATE AXISID_VERSION="${PROJECT_VERSION}")
 set_target_properties(axisid PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

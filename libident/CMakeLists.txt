@@ -1,4 +1,5 @@
-# axisid::ident: data sets and log I/O, estimation, metrics, validation, reports.
+# axisid::ident: data sets and log I/O, estimation, metrics, validation (computations only: the
+# figures and HTML pages are in libreport, axisid::report).
 add_library(axisid_ident
   src/compare.cpp
   src/dataset.cpp
@@ -12,8 +13,6 @@ add_library(axisid_ident
   src/log_mat.cpp
   src/metrics.cpp
   src/nlopt_backend.cpp
-  src/plot.cpp
-  src/report.cpp
   src/residual_analysis.cpp
   src/synthetic.cpp
   src/validation.cpp

@@ -11,7 +11,7 @@ function(axisid_test_area area)
   add_executable(${target} ${srcs})
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support
                              ${PROJECT_SOURCE_DIR}/libaxis/src ${PROJECT_SOURCE_DIR}/libident/src)
-  target_link_libraries(${target} PRIVATE axisid::ident axisid::axis axisid_warnings
+  target_link_libraries(${target} PRIVATE axisid::report axisid::ident axisid::axis axisid_warnings
                         GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json fmt::fmt)
   # GCC 12 warns -Wrestrict on `"literal" + std::string` (a false positive, GCC bug 105329),
   # which the tests build their command lines with.
@@ -32,7 +32,7 @@ function(axisid_test_area area)
   gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
-foreach(area axis wrist ident apps)
+foreach(area axis wrist ident report apps)
   axisid_test_area(${area})
 endforeach()
 

@@ -152,9 +152,9 @@ FigureTarget parse_figure_option(const std::string& path, bool force, const std:
   const std::string ext = p.extension().string();
   FigureTarget t;
   if (ext == ".png") {
-    t.format = ident::FigureFormats::png;
+    t.format = report::FigureFormats::png;
   } else if (ext == ".svg") {
-    t.format = ident::FigureFormats::svg;
+    t.format = report::FigureFormats::svg;
   } else {
     throw UsageError(option + " must end in .png or .svg, got '" + path + "'");
   }

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "axisid/axis/file_io.hpp"
-#include "axisid/ident/plot.hpp"
+#include "axisid/report/plot.hpp"
 #include "commands.hpp"
 
 namespace axisid::app {
@@ -59,7 +59,7 @@ double seconds_since(std::chrono::steady_clock::time_point start);
 /// Where a `--figure FILE` goes: FILE without its extension, and the one format it names.
 struct FigureTarget {
   std::filesystem::path stem;
-  ident::FigureFormats format = ident::FigureFormats::png;
+  report::FigureFormats format = report::FigureFormats::png;
 };
 
 /// Stages the figure `figure` (a .png or .svg path) in `outputs` and returns the stem to render

@@ -14,6 +14,7 @@
 #include "axisid/axis/model_file.hpp"
 #include "axisid/ident/compare.hpp"
 #include "axisid/ident/log_io.hpp"
+#include "axisid/report/compare_report.hpp"
 
 namespace axisid::app {
 namespace {
@@ -88,10 +89,10 @@ int run_compare(const CompareOptions& o) {
 
   std::string index;
   if (!o.report.empty()) {
-    ident::ValidationReportOptions rep;
+    report::ValidationReportOptions rep;
     rep.title = "axisid model comparison";
     rep.overwrite = true;  // the staging folder
-    ident::write_comparison_report(outputs.add_folder(o.report), cmp, rep);
+    report::write_comparison_report(outputs.add_folder(o.report), cmp, rep);
     index = (std::filesystem::path(o.report) / "index.html").string();
   }
   for (std::size_t l = 0; l < o.out.size(); ++l) {

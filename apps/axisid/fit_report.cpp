@@ -3,8 +3,9 @@
 #include <fmt/format.h>
 
 #include "axisid/axis/errors.hpp"
-#include "axisid/ident/report.hpp"
 #include "axisid/ident/validation.hpp"
+#include "axisid/report/report.hpp"
+#include "axisid/report/validation_report.hpp"
 
 namespace axisid::app {
 
@@ -15,7 +16,7 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
     throw InputError((dir / "index.html").string(), "",
                      "output exists; pass --force to overwrite it");
   }
-  ident::HtmlReport rep("axisid fit report");
+  report::HtmlReport rep("axisid fit report");
   rep.add_section("Summary");
   rep.add_paragraph(r.summary.brief_report());
   for (const auto& w : r.summary.warnings) rep.add_paragraph(w);
@@ -40,9 +41,9 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
                                       : s.solver_message,
                                   s.decision));
   }
-  std::vector<ident::ParameterRow> rows;
+  std::vector<report::ParameterRow> rows;
   for (const auto& p : r.parameters) {
-    ident::ParameterRow row;
+    report::ParameterRow row;
     row.name = p.name;
     row.unit = p.unit;
     row.value = p.value;
@@ -78,10 +79,10 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
       "reference, otherwise open loop on the logged command.");
   const auto results = ident::validate_fitted_logs(mf, data, r.initial_states);
   if (!results.empty()) {
-    ident::ValidationReportOptions vo;
+    report::ValidationReportOptions vo;
     vo.model_label = model_label;
     vo.overwrite = overwrite;
-    ident::add_validation_sections(rep, dir, results, vo);
+    report::add_validation_sections(rep, dir, results, vo);
   }
   rep.write(dir, overwrite);
 }

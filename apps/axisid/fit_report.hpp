@@ -14,7 +14,7 @@ namespace axisid::app {
 
 /// Writes DIR/index.html and its figures. `model_label` (the model file written) is shown on
 /// the page. @throws axisid::InputError when index.html exists and !overwrite (before any
-/// figure is drawn), ident::PlotError when gnuplot is missing or fails.
+/// figure is drawn), report::PlotError when gnuplot is missing or fails.
 void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& model,
                       const std::string& model_label, const ident::FitResult& result,
                       const ident::DataSet& data, bool overwrite);

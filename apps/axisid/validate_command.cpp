@@ -15,6 +15,7 @@
 #include "axisid/ident/compare.hpp"
 #include "axisid/ident/log_io.hpp"
 #include "axisid/ident/validation.hpp"
+#include "axisid/report/validation_report.hpp"
 
 namespace axisid::app {
 namespace {
@@ -156,10 +157,10 @@ int run_validate(const ValidateOptions& o) {
   }
   std::string index;
   if (!o.report.empty()) {
-    ident::ValidationReportOptions rep;
+    report::ValidationReportOptions rep;
     rep.model_label = o.model;
     rep.overwrite = true;  // the staging folder
-    ident::write_validation_report(outputs.add_folder(o.report), results, rep);
+    report::write_validation_report(outputs.add_folder(o.report), results, rep);
     index = (std::filesystem::path(o.report) / "index.html").string();
   }
   for (std::size_t k = 0; k < per_sample.size(); ++k) {

@@ -16,7 +16,7 @@
 #include "app_support.hpp"
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
-#include "axisid/ident/plot.hpp"
+#include "axisid/report/plot.hpp"
 #include "axisid/wrist/geometry.hpp"
 #include "axisid/wrist/tolerance.hpp"
 #include "commands.hpp"
@@ -138,7 +138,7 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   // The figure first: gnuplot is what most likely fails, and then nothing is written.
   if (figure) {
     const char third = o.pair == "t4t5" ? '6' : o.pair == "t4t6" ? '5' : '4';
-    ident::FigureOptions fo;
+    report::FigureOptions fo;
     fo.title = fmt::format("Worst-case drill-tip error (mm) over the tolerance box, theta{} = 0",
                            third);
     fo.xlabel = a + " (deg)";
@@ -150,13 +150,13 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
     fo.height_px = std::clamp(static_cast<int>(640 * aspect) + 240, 450, 1000);
     fo.overwrite = true;  // the staged file
     fo.formats = figure->format;
-    ident::HeatmapOptions ho;
+    report::HeatmapOptions ho;
     ho.zlabel = "mm";
     ho.equal_axes = true;
     // The joint limits drawn (visible when --range goes beyond them; at the border otherwise).
     ho.x_marks = {tidy(lim[ja].lower / kDeg), tidy(lim[ja].upper / kDeg)};
     ho.y_marks = {tidy(lim[jb].lower / kDeg), tidy(lim[jb].upper / kDeg)};
-    ident::plot_heatmap(stage_figure(outputs, o.figure), m.first.unaryExpr([](double v) { return tidy(v / kDeg); }),
+    report::plot_heatmap(stage_figure(outputs, o.figure), m.first.unaryExpr([](double v) { return tidy(v / kDeg); }),
                         m.second.unaryExpr([](double v) { return tidy(v / kDeg); }), m.worst_mm,
                         fo, ho);
   }

@@ -21,8 +21,8 @@
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
 #include "axisid/axis/model_file.hpp"
-#include "axisid/ident/plot.hpp"
-#include "axisid/ident/report.hpp"
+#include "axisid/report/plot.hpp"
+#include "axisid/report/report.hpp"
 #include "axisid/wrist/closed_loop_simulation.hpp"
 #include "axisid/wrist/scenario.hpp"
 #include "commands.hpp"
@@ -160,13 +160,13 @@ Eigen::VectorXd column(const std::vector<double>& v, double scale = 1.0) {
 void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResult& r,
                   const wrist::Scenario& sc, const nlohmann::json& metrics,
                   const std::array<axis::ModelFile, 3>& axes, bool force) {
-  if (!ident::gnuplot_available()) {
-    throw ident::PlotError("--report needs gnuplot on PATH (Debian: apt-get install gnuplot)");
+  if (!report::gnuplot_available()) {
+    throw report::PlotError("--report needs gnuplot on PATH (Debian: apt-get install gnuplot)");
   }
   std::filesystem::create_directories(dir);
   const auto& L = r.log;
   const Eigen::VectorXd t = column(L.t);
-  ident::HtmlReport rep("axisid wrist simulate: " + sc.name);
+  report::HtmlReport rep("axisid wrist simulate: " + sc.name);
   rep.add_section("Scenario");
   rep.add_paragraph(sc.description);
   rep.add_paragraph(fmt::format(
@@ -176,35 +176,35 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
       sc.navigation.latency * 1e3, sc.navigation.rotation_noise / kDeg,
       sc.navigation.position_noise_mm, 100 * sc.navigation.frame_loss_probability));
 
-  ident::FigureOptions fo;
+  report::FigureOptions fo;
   fo.overwrite = force;
   fo.xlabel = "t [s]";
   fo.title = "Drill-axis angular error";
   fo.ylabel = "error [deg]";
   const Eigen::VectorXd thr = Eigen::VectorXd::Constant(t.size(), sc.settle_threshold / kDeg);
-  const auto err = ident::plot_time_series(
+  const auto err = report::plot_time_series(
       dir / "error", {{"angular error", t, column(L.error, 1.0 / kDeg), false},
                       {"threshold", t, thr, false}},
       fo);
   // One colour per joint in every figure; a joint's set-point is its colour, dashed.
   constexpr const char* kColour[3] = {"#1f77b4", "#d62728", "#2ca02c"};
-  std::vector<ident::Curve> joints, speeds, currents;
+  std::vector<report::Curve> joints, speeds, currents;
   const bool same_unit = axes[0].units.i == axes[1].units.i && axes[1].units.i == axes[2].units.i;
   for (int j = 0; j < 3; ++j) {
-    ident::Curve q{std::string(kJoint[j]), t, column(L.q[j], 1.0 / kDeg), false};
+    report::Curve q{std::string(kJoint[j]), t, column(L.q[j], 1.0 / kDeg), false};
     q.colour = kColour[j];
-    ident::Curve sp{std::string(kJoint[j]) + " set-point", t, column(L.setpoint[j], 1.0 / kDeg),
+    report::Curve sp{std::string(kJoint[j]) + " set-point", t, column(L.setpoint[j], 1.0 / kDeg),
                     false};
     sp.colour = kColour[j];
     sp.dashed = true;
     joints.push_back(q);
     joints.push_back(sp);
-    ident::Curve w{std::string(kJoint[j]), t, column(L.w[j], 1.0 / kDeg), false};
+    report::Curve w{std::string(kJoint[j]), t, column(L.w[j], 1.0 / kDeg), false};
     w.colour = kColour[j];
     speeds.push_back(w);
     // Currents in the model file's unit of i (the label says which when the axes differ).
     const std::string& unit = axes[j].units.i;
-    ident::Curve i{std::string(kJoint[j]) + (same_unit || unit.empty() ? "" : " [" + unit + "]"), t,
+    report::Curve i{std::string(kJoint[j]) + (same_unit || unit.empty() ? "" : " [" + unit + "]"), t,
                    column(L.i[j]), false};
     i.colour = kColour[j];
     currents.push_back(i);
@@ -214,13 +214,13 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
                                             : "current [unit of each axis, see key]";
   fo.title = "Joint angles and set-points";
   fo.ylabel = "angle [deg]";
-  const auto jf = ident::plot_time_series(dir / "joints", joints, fo);
+  const auto jf = report::plot_time_series(dir / "joints", joints, fo);
   fo.title = "Joint speeds";
   fo.ylabel = "speed [deg/s]";
-  const auto sf = ident::plot_time_series(dir / "speeds", speeds, fo);
+  const auto sf = report::plot_time_series(dir / "speeds", speeds, fo);
   fo.title = "Axis currents";
   fo.ylabel = current_label;
-  const auto cf = ident::plot_time_series(dir / "currents", currents, fo);
+  const auto cf = report::plot_time_series(dir / "currents", currents, fo);
 
   rep.add_section("Metrics");
   const auto& e = metrics["error_deg"];

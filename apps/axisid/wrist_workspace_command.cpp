@@ -14,7 +14,7 @@
 #include "app_support.hpp"
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
-#include "axisid/ident/plot.hpp"
+#include "axisid/report/plot.hpp"
 #include "axisid/wrist/workspace.hpp"
 #include "commands.hpp"
 #include "wrist_support.hpp"
@@ -66,7 +66,7 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
       }
     }
     const auto& L = g.limits();
-    ident::FigureOptions fo;
+    report::FigureOptions fo;
     fo.title = fmt::format(
         "Reachable drill axes (grey: unreachable), {:.1f} % of the sphere\n"
         "limits theta4 [{:.0f},{:.0f}], theta5 [{:.0f},{:.0f}], theta6 [{:.0f},{:.0f}] deg",
@@ -79,10 +79,10 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
     fo.height_px = 700;
     fo.overwrite = true;  // the staged file
     fo.formats = figure->format;
-    ident::HeatmapOptions ho;
+    report::HeatmapOptions ho;
     ho.zlabel = "feasible theta4 (deg)";
     ho.reverse_y = true;
-    ident::plot_heatmap(stage_figure(outputs, o.figure), azimuth, tilt, measure, fo, ho);
+    report::plot_heatmap(stage_figure(outputs, o.figure), azimuth, tilt, measure, fo, ho);
   }
   if (!o.out.empty()) {
     std::string csv = "tilt_deg,azimuth_deg,x,y,z,reachable,theta4_measure_deg\n";

@@ -4,7 +4,7 @@
 pybind11_add_module(axisid_python MODULE NO_EXTRAS
   src/fit.cpp src/logs.cpp src/model.cpp src/module.cpp src/simulate.cpp src/validate.cpp
   src/wrist.cpp)
-target_link_libraries(axisid_python PRIVATE axisid::ident axisid::axis axisid_warnings)
+target_link_libraries(axisid_python PRIVATE axisid::report axisid::ident axisid::axis axisid_warnings)
 set(AXISID_PYTHON_DIR ${PROJECT_BINARY_DIR}/python CACHE INTERNAL "importable tree of the module")
 set_target_properties(axisid_python PROPERTIES OUTPUT_NAME _axisid
   LIBRARY_OUTPUT_DIRECTORY ${AXISID_PYTHON_DIR}/axisid

@@ -20,12 +20,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Every test of the four test programs as "Suite.Name", with the parameterised decorations
+// Every test of the five test programs as "Suite.Name", with the parameterised decorations
 // ("Prefix/Suite.Name/param") removed.
 std::set<std::string> all_tests() {
   const fs::path tests_dir = fs::path(AXISID_BINARY).parent_path().parent_path() / "tests";
   std::set<std::string> names;
-  for (const char* area : {"axis", "wrist", "ident", "apps"}) {
+  for (const char* area : {"axis", "wrist", "ident", "report", "apps"}) {
     const fs::path bin = tests_dir / (std::string("axisid_") + area + "_tests");
     EXPECT_TRUE(fs::exists(bin)) << bin;
     const std::string cmd = "'" + bin.string() + "' --gtest_list_tests";

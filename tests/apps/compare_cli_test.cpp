@@ -9,8 +9,8 @@
 
 #include "axisid/axis/model_file.hpp"
 #include "axisid/ident/log_io.hpp"
-#include "axisid/ident/plot.hpp"
 #include "axisid/ident/synthetic.hpp"
+#include "axisid/report/plot.hpp"
 #include "test_support.hpp"
 
 namespace axisid {
@@ -134,7 +134,7 @@ TEST_F(CompareCli, ValidateOutWritesTheSameColumnsForOneModel) {
 }
 
 TEST_F(CompareCli, ReportHasOneFigurePerChannel) {
-  if (!ident::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  if (!report::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
   const fs::path rep = dir_ / "report";
   const auto r = run_axisid(args("--report " + q(rep)));
   ASSERT_EQ(r.exit_code, 0) << r.err;

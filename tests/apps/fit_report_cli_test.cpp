@@ -9,8 +9,8 @@
 
 #include "axisid/axis/model_file.hpp"
 #include "axisid/ident/log_io.hpp"
-#include "axisid/ident/plot.hpp"
 #include "axisid/ident/synthetic.hpp"
+#include "axisid/report/plot.hpp"
 #include "test_support.hpp"
 
 namespace axisid {
@@ -46,7 +46,7 @@ std::set<std::string> listing(const fs::path& dir) {
 }
 
 TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
-  if (!ident::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  if (!report::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
   const fs::path dir = testing::temp_dir("fit-report-cli");
   const axis::ModelFile mf = axis::parse_model_file(kModel, "model");
   ident::GenerateOptions g;
@@ -124,7 +124,7 @@ TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
 // the local optimum from the data-derived start was good enough (never "not run", which is for
 // a search switched off), "ran" when it ran.
 TEST(FitReportCli, TheGlobalSearchColumnSaysNotNeededRanOrNotRun) {
-  if (!ident::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  if (!report::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
   const fs::path dir = testing::temp_dir("fit-report-search");
   const axis::ModelFile mf = axis::parse_model_file(kModel, "model");
   ident::GenerateOptions g;

@@ -1,7 +1,7 @@
 // Tests of libident/src/compare.cpp: several models on one synthetic log made by one of them
 // (the true model ranks first by every criterion and fit %), the information criteria against
 // their definitions, the parameter count, the per-sample output (residual = measured - model,
-// through the CSV writer and reader) and the comparison report.
+// through the CSV writer and reader).
 #include "axisid/ident/compare.hpp"
 
 #include <gtest/gtest.h>
@@ -14,7 +14,6 @@
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/model_file.hpp"
 #include "axisid/ident/log_io.hpp"
-#include "axisid/ident/plot.hpp"
 #include "axisid/ident/synthetic.hpp"
 #include "test_support.hpp"
 
@@ -166,30 +165,6 @@ TEST(Compare, PerSampleResidualIsMeasuredMinusModelThroughTheCsv) {
   EXPECT_TRUE(one.has("w_residual"));
   EXPECT_EQ(*one.find_metadata("model"), "truth.json");
   EXPECT_THROW(per_sample_log(log, {cmp.results[0][0]}, {}), std::invalid_argument);
-}
-
-TEST(Compare, ReportHasTheTableAndOneFigurePerChannel) {
-  if (!gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
-  const auto truth = theta4();
-  auto slow = truth;
-  slow.model.set(Param::T, 1.2 * truth.model[Param::T]);
-  DataSet data;
-  data.experiments.push_back(noisy_log());
-  const auto cmp = compare_models({{"truth", truth}, {"slow", slow}}, data, closed_loop());
-  const auto dir = axisid::testing::temp_dir("compare-report");
-  ValidationReportOptions ro;
-  ro.max_plot_points = 1000;
-  const fs::path index = write_comparison_report(dir, cmp, ro);
-  const std::string html = axisid::testing::read_text(index);
-  EXPECT_NE(html.find("AIC"), std::string::npos);
-  EXPECT_NE(html.find("slow"), std::string::npos);
-  for (const auto& ch : cmp.channels[0]) {
-    const std::string stem = "1_" + data.experiments[0].name() + "_" + ch;
-    EXPECT_TRUE(fs::exists(dir / (stem + ".svg"))) << stem;
-    EXPECT_TRUE(fs::exists(dir / (stem + ".png"))) << stem;
-  }
-  EXPECT_THROW(write_comparison_report(dir, cmp, ro), InputError);  // exists, no overwrite
-  fs::remove_all(dir);
 }
 
 }  // namespace

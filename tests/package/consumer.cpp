@@ -1,13 +1,17 @@
 // A program outside axisid that uses it as a library (tests/package/run.sh): it fits the
-// EMPS-like axis to a log it generates, and checks the estimate, so a broken package (missing
-// headers, a dependency not exported, a C++ standard not propagated) fails to build or to run.
+// EMPS-like axis to a log it generates, checks the estimate, and builds an HTML page of the
+// parameters (axisid::report, no file written), so a broken package (missing headers, a
+// dependency not exported, a C++ standard not propagated) fails to build or to run.
 #include <cmath>
 #include <cstdio>
+#include <string>
+#include <vector>
 
 #include "axisid/axis/model_file.hpp"
 #include "axisid/axis/sensitivity.hpp"
 #include "axisid/ident/fit.hpp"
 #include "axisid/ident/synthetic.hpp"
+#include "axisid/report/report.hpp"
 
 int main() {
   using namespace axisid;
@@ -44,6 +48,13 @@ int main() {
   const ident::FitResult r = ident::fit(tmpl, data);
   std::printf("%s", r.summary.full_report().c_str());
   const double M = r.model.model[axis::Param::M];
-  std::printf("M = %.6g (true 95)\n", M);
-  return std::abs(M / 95.0 - 1.0) < 1e-3 && r.summary.converged ? 0 : 1;
+  report::HtmlReport page("consumer <fit>");
+  std::vector<report::ParameterRow> rows;
+  for (const auto& p : r.parameters) rows.push_back({p.name, p.unit, p.value});
+  page.add_parameter_table("Estimated parameters", rows);
+  const std::string html = page.html(".");
+  const bool page_ok = html.find("consumer &lt;fit&gt;") != std::string::npos &&
+                       html.find("Estimated parameters") != std::string::npos;
+  std::printf("M = %.6g (true 95), report page %zu bytes\n", M, html.size());
+  return std::abs(M / 95.0 - 1.0) < 1e-3 && r.summary.converged && page_ok ? 0 : 1;
 }

@@ -21,6 +21,7 @@ echo "-- install $build into $work/prefix"
 quiet cmake --install "$build" --prefix "$work/prefix"
 test -f "$work/prefix/lib/cmake/axisid/axisidConfig.cmake"
 test -f "$work/prefix/include/axisid/ident/fit.hpp"
+test -f "$work/prefix/include/axisid/report/report.hpp"
 test -x "$work/prefix/bin/axisid"
 echo "-- find_package consumer"
 quiet cmake -S "$here/find_package" -B "$work/fp" -DCMAKE_PREFIX_PATH="$work/prefix" \

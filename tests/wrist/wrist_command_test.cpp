@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "axisid/ident/plot.hpp"
+#include "axisid/report/plot.hpp"
 #include "test_support.hpp"
 
 extern char** environ;
@@ -292,7 +292,7 @@ TEST(WristCommand, IkFeasibleIntervalsNameTheirBranch) {
 // files live in a private temporary folder, and the figure is installed atomically. A TMPDIR
 // with quotes and a command substitution in its name would run that command through a shell.
 TEST(WristCommand, FiguresAreDrawnWithoutAShellAndWithPrivateTemporaryFiles) {
-  if (!axisid::ident::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  if (!axisid::report::gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
   const auto dir = axisid::testing::temp_dir("wrist-figure-shell");
   const fs::path tmp = dir / "q'$(touch INJECTED)'q";
   const fs::path out = dir / "out";

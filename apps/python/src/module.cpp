@@ -5,8 +5,8 @@
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/ident/log_io.hpp"
-#include "axisid/ident/plot.hpp"
 #include "axisid/ident/version.hpp"
+#include "axisid/report/plot.hpp"
 #include "common.hpp"
 
 namespace axisid::python {
@@ -137,7 +137,7 @@ PYBIND11_MODULE(_axisid, m) {
                                                                PyExc_RuntimeError);
   numerical_error.doc() = "A numerical failure: a diverging simulation, an integrator or solver "
                           "error. A RuntimeError.";
-  static py::exception<axisid::ident::PlotError> plot_error(m, "PlotError", PyExc_RuntimeError);
+  static py::exception<axisid::report::PlotError> plot_error(m, "PlotError", PyExc_RuntimeError);
   plot_error.doc() = "gnuplot is missing or failed while writing a figure. A RuntimeError.";
   g_input_error = input_error.ptr();
   g_numerical_error = numerical_error.ptr();
@@ -153,7 +153,7 @@ PYBIND11_MODULE(_axisid, m) {
       PyErr_SetObject(g_input_error, exc.ptr());
     } catch (const axisid::NumericalError& e) {
       PyErr_SetString(g_numerical_error, e.what());
-    } catch (const axisid::ident::PlotError& e) {
+    } catch (const axisid::report::PlotError& e) {
       PyErr_SetString(g_plot_error, e.what());
     }
   });

@@ -7,6 +7,7 @@
 #include "axisid/ident/metrics.hpp"
 #include "axisid/ident/residual_analysis.hpp"
 #include "axisid/ident/validation.hpp"
+#include "axisid/report/validation_report.hpp"
 #include "common.hpp"
 
 namespace axisid::python {
@@ -239,12 +240,12 @@ integrator: 'exact' | 'cvode' | 'odeint'. Runs without the GIL. Returns a Valida
          const std::string& title, const std::string& model_label, bool overwrite) {
         std::vector<ValidationResult> rs;
         for (const auto& r : results) rs.push_back(*r);
-        ident::ValidationReportOptions o;
+        report::ValidationReportOptions o;
         o.title = title;
         o.model_label = model_label;
         o.overwrite = overwrite;
         py::gil_scoped_release release;
-        return ident::write_validation_report(dir, rs, o);
+        return report::write_validation_report(dir, rs, o);
       },
       py::arg("dir"), py::arg("results"), py::kw_only(),
       py::arg("title") = "axisid validation report", py::arg("model_label") = "",

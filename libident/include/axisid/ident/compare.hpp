@@ -2,9 +2,9 @@
 /// Several models on the same logs, like MATLAB's `compare(z, m1, m2, ...)`: each model is
 /// validated on every log (validate_model(), same options for all), and the results are put side
 /// by side: fit %, relative error and RMSE per channel, the number of estimated parameters, and
-/// the information criteria AIC, BIC and FPE of the residuals. A report draws, per log and
-/// channel, the measured trace first and every model over it, with the residuals of each model
-/// below. Definitions: docs/validation.md, "Comparing models".
+/// the information criteria AIC, BIC and FPE of the residuals. The report that draws them:
+/// axisid/report/compare_report.hpp (libreport). Definitions: docs/validation.md, "Comparing
+/// models".
 #pragma once
 
 #include <Eigen/Core>
@@ -72,14 +72,5 @@ ModelComparison compare_models(const std::vector<ComparedModel>& models, const D
 /// `labels` has another length.
 Experiment per_sample_log(const Experiment& log, const std::vector<ValidationResult>& results,
                           const std::vector<std::string>& labels);
-
-/// Writes DIR/index.html with the comparison table (per model: parameters, AIC, BIC, FPE; per
-/// log and channel: fit %, relerr %, RMSE) and, per log and channel, one figure `<k>_<log>_<ch>`
-/// with the measured trace first (wide, light), every model over it (thin, dark) and every
-/// model's residual in a panel below. @return the path of index.html.
-/// @throws as write_validation_report().
-std::filesystem::path write_comparison_report(const std::filesystem::path& dir,
-                                              const ModelComparison& comparison,
-                                              const ValidationReportOptions& options = {});
 
 }  // namespace axisid::ident

@@ -4,7 +4,8 @@
 /// logged command disturbance d) and compared with the measured channels by the metrics of
 /// BRIEF section 2, with residual whiteness and input-residual independence tests. Every result
 /// records the criterion and the initial-state policy that produced it. Definitions, conventions
-/// and measured figures: docs/validation.md.
+/// and measured figures: docs/validation.md. The HTML report of a validation:
+/// axisid/report/validation_report.hpp (libreport).
 #pragma once
 
 #include <Eigen/Core>
@@ -19,7 +20,6 @@
 #include "axisid/axis/simulator.hpp"
 #include "axisid/ident/dataset.hpp"
 #include "axisid/ident/metrics.hpp"
-#include "axisid/ident/report.hpp"
 #include "axisid/ident/residual_analysis.hpp"
 
 namespace axisid::ident {
@@ -175,43 +175,5 @@ ValidationResult validate_model(const axis::ModelFile& model, const Experiment& 
 std::vector<ValidationResult> validate_fitted_logs(
     const axis::ModelFile& model, const DataSet& data,
     const std::vector<axis::InitialState>& initial_states, const ValidationOptions& options = {});
-
-/// Layout of write_validation_report().
-struct ValidationReportOptions {
-  std::string title = "axisid validation report";
-  std::string model_label;  ///< e.g. the model file's path, shown on the page
-  bool overwrite = false;   ///< replace an existing index.html and figures
-  int width_px = 960;       ///< figure size, 100..10000
-  int height_px = 480;
-  /// Curves longer than this are reduced, per bucket of samples, to their minimum and maximum
-  /// (the envelope is kept exactly, the files stay small). Default 4000; >= 100.
-  Eigen::Index max_plot_points = 4000;
-};
-
-/// Writes DIR/index.html (an HtmlReport titled `options.title`, holding what
-/// add_validation_sections() adds: model, criterion and initial-state notes, metrics and
-/// residual-test tables per log) and the figures, each as SVG and PNG, named
-/// `<k>_<experiment>_<figure>`: velocity measured vs model (paper Fig. 11), position (Fig. 12),
-/// command u measured vs simulated (closed loop), residual, its autocorrelation and its
-/// cross-correlation with the input per channel, the velocity-current signature (Fig. 9) when
-/// the log has i, and the current step (Fig. 10) for a fast current-loop log (u and i,
-/// Ts <= 2e-4 s). @return the path of index.html.
-/// @throws axisid::InputError when index.html exists and !overwrite, PlotError when gnuplot is
-/// missing or fails, std::invalid_argument when `results` is empty.
-std::filesystem::path write_validation_report(const std::filesystem::path& dir,
-                                              const std::vector<ValidationResult>& results,
-                                              const ValidationReportOptions& options = {});
-
-/// The content of write_validation_report() appended to `page`, for a report with sections of
-/// its own (the fit report): a paragraph on the model (`options.model_label`), the criterion and
-/// the metrics, then per result a section with its notes, tables and figures. The figures are
-/// written into `dir` (created when missing; replaced only when `options.overwrite`); `page`
-/// is not written. `options.title` is not used.
-/// @throws std::invalid_argument when `results` is empty or max_plot_points < 100,
-/// axisid::InputError when the folder cannot be created or a figure exists and !overwrite,
-/// PlotError when gnuplot is missing or fails.
-void add_validation_sections(HtmlReport& page, const std::filesystem::path& dir,
-                             const std::vector<ValidationResult>& results,
-                             const ValidationReportOptions& options = {});
 
 }  // namespace axisid::ident

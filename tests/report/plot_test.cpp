@@ -1,5 +1,5 @@
-// Tests of libident/src/plot.cpp: gnuplot figures as SVG and PNG.
-#include "axisid/ident/plot.hpp"
+// Tests of libreport/src/plot.cpp: gnuplot figures as SVG and PNG.
+#include "axisid/report/plot.hpp"
 
 #include <gtest/gtest.h>
 
@@ -14,6 +14,7 @@
 namespace {
 
 using namespace axisid::ident;
+using namespace axisid::report;
 namespace at = axisid::testing;
 namespace fs = std::filesystem;
 

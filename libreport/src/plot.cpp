@@ -1,5 +1,5 @@
 // gnuplot figures: script and data in a private temporary folder, gnuplot spawned without a shell.
-#include "axisid/ident/plot.hpp"
+#include "axisid/report/plot.hpp"
 
 #include <fcntl.h>
 #include <signal.h>
@@ -24,7 +24,7 @@
 
 extern char** environ;
 
-namespace axisid::ident {
+namespace axisid::report {
 
 namespace fs = std::filesystem;
 
@@ -381,7 +381,7 @@ FigureFiles plot_xy(const fs::path& stem, const std::vector<Curve>& curves,
   return render(stem, curves_data(curves), curves_plot(curves, true), options);
 }
 
-FigureFiles plot_correlation(const fs::path& stem, const CorrelationResult& r,
+FigureFiles plot_correlation(const fs::path& stem, const ident::CorrelationResult& r,
                              const FigureOptions& options) {
   if (r.lags.size() == 0 || r.lags.size() != r.values.size()) {
     throw std::invalid_argument("plot_correlation: empty or inconsistent correlation");
@@ -495,4 +495,4 @@ FigureFiles plot_heatmap(const fs::path& stem, const Eigen::VectorXd& x, const E
   return plot_heatmap(stem, x, y, z, options, h);
 }
 
-}  // namespace axisid::ident
+}  // namespace axisid::report

@@ -1,5 +1,5 @@
-// Tests of libident/src/report.cpp: the HTML page, its tables and figure references.
-#include "axisid/ident/report.hpp"
+// Tests of libreport/src/report.cpp: the HTML page, its tables and figure references.
+#include "axisid/report/report.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,6 +9,7 @@
 namespace {
 
 using namespace axisid::ident;
+using namespace axisid::report;
 namespace at = axisid::testing;
 namespace fs = std::filesystem;
 

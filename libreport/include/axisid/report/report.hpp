@@ -10,9 +10,9 @@
 #include <vector>
 
 #include "axisid/ident/metrics.hpp"
-#include "axisid/ident/plot.hpp"
+#include "axisid/report/plot.hpp"
 
-namespace axisid::ident {
+namespace axisid::report {
 
 /// One row of a parameter table. NaN std or interval means "not estimated" (shown as a dash).
 struct ParameterRow {
@@ -35,7 +35,7 @@ class HtmlReport {
   /// Name, unit, value, std, 95 % interval, fixed flag.
   void add_parameter_table(const std::string& caption, const std::vector<ParameterRow>& rows);
   /// Channel, fit %, relerr %, RMSE, max |error|, samples.
-  void add_metrics_table(const std::string& caption, const std::vector<ChannelMetrics>& rows);
+  void add_metrics_table(const std::string& caption, const std::vector<ident::ChannelMetrics>& rows);
   /// Any table of text cells. @throws std::invalid_argument when a row's width differs.
   void add_table(const std::string& caption, const std::vector<std::string>& header,
                  const std::vector<std::vector<std::string>>& rows);
@@ -67,4 +67,4 @@ class HtmlReport {
 /// Escapes &, <, >, " and ' for HTML text and attributes.
 std::string html_escape(const std::string& text);
 
-}  // namespace axisid::ident
+}  // namespace axisid::report

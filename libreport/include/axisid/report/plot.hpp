@@ -15,7 +15,7 @@
 
 #include "axisid/ident/residual_analysis.hpp"
 
-namespace axisid::ident {
+namespace axisid::report {
 
 /// gnuplot missing or failing. The message says what to install or what gnuplot reported.
 class PlotError : public std::runtime_error {
@@ -105,7 +105,8 @@ FigureFiles plot_xy(const std::filesystem::path& stem, const std::vector<Curve>&
 
 /// A correlation sequence as impulses with its +- bound lines (residual whiteness, Fig. of
 /// residual analysis). Same throws as plot_time_series.
-FigureFiles plot_correlation(const std::filesystem::path& stem, const CorrelationResult& result,
+FigureFiles plot_correlation(const std::filesystem::path& stem,
+                             const ident::CorrelationResult& result,
                              const FigureOptions& options);
 
 /// Layout of a heat map beyond FigureOptions.
@@ -137,4 +138,4 @@ FigureFiles plot_heatmap(const std::filesystem::path& stem, const Eigen::VectorX
                          const Eigen::VectorXd& y, const Eigen::MatrixXd& z,
                          const FigureOptions& options, const std::string& zlabel = "");
 
-}  // namespace axisid::ident
+}  // namespace axisid::report

@@ -1,4 +1,4 @@
-#include "axisid/ident/report.hpp"
+#include "axisid/report/report.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -7,7 +7,7 @@
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
 
-namespace axisid::ident {
+namespace axisid::report {
 
 namespace fs = std::filesystem;
 
@@ -82,7 +82,7 @@ void HtmlReport::add_parameter_table(const std::string& caption,
 }
 
 void HtmlReport::add_metrics_table(const std::string& caption,
-                                   const std::vector<ChannelMetrics>& rows) {
+                                   const std::vector<ident::ChannelMetrics>& rows) {
   std::string t = table_open(caption);
   t += "<tr><th>channel</th><th>fit %</th><th>relerr %</th><th>RMSE</th><th>max |error|</th>"
        "<th>unit</th><th>samples</th></tr>\n";
@@ -161,4 +161,4 @@ fs::path HtmlReport::write(const fs::path& dir, bool overwrite) const {
   return index;
 }
 
-}  // namespace axisid::ident
+}  // namespace axisid::report

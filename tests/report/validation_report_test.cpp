@@ -1,0 +1,124 @@
+// Tests of libreport/src/validation_report.cpp: the validation page with every figure, and its
+// sections added to another page (the fit report).
+#include "axisid/report/validation_report.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include "axisid/axis/errors.hpp"
+#include "axisid/ident/synthetic.hpp"
+#include "axisid/ident/validation.hpp"
+#include "axisid/report/plot.hpp"
+#include "axisid/report/report.hpp"
+#include "test_support.hpp"
+
+namespace axisid::report {
+namespace {
+
+using namespace axisid::ident;
+using axis::ControllerType;
+using axis::ModelFile;
+
+// The paper's axis with its velocity PI loop (1 kHz, 1500 mA saturation).
+ModelFile paper_closed_loop() {
+  ModelFile mf;
+  mf.model = axis::AxisModel::paper();
+  axis::ControllerConfig c;
+  c.type = ControllerType::velocity_pi;
+  c.Ts = 1e-3;
+  c.kp = 2.0;
+  c.ki = 20.0;
+  c.u_max = 1500.0;
+  mf.controller = c;
+  return mf;
+}
+
+Experiment velocity_steps_log(const ModelFile& mf, double noise_i = 0.0) {
+  GenerateOptions g;
+  g.kind = Excitation::velocity_steps;
+  g.duration = 4.0;
+  g.noise_i = noise_i;
+  g.seed = 7;
+  return generate_log(mf, g);
+}
+
+TEST(ValidationReport, WritesAPageWithEveryFigure) {
+  if (!gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  const auto dir = testing::temp_dir("validation-report");
+  const ModelFile mf = paper_closed_loop();
+  ValidationOptions o;
+  o.closed_loop = true;
+  const ValidationResult r = validate_model(mf, velocity_steps_log(mf, 5.0), o);
+  ModelFile open;
+  open.model = axis::AxisModel::paper();
+  GenerateOptions g;
+  g.kind = Excitation::current_steps;
+  g.duration = 0.1;
+  g.noise_i = 3.0;
+  const ValidationResult fast = validate_model(open, generate_log(open, g), {});
+  const auto index = write_validation_report(dir, {r, fast}, {});
+  EXPECT_EQ(index, dir / "index.html");
+  const std::string html = testing::read_text(index);
+  for (const char* stem : {"1_velocity_steps_velocity", "1_velocity_steps_position",
+                           "1_velocity_steps_command", "1_velocity_steps_signature",
+                           "1_velocity_steps_residual_w", "1_velocity_steps_autocorrelation_i",
+                           "1_velocity_steps_crosscorrelation_i", "2_current_steps_current_step",
+                           "2_current_steps_signature"}) {
+    for (const char* ext : {".svg", ".png"}) {
+      EXPECT_TRUE(std::filesystem::exists(dir / (std::string(stem) + ext))) << stem << ext;
+    }
+    EXPECT_NE(html.find(std::string(stem) + ".svg"), std::string::npos) << stem;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "1_velocity_steps_current_step.svg"))
+      << "a 1 kHz closed-loop log is not a current-loop step log";
+  EXPECT_NE(html.find("simulation"), std::string::npos);
+  EXPECT_NE(html.find("Initial state: model"), std::string::npos);
+  // An existing page is kept unless overwrite is set.
+  EXPECT_THROW(write_validation_report(dir, {r}, {}), InputError);
+  ValidationReportOptions ow;
+  ow.overwrite = true;
+  EXPECT_NO_THROW(write_validation_report(dir, {r}, ow));
+  std::filesystem::remove_all(dir);
+}
+
+// The sections of the validation report on a page that has sections of its own (fit report).
+TEST(ValidationReport, SectionsCanBeAddedToAnotherPage) {
+  if (!gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  const auto dir = testing::temp_dir("validation-sections");
+  const ModelFile mf = paper_closed_loop();
+  ValidationOptions o;
+  o.closed_loop = true;
+  const ValidationResult r = validate_model(mf, velocity_steps_log(mf, 5.0), o);
+  HtmlReport page("a fit report");
+  page.add_section("Parameters of the fit");
+  ValidationReportOptions ro;
+  ro.model_label = "fitted.json";
+  add_validation_sections(page, dir / "sub", {r}, ro);
+  EXPECT_FALSE(std::filesystem::exists(dir / "sub" / "index.html")) << "the page is not written";
+  for (const char* stem : {"1_velocity_steps_velocity", "1_velocity_steps_residual_i"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / "sub" / (std::string(stem) + ".png"))) << stem;
+  }
+  const std::string html = page.html(dir / "sub");
+  const auto own = html.find("Parameters of the fit");
+  const auto log = html.find("Log 1: velocity_steps");
+  ASSERT_NE(own, std::string::npos);
+  ASSERT_NE(log, std::string::npos);
+  EXPECT_LT(own, log);
+  EXPECT_NE(html.find("Model: fitted.json"), std::string::npos);
+  EXPECT_NE(html.find("Signals compared and residual tests"), std::string::npos);
+  // The same content as write_validation_report's page.
+  ValidationReportOptions ow = ro;
+  ow.overwrite = true;
+  const std::string full = testing::read_text(write_validation_report(dir / "full", {r}, ow));
+  const auto tail = [](const std::string& h) { return h.substr(h.find("<p>Model: ")); };
+  EXPECT_EQ(tail(html), tail(full));
+  // Existing figures are kept unless overwrite is set.
+  EXPECT_THROW(add_validation_sections(page, dir / "sub", {r}, ro), InputError);
+  EXPECT_THROW(add_validation_sections(page, dir / "sub", {}, ro), std::invalid_argument);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace axisid::report
