@@ -1,9 +1,10 @@
 // The layering of docs/dependencies.md ("Layering"): libident computes, libreport draws and
 // writes pages. No source or header of libaxis or libident includes a libreport header, and
-// their CMakeLists do not link axisid::report.
+// their CMakeLists do not name axisid::report (outside comments).
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -26,15 +27,29 @@ TEST(ReportLayering, NeitherLibaxisNorLibidentUsesLibreport) {
       const bool cmake = e.path().filename() == "CMakeLists.txt";
       if (ext != ".cpp" && ext != ".hpp" && !cmake) continue;
       ++files;
-      const std::string text = testing::read_text(e.path());
-      const char* needle = cmake ? "axisid::report" : "axisid/report/";
-      if (text.find(needle) != std::string::npos) offenders.push_back(e.path().string());
-      if (cmake && text.find("axisid_report") != std::string::npos)
-        offenders.push_back(e.path().string());
+      // Sources: an #include of a libreport header. CMakeLists: axisid::report or axisid_report
+      // outside a comment. (Comments may point to libreport.)
+      std::istringstream in(testing::read_text(e.path()));
+      std::string line;
+      int n = 0;
+      while (std::getline(in, line)) {
+        ++n;
+        bool used = false;
+        if (cmake) {
+          const std::string code = line.substr(0, line.find('#'));
+          used = code.find("axisid::report") != std::string::npos ||
+                 code.find("axisid_report") != std::string::npos;
+        } else {
+          const auto first = line.find_first_not_of(" \t");
+          used = first != std::string::npos && line.compare(first, 8, "#include") == 0 &&
+                 line.find("axisid/report/") != std::string::npos;
+        }
+        if (used) offenders.push_back(e.path().string() + ":" + std::to_string(n) + ": " + line);
+      }
     }
   }
   EXPECT_GT(files, 20u) << "the library sources were not found";
-  for (const auto& f : offenders) ADD_FAILURE() << f << " uses libreport";
+  for (const auto& f : offenders) ADD_FAILURE() << f << "  (uses libreport)";
 }
 
 }  // namespace
