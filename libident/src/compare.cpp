@@ -119,7 +119,7 @@ Experiment per_sample_log(const Experiment& log, const std::vector<ValidationRes
   e.set_metadata("skip", std::to_string(r0.skip));
   // Inputs as logged: the simulation input, and the disturbance d in closed loop.
   std::vector<std::string> inputs{r0.input_name};
-  if (r0.closed_loop && r0.disturbance) inputs.push_back("d");
+  if (r0.closed_loop && r0.disturbance) inputs.push_back(std::string(channel_names::disturbance));
   for (const auto& name : inputs) {
     if (log.has(name) && r0.find(name) == nullptr) e.add_channel(log.channel_info(name));
   }

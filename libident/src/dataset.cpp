@@ -187,4 +187,12 @@ Experiment Experiment::segment(Eigen::Index first, Eigen::Index count) const {
   return e;
 }
 
+std::string channel_names::label(std::string_view name) {
+  if (name == velocity) return "velocity w";
+  if (name == position) return "position q";
+  if (name == command) return "command u";
+  if (name == current) return "current i";
+  return std::string(name);
+}
+
 }  // namespace axisid::ident

@@ -273,18 +273,18 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
       w_sim = s.w;
       from = "w";
     }
-    add("w", *w_meas, w_from, std::move(w_sim), from,
+    add(std::string(channel_names::velocity), *w_meas, w_from, std::move(w_sim), from,
         has_w ? unit_or(log, channel_names::velocity, mf.units.w)
               : (log.unit(channel_names::position).empty()
                      ? mf.units.w
                      : log.unit(channel_names::position) + "/s"));
   }
   if (has_q) {
-    add("q", log.channel(channel_names::position), "log", sensor_out ? s.q_m : s.q,
+    add(std::string(channel_names::position), log.channel(channel_names::position), "log", sensor_out ? s.q_m : s.q,
         sensor_out ? "q_m" : "q", unit_or(log, channel_names::position, mf.units.q));
   }
   if (o.closed_loop && log.has(channel_names::command)) {
-    add("u", log.channel(channel_names::command), "log", s.u,
+    add(std::string(channel_names::command), log.channel(channel_names::command), "log", s.u,
         r.disturbance ? "u (controller output after saturation, + d)"
                       : "u (controller output after saturation)",
         unit_or(log, channel_names::command, mf.units.u));
@@ -292,7 +292,7 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
     r.notes.push_back("The log has no u: the controller output is not compared.");
   }
   if (log.has(channel_names::current)) {
-    add("i", log.channel(channel_names::current), "log", s.i, "i",
+    add(std::string(channel_names::current), log.channel(channel_names::current), "log", s.i, "i",
         unit_or(log, channel_names::current, mf.units.i));
   }
   return r;

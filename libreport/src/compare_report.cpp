@@ -33,13 +33,7 @@ std::string with_unit(const std::string& what, const std::string& unit) {
   return unit.empty() ? what : what + " [" + unit + "]";
 }
 
-std::string channel_label(const std::string& ch) {
-  if (ch == "w") return "velocity w";
-  if (ch == "q") return "position q";
-  if (ch == "u") return "command u";
-  if (ch == "i") return "current i";
-  return ch;
-}
+std::string channel_label(const std::string& ch) { return ident::channel_names::label(ch); }
 
 std::string g4(double v) {
   if (std::isnan(v)) return "-";

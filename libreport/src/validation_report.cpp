@@ -55,13 +55,7 @@ std::string fmt_num(double v) {
   return fmt::format("{:.6g}", v);
 }
 
-std::string channel_label(const std::string& ch) {
-  if (ch == "w") return "velocity w";
-  if (ch == "q") return "position q";
-  if (ch == "u") return "command u";
-  if (ch == "i") return "current i";
-  return ch;
-}
+std::string channel_label(const std::string& ch) { return ident::channel_names::label(ch); }
 
 std::string policy_text(const ValidationResult& r) {
   return fmt::format("{} (q0 = {:g}, w0 = {:g})", to_string(r.initial_policy), r.initial_state.q,
@@ -235,7 +229,7 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
                       what, static_cast<double>(width) * r.Ts, fmt_num(c.metrics.max_abs_error),
                       c.metrics.unit));
     };
-    if (const auto* c = r.find("w")) {
+    if (const auto* c = r.find(channel_names::velocity)) {
       series(*c, "velocity", "Velocity",
              fmt::format("Velocity, measured ({}) vs model ({}), cf. the paper's Fig. 11: fit "
                          "{:.2f} %, relerr {:.4g} %.",
@@ -243,22 +237,22 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
                          c->metrics.relerr_percent),
              c->measured_from == "log" ? "measured w" : "measured (w from q)", "model w");
     }
-    if (const auto* c = r.find("q")) {
+    if (const auto* c = r.find(channel_names::position)) {
       series(*c, "position", "Position",
              fmt::format("Position, measured vs model ({}), cf. the paper's Fig. 12: fit {:.2f} "
                          "%, relerr {:.4g} %.",
                          c->simulated_from, c->metrics.fit_percent, c->metrics.relerr_percent),
              "measured q", "model q");
     }
-    if (const auto* c = r.find("u")) {
+    if (const auto* c = r.find(channel_names::command)) {
       series(*c, "command", "Command u",
              fmt::format("Controller output: logged u vs the model's controller in the loop ({}): "
                          "fit {:.2f} %, relerr {:.4g} %.",
                          c->simulated_from, c->metrics.fit_percent, c->metrics.relerr_percent),
              "logged u", r.disturbance ? "model loop u (+ d)" : "model loop u");
     }
-    const ChannelValidation* ci = r.find("i");
-    if (ci != nullptr && r.input_name == "u" && r.Ts <= 2e-4) {
+    const ChannelValidation* ci = r.find(channel_names::current);
+    if (ci != nullptr && r.input_name == channel_names::command && r.Ts <= 2e-4) {
       const auto [lo, hi] = first_step_window(r.input);
       const Eigen::Index m = hi - lo;
       if (m >= 3) {
@@ -279,8 +273,8 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
             "the paper's Fig. 10).");
       }
     }
-    if (ci != nullptr && r.find("w") != nullptr) {
-      const auto* cw = r.find("w");
+    if (ci != nullptr && r.find(channel_names::velocity) != nullptr) {
+      const auto* cw = r.find(channel_names::velocity);
       const std::vector<Curve> curves{
           thinned_points("measured", ci->measured, cw->measured, P),
           thinned_points("model", ci->simulated, cw->simulated, P)};

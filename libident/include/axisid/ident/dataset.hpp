@@ -23,6 +23,10 @@ inline constexpr std::string_view position = "q";       ///< position
 inline constexpr std::string_view position_ref = "q_ref";  ///< position reference (closed loop)
 inline constexpr std::string_view velocity_ref = "w_ref";  ///< velocity reference (closed loop)
 inline constexpr std::string_view disturbance = "d";  ///< command disturbance, added after saturation
+
+/// The channel as figures and tables name it: "velocity w", "position q", "command u",
+/// "current i"; any other name as it is.
+std::string label(std::string_view name);
 }  // namespace channel_names
 
 /// One signal of an experiment, sampled at the experiment's time instants.
