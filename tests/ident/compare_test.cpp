@@ -15,35 +15,18 @@
 #include "axisid/axis/model_file.hpp"
 #include "axisid/ident/log_io.hpp"
 #include "axisid/ident/synthetic.hpp"
+#include "ident_fixtures.hpp"
 #include "test_support.hpp"
 
 namespace axisid::ident {
 namespace {
 
+using axisid::testing::fixtures::theta4;
+using axisid::testing::fixtures::noisy_log;
+using axisid::testing::fixtures::closed_loop;
+
 namespace fs = std::filesystem;
 using axis::Param;
-
-axis::ModelFile theta4() {
-  return axis::load_model_file(axisid::testing::source_dir() / "datasets/models/theta4.json");
-}
-
-// A noisy closed-loop log made by the theta4 model.
-Experiment noisy_log() {
-  GenerateOptions g;
-  g.kind = Excitation::velocity_steps;
-  g.duration = 3.0;
-  g.noise_i = 3.0;    // mA
-  g.noise_w = 0.02;   // rad/s
-  g.seed = 7;
-  return generate_log(theta4(), g);
-}
-
-ValidationOptions closed_loop() {
-  ValidationOptions o;
-  o.closed_loop = true;
-  o.outputs = ModelOutputs::sensor;
-  return o;
-}
 
 TEST(Compare, TheModelThatMadeTheLogRanksFirst) {
   const auto truth = theta4();

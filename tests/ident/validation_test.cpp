@@ -13,28 +13,18 @@
 #include "axisid/axis/errors.hpp"
 #include "axisid/ident/log_io.hpp"
 #include "axisid/ident/synthetic.hpp"
+#include "ident_fixtures.hpp"
 #include "test_support.hpp"
 
 namespace axisid::ident {
 namespace {
 
+using axisid::testing::fixtures::paper_closed_loop;
+using axisid::testing::fixtures::velocity_steps_log;
+
 using axis::ControllerType;
 using axis::ModelFile;
 using axis::Param;
-
-// The paper's axis with its velocity PI loop (1 kHz, 1500 mA saturation).
-ModelFile paper_closed_loop() {
-  ModelFile mf;
-  mf.model = axis::AxisModel::paper();
-  axis::ControllerConfig c;
-  c.type = ControllerType::velocity_pi;
-  c.Ts = 1e-3;
-  c.kp = 2.0;
-  c.ki = 20.0;
-  c.u_max = 1500.0;
-  mf.controller = c;
-  return mf;
-}
 
 // An EMPS-like prismatic axis: static gain, Coulomb + viscous friction, inertia, cascade P-PD.
 ModelFile emps_like() {
@@ -56,15 +46,6 @@ ModelFile emps_like() {
   mf.controller = c;
   mf.units = {"V", "N", "m/s", "m"};
   return mf;
-}
-
-Experiment velocity_steps_log(const ModelFile& mf, double noise_i = 0.0) {
-  GenerateOptions g;
-  g.kind = Excitation::velocity_steps;
-  g.duration = 4.0;
-  g.noise_i = noise_i;
-  g.seed = 7;
-  return generate_log(mf, g);
 }
 
 // A smooth back-and-forth position reference (m) and a 0/2 V square-wave command disturbance.

@@ -12,37 +12,18 @@
 #include "axisid/ident/validation.hpp"
 #include "axisid/report/plot.hpp"
 #include "axisid/report/report.hpp"
+#include "ident_fixtures.hpp"
 #include "test_support.hpp"
 
 namespace axisid::report {
 namespace {
 
+using axisid::testing::fixtures::paper_closed_loop;
+using axisid::testing::fixtures::velocity_steps_log;
+
 using namespace axisid::ident;
 using axis::ControllerType;
 using axis::ModelFile;
-
-// The paper's axis with its velocity PI loop (1 kHz, 1500 mA saturation).
-ModelFile paper_closed_loop() {
-  ModelFile mf;
-  mf.model = axis::AxisModel::paper();
-  axis::ControllerConfig c;
-  c.type = ControllerType::velocity_pi;
-  c.Ts = 1e-3;
-  c.kp = 2.0;
-  c.ki = 20.0;
-  c.u_max = 1500.0;
-  mf.controller = c;
-  return mf;
-}
-
-Experiment velocity_steps_log(const ModelFile& mf, double noise_i = 0.0) {
-  GenerateOptions g;
-  g.kind = Excitation::velocity_steps;
-  g.duration = 4.0;
-  g.noise_i = noise_i;
-  g.seed = 7;
-  return generate_log(mf, g);
-}
 
 TEST(ValidationReport, WritesAPageWithEveryFigure) {
   if (!gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
