@@ -1,5 +1,6 @@
 #include "fit_report.hpp"
 
+#include <cmath>
 #include <fmt/format.h>
 
 #include "axisid/axis/errors.hpp"
@@ -22,8 +23,9 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
   for (const auto& w : r.summary.warnings) rep.add_paragraph(w);
   std::vector<std::vector<std::string>> stage_rows;
   for (const auto& s : r.summary.stages) {
-    stage_rows.push_back({std::string(ident::to_string(s.stage)), fmt::format("{}", fmt::join(s.parameters, ", ")),
-                          fmt::format("{:.6g}", s.initial_cost), fmt::format("{:.6g}", s.final_cost),
+    stage_rows.push_back({std::string(ident::to_string(s.stage)),
+                          fmt::format("{}", fmt::join(s.parameters, ", ")),
+                          fmt::format("{:.4g}", s.initial_cost), fmt::format("{:.4g}", s.final_cost),
                           fmt::format("{} ({} Jacobians)", s.evaluations, s.jacobian_evaluations),
                           std::to_string(s.iterations), fmt::format("{:.3f}", s.seconds),
                           std::string(ident::to_string(s.termination)),
@@ -35,7 +37,8 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
                 stage_rows);
   // The solver's words and the search decision are sentences: below the table, one per stage.
   for (const auto& s : r.summary.stages) {
-    rep.add_paragraph(fmt::format("{} stage. Solver: {}. Global search: {}.", ident::to_string(s.stage),
+    rep.add_paragraph(fmt::format("{} stage. Solver: {}. Global search: {}.",
+                                  ident::to_string(s.stage),
                                   s.solver_message.ends_with('.')
                                       ? s.solver_message.substr(0, s.solver_message.size() - 1)
                                       : s.solver_message,
@@ -65,7 +68,8 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
     for (Eigen::Index a = 0; a < r.correlation.rows(); ++a) {
       std::vector<std::string> row{r.free_names[a]};
       for (Eigen::Index b = 0; b < r.correlation.cols(); ++b)
-        row.push_back(fmt::format("{:.3f}", r.correlation(a, b)));
+        // Rounded first, so that a tiny negative value reads 0.000, not -0.000.
+        row.push_back(fmt::format("{:.3f}", std::round(r.correlation(a, b) * 1e3) / 1e3 + 0.0));
       crow.push_back(row);
     }
     rep.add_table("Correlation of the estimates", header, crow);
