@@ -1132,11 +1132,14 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
                                 good, best.stalled ? "; a cost with kinks, but a hundredth of that" : "");
     } else {
       // Cheap multi-start of the local solver: above the good-fit cost, `multistart` starts over
-      // the whole box; after a stall (shallow minima near the end), one round of starts on the
-      // threads around the end point (within a tenth of the box).
+      // the whole box; after a stall (shallow minima near the end), kStallStarts starts around
+      // the end point (within a tenth of the box). Neither count depends on the threads: the
+      // same command gives the same fit on any machine (with --threads 1 the stall round once
+      // had one start, and the open-loop EMPS fit ended in another shallow minimum).
+      constexpr int kStallStarts = 2;
       std::vector<Eigen::VectorXd> starts;
       const Eigen::VectorXd centre = prob.to_unit(best.p);
-      const int count = best.cost > good ? o.multistart : std::min(o.multistart, o.threads);
+      const int count = best.cost > good ? o.multistart : std::min(o.multistart, kStallStarts);
       for (const auto& u : halton_points(prob.size(), count)) {
         starts.push_back(prob.to_phys(best.cost > good ? u
                                                        : Eigen::VectorXd((centre + 0.2 * (u.array() - 0.5).matrix())

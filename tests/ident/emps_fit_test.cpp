@@ -99,3 +99,29 @@ TEST(EmpsFit, AsymmetricFrictionFitMatchesTheAsymmetricIdimLsAndImprovesTheCross
 }
 
 }  // namespace
+
+// The open-loop fit (the nonlinear_benchmarks protocol's training half) stalls on the cost's
+// kinks and then runs a round of local starts around its end. That round once had one start
+// per thread, so `--threads 1` ended in another shallow minimum (M 90.33 against 90.71, and a
+// PULSES test RMSE of 6.96 mm against 5.55). The fit must not depend on the machine.
+TEST(EmpsFit, OpenLoopFitIsTheSameOnOneAndTwoThreads) {
+  AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
+  const auto tmpl =
+      axis::load_model_file(axisid::testing::source_dir() / "datasets/emps/fit_template.json", true);
+  ident::LogReadOptions ro;
+  ro.column_map = ident::parse_column_map({"u=vir,q=qm"});
+  const auto logs = ident::read_logs({est}, ro);
+  ident::FitResult r[2];
+  for (int k = 0; k < 2; ++k) {
+    ident::FitOptions o;
+    o.initial_state = ident::FitInitialStatePolicy::log;
+    o.threads = k + 1;
+    r[k] = ident::fit(tmpl, logs, o);
+  }
+  using axis::Param;
+  for (const Param p : {Param::M, Param::Fv, Param::Fc, Param::offset}) {
+    const double a = r[0].model.model[p], b = r[1].model.model[p];
+    EXPECT_NEAR(a, b, 1e-6 * std::max(std::abs(a), 1.0)) << axis::parameter_name(p);
+  }
+  EXPECT_NEAR(r[0].summary.final_cost, r[1].summary.final_cost, 1e-9 * r[1].summary.final_cost);
+}
