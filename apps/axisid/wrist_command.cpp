@@ -1,5 +1,5 @@
-// `axisid wrist ...`: the wrist's geometry (issue 4). This file registers the subcommand, holds
-// the helpers shared by the wrist_*_command.cpp files (declared in wrist_support.hpp) and the
+// `axisid wrist ...`: the wrist's geometry (docs/wrist.md). This file registers the subcommand,
+// holds the helpers shared by the wrist_*_command.cpp files (declared in wrist_support.hpp) and the
 // `fk` and `ik` sub-subcommands. Algorithms live in libaxis (axisid/wrist/*.hpp).
 #include <fmt/core.h>
 #include <fmt/format.h>
@@ -50,7 +50,7 @@ nlohmann::json vec_json(const Eigen::Vector3d& v) {
 void add_wrist_errormap(CLI::App& wrist);
 void add_wrist_workspace(CLI::App& wrist);
 void add_wrist_calibrate(CLI::App& wrist);
-void add_wrist_simulate(CLI::App& wrist);  // wrist_simulate_command.cpp (issue 5)
+void add_wrist_simulate(CLI::App& wrist);  // wrist_simulate_command.cpp (docs/closed_loop.md)
 
 
 namespace {

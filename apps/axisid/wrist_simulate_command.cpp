@@ -1,7 +1,7 @@
-// `axisid wrist simulate`: the closed loop of issue 5. Runs a scenario (datasets/scenarios/)
-// with the orientation controller commanding three axis models, prints the metrics, and
-// optionally writes the time log (CSV) and a report (figures + HTML). Algorithms live in
-// libaxis (axisid/wrist/closed_loop_simulation.hpp); figures through libident's plot.hpp.
+// `axisid wrist simulate`: the closed loop of docs/closed_loop.md. Runs a scenario
+// (datasets/scenarios/) with the orientation controller commanding three axis models, prints the
+// metrics, and optionally writes the time log (CSV) and a report (figures + HTML). Algorithms live
+// in libaxis (axisid/wrist/closed_loop_simulation.hpp); figures through libident's plot.hpp.
 #include <fmt/core.h>
 #include <fmt/format.h>
 

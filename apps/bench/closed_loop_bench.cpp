@@ -1,5 +1,6 @@
-// Closed-loop benchmarks (issue 5): one orientation-controller step < 20 us; a 60 s scenario
-// with three axes at 1 kHz (exact integrator) at least 50x faster than real time.
+// Closed-loop benchmarks (docs/closed_loop.md, "Measured results"): one orientation-controller
+// step < 20 us; a 60 s scenario with three axes at 1 kHz (exact integrator) at least 50x faster
+// than real time.
 // Navigation inputs cycle through 1024 noisy samples of a slowly moving jaw.
 #include <benchmark/benchmark.h>
 

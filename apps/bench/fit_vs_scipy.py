@@ -1,5 +1,6 @@
 #!/usr/bin/python3
-"""axisid's EMPS fits against a plain scipy least_squares peer, in one run (issue 11).
+"""axisid's EMPS fits against a plain scipy least_squares peer, in one run
+(docs/benchmarks.md, "The fit as least squares").
 
     /usr/bin/python3 apps/bench/fit_vs_scipy.py [--repeat 3] [--json]     (or: make bench-fit)
 

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The cost of calling axisid from Python (issue 12): one closed-loop simulation of DATA_EMPS
+"""The cost of calling axisid from Python (docs/benchmarks.md, "Python
+against C++"): one closed-loop simulation of DATA_EMPS
 (24 841 samples, the IDIM-LS model) through axisid.simulate against the same library call in
 C++ (axisid-bench), in one run on this machine.
 

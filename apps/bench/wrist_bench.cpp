@@ -1,5 +1,6 @@
-// Wrist benchmarks (issue 4): FK < 100 ns, IK for a given theta4 < 200 ns, IK with the theta4
-// choice < 2 us, one 181 x 181 worst-case map < 1 s. Inputs cycle through 1024 random samples.
+// Wrist benchmarks (docs/benchmarks.md, "The run quoted here"; docs/wrist.md, "7. Benchmarks"):
+// FK < 100 ns, IK for a given theta4 < 200 ns, IK with the theta4 choice < 2 us, one 181 x 181
+// worst-case map < 1 s. Inputs cycle through 1024 random samples.
 #include <benchmark/benchmark.h>
 
 #include <random>

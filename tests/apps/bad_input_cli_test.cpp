@@ -1,6 +1,7 @@
-// CLI contract on bad input (BRIEF section 4, issue 6): exit 1 on bad input data with a message
-// naming the file and the problem, exit 2 on bad usage, outputs never overwritten without
-// --force, and a failed run leaves no output and no temporary file behind.
+// CLI contract on bad input (docs/reliability.md, "Exit codes"; docs/user-guide.md, "2. Conventions
+// common to every subcommand"): exit 1 on bad input data with a message naming the file and the
+// problem, exit 2 on bad usage, outputs never overwritten without --force, and a failed run leaves
+// no output and no temporary file behind.
 #include <gtest/gtest.h>
 
 #include <cmath>

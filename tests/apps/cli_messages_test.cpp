@@ -37,7 +37,8 @@ TEST(CliMessages, ParserErrorsCarryTheProgramPrefixAndExitTwo) {
   fs::remove_all(dir);
 }
 
-// Issue 14: each message names what is wrong, not what CLI11 checked first.
+// Each message names what is wrong, not what CLI11 checked first (docs/reliability.md, "Exit
+// codes" and "Messages").
 TEST(CliMessages, AnUnknownSubcommandIsNamedAsSuch) {
   expect_usage_error("fitt", "unknown subcommand 'fitt' (valid: simulate, generate, fit, validate, "
                              "compare, wrist)");

@@ -1,8 +1,9 @@
-// The kill test (issue 16): a fit with a report killed by SIGKILL at increasing delays, from
-// its first instants to its end. After each kill, each output is either the complete previous
-// one or a complete new one: the model file is byte for byte the old one or a model file the
-// reader accepts; the report's index.html is the old one or a new one whose every figure is
-// there and non-empty. Only hidden temporaries may be left (docs/reliability.md, "Outputs").
+// The kill test (docs/reliability.md, "Outputs" and "How it is tested"): a fit with a report killed
+// by SIGKILL at increasing delays, from its first instants to its end. After each kill, each output
+// is either the complete previous one or a complete new one: the model file is byte for byte the
+// old one or a model file the reader accepts; the report's index.html is the old one or a new one
+// whose every figure is there and non-empty. Only hidden temporaries may be left
+// (docs/reliability.md, "Outputs").
 #include <gtest/gtest.h>
 
 #include <signal.h>

@@ -1,6 +1,7 @@
-// Issue 16, through the program: each hostile or odd input of the review refused cleanly (exit 1
-// for bad data, 2 for bad usage, one line naming the file/option/key) or handled correctly.
-// One table of cases; each case is its own test (docs/reliability.md, "How it is tested").
+// docs/reliability.md, "Messages and exit codes, second round", through the program: each hostile
+// or odd input of that review refused cleanly (exit 1 for bad data, 2 for bad usage, one line
+// naming the file/option/key) or handled correctly. One table of cases; each case is its own test
+// (docs/reliability.md, "How it is tested").
 #include <gtest/gtest.h>
 
 #include <fcntl.h>

@@ -117,7 +117,8 @@ TEST_F(ValidateCli, BadLogDataExitsOneNamingTheFileAndLine) {
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("broken.csv"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("line 3"), std::string::npos) << r.err;
-  // Under --json stdout holds the one JSON error object (issue 14).
+  // Under --json stdout holds the one JSON error object (docs/user-guide.md, "2. Conventions
+  // common to every subcommand").
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["exit"], 1);
   EXPECT_EQ(j["file"], bad.string());

@@ -1,6 +1,6 @@
-// The shared input reader, output writer and number rule (issue 16, docs/reliability.md):
-// tables of inputs of every kind and of output situations, each asserting the outcome and the
-// message.
+// The shared input reader, output writer and number rule (docs/reliability.md, "Inputs" and
+// "Outputs"): tables of inputs of every kind and of output situations, each asserting the outcome
+// and the message.
 #include <gtest/gtest.h>
 
 #include <fcntl.h>

@@ -1,6 +1,7 @@
 // Tests of libaxis/src/axis/model_file.cpp: the table of bad model files (each row a test case,
 // each refused with axisid::InputError naming the file, the key and the problem), and the good
-// cases (the BRIEF example, exact round trips, partial fit templates, odd but valid text).
+// cases (the paper's axis of docs/user-guide.md, "Model files and templates", exact round trips,
+// partial fit templates, odd but valid text).
 #include "axisid/axis/model_file.hpp"
 
 #include <gtest/gtest.h>
@@ -26,7 +27,8 @@ namespace at = axisid::testing;
 
 const char* const kSource = "models/theta4_bad.json";
 
-/// The model file of BRIEF section 4, verbatim.
+/// The paper's axis as docs/user-guide.md, "Model files and templates", shows its model file,
+/// verbatim.
 const char* const kBriefExample = R"({"structure": {"electronic": "second_order", "nonlinearity": "deadzone_hysteresis",
                "mechanics": "first_order"},
  "parameters": {"K": 0.9955, "w0": 730.97, "xi": 0.4258, "tau_z": 0.0,
@@ -247,7 +249,8 @@ std::vector<BadCase> bad_cases() {
                                 "mechanics": "inertia"}, "parameters": {"K": 1, "M": 1, "Fv": 0},
                                 "initial_state": {"q": 0, "w": -1e400}})",
        false, "line 3, column", {"-1e400", "finite number"}},
-      // --- ranges that bound the integrators' work, bounds and fixed values (issue 16)
+      // --- ranges that bound the integrators' work, bounds and fixed values (docs/reliability.md,
+      // "Budgets")
       {"w0_beyond_the_work_limit", R"({"structure": {"electronic": "second_order", "nonlinearity": "none",
                           "mechanics": "first_order"}, "parameters": {"K": 1, "w0": 1e12, "xi": 0.5,
                           "tau_z": 0, "k": 1, "T": 0.5}})",

@@ -1,8 +1,8 @@
-// The laws docs/model.md states, recomputed from what a simulation reports (issue 17): the three
-// controllers (velocity PI with conditional-integration anti-windup, the position loop's clamped
-// reference, EMPS's cascade with the averaged velocity estimate), the difference velocity
-// estimate, the current saturation i_max, and first-order mechanics as inertia with k = 1/Fv,
-// T = M/Fv.
+// The laws docs/model.md states, recomputed from what a simulation reports (rows of
+// docs/behaviours.md): the three controllers (velocity PI with conditional-integration anti-windup,
+// the position loop's clamped reference, EMPS's cascade with the averaged velocity estimate), the
+// difference velocity estimate, the current saturation i_max, and first-order mechanics as inertia
+// with k = 1/Fv, T = M/Fv.
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>

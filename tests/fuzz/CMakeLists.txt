@@ -1,4 +1,5 @@
-# libFuzzer harnesses, one per reader (issue 6). Built only with -DAXISID_BUILD_FUZZ=ON and clang:
+# libFuzzer harnesses, one per reader (docs/reliability.md, "The fuzz harnesses"). Built only with
+# -DAXISID_BUILD_FUZZ=ON and clang:
 #   cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DAXISID_BUILD_FUZZ=ON \
 #         -DAXISID_BUILD_TESTS=OFF -DAXISID_BUILD_BENCH=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo
 #   cmake --build build-fuzz --target fuzz make_mat_seeds

@@ -1,8 +1,8 @@
-// Documented fit behaviours held by tests (issue 17): recovery of a current loop with its zero
-// and of the asymmetric dead zone and play, template bounds, the fit's warnings (rank
-// deficiency naming the parameter, correlation above 0.99, a parameter on its bound, diverged
-// trial models counted) and every initial-state policy, `estimate` recovering q0 and w0 of a log
-// that starts in motion.
+// Documented fit behaviours held by tests (docs/behaviours.md, "Identification"): recovery of a
+// current loop with its zero and of the asymmetric dead zone and play, template bounds, the fit's
+// warnings (rank deficiency naming the parameter, correlation above 0.99, a parameter on its bound,
+// diverged trial models counted) and every initial-state policy, `estimate` recovering q0 and w0 of
+// a log that starts in motion.
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -510,8 +510,9 @@ const BadCase kBadCases[] = {
     {"mapped_column_not_found.csv", "u=vir", 2, "column 'vir'", "not found (--map u=vir)"},
     {"mapped_collision.csv", "u=vir", 1, "column 'u'", "duplicate column"},
     {"column_name_with_space.csv", "", 1, "column 'my col'", "invalid column name"},
-    // issue 16: one number rule (an overflow without exponent was read as 0), a single sample
-    // with a sample time (exited 2 later, naming no file), a 100 KB name cut in the message
+    // docs/reliability.md, "Messages and exit codes, second round": one number rule (an overflow
+    // without exponent was read as 0), a single sample with a sample time (exited 2 later, naming
+    // no file), a 100 KB name cut in the message
     {"overflow_integer_no_exponent.csv", "", 3, "column 'u'", "absurdly large"},
     {"single_sample_with_sample_time.csv", "", 2, "", "single sample"},
     {"huge_invalid_column_name.csv", "", 1, "column 'aaaaaaaaaa", "invalid column name"},

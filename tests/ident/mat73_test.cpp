@@ -1,6 +1,6 @@
-// MATLAB 7.3 (HDF5) logs: what libhdf5 would allocate is checked before libmatio reads (issue 16).
-// The files are written here with libhdf5: a 512-byte user block holding the MAT header, then
-// the HDF5 file, as MATLAB writes them.
+// MATLAB 7.3 (HDF5) logs: what libhdf5 would allocate is checked before libmatio reads
+// (docs/reliability.md, "Budgets"). The files are written here with libhdf5: a 512-byte user block
+// holding the MAT header, then the HDF5 file, as MATLAB writes them.
 #include <gtest/gtest.h>
 
 #include <hdf5.h>

@@ -97,8 +97,9 @@ def test_fit_releases_the_gil():
         ticks.append(time.perf_counter())
         sum(range(2000))  # pure Python work: needs the GIL
     th.join()
-    # The fit takes 0.1-0.3 s now (issue 11); a pause of this thread as long as the fit, what a
-    # held GIL gives, is still 20 switch intervals (5 ms) or more.
+    # The fit takes 0.1-0.3 s now (docs/benchmarks.md, "The fit as least squares"); a pause of
+    # this thread as long as the fit, what a held GIL gives, is still 20 switch intervals (5 ms)
+    # or more.
     assert "result" in done and done["seconds"] > 0.05
     gaps = np.diff(ticks)
     # The longest pause of this thread is a small part of the fit (a switch interval is 5 ms).

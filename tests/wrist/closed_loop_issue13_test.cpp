@@ -1,6 +1,7 @@
-// Issue 13 in the closed loop: prediction and feed-forward cut the lag, the in-position hold
-// removes the hunting at steady hold (and the ripple metric flags it when it is back), and the
-// three integrators agree within the stated bounds (docs/closed_loop.md, "Issue 13").
+// Prediction, feed-forward and the in-position hold in the closed loop: prediction and feed-forward
+// cut the lag, the in-position hold removes the hunting at steady hold (and the ripple metric flags
+// it when it is back), and the three integrators agree within the stated bounds
+// (docs/closed_loop.md, "Prediction, feed-forward, no hunting").
 #include <gtest/gtest.h>
 
 #include <algorithm>

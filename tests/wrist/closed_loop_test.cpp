@@ -1,6 +1,6 @@
-// The closed loop of issue 5: orientation controller, joint servos, scenarios, metrics, and each
-// safety behaviour (stale navigation, unreachable target, joint/speed/current limits, encoder
-// jump) by a test that fails when the behaviour breaks.
+// The closed loop of docs/closed_loop.md: orientation controller, joint servos, scenarios, metrics,
+// and each safety behaviour (stale navigation, unreachable target, joint/speed/current limits,
+// encoder jump) by a test that fails when the behaviour breaks.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -80,7 +80,7 @@ TEST(Scenario, RampSegmentRotatesAtConstantSpeedAboutItsCameraAxis) {
   EXPECT_NEAR(std::abs(aa.axis().x()), 1.0, 1e-12);
 }
 
-// The refusals of bad scenario files are a table in scenario_file_test.cpp (issue 6).
+// The refusals of bad scenario files are a table in scenario_file_test.cpp.
 
 // ---- pieces --------------------------------------------------------------------------------
 
@@ -331,7 +331,8 @@ TEST(ClosedLoop, SteadyHoldErrorIsBelowATenthOfADegreeRmsWithTheDatasetAxes) {
     EXPECT_LT(r.metrics.max_error, 0.3 * kDeg) << folder;
     EXPECT_EQ(r.metrics.final_state, ControllerState::tracking);
     // No safety event; with 0.02 deg navigation noise the servos still chase the noisy
-    // set-points and the steady-hold ripple flag (issue 13) may report it.
+    // set-points and the steady-hold ripple flag (docs/closed_loop.md, "The hunting at steady
+    // hold, its cause and the fix") may report it.
     for (const auto& e : r.metrics.events) {
       EXPECT_EQ(e.kind, SafetyEventKind::current_ripple) << e.detail;
     }

@@ -1,8 +1,9 @@
 // Tests of the geometry file reader (libaxis/src/wrist/geometry.cpp, parse_geometry; format:
-// docs/wrist.md; issue 6): the table of bad geometry files geometry_test.cpp does not cover (each
-// row a test case, each refused with axisid::InputError naming the file, the key or line/column,
-// and the problem), and good cases (BOM, CRLF, any key order, integers, the bundled geometry,
-// exact round trips of extreme but valid values through geometry_to_json).
+// docs/wrist.md; docs/reliability.md, "How it is tested"): the table of bad geometry files
+// geometry_test.cpp does not cover (each row a test case, each refused with axisid::InputError
+// naming the file, the key or line/column, and the problem), and good cases (BOM, CRLF, any key
+// order, integers, the bundled geometry, exact round trips of extreme but valid values through
+// geometry_to_json).
 #include "axisid/wrist/geometry.hpp"
 
 #include <gtest/gtest.h>

@@ -1,6 +1,7 @@
-// Issue 13, part 1 and 2: the navigation's prediction (PosePredictor, a Kalman filter on SO(3)
-// with a constant-angular-velocity model) and the joint-velocity feed-forward (drill-axis
-// Jacobian, joint_velocity_for, the controller's setpoint_velocity).
+// docs/closed_loop.md, "Prediction of the navigation" and "Feed-forward": the navigation's
+// prediction (PosePredictor, a Kalman filter on SO(3) with a constant-angular-velocity model) and
+// the joint-velocity feed-forward (drill-axis Jacobian, joint_velocity_for, the controller's
+// setpoint_velocity).
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>

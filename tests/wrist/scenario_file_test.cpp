@@ -1,9 +1,10 @@
 // Tests of the scenario file reader (libaxis/src/wrist/scenario.cpp, parse_scenario and
-// load_scenario; format: docs/closed_loop.md, "Scenario files"; issue 6): the table of bad
-// scenario files (each row a test case, each refused with axisid::InputError naming the file,
-// the key path or line/column, and the problem), and the good cases (every bundled scenario,
-// every key read, odd but valid text: BOM, CRLF, any key order, integers, underflow).
-// There is no scenario writer, so there is no round trip; the good cases check the values read.
+// load_scenario; format: docs/closed_loop.md, "Scenario files"; docs/reliability.md, "How it is
+// tested"): the table of bad scenario files (each row a test case, each refused with
+// axisid::InputError naming the file, the key path or line/column, and the problem), and the good
+// cases (every bundled scenario, every key read, odd but valid text: BOM, CRLF, any key order,
+// integers, underflow). There is no scenario writer, so there is no round trip; the good cases
+// check the values read.
 #include "axisid/wrist/scenario.hpp"
 
 #include <Eigen/Dense>

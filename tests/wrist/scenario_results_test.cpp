@@ -1,6 +1,7 @@
-// The closed-loop scenarios and the workspace map, checked on what they compute (issue 17):
-// patient_motion run end to end with its metrics recomputed from the time log, and the content
-// of `wrist workspace --out` checked row by row against an independent inverse-kinematics scan.
+// The closed-loop scenarios and the workspace map, checked on what they compute (rows of
+// docs/behaviours.md, "The closed loop"): patient_motion run end to end with its metrics recomputed
+// from the time log, and the content of `wrist workspace --out` checked row by row against an
+// independent inverse-kinematics scan.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>

@@ -1,5 +1,6 @@
 #!/usr/bin/python3
-"""EMPS fits with plain scipy.optimize.least_squares: the peer of axisid's fit (issue 11).
+"""EMPS fits with plain scipy.optimize.least_squares: the peer of axisid's fit
+(docs/benchmarks.md, "The fit as least squares").
 
 What a competent Python user writes for the two EMPS fits, with numpy and scipy only (Debian
 python3-numpy, python3-scipy): an exact piecewise simulator of the axis, the residual vector

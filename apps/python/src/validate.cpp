@@ -41,7 +41,8 @@ py::dict metric_dict(const ValidationResult& r, F f) {
 void init_validate(py::module_& m) {
   using ident::ChannelMetrics;
   py::class_<ChannelMetrics>(m, "ChannelMetrics",
-                             "fit %, relerr %, RMSE and max |error| of one channel (BRIEF §2)")
+                             "fit %, relerr %, RMSE and max |error| of one channel "
+                             "(docs/data-formats.md, Metrics)")
       .def_readonly("channel", &ChannelMetrics::channel)
       .def_readonly("unit", &ChannelMetrics::unit, "Unit of rmse and max_abs_error")
       .def_readonly("fit_percent", &ChannelMetrics::fit_percent,

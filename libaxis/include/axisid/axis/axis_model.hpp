@@ -1,8 +1,8 @@
 /// @file
-/// The axis model of BRIEF section 1: electronic device (u -> i), drive nonlinearity, mechanics
-/// (-> w), integrator (-> q). Every block is selected by an enum and described by named
-/// parameters stored in an enum-indexed table (no string maps inside the library: names are
-/// parsed at the file and command-line boundary).
+/// The axis model of docs/model.md ("Blocks, in series"): electronic device (u -> i), drive
+/// nonlinearity, mechanics (-> w), integrator (-> q). Every block is selected by an enum and
+/// described by named parameters stored in an enum-indexed table (no string maps inside the
+/// library: names are parsed at the file and command-line boundary).
 #pragma once
 
 #include <array>

@@ -1,8 +1,8 @@
 /// @file
-/// Model files (BRIEF section 4): JSON with `structure`, `parameters` (after a fit also `std`,
-/// `ci95`), `controller`, `units`, `initial_state`, `provenance`; templates for fitting may give
-/// partial parameters, `fixed` and `bounds`. libaxis reads and writes them so that the wrist's
-/// closed loop can load identified axes without libident.
+/// Model files (docs/user-guide.md, "Model files and templates"): JSON with `structure`,
+/// `parameters` (after a fit also `std`, `ci95`), `controller`, `units`, `initial_state`,
+/// `provenance`; templates for fitting may give partial parameters, `fixed` and `bounds`. libaxis
+/// reads and writes them so that the wrist's closed loop can load identified axes without libident.
 #pragma once
 
 #include <array>

@@ -1,10 +1,10 @@
 /// @file
-/// The closed loop of issue 5: a scenario (arm and jaw motion, navigation quality, planned
-/// axis) run with the orientation controller at its rate commanding three joint servos at the
-/// axis rate, each driving an axis model whose continuous dynamics AxisSimulator integrates
-/// between samples. Produces a time log and metrics: drill-axis angular error (RMS, max, time
-/// to within the threshold after each disturbance), peak joint speeds and currents, safety
-/// events. Joint angle = the axis model's q (rad, no gear ratio): docs/closed_loop.md.
+/// The closed loop of docs/closed_loop.md: a scenario (arm and jaw motion, navigation quality,
+/// planned axis) run with the orientation controller at its rate commanding three joint servos at
+/// the axis rate, each driving an axis model whose continuous dynamics AxisSimulator integrates
+/// between samples. Produces a time log and metrics: drill-axis angular error (RMS, max, time to
+/// within the threshold after each disturbance), peak joint speeds and currents, safety events.
+/// Joint angle = the axis model's q (rad, no gear ratio): docs/closed_loop.md.
 #pragma once
 
 #include <array>
@@ -111,9 +111,10 @@ struct ClosedLoopMetrics {
   long rate_limited_steps = 0; ///< controller steps where a servo ramp was speed-limited
   long saturated_samples = 0;  ///< axis samples where a command was saturated
   long switching_events = 0;   ///< located by the integrators, all axes
-  /// Steady hold (issue 13): per joint, the largest peak-to-peak current over the quiet
-  /// windows (Scenario::quiet_after after t = 0 and after each disturbance's end, until the
-  /// next disturbance); 0 when the scenario leaves no quiet window.
+  /// Steady hold (docs/closed_loop.md, "The hunting at steady hold, its cause and the fix"): per
+  /// joint, the largest peak-to-peak current over the quiet windows (Scenario::quiet_after after
+  /// t = 0 and after each disturbance's end, until the next disturbance); 0 when the scenario
+  /// leaves no quiet window.
   std::array<double, 3> current_ripple{};
   /// Largest drill-axis error over the quiet windows, rad.
   double quiet_max_error = 0.0;

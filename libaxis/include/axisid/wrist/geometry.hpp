@@ -80,11 +80,11 @@ class WristGeometry {
   double cos_alpha_ = 1.0;
 };
 
-/// Parses a geometry file's text (BRIEF section 4): `{"Lx0":..,"Ly0":..,"Lz0":..,"Lx5":..,
-/// "Lz6":..,"Lyca":..,"Lzca":..,"Lztool":..}` in mm, `"alpha"` in degrees, optional
-/// `"limits": {"theta4": [lo, hi], "theta5": [..], "theta6": [..]}` in degrees (a missing joint
-/// keeps its default range) and an optional `"description"` string. Every length and alpha is
-/// required; any other key is refused.
+/// Parses a geometry file's text (docs/wrist.md, "2. Default geometry and why"):
+/// `{"Lx0":..,"Ly0":..,"Lz0":..,"Lx5":..,"Lz6":..,"Lyca":..,"Lzca":..,"Lztool":..}` in mm,
+/// `"alpha"` in degrees, optional `"limits": {"theta4": [lo, hi], "theta5": [..], "theta6": [..]}`
+/// in degrees (a missing joint keeps its default range) and an optional `"description"` string.
+/// Every length and alpha is required; any other key is refused.
 /// @param source the file name used in messages.
 /// @throws axisid::InputError naming `source`, the key and the problem.
 WristGeometry parse_geometry(std::string_view json_text, const std::string& source);

@@ -69,11 +69,12 @@ inline constexpr std::uint32_t rate_limited = 1u << 7;        ///< (servos) set-
 inline constexpr std::uint32_t saturated = 1u << 8;           ///< (servos) command saturated
 }  // namespace controller_flag
 
-/// Prediction of the navigation and joint-velocity feed-forward (issue 13). When enabled, each
-/// marker's poses go through a PosePredictor (orientation and angular velocity from the pose
-/// stream and its capture times); the target is the planned axis where it will be at the step
-/// time plus `lead`, and the set-point comes with the joint velocities that keep the drill on
-/// it (drill-axis Jacobian; docs/closed_loop.md, "Prediction and feed-forward").
+/// Prediction of the navigation and joint-velocity feed-forward (docs/closed_loop.md, "Prediction,
+/// feed-forward, no hunting"). When enabled, each marker's poses go through a PosePredictor
+/// (orientation and angular velocity from the pose stream and its capture times); the target is the
+/// planned axis where it will be at the step time plus `lead`, and the set-point comes with the
+/// joint velocities that keep the drill on it (drill-axis Jacobian; docs/closed_loop.md,
+/// "Feed-forward").
 struct PredictionOptions {
   bool enabled = false;          ///< false: the newest poses as measured, no velocity
   PosePredictorOptions filter;   ///< one filter per marker
@@ -196,11 +197,12 @@ struct JointServoOptions {
   NonlinearityCompensation compensation;  ///< none by default
   /// Final command limit after compensation, command units, > 0 (>= loop.u_max).
   double command_limit = 1000.0;
-  /// In-position hold (issue 13, against hunting), rad, >= 0; 0 disables it. When the
-  /// reference is at rest, the encoder has not changed for `hold_still_samples` samples and
-  /// is within hold_window of the reference, the servo holds: the PI is reset and the command
-  /// keeps the (estimated) play output inside the compensated dead zone, so no force and no
-  /// current swing. It resumes when the encoder or a new set-point leaves the window.
+  /// In-position hold against hunting (docs/closed_loop.md, "The hunting at steady hold, its cause
+  /// and the fix"), rad, >= 0; 0 disables it. When the reference is at rest, the encoder has not
+  /// changed for `hold_still_samples` samples and is within hold_window of the reference, the servo
+  /// holds: the PI is reset and the command keeps the (estimated) play output inside the
+  /// compensated dead zone, so no force and no current swing. It resumes when the encoder or a new
+  /// set-point leaves the window.
   double hold_window = 0.0;
   int hold_still_samples = 20;  ///< >= 1
   std::string check() const;

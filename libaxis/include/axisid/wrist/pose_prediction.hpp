@@ -1,8 +1,8 @@
 /// @file
-/// Prediction of a navigation marker's orientation (issue 13): an error-state Kalman filter on
-/// SO(3) with a constant-angular-velocity model, fed with the marker's measured rotations and
-/// their capture times, and asked for the rotation at any later time (the time the joints will
-/// get there).
+/// Prediction of a navigation marker's orientation (docs/closed_loop.md, "Prediction of the
+/// navigation"): an error-state Kalman filter on SO(3) with a constant-angular-velocity model, fed
+/// with the marker's measured rotations and their capture times, and asked for the rotation at any
+/// later time (the time the joints will get there).
 ///
 /// State: the estimated rotation R (camera <- marker) at the capture time of the newest
 /// measurement and the spatial angular velocity w (camera frame, rad/s), so that

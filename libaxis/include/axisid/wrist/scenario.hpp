@@ -1,8 +1,8 @@
 /// @file
-/// A closed-loop scenario (issue 5): how the surgeon moves the passive arm (the robot's flag
-/// frame) and how the patient moves (the jaw marker), both in the camera frame; the quality of
-/// the navigation; the planned implant axis in the jaw's image frame; rates, duration, limits,
-/// servo tuning and injected faults. Read from a JSON scenario file (docs/closed_loop.md,
+/// A closed-loop scenario of docs/closed_loop.md: how the surgeon moves the passive arm (the
+/// robot's flag frame) and how the patient moves (the jaw marker), both in the camera frame; the
+/// quality of the navigation; the planned implant axis in the jaw's image frame; rates, duration,
+/// limits, servo tuning and injected faults. Read from a JSON scenario file (docs/closed_loop.md,
 /// "Scenario files"). Angles are rad and lengths mm inside the library; the file uses degrees
 /// (keys ending in `_deg`), seconds and mm.
 #pragma once
@@ -93,7 +93,7 @@ struct SafetyLimits {
   /// speed limit * Ts (and than 4 counts) is a jump, > 1.
   double encoder_jump_factor = 3.0;
   /// Navigation is stale when a marker has not been seen for more than this many controller
-  /// periods (issue 5: two), >= 1.
+  /// periods (two by default: docs/closed_loop.md, "Safety"), >= 1.
   int stale_periods = 2;
 };
 
@@ -119,8 +119,8 @@ struct ServoTuning {
   double hold_window = 0.01 * 3.14159265358979323846 / 180.0;
 };
 
-/// Prediction of the navigation and joint-velocity feed-forward (issue 13,
-/// docs/closed_loop.md "Prediction and feed-forward"); on by default in scenarios.
+/// Prediction of the navigation and joint-velocity feed-forward (docs/closed_loop.md,
+/// "Prediction, feed-forward, no hunting"); on by default in scenarios.
 struct PredictionTuning {
   bool enabled = true;
   /// rad, std per rotation-vector component the filters assume; default: the navigation's
@@ -155,8 +155,9 @@ struct Scenario {
   PredictionTuning prediction;
   std::vector<EncoderFault> faults;
   double settle_threshold = 0.008726646259971648;  ///< rad (0.5 deg), for the metrics
-  /// Current ripple bound at steady hold, axis current units, > 0 (issue 13: 10 mA): a joint
-  /// whose current swings more than this peak to peak in a quiet window is flagged.
+  /// Current ripple bound at steady hold, axis current units, > 0 (10 mA by default:
+  /// docs/closed_loop.md, "The hunting at steady hold, its cause and the fix"): a joint whose
+  /// current swings more than this peak to peak in a quiet window is flagged.
   double ripple_limit = 10.0;
   /// s, >= 0: a quiet window starts this long after t = 0 and after each disturbance's end,
   /// and lasts until the next disturbance starts (or the run ends).

@@ -1,8 +1,9 @@
 /// @file
-/// The wrist's geometric uncertainty model (paper eq. (4), mended as in BRIEF section 3) and the
-/// tip error it causes: exact worst case of the linearised model over the tolerance box with a
-/// proven bound for the nonlinear model, vertex enumeration, Monte-Carlo distributions, and the
-/// paper's error maps (Figs. 4-6). Method and proofs: docs/wrist.md.
+/// The wrist's geometric uncertainty model (paper eq. (4), mended as docs/wrist.md, "3. Uncertainty
+/// model and worst case", says) and the tip error it causes: exact worst case of the linearised
+/// model over the tolerance box with a proven bound for the nonlinear model, vertex enumeration,
+/// Monte-Carlo distributions, and the paper's error maps (Figs. 4-6). Method and proofs:
+/// docs/wrist.md.
 #pragma once
 
 #include <Eigen/Core>

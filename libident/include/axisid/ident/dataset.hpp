@@ -14,7 +14,8 @@
 
 namespace axisid::ident {
 
-/// Canonical channel names (BRIEF section 1). A log may carry any other channel under its own name.
+/// Canonical channel names (docs/data-formats.md, "Experiments and channels"; the signals of
+/// docs/model.md, "Signals"). A log may carry any other channel under its own name.
 namespace channel_names {
 inline constexpr std::string_view command = "u";        ///< command to the drive (desired current, V)
 inline constexpr std::string_view current = "i";        ///< actual current or drive force

@@ -1,5 +1,6 @@
 /// @file
-/// Reading and writing logs: CSV (BRIEF section 4) and MATLAB .mat (through libmatio).
+/// Reading and writing logs: CSV (docs/data-formats.md, "CSV logs") and MATLAB .mat (through
+/// libmatio; "MATLAB .mat logs (libmatio)" there).
 /// Every refusal throws axisid::InputError naming the file, the line (1-based, comment lines
 /// counted) or the .mat variable, the column, and the problem. Formats and every refusal are
 /// listed in docs/data-formats.md.

@@ -1,6 +1,7 @@
 /// @file
 /// Fit metrics of a simulated (or predicted) signal against a measured one, defined exactly as in
-/// BRIEF section 2 (see docs/data-formats.md), and the EMPS benchmark's velocity convention.
+/// docs/data-formats.md, "Metrics (exact definitions)", and the EMPS benchmark's velocity
+/// convention ("EMPS velocity convention" there).
 #pragma once
 
 #include <Eigen/Core>

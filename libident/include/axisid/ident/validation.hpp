@@ -1,11 +1,11 @@
 /// @file
-/// Validation of an axis model on a log: the model is simulated on the log's input (open loop:
-/// the logged command u; closed loop: the model's own controller on the logged reference, plus a
-/// logged command disturbance d) and compared with the measured channels by the metrics of
-/// BRIEF section 2, with residual whiteness and input-residual independence tests. Every result
-/// records the criterion and the initial-state policy that produced it. Definitions, conventions
-/// and measured figures: docs/validation.md. The HTML report of a validation:
-/// axisid/report/validation_report.hpp (libreport).
+/// Validation of an axis model on a log: the model is simulated on the log's input (open loop: the
+/// logged command u; closed loop: the model's own controller on the logged reference, plus a logged
+/// command disturbance d) and compared with the measured channels by the metrics of
+/// docs/data-formats.md ("Metrics (exact definitions)"), with residual whiteness and input-residual
+/// independence tests. Every result records the criterion and the initial-state policy that
+/// produced it. Definitions, conventions and measured figures: docs/validation.md. The HTML report
+/// of a validation: axisid/report/validation_report.hpp (libreport).
 #pragma once
 
 #include <Eigen/Core>
