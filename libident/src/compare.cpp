@@ -69,6 +69,9 @@ ModelComparison compare_models(const std::vector<ComparedModel>& models, const D
                                const ValidationOptions& options) {
   if (models.empty()) throw std::invalid_argument("compare: no model");
   if (logs.experiments.empty()) throw std::invalid_argument("compare: no log");
+  if (const std::string why = options.check(); !why.empty()) {
+    throw std::invalid_argument("validation options: " + why);
+  }
   ModelComparison c;
   std::set<std::string> seen;
   for (const auto& m : models) {

@@ -41,6 +41,7 @@ std::string GenerateOptions::check() const {
     return "noise levels must be finite and >= 0";
   }
   if (!(chirp_f0 > 0 && chirp_f1 > chirp_f0)) return "chirp needs 0 < f0 < f1";
+  if (!std::isfinite(chirp_f1)) return "chirp f1 must be finite";
   return simulation.check();
 }
 

@@ -48,9 +48,7 @@ fs::path write_comparison_report(const fs::path& dir, const ModelComparison& cmp
   if (cmp.results.empty() || cmp.results.front().empty()) {
     throw std::invalid_argument("comparison report: no results");
   }
-  if (ro.max_plot_points < 100) {
-    throw std::invalid_argument("comparison report: max_plot_points must be >= 100");
-  }
+  if (auto m = ro.check(); !m.empty()) throw std::invalid_argument("comparison report: " + m);
   const fs::path index = dir / "index.html";
   if (!ro.overwrite && fs::exists(index)) {
     throw InputError(index.string(), "", "output exists; pass --force to overwrite it");

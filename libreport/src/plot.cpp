@@ -142,17 +142,11 @@ std::string read_log_text(const fs::path& log) {
   return s;
 }
 
-void check_options(const FigureOptions& o) {
-  if (o.width_px < 100 || o.width_px > 10000 || o.height_px < 100 || o.height_px > 10000) {
-    throw std::invalid_argument("figure size must be 100..10000 pixels");
-  }
-}
-
 /// Renders `body` (the gnuplot commands after the terminal and output lines, reading `data.txt`
 /// from the temporary folder) to STEM.svg and/or STEM.png (o.formats).
 FigureFiles render(const fs::path& stem, const std::string& data, const std::string& body,
                    const FigureOptions& o) {
-  check_options(o);
+  if (auto m = o.check(); !m.empty()) throw std::invalid_argument("figure: " + m);
   const bool want_svg = o.formats != FigureFormats::png;
   const bool want_png = o.formats != FigureFormats::svg;
   FigureFiles files;
@@ -284,6 +278,20 @@ std::string curves_plot(const std::vector<Curve>& curves, bool all_points) {
 
 }  // namespace
 
+std::string FigureOptions::check() const {
+  for (const auto& [name, px] : {std::pair{"width_px", width_px}, std::pair{"height_px", height_px}}) {
+    if (px < 100 || px > 10000) {
+      return std::string(name) + " must lie in 100..10000 pixels (got " + std::to_string(px) + ")";
+    }
+  }
+  return {};
+}
+
+std::string HeatmapOptions::check() const {
+  if (!valid_colour(nan_colour)) return "nan_colour must be #rrggbb (got '" + nan_colour + "')";
+  return {};
+}
+
 Curve envelope_curve(std::string title, const Eigen::VectorXd& x, const Eigen::VectorXd& y,
                      Eigen::Index max_points) {
   Curve c;
@@ -414,14 +422,7 @@ FigureFiles plot_heatmap(const fs::path& stem, const Eigen::VectorXd& x, const E
   if (!x.allFinite() || !y.allFinite()) {
     throw std::invalid_argument("plot_heatmap: x and y must be finite");
   }
-  const auto hex = [](char c) {
-    return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f') || (c >= 'A' && c <= 'F');
-  };
-  if (h.nan_colour.size() != 7 || h.nan_colour[0] != '#' ||
-      !std::all_of(h.nan_colour.begin() + 1, h.nan_colour.end(), hex)) {
-    throw std::invalid_argument("plot_heatmap: nan_colour must be #rrggbb (got '" +
-                                h.nan_colour + "')");
-  }
+  if (auto m = h.check(); !m.empty()) throw std::invalid_argument("plot_heatmap: " + m);
   double zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
   bool any_nan = false;
   for (Eigen::Index i = 0; i < z.rows(); ++i) {

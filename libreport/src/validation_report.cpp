@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <utility>
 
 #include <fmt/format.h>
 
@@ -88,14 +89,22 @@ std::pair<Eigen::Index, Eigen::Index> first_step_window(const Eigen::VectorXd& u
 
 }  // namespace
 
+std::string ValidationReportOptions::check() const {
+  for (const auto& [name, px] : {std::pair{"width_px", width_px}, std::pair{"height_px", height_px}}) {
+    if (px < 100 || px > 10000) {
+      return fmt::format("{} must lie in 100..10000 pixels (got {})", name, px);
+    }
+  }
+  if (max_plot_points < 100) return fmt::format("max_plot_points must be >= 100 (got {})", max_plot_points);
+  return {};
+}
+
 namespace {
 
 void check_report_arguments(const std::vector<ValidationResult>& results,
                             const ValidationReportOptions& ro) {
   if (results.empty()) throw std::invalid_argument("validation report: no results");
-  if (ro.max_plot_points < 100) {
-    throw std::invalid_argument("validation report: max_plot_points must be >= 100");
-  }
+  if (auto m = ro.check(); !m.empty()) throw std::invalid_argument("validation report: " + m);
 }
 
 void create_report_folder(const fs::path& dir) {

@@ -45,6 +45,14 @@ double SensorConfig::quantize(double q) const noexcept {
   return std::floor(q / resolution) * resolution;
 }
 
+std::string SensorConfig::check() const {
+  if (!(resolution >= 0) || !std::isfinite(resolution)) return "encoder resolution must be >= 0";
+  if (!(velocity_filter_hz >= 0) || !std::isfinite(velocity_filter_hz)) {
+    return "velocity_filter_hz must be >= 0";
+  }
+  return {};
+}
+
 std::string ControllerConfig::check() const {
   auto finite_nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
   if (!(Ts > 0) || !std::isfinite(Ts)) return fmt::format("controller Ts must be > 0 (got {})", Ts);
@@ -67,11 +75,7 @@ std::string ControllerConfig::check() const {
       if (!(kp > 0) || !(kv > 0)) return "cascade_p_pd needs kp > 0 and kv > 0";
       break;
   }
-  if (!(sensor.resolution >= 0) || !std::isfinite(sensor.resolution)) {
-    return "encoder resolution must be >= 0";
-  }
-  if (!finite_nonneg(sensor.velocity_filter_hz)) return "velocity_filter_hz must be >= 0";
-  return {};
+  return sensor.check();
 }
 
 Controller::Controller(const ControllerConfig& cfg) : cfg_(cfg) {

@@ -40,9 +40,43 @@ Eigen::Matrix<double, 6, kErrorCount> scaled_rows(const WristGeometry& g, const 
 
 }  // namespace
 
+std::string MeasurementNoise::check() const {
+  if (!(tip_mm >= 0) || !std::isfinite(tip_mm)) {
+    return fmt::format("tip_mm must be finite and >= 0 (got {})", tip_mm);
+  }
+  if (!(axis_rad >= 0) || !std::isfinite(axis_rad)) {
+    return fmt::format("axis_rad must be finite and >= 0 (got {})", axis_rad);
+  }
+  return {};
+}
+
+std::string CalibrationOptions::check() const {
+  // The noise levels weight the residuals and the tolerances scale the parameters: both divide.
+  if (!(noise.tip_mm > 0) || !std::isfinite(noise.tip_mm)) {
+    return fmt::format("noise.tip_mm must be finite and > 0, it weights the residuals (got {})",
+                       noise.tip_mm);
+  }
+  if (!(noise.axis_rad > 0) || !std::isfinite(noise.axis_rad)) {
+    return fmt::format("noise.axis_rad must be finite and > 0, it weights the residuals (got {})",
+                       noise.axis_rad);
+  }
+  if (!(scale.length_mm > 0) || !std::isfinite(scale.length_mm)) {
+    return fmt::format("scale.length_mm must be finite and > 0 (got {})", scale.length_mm);
+  }
+  if (!(scale.angle_rad > 0) || !std::isfinite(scale.angle_rad)) {
+    return fmt::format("scale.angle_rad must be finite and > 0 (got {})", scale.angle_rad);
+  }
+  if (!(rank_tolerance > 0 && rank_tolerance < 1)) {
+    return fmt::format("rank_tolerance must lie in (0, 1) (got {})", rank_tolerance);
+  }
+  if (max_iterations < 1) return fmt::format("max_iterations must be >= 1 (got {})", max_iterations);
+  return {};
+}
+
 std::vector<Measurement> simulate_measurements(const WristGeometry& g, const ErrorVector& errors,
                                                const std::vector<Joints>& configurations,
                                                const MeasurementNoise& noise, std::uint64_t seed) {
+  if (auto m = noise.check(); !m.empty()) throw std::invalid_argument("measurement noise: " + m);
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> n(0.0, 1.0);
   std::vector<Measurement> out;
@@ -62,6 +96,7 @@ std::vector<Measurement> simulate_measurements(const WristGeometry& g, const Err
 }
 
 ErrorVector random_errors(const ToleranceBox& box, std::uint64_t seed) {
+  if (auto m = box.check(); !m.empty()) throw std::invalid_argument("random errors: " + m);
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   ErrorVector h = box.half_widths(), d;
@@ -204,21 +239,14 @@ std::vector<Measurement> load_measurements(const std::filesystem::path& path) {
 
 CalibrationResult calibrate(const WristGeometry& g, const std::vector<Measurement>& ms,
                             const CalibrationOptions& o) {
+  if (auto m = o.check(); !m.empty()) throw std::invalid_argument("calibration: " + m);
   if (ms.size() < 3) throw std::invalid_argument("calibration: needs at least 3 measurements");
-  if (!(o.noise.tip_mm > 0) || !(o.noise.axis_rad > 0) || !std::isfinite(o.noise.tip_mm) ||
-      !std::isfinite(o.noise.axis_rad)) {
-    throw std::invalid_argument(
-        "calibration: noise levels must be finite and > 0 (they weight residuals)");
-  }
   for (std::size_t i = 0; i < ms.size(); ++i) {
     if (!ms[i].tip.allFinite() || !ms[i].axis.allFinite() ||
         !std::isfinite(ms[i].joints.theta4 + ms[i].joints.theta5 + ms[i].joints.theta6)) {
       throw NumericalError("calibration: measurement " + std::to_string(i + 1) +
                            " is not finite");
     }
-  }
-  if (!(o.rank_tolerance > 0 && o.rank_tolerance < 1) || o.max_iterations < 1) {
-    throw std::invalid_argument("calibration: rank_tolerance in (0, 1), max_iterations >= 1");
   }
   const ErrorVector h = o.scale.half_widths();
   const Eigen::Index rows = 6 * static_cast<Eigen::Index>(ms.size());

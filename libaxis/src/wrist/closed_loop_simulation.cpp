@@ -286,11 +286,16 @@ JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTun
   return so;
 }
 
+std::string ClosedLoopOptions::check() const {
+  if (log_every < 0) return fmt::format("log_every must be >= 0 (got {})", log_every);
+  return {};
+}
+
 ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
                                  const std::array<axis::ModelFile, 3>& axes,
                                  const ClosedLoopOptions& opt) {
   if (auto msg = sc.check(); !msg.empty()) throw std::invalid_argument("scenario: " + msg);
-  if (opt.log_every < 0) throw std::invalid_argument("log_every must be >= 0");
+  if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   const double Ts = 1.0 / sc.axis_hz;
   const int ratio = static_cast<int>(std::lround(sc.axis_hz / sc.controller_hz));
   const double period = ratio * Ts;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
+#include <utility>
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/file_io.hpp"
@@ -19,20 +20,13 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 constexpr double kDeg = kPi / 180.0;
 
-void check_finite(double v, const char* name) {
-  if (!std::isfinite(v)) {
-    throw std::invalid_argument(std::string("wrist geometry: ") + name + " is not finite");
-  }
-}
-
-void check_range(const JointRange& r, const char* name) {
-  check_finite(r.lower, name);
-  check_finite(r.upper, name);
+std::string range_problem(const JointRange& r, const char* name) {
+  if (!std::isfinite(r.lower) || !std::isfinite(r.upper)) return std::string(name) + " is not finite";
   const double tol = 1e-12;
   if (!(r.lower < r.upper) || r.lower < -kPi - tol || r.upper > kPi + tol) {
-    throw std::invalid_argument(std::string("wrist geometry: limits of ") + name +
-                                " must satisfy -180 deg <= lower < upper <= 180 deg");
+    return std::string("limits of ") + name + " must satisfy -180 deg <= lower < upper <= 180 deg";
   }
+  return {};
 }
 
 struct LengthKey {
@@ -68,16 +62,23 @@ double wrap_angle(double a) noexcept {
   return a;
 }
 
-WristGeometry::WristGeometry(const WristDimensions& d) : d_(d) {
-  for (const auto& k : kLengthKeys) check_finite(d.*k.field, k.key);
-  check_finite(d.alpha, "alpha");
-  if (!(d.alpha > 0.0 && d.alpha < kPi / 2)) {
-    throw std::invalid_argument("wrist geometry: alpha must lie in (0, 90) deg");
+std::string WristDimensions::check() const {
+  for (const auto& k : kLengthKeys) {
+    if (!std::isfinite(this->*k.field)) return std::string(k.key) + " is not finite";
   }
-  if (d.Lztool < 0.0) throw std::invalid_argument("wrist geometry: Lztool must be >= 0");
-  check_range(d.limits.theta4, "theta4");
-  check_range(d.limits.theta5, "theta5");
-  check_range(d.limits.theta6, "theta6");
+  if (!std::isfinite(alpha)) return "alpha is not finite";
+  if (!(alpha > 0.0 && alpha < kPi / 2)) return "alpha must lie in (0, 90) deg";
+  if (Lztool < 0.0) return "Lztool must be >= 0";
+  for (const auto& [r, name] : {std::pair{&limits.theta4, "theta4"},
+                                std::pair{&limits.theta5, "theta5"},
+                                std::pair{&limits.theta6, "theta6"}}) {
+    if (auto m = range_problem(*r, name); !m.empty()) return m;
+  }
+  return {};
+}
+
+WristGeometry::WristGeometry(const WristDimensions& d) : d_(d) {
+  if (auto m = d.check(); !m.empty()) throw std::invalid_argument("wrist geometry: " + m);
   d_.limits.theta4.lower = std::max(d_.limits.theta4.lower, -kPi);
   d_.limits.theta5.lower = std::max(d_.limits.theta5.lower, -kPi);
   d_.limits.theta6.lower = std::max(d_.limits.theta6.lower, -kPi);

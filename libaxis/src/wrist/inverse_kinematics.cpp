@@ -1,10 +1,13 @@
 #include "axisid/wrist/inverse_kinematics.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
+#include <utility>
 
 namespace axisid::wrist {
 
@@ -255,15 +258,47 @@ FeasibleTheta4 feasible_theta4(const WristGeometry& g, const Eigen::Vector3d& v)
   return out;
 }
 
+std::string JointWeights::check() const {
+  for (const auto& [name, w] : {std::pair{"theta4", theta4}, std::pair{"theta5", theta5},
+                                std::pair{"theta6", theta6}}) {
+    if (!(w >= 0) || !std::isfinite(w)) {
+      return fmt::format("weights.{} must be finite and >= 0 (got {})", name, w);
+    }
+  }
+  return {};
+}
+
+std::string Theta4ChoiceOptions::check() const {
+  if (auto m = weights.check(); !m.empty()) return m;
+  switch (strategy) {
+    case Theta4Strategy::paper_step:
+      if (!(paper_step > 0.0) || !std::isfinite(paper_step)) {
+        return fmt::format("paper_step must be finite and > 0 rad (got {})", paper_step);
+      }
+      break;
+    case Theta4Strategy::least_motion:
+      if (max_iterations < 1) {
+        return fmt::format("max_iterations must be >= 1 (got {})", max_iterations);
+      }
+      break;
+    case Theta4Strategy::largest_margin:
+      if (margin_samples < 2) {
+        return fmt::format("margin_samples must be >= 2 (got {})", margin_samples);
+      }
+      break;
+  }
+  return {};
+}
+
 Theta4Choice choose_theta4(const WristGeometry& g, const Eigen::Vector3d& v, const Joints& cur,
                            const Theta4ChoiceOptions& o) {
   check_axis(v);
+  if (auto m = o.check(); !m.empty()) throw std::invalid_argument("theta4 choice: " + m);
   const JointLimits& L = g.limits();
   const double sa = g.sin_alpha(), ca = g.cos_alpha();
   Theta4Choice out;
   const JointWeights& wt = o.weights;
   if (o.strategy == Theta4Strategy::paper_step) {
-    if (!(o.paper_step > 0.0)) throw std::invalid_argument("theta4 choice: paper_step must be > 0");
     const double span = L.theta4.upper - L.theta4.lower;
     const int steps = static_cast<int>(std::ceil(span / o.paper_step)) + 1;
     double t = std::clamp(cur.theta4, L.theta4.lower, L.theta4.upper);
@@ -310,7 +345,6 @@ Theta4Choice choose_theta4(const WristGeometry& g, const Eigen::Vector3d& v, con
       return b.exists;
     };
     if (o.strategy == Theta4Strategy::least_motion) {
-      if (o.max_iterations < 1) throw std::invalid_argument("theta4 choice: max_iterations >= 1");
       double t = std::clamp(cur.theta4, lo, hi);
       // Lower bound of the cost on this interval: theta4 moves at least to the interval, and
       // theta6 stays in [-90, 90] deg (branch 0) or outside (branch 1).
@@ -347,7 +381,6 @@ Theta4Choice choose_theta4(const WristGeometry& g, const Eigen::Vector3d& v, con
       Joints q{t, b.t5, b.t6};
       if (f < best.cost && L.contains(q)) best = {f, q};
     } else {
-      if (o.margin_samples < 2) throw std::invalid_argument("theta4 choice: margin_samples >= 2");
       auto margin_at = [&](double t) {
         BranchValue b;
         if (!value(t, b)) return -std::numeric_limits<double>::infinity();

@@ -103,9 +103,11 @@ std::string OrientationControllerOptions::check() const {
     return "planned_axis must be a unit vector";
   }
   if (!image_to_jaw.allFinite() ||
-      !((image_to_jaw.transpose() * image_to_jaw - Eigen::Matrix3d::Identity()).norm() < 1e-9)) {
+      !((image_to_jaw.transpose() * image_to_jaw - Eigen::Matrix3d::Identity()).norm() < 1e-9) ||
+      !(image_to_jaw.determinant() > 0)) {
     return "image_to_jaw must be a rotation matrix";
   }
+  if (auto m = theta4.check(); !m.empty()) return "theta4 choice: " + m;
   if (!(joint_margin >= 0) || !std::isfinite(joint_margin)) return "joint_margin must be >= 0";
   for (double s : speed_limit) {
     if (!(s > 0) || !std::isfinite(s)) return "speed_limit must be > 0";
@@ -333,6 +335,14 @@ std::string explain(const ControllerOutput& out, const WristGeometry& safe) {
 
 // ---- JointServo --------------------------------------------------------------------------
 
+std::string NonlinearityCompensation::check() const {
+  if (!(gain > 0) || !(play_half >= 0) || !(dead_pos >= 0) || !(dead_neg >= 0) ||
+      !std::isfinite(offset) || !(smoothing > 0)) {
+    return "compensation needs gain > 0, play_half, dead_pos, dead_neg >= 0, smoothing > 0";
+  }
+  return {};
+}
+
 std::string JointServoOptions::check() const {
   if (loop.type != axis::ControllerType::position_p_velocity_pi) {
     return "the joint servo's loop must be position_p_velocity_pi";
@@ -344,11 +354,7 @@ std::string JointServoOptions::check() const {
     return "max_setpoint_speed must be > 0";
   }
   if (!(jump_threshold > 0)) return "jump_threshold must be > 0";
-  const auto& c = compensation;
-  if (!(c.gain > 0) || !(c.play_half >= 0) || !(c.dead_pos >= 0) || !(c.dead_neg >= 0) ||
-      !std::isfinite(c.offset) || !(c.smoothing > 0)) {
-    return "compensation needs gain > 0, play_half, dead_pos, dead_neg >= 0, smoothing > 0";
-  }
+  if (auto m = compensation.check(); !m.empty()) return m;
   if (!(command_limit >= loop.u_max) || !std::isfinite(command_limit)) {
     return "command_limit must be finite and >= loop.u_max";
   }

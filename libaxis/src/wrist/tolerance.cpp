@@ -2,6 +2,8 @@
 
 #include <Eigen/Geometry>
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -210,6 +212,42 @@ ErrorVector ToleranceBox::half_widths() const noexcept {
   return h;
 }
 
+std::string ToleranceBox::check() const {
+  if (!(length_mm >= 0) || !std::isfinite(length_mm)) {
+    return fmt::format("tolerance length_mm must be finite and >= 0 (got {})", length_mm);
+  }
+  if (!(angle_rad >= 0) || !std::isfinite(angle_rad)) {
+    return fmt::format("tolerance angle_rad must be finite and >= 0 (got {})", angle_rad);
+  }
+  return {};
+}
+
+std::string MonteCarloOptions::check() const {
+  if (samples < 1) return fmt::format("samples must be >= 1 (got {})", samples);
+  return {};
+}
+
+std::string ErrorMapOptions::check() const {
+  if (!(step > 0.0) || !std::isfinite(step)) {
+    return fmt::format("step must be finite and > 0 rad (got {})", step);
+  }
+  if (!(upper > lower) || !std::isfinite(lower) || !std::isfinite(upper)) {
+    return fmt::format("range must satisfy lower < upper, both finite (got lower {}, upper {})",
+                       lower, upper);
+  }
+  // NaN: the second joint sweeps the first's range.
+  const double lo2 = std::isnan(second_lower) ? lower : second_lower;
+  const double hi2 = std::isnan(second_upper) ? upper : second_upper;
+  if (!(hi2 > lo2) || !std::isfinite(lo2) || !std::isfinite(hi2)) {
+    return fmt::format("range must satisfy second_lower < second_upper, both finite (got "
+                       "second_lower {}, second_upper {})", lo2, hi2);
+  }
+  const auto grid = [&](double lo, double hi) { return std::floor((hi - lo) / step + 1e-9) + 1.0; };
+  // The step and the ranges together: named as the grid (what `wrist errormap` has printed).
+  if (grid(lower, upper) * grid(lo2, hi2) > 1e7) return "grid above 10^7 points";
+  return {};
+}
+
 WristPose actual_pose(const WristGeometry& g, const ErrorVector& d, const Joints& q) noexcept {
   Vector3d p(g.Lx0() + d[0], g.Ly0() + d[1], g.Lz0() + d[2]);
   Matrix3d R = rx(d[7]) * ry(q.theta4) * rz(d[8]);
@@ -283,7 +321,9 @@ double vertex_max_tip_error(const WristGeometry& g, const ToleranceBox& box,
 
 TipErrorDistribution monte_carlo_tip_error(const WristGeometry& g, const ToleranceBox& box,
                                            const Joints& q, const MonteCarloOptions& options) {
-  if (options.samples < 1) throw std::invalid_argument("monte carlo: samples must be >= 1");
+  for (const std::string& m : {options.check(), box.check()}) {
+    if (!m.empty()) throw std::invalid_argument("monte carlo: " + m);
+  }
   std::mt19937_64 rng(options.seed);
   const ErrorVector h = box.half_widths();
   const Vector3d ideal = forward_kinematics(g, q).tip;
@@ -311,19 +351,13 @@ TipErrorDistribution monte_carlo_tip_error(const WristGeometry& g, const Toleran
 
 ErrorMap worst_case_error_map(const WristGeometry& g, const ToleranceBox& box,
                               const ErrorMapOptions& o) {
-  if (!(o.step > 0.0) || !std::isfinite(o.step)) {
-    throw std::invalid_argument("error map: step must be > 0");
+  for (const std::string& m : {o.check(), box.check()}) {
+    if (!m.empty()) throw std::invalid_argument("error map: " + m);
   }
   const double lo2 = std::isnan(o.second_lower) ? o.lower : o.second_lower;
   const double hi2 = std::isnan(o.second_upper) ? o.upper : o.second_upper;
-  for (const auto& [lo, hi] : {std::pair{o.lower, o.upper}, std::pair{lo2, hi2}}) {
-    if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi)) {
-      throw std::invalid_argument("error map: range must satisfy lower < upper");
-    }
-  }
   const auto grid = [&](double lo, double hi) { return std::floor((hi - lo) / o.step + 1e-9) + 1.0; };
   const double n1 = grid(o.lower, o.upper), n2 = grid(lo2, hi2);
-  if (n1 * n2 > 1e7) throw std::invalid_argument("error map: grid above 10^7 points");
   const int n = static_cast<int>(n1), m2 = static_cast<int>(n2);
   ErrorMap map;
   // lower + i * step; the last value exactly at the end when the step divides the range.

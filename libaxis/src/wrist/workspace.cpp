@@ -1,5 +1,7 @@
 #include "axisid/wrist/workspace.hpp"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -8,11 +10,17 @@
 
 namespace axisid::wrist {
 
+std::string WorkspaceOptions::check() const {
+  constexpr double kPi = std::numbers::pi;
+  if (!(step >= 0.01 * kPi / 180.0) || step > kPi / 2) {
+    return fmt::format("step must lie in [0.01, 90] deg (got {} deg)", step * 180.0 / kPi);
+  }
+  return {};
+}
+
 Workspace reachable_workspace(const WristGeometry& g, const WorkspaceOptions& o) {
   constexpr double kPi = std::numbers::pi;
-  if (!(o.step >= 0.01 * kPi / 180.0) || o.step > kPi / 2) {
-    throw std::invalid_argument("workspace: step must lie in [0.01, 90] deg");
-  }
+  if (auto m = o.check(); !m.empty()) throw std::invalid_argument("workspace: " + m);
   Workspace w;
   w.tilt_count = static_cast<int>(std::floor(kPi / o.step + 1e-9)) + 1;
   w.azimuth_count = static_cast<int>(std::floor(2 * kPi / o.step + 1e-9));

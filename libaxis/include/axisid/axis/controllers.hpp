@@ -38,6 +38,9 @@ struct SensorConfig {
   double velocity_filter_hz = 0.0;
   /// Encoder quantisation of a position (floor to the count below, as an incremental encoder).
   double quantize(double q) const noexcept;
+  /// Empty when valid (resolution and velocity_filter_hz finite and >= 0), otherwise the
+  /// problem naming the field.
+  std::string check() const;
 };
 
 /// Controller parameters. Fields not used by a type are ignored.

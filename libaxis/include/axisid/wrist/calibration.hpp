@@ -40,16 +40,20 @@ std::vector<Measurement> load_measurements(const std::filesystem::path& path);
 struct MeasurementNoise {
   double tip_mm = 0.1;  ///< mm per coordinate, >= 0 (> 0 for weighting)
   double axis_rad = 0.05 * 3.14159265358979323846 / 180.0;  ///< rad per direction, >= 0
+  /// Empty when valid (both finite and >= 0), else the problem naming the field.
+  std::string check() const;
 };
 
 /// Simulated measurements of a wrist whose true errors are `errors`, with Gaussian noise
 /// (tip: isotropic per coordinate; axis: a random small rotation of the true axis).
+/// @throws std::invalid_argument when noise.check() fails (prefixed "measurement noise: ").
 std::vector<Measurement> simulate_measurements(const WristGeometry& geometry,
                                                const ErrorVector& errors,
                                                const std::vector<Joints>& configurations,
                                                const MeasurementNoise& noise, std::uint64_t seed);
 
-/// Random errors uniform inside the tolerance box.
+/// Random errors uniform inside the tolerance box. @throws std::invalid_argument when
+/// box.check() fails.
 ErrorVector random_errors(const ToleranceBox& box, std::uint64_t seed);
 
 /// `count` configurations within the joint limits chosen greedily from `candidates` random
@@ -67,6 +71,10 @@ struct CalibrationOptions {
   ToleranceBox scale;      ///< parameters are scaled by the tolerances for rank decisions
   double rank_tolerance = 1e-6;  ///< |R_ii| / |R_00| below this: not identifiable, in (0, 1)
   int max_iterations = 20;       ///< Gauss-Newton iterations, >= 1
+  /// Empty when valid, else the problem naming the field: the noise levels finite and > 0
+  /// (they divide the residuals), the scale's tolerances finite and > 0 (they divide the
+  /// parameters), rank_tolerance in (0, 1), max_iterations >= 1.
+  std::string check() const;
 };
 
 struct CalibrationResult {
@@ -82,8 +90,8 @@ struct CalibrationResult {
   Eigen::VectorXd pivots;     ///< |R_ii| / |R_00| of the column-pivoted QR, in pivot order
 };
 
-/// @throws std::invalid_argument for fewer than 3 measurements, non-positive noise or bad
-/// options.
+/// @throws std::invalid_argument when options.check() fails (prefixed "calibration: ") or for
+/// fewer than 3 measurements; axisid::NumericalError for a measurement that is not finite.
 CalibrationResult calibrate(const WristGeometry& geometry,
                             const std::vector<Measurement>& measurements,
                             const CalibrationOptions& options = {});

@@ -137,6 +137,8 @@ struct ClosedLoopLog {
 struct ClosedLoopOptions {
   axis::IntegratorKind integrator = axis::IntegratorKind::exact;
   int log_every = 1;  ///< >= 0; 0: no time log, metrics only
+  /// Empty when valid, else the problem naming the field.
+  std::string check() const;
 };
 
 struct ClosedLoopResult {

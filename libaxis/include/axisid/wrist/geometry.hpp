@@ -48,6 +48,9 @@ struct WristDimensions {
   JointLimits limits = {{-2.0943951023931953, 2.0943951023931953},   // theta4 +-120 deg
                         {-1.0471975511965976, 1.0471975511965976},   // theta5 +-60 deg
                         {-3.141592653589793, 3.141592653589793}};    // theta6 full turn
+  /// Empty when valid, else the problem naming the field: every value finite, alpha in
+  /// (0, pi/2), Lztool >= 0, each joint range -pi <= lower < upper <= pi.
+  std::string check() const;
 };
 
 /// Immutable nominal wrist geometry. Built once (validated), then passed by const reference to
@@ -56,8 +59,9 @@ class WristGeometry {
  public:
   /// The documented default wrist.
   WristGeometry() : WristGeometry(WristDimensions{}) {}
-  /// @throws std::invalid_argument when a value is not finite, alpha is outside (0, pi/2),
-  /// Lztool < 0, or a joint range is not -pi <= lower < upper <= pi (message names the field).
+  /// @throws std::invalid_argument when d.check() fails (a value not finite, alpha outside
+  /// (0, pi/2), Lztool < 0, a joint range not -pi <= lower < upper <= pi), the message naming
+  /// the field, prefixed "wrist geometry: ".
   explicit WristGeometry(const WristDimensions& d);
 
   const WristDimensions& dimensions() const noexcept { return d_; }

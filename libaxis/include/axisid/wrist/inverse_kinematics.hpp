@@ -8,6 +8,7 @@
 
 #include <array>
 #include <optional>
+#include <string>
 
 #include "axisid/wrist/geometry.hpp"
 
@@ -74,6 +75,8 @@ struct JointWeights {
   double theta4 = 1.0;  ///< >= 0
   double theta5 = 1.0;  ///< >= 0
   double theta6 = 1.0;  ///< >= 0
+  /// Empty when valid (every weight finite and >= 0), else the problem naming the field.
+  std::string check() const;
 };
 
 struct Theta4ChoiceOptions {
@@ -82,6 +85,10 @@ struct Theta4ChoiceOptions {
   JointWeights weights;    ///< least_motion: cost sum w_j (q_j - current_j)^2
   int max_iterations = 10;  ///< least_motion: Gauss-Newton iterations per interval, >= 1
   int margin_samples = 16;  ///< largest_margin: samples per interval before refinement, >= 2
+  /// Empty when valid, else the problem naming the field: the weights always (every strategy
+  /// ranks solutions by them), paper_step, max_iterations, margin_samples for the strategy
+  /// that uses them (the others are ignored, as a controller's unused gains).
+  std::string check() const;
 };
 
 struct Theta4Choice {
@@ -91,7 +98,8 @@ struct Theta4Choice {
 };
 
 /// Chooses theta4 and the solution for `axis`, starting from the current joints.
-/// @throws std::invalid_argument as inverse_kinematics, or for invalid options.
+/// @throws std::invalid_argument as inverse_kinematics, or when options.check() fails (the
+/// message prefixed "theta4 choice: ").
 Theta4Choice choose_theta4(const WristGeometry& geometry, const Eigen::Vector3d& axis,
                            const Joints& current, const Theta4ChoiceOptions& options = {});
 

@@ -183,6 +183,8 @@ struct NonlinearityCompensation {
   double offset = 0.0;       ///< force offset added to every command (coulomb: the model's)
   double smoothing = 5.0;    ///< current units: the dead-zone inverse is linear below this
   bool enabled() const noexcept { return play_half > 0 || dead_pos > 0 || dead_neg > 0 || offset != 0; }
+  /// Empty when valid, else the problem naming the fields.
+  std::string check() const;
 };
 
 /// One axis's position loop (see the file comment).

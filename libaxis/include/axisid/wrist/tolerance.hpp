@@ -12,6 +12,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <string_view>
 
 #include "axisid/wrist/geometry.hpp"
@@ -39,6 +40,8 @@ struct ToleranceBox {
   double angle_rad = 0.1 * 3.14159265358979323846 / 180.0;  ///< rad, >= 0 (paper: 0.1 deg)
   /// Half-width of the box along each error parameter (mm or rad).
   ErrorVector half_widths() const noexcept;
+  /// Empty when valid (both half-widths finite and >= 0), else the problem naming the field.
+  std::string check() const;
 };
 
 /// Pose of the actual wrist (eq. (5) mended) with geometric errors `errors`:
@@ -92,6 +95,8 @@ struct MonteCarloOptions {
   ToleranceDistribution distribution = ToleranceDistribution::uniform;
   int samples = 100000;       ///< number of draws, >= 1
   std::uint64_t seed = 1;     ///< seed of the std::mt19937_64 generator
+  /// Empty when valid, else the problem naming the field.
+  std::string check() const;
 };
 
 /// Statistics of |E| (mm) over random error draws at one configuration (nonlinear model).
@@ -102,7 +107,8 @@ struct TipErrorDistribution {
   int samples = 0;
 };
 
-/// @throws std::invalid_argument when options.samples < 1.
+/// @throws std::invalid_argument when options.check() or box.check() fails (samples < 1, a
+/// tolerance negative or not finite), the message prefixed "monte carlo: ".
 TipErrorDistribution monte_carlo_tip_error(const WristGeometry& geometry, const ToleranceBox& box,
                                            const Joints& q, const MonteCarloOptions& options);
 
@@ -118,6 +124,9 @@ struct ErrorMapOptions {
   /// limits); NaN (default): the same as lower/upper.
   double second_lower = std::numeric_limits<double>::quiet_NaN();
   double second_upper = std::numeric_limits<double>::quiet_NaN();
+  /// Empty when valid (step finite and > 0, each range finite with lower < upper, the grid at
+  /// most 10^7 points), else the problem naming the field.
+  std::string check() const;
 };
 
 /// Worst-case tip error (WorstCaseTipError::attained_mm) over a grid of two joints.
@@ -131,8 +140,8 @@ struct ErrorMap {
   double max_gap_mm = 0.0;  ///< largest upper_bound_mm - worst_mm
 };
 
-/// @throws std::invalid_argument for a non-positive step, upper <= lower, or a grid above
-/// 10^7 points.
+/// @throws std::invalid_argument when options.check() or box.check() fails (a non-positive
+/// step, upper <= lower, a grid above 10^7 points, a bad tolerance), prefixed "error map: ".
 ErrorMap worst_case_error_map(const WristGeometry& geometry, const ToleranceBox& box,
                               const ErrorMapOptions& options);
 

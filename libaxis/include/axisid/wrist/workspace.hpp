@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 
+#include <string>
 #include <vector>
 
 #include "axisid/wrist/geometry.hpp"
@@ -13,7 +14,10 @@
 namespace axisid::wrist {
 
 struct WorkspaceOptions {
-  double step = 2.0 * 3.14159265358979323846 / 180.0;  ///< rad, grid step in tilt and azimuth, > 0
+  /// rad, grid step in tilt and azimuth, in [0.01, 90] deg.
+  double step = 2.0 * 3.14159265358979323846 / 180.0;
+  /// Empty when valid, else the problem naming the field.
+  std::string check() const;
 };
 
 /// One grid direction v = (sin(tilt) cos(azimuth), sin(tilt) sin(azimuth), cos(tilt)).
@@ -32,7 +36,8 @@ struct Workspace {
   double reachable_fraction = 0.0;  ///< area-weighted share of the sphere that is reachable
 };
 
-/// @throws std::invalid_argument for a step <= 0 or above pi/2, or below 0.01 deg.
+/// @throws std::invalid_argument when options.check() fails (a step below 0.01 deg, above
+/// 90 deg or not a number), the message prefixed "workspace: ".
 Workspace reachable_workspace(const WristGeometry& geometry, const WorkspaceOptions& options = {});
 
 }  // namespace axisid::wrist

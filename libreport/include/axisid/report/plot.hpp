@@ -65,6 +65,8 @@ struct FigureOptions {
   int height_px = 540;  ///< 100..10000
   bool overwrite = true;  ///< replace existing STEM.svg / STEM.png
   FigureFormats formats = FigureFormats::svg_and_png;
+  /// Empty when valid, else the problem naming the field.
+  std::string check() const;
 };
 
 /// The files of a figure; a format that was not written (FigureOptions::formats) has an empty
@@ -121,6 +123,8 @@ struct HeatmapOptions {
   /// and y; values outside the map's range are ignored. Labelled `marks_title` in the key.
   std::vector<double> x_marks, y_marks;
   std::string marks_title = "joint limits";
+  /// Empty when valid (nan_colour is #rrggbb), else the problem naming the field.
+  std::string check() const;
 };
 
 /// Heat map of z(i, j) at (x(i), y(j)) (z has x.size() rows and y.size() columns, x and y
@@ -128,7 +132,8 @@ struct HeatmapOptions {
 /// The axes span [min x, max x] and [min y, max y]; NaN cells are drawn in
 /// `heatmap.nan_colour` (a rainbow palette colours the others).
 /// @throws std::invalid_argument when x or y has fewer than 2 values, z's shape differs, z
-/// holds an infinity or nan_colour is not #rrggbb; otherwise as plot_time_series.
+/// holds an infinity or heatmap.check() fails (nan_colour not #rrggbb); otherwise as
+/// plot_time_series.
 FigureFiles plot_heatmap(const std::filesystem::path& stem, const Eigen::VectorXd& x,
                          const Eigen::VectorXd& y, const Eigen::MatrixXd& z,
                          const FigureOptions& options, const HeatmapOptions& heatmap);

@@ -21,10 +21,12 @@ struct ValidationReportOptions {
   std::string model_label;  ///< e.g. the model file's path, shown on the page
   bool overwrite = false;   ///< replace an existing index.html and figures
   int width_px = 960;       ///< figure size, 100..10000
-  int height_px = 480;
+  int height_px = 480;      ///< 100..10000
   /// Curves longer than this are reduced, per bucket of samples, to their minimum and maximum
   /// (the envelope is kept exactly, the files stay small). Default 4000; >= 100.
   Eigen::Index max_plot_points = 4000;
+  /// Empty when valid, else the problem naming the field.
+  std::string check() const;
 };
 
 /// Writes DIR/index.html (an HtmlReport titled `options.title`, holding what
@@ -36,7 +38,7 @@ struct ValidationReportOptions {
 /// the log has i, and the current step (Fig. 10) for a fast current-loop log (u and i,
 /// Ts <= 2e-4 s). @return the path of index.html.
 /// @throws axisid::InputError when index.html exists and !overwrite, PlotError when gnuplot is
-/// missing or fails, std::invalid_argument when `results` is empty.
+/// missing or fails, std::invalid_argument when `results` is empty or options.check() fails.
 std::filesystem::path write_validation_report(const std::filesystem::path& dir,
                                               const std::vector<ident::ValidationResult>& results,
                                               const ValidationReportOptions& options = {});
@@ -46,7 +48,7 @@ std::filesystem::path write_validation_report(const std::filesystem::path& dir,
 /// the metrics, then per result a section with its notes, tables and figures. The figures are
 /// written into `dir` (created when missing; replaced only when `options.overwrite`); `page`
 /// is not written. `options.title` is not used.
-/// @throws std::invalid_argument when `results` is empty or max_plot_points < 100,
+/// @throws std::invalid_argument when `results` is empty or options.check() fails,
 /// axisid::InputError when the folder cannot be created or a figure exists and !overwrite,
 /// PlotError when gnuplot is missing or fails.
 void add_validation_sections(HtmlReport& page, const std::filesystem::path& dir,
