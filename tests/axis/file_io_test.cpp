@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "axisid/axis/errors.hpp"
 #include "test_support.hpp"
 
@@ -12,6 +14,12 @@ TEST(FileIo, Sha256OfKnownVectorsMatchesTheStandard) {
             "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
   EXPECT_EQ(axisid::sha256_hex("abc"),
             "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  // FIPS 180-2's two-block message (448 bits: the padding takes a second block) and its
+  // million 'a' (many blocks).
+  EXPECT_EQ(axisid::sha256_hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+  EXPECT_EQ(axisid::sha256_hex(std::string(1000000, 'a')),
+            "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
 }
 
 TEST(FileIo, AtomicWriteRefusesToOverwriteWithoutForce) {
