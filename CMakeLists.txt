@@ -97,11 +97,11 @@ add_subdirectory(libreport)
 add_subdirectory(apps)
 
 # --- the installed CMake package: find_package(axisid CONFIG) gives axisid::axis, axisid::ident,
-# axisid::report
+# axisid::figures, axisid::report
 if(AXISID_INSTALL)
   include(CMakePackageConfigHelpers)
   set(AXISID_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/axisid)
-  install(TARGETS axisid_axis axisid_ident axisid_report EXPORT axisidTargets
+  install(TARGETS axisid_axis axisid_ident axisid_figures axisid_report EXPORT axisidTargets
           ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
           LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
           RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}

@@ -381,21 +381,22 @@ FigureFiles plot_xy(const fs::path& stem, const std::vector<Curve>& curves,
   return render(stem, curves_data(curves), curves_plot(curves, true), options);
 }
 
-FigureFiles plot_correlation(const fs::path& stem, const ident::CorrelationResult& r,
+FigureFiles plot_correlation(const fs::path& stem, const Eigen::VectorXi& lags,
+                             const Eigen::VectorXd& values, double bound,
                              const FigureOptions& options) {
-  if (r.lags.size() == 0 || r.lags.size() != r.values.size()) {
+  if (lags.size() == 0 || lags.size() != values.size()) {
     throw std::invalid_argument("plot_correlation: empty or inconsistent correlation");
   }
   std::string d;
-  for (Eigen::Index k = 0; k < r.lags.size(); ++k) {
-    d += std::to_string(r.lags[k]) + " " + num(r.values[k]) + "\n";
+  for (Eigen::Index k = 0; k < lags.size(); ++k) {
+    d += std::to_string(lags[k]) + " " + num(values[k]) + "\n";
   }
-  const std::string b = num(r.bound);
+  const std::string b = num(bound);
   char shown[32];  // the legend: three significant digits
-  std::snprintf(shown, sizeof shown, "%.3g", r.bound);
+  std::snprintf(shown, sizeof shown, "%.3g", bound);
   const std::string body =
       "set grid\nset key outside top center horizontal\nset xrange [" +
-      std::to_string(r.lags[0] - 1) + ":" + std::to_string(r.lags[r.lags.size() - 1] + 1) +
+      std::to_string(lags[0] - 1) + ":" + std::to_string(lags[lags.size() - 1] + 1) +
       "]\nplot DATA using 1:2 with impulses lw 2 title 'correlation', \\\n     " + b +
       " with lines dt 2 lc rgb 'red' title " + quoted(std::string("99 % bound +-") + shown) + ", \\\n     -" + b +
       " with lines dt 2 lc rgb 'red' notitle";

@@ -27,14 +27,14 @@ std::string html_escape(const std::string& text) {
   return out;
 }
 
-namespace {
-
-std::string cell(double v, const char* fmt = "%.6g") {
+std::string html_number(double v, const char* printf_format) {
   if (std::isnan(v)) return "&ndash;";
   char buf[48];
-  std::snprintf(buf, sizeof buf, fmt, v);
+  std::snprintf(buf, sizeof buf, printf_format, v);
   return buf;
 }
+
+namespace {
 
 std::string table_open(const std::string& caption) {
   return "<table>\n" +
@@ -72,41 +72,43 @@ void HtmlReport::add_parameter_table(const std::string& caption,
   for (const auto& r : rows) {
     std::string ci = "&ndash;";
     if (!std::isnan(r.ci_low) && !std::isnan(r.ci_high)) {
-      ci = std::string("[").append(cell(r.ci_low)).append(", ").append(cell(r.ci_high)).append("]");
+      ci = std::string("[")
+               .append(html_number(r.ci_low))
+               .append(", ")
+               .append(html_number(r.ci_high))
+               .append("]");
     }
     t += "<tr><td>" + html_escape(r.name) + "</td><td>" + html_escape(r.unit) + "</td><td>" +
-         cell(r.value, "%.8g") + "</td><td>" + cell(r.std, "%.3g") + "</td><td>" + ci +
-         "</td><td>" + (r.fixed ? "yes" : "no") + "</td></tr>\n";
-  }
-  blocks_.push_back({Block::Kind::raw, t + "</table>\n", 0, ""});
-}
-
-void HtmlReport::add_metrics_table(const std::string& caption,
-                                   const std::vector<ident::ChannelMetrics>& rows) {
-  std::string t = table_open(caption);
-  t += "<tr><th>channel</th><th>fit %</th><th>relerr %</th><th>RMSE</th><th>max |error|</th>"
-       "<th>unit</th><th>samples</th></tr>\n";
-  for (const auto& m : rows) {
-    t += "<tr><td>" + html_escape(m.channel) + "</td><td>" + cell(m.fit_percent, "%.4f") +
-         "</td><td>" + cell(m.relerr_percent, "%.5g") + "</td><td>" + cell(m.rmse) +
-         "</td><td>" + cell(m.max_abs_error) + "</td><td>" + html_escape(m.unit) + "</td><td>" +
-         std::to_string(m.samples) + "</td></tr>\n";
+         html_number(r.value, "%.8g") + "</td><td>" + html_number(r.std, "%.3g") + "</td><td>" +
+         ci + "</td><td>" + (r.fixed ? "yes" : "no") + "</td></tr>\n";
   }
   blocks_.push_back({Block::Kind::raw, t + "</table>\n", 0, ""});
 }
 
 void HtmlReport::add_table(const std::string& caption, const std::vector<std::string>& header,
                            const std::vector<std::vector<std::string>>& rows) {
+  std::vector<std::vector<std::string>> html_rows;
+  html_rows.reserve(rows.size());
+  for (const auto& r : rows) {
+    auto& cells = html_rows.emplace_back();
+    cells.reserve(r.size());
+    for (const auto& c : r) cells.push_back(html_escape(c));
+  }
+  add_html_table(caption, header, html_rows);
+}
+
+void HtmlReport::add_html_table(const std::string& caption, const std::vector<std::string>& header,
+                                const std::vector<std::vector<std::string>>& html_rows) {
   std::string t = table_open(caption) + "<tr>";
   for (const auto& h : header) t += "<th>" + html_escape(h) + "</th>";
   t += "</tr>\n";
-  for (const auto& r : rows) {
+  for (const auto& r : html_rows) {
     if (r.size() != header.size()) {
       throw std::invalid_argument("HtmlReport::add_table: a row has " + std::to_string(r.size()) +
                                   " cells, the header " + std::to_string(header.size()));
     }
     t += "<tr>";
-    for (const auto& c : r) t += "<td>" + html_escape(c) + "</td>";
+    for (const auto& c : r) t += "<td>" + c + "</td>";
     t += "</tr>\n";
   }
   blocks_.push_back({Block::Kind::raw, t + "</table>\n", 0, ""});

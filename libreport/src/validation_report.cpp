@@ -88,6 +88,26 @@ std::pair<Eigen::Index, Eigen::Index> first_step_window(const Eigen::VectorXd& u
 
 }  // namespace
 
+FigureFiles plot_correlation(const fs::path& stem, const CorrelationResult& result,
+                             const FigureOptions& options) {
+  return plot_correlation(stem, result.lags, result.values, result.bound, options);
+}
+
+void add_metrics_table(HtmlReport& page, const std::string& caption,
+                       const std::vector<ChannelMetrics>& rows) {
+  std::vector<std::vector<std::string>> cells;
+  cells.reserve(rows.size());
+  for (const auto& m : rows) {
+    cells.push_back({html_escape(m.channel), html_number(m.fit_percent, "%.4f"),
+                     html_number(m.relerr_percent, "%.5g"), html_number(m.rmse),
+                     html_number(m.max_abs_error), html_escape(m.unit),
+                     std::to_string(m.samples)});
+  }
+  page.add_html_table(caption,
+                      {"channel", "fit %", "relerr %", "RMSE", "max |error|", "unit", "samples"},
+                      cells);
+}
+
 namespace {
 
 void check_report_arguments(const std::vector<ValidationResult>& results,
@@ -168,9 +188,10 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
 
     std::vector<ChannelMetrics> rows;
     for (const auto& c : r.channels) rows.push_back(c.metrics);
-    page.add_metrics_table(fmt::format("Metrics ({}, initial state {})", to_string(r.criterion),
-                                       policy_text(r)),
-                           rows);
+    add_metrics_table(page,
+                      fmt::format("Metrics ({}, initial state {})", to_string(r.criterion),
+                                  policy_text(r)),
+                      rows);
     std::vector<std::vector<std::string>> tests;
     for (const auto& c : r.channels) {
       tests.push_back({c.metrics.channel, c.measured_from, c.simulated_from,

@@ -13,7 +13,6 @@
 
 namespace {
 
-using namespace axisid::ident;
 using namespace axisid::report;
 namespace at = axisid::testing;
 namespace fs = std::filesystem;
@@ -68,14 +67,17 @@ TEST(Plot, XySignatureCorrelationAndHeatmap) {
   sig.y = sig.x.array().cube();
   expect_figure(plot_xy(dir / "signature", {sig}, o), {"w vs i"});
 
-  CorrelationResult r;
-  r.lags = Eigen::VectorXi::LinSpaced(11, 0, 10);
-  r.values = Eigen::VectorXd::Zero(11);
-  r.values[0] = 1.0;
-  r.values[3] = 0.2;
-  r.bound = 0.05;
+  const Eigen::VectorXi lags = Eigen::VectorXi::LinSpaced(11, 0, 10);
+  Eigen::VectorXd values = Eigen::VectorXd::Zero(11);
+  values[0] = 1.0;
+  values[3] = 0.2;
   o.title = "Residual autocorrelation";
-  expect_figure(plot_correlation(dir / "whiteness", r, o), {"99 % bound", "correlation"});
+  expect_figure(plot_correlation(dir / "whiteness", lags, values, 0.05, o),
+                {"99 % bound +-0.05", "correlation"});
+  EXPECT_THROW(plot_correlation(dir / "bad", lags, values.head(10), 0.05, o),
+               std::invalid_argument);
+  EXPECT_THROW(plot_correlation(dir / "bad", Eigen::VectorXi(), Eigen::VectorXd(), 0.05, o),
+               std::invalid_argument);
 
   const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(20, -180, 180);
   const Eigen::VectorXd y = Eigen::VectorXd::LinSpaced(15, -90, 90);

@@ -3,12 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "axisid/axis/errors.hpp"
 #include "test_support.hpp"
 
 namespace {
 
-using namespace axisid::ident;
 using namespace axisid::report;
 namespace at = axisid::testing;
 namespace fs = std::filesystem;
@@ -29,15 +30,10 @@ TEST(HtmlReport, WritesTablesAndReferencesEveryFigure) {
                                       {"gtau", "N/V", 35.15, std::nan(""), std::nan(""),
                                        std::nan(""), true}});
   r.add_section("Validation");
-  ChannelMetrics m;
-  m.channel = "w";
-  m.unit = "m/s";
-  m.fit_percent = 97.5;
-  m.relerr_percent = 0.479;
-  m.rmse = 0.0012;
-  m.max_abs_error = 0.01;
-  m.samples = 24791;
-  r.add_metrics_table("Simulation, zero initial state", {m});
+  // Cells of an HTML table are inserted as they are (a link, a number or its dash).
+  r.add_html_table("Simulation, zero initial state", {"channel", "fit %", "samples"},
+                   {{"<a href=\"#w\">w</a>", html_number(0.479, "%.5g"), "24791"},
+                    {html_escape("i <A>"), html_number(std::nan("")), "10"}});
   r.add_table("Notes", {"key", "value"}, {{"criterion", "simulation"}});
   r.add_figure(f1, "Velocity");
   r.add_figure(f2, "Signature");
@@ -48,8 +44,10 @@ TEST(HtmlReport, WritesTablesAndReferencesEveryFigure) {
   EXPECT_NE(html.find("<title>EMPS &lt;fit&gt; &amp; validation</title>"), std::string::npos);
   for (const char* s : {"src=\"velocity.svg\"", "href=\"velocity.png\"",
                         "src=\"figs/signature.svg\"", "href=\"figs/signature.png\"", "95.1089",
-                        "[94.87, 95.35]", "24791", "0.479", "&lt;Butterworth&gt;", "yes",
-                        "simulation"}) {
+                        "[94.87, 95.35]", "&lt;Butterworth&gt;", "yes", "simulation",
+                        "<th>fit %</th>",
+                        "<tr><td><a href=\"#w\">w</a></td><td>0.479</td><td>24791</td></tr>",
+                        "<tr><td>i &lt;A&gt;</td><td>&ndash;</td><td>10</td></tr>"}) {
     EXPECT_NE(html.find(s), std::string::npos) << s;
   }
   EXPECT_EQ(html.find("<Butterworth>"), std::string::npos);
@@ -69,6 +67,7 @@ TEST(HtmlReport, RefusesMissingFiguresAndFiguresOutsideTheFolder) {
   outside.add_figure({"/tmp/elsewhere.svg", "/tmp/elsewhere.png"}, "outside");
   EXPECT_THROW(outside.html(dir), std::invalid_argument);
   EXPECT_THROW(r.add_table("t", {"a", "b"}, {{"1"}}), std::invalid_argument);
+  EXPECT_THROW(r.add_html_table("t", {"a"}, {{"1", "2"}}), std::invalid_argument);
   fs::remove_all(dir);
 }
 

@@ -4,10 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <string>
 
 #include "axisid/axis/errors.hpp"
+#include "axisid/ident/residual_analysis.hpp"
 #include "axisid/ident/synthetic.hpp"
 #include "axisid/ident/validation.hpp"
 #include "axisid/report/plot.hpp"
@@ -98,6 +101,57 @@ TEST(ValidationReport, SectionsCanBeAddedToAnotherPage) {
   // Existing figures are kept unless overwrite is set.
   EXPECT_THROW(add_validation_sections(page, dir / "sub", {r}, ro), InputError);
   EXPECT_THROW(add_validation_sections(page, dir / "sub", {}, ro), std::invalid_argument);
+  std::filesystem::remove_all(dir);
+}
+
+// The table of libident's ChannelMetrics (moved out of HtmlReport, axisid::figures): the same
+// cells as before the move, a NaN metric as a dash, text escaped.
+TEST(ValidationReport, MetricsTableHasOneRowPerChannel) {
+  ChannelMetrics w;
+  w.channel = "w";
+  w.unit = "m/s";
+  w.fit_percent = 97.5;
+  w.relerr_percent = 0.479;
+  w.rmse = 0.0012;
+  w.max_abs_error = 0.01;
+  w.samples = 24791;
+  ChannelMetrics i = w;
+  i.channel = "i<1>";
+  i.unit = "A";
+  i.fit_percent = std::nan("");
+  HtmlReport page("metrics");
+  add_metrics_table(page, "Simulation, zero initial state", {w, i});
+  const std::string html = page.html(".");
+  for (const char* s :
+       {"<caption>Simulation, zero initial state</caption>\n<tr><th>channel</th><th>fit %</th>"
+        "<th>relerr %</th><th>RMSE</th><th>max |error|</th><th>unit</th><th>samples</th></tr>\n",
+        "<tr><td>w</td><td>97.5000</td><td>0.479</td><td>0.0012</td><td>0.01</td><td>m/s</td>"
+        "<td>24791</td></tr>\n",
+        "<tr><td>i&lt;1&gt;</td><td>&ndash;</td><td>0.479</td><td>0.0012</td><td>0.01</td>"
+        "<td>A</td><td>24791</td></tr>\n</table>"}) {
+    EXPECT_NE(html.find(s), std::string::npos) << s << "\nin\n" << html;
+  }
+}
+
+// plot_correlation of a residual test draws its lags, values and bound.
+TEST(ValidationReport, CorrelationFigureOfAResidualTest) {
+  if (!gnuplot_available()) GTEST_SKIP() << "gnuplot not installed";
+  const auto dir = testing::temp_dir("validation-correlation");
+  Eigen::VectorXd e(400);
+  for (Eigen::Index k = 0; k < e.size(); ++k) e[k] = std::sin(0.37 * k) + 0.5 * std::cos(1.3 * k);
+  const CorrelationResult r = residual_autocorrelation(e, {});
+  FigureOptions o;
+  o.title = "Autocorrelation";
+  const FigureFiles f = plot_correlation(dir / "auto", r, o);
+  const std::string svg = testing::read_text(f.svg);
+  char bound[64];
+  std::snprintf(bound, sizeof bound, "99 %% bound +-%.3g", r.bound);
+  EXPECT_NE(svg.find(bound), std::string::npos) << bound;
+  EXPECT_NE(svg.find("Autocorrelation"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(f.png));
+  CorrelationResult bad = r;
+  bad.values.conservativeResize(3);
+  EXPECT_THROW(plot_correlation(dir / "bad", bad, o), std::invalid_argument);
   std::filesystem::remove_all(dir);
 }
 

@@ -13,8 +13,6 @@
 #include <string>
 #include <vector>
 
-#include "axisid/ident/residual_analysis.hpp"
-
 namespace axisid::report {
 
 /// gnuplot missing or failing. The message says what to install or what gnuplot reported.
@@ -103,10 +101,12 @@ FigureFiles plot_with_residuals(const std::filesystem::path& stem, const std::ve
 FigureFiles plot_xy(const std::filesystem::path& stem, const std::vector<Curve>& curves,
                     const FigureOptions& options);
 
-/// A correlation sequence as impulses with its +- bound lines (residual whiteness, Fig. of
-/// residual analysis). Same throws as plot_time_series.
-FigureFiles plot_correlation(const std::filesystem::path& stem,
-                             const ident::CorrelationResult& result,
+/// A correlation sequence as impulses, `values[k]` at lag `lags[k]` (ascending), with its
+/// +-`bound` lines (residual whiteness). The overload taking an ident::CorrelationResult is in
+/// axisid/report/validation_report.hpp. @throws std::invalid_argument when `lags` is empty or
+/// `values` has another length; otherwise as plot_time_series.
+FigureFiles plot_correlation(const std::filesystem::path& stem, const Eigen::VectorXi& lags,
+                             const Eigen::VectorXd& values, double bound,
                              const FigureOptions& options);
 
 /// Layout of a heat map beyond FigureOptions.

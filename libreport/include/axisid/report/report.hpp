@@ -1,7 +1,9 @@
 /// @file
-/// An HTML report: title, sections, paragraphs, tables (parameters, metrics, any) and figures,
-/// written atomically to DIR/index.html. The figures must lie in DIR (or below it) so that the
-/// folder is self-contained; they are referenced by relative paths.
+/// An HTML report: title, sections, paragraphs, tables (parameters, any) and figures, written
+/// atomically to DIR/index.html. The figures must lie in DIR (or below it) so that the folder is
+/// self-contained; they are referenced by relative paths. Part of axisid::figures, which knows
+/// nothing of libident (the table of ident::ChannelMetrics is add_metrics_table() of
+/// axisid/report/validation_report.hpp).
 #pragma once
 
 #include <filesystem>
@@ -9,7 +11,6 @@
 #include <string>
 #include <vector>
 
-#include "axisid/ident/metrics.hpp"
 #include "axisid/report/plot.hpp"
 
 namespace axisid::report {
@@ -34,11 +35,14 @@ class HtmlReport {
   void add_paragraph(const std::string& text);
   /// Name, unit, value, std, 95 % interval, fixed flag.
   void add_parameter_table(const std::string& caption, const std::vector<ParameterRow>& rows);
-  /// Channel, fit %, relerr %, RMSE, max |error|, samples.
-  void add_metrics_table(const std::string& caption, const std::vector<ident::ChannelMetrics>& rows);
   /// Any table of text cells. @throws std::invalid_argument when a row's width differs.
   void add_table(const std::string& caption, const std::vector<std::string>& header,
                  const std::vector<std::vector<std::string>>& rows);
+  /// A table whose header is text but whose cells are HTML, inserted as they are: the caller
+  /// escapes text with html_escape() (numbers: html_number()). @throws std::invalid_argument
+  /// when a row's width differs.
+  void add_html_table(const std::string& caption, const std::vector<std::string>& header,
+                      const std::vector<std::vector<std::string>>& html_rows);
   /// A figure (its SVG shown, its PNG linked).
   void add_figure(const FigureFiles& figure, const std::string& caption);
 
@@ -66,5 +70,9 @@ class HtmlReport {
 
 /// Escapes &, <, >, " and ' for HTML text and attributes.
 std::string html_escape(const std::string& text);
+
+/// A number for a table cell, by `printf_format` (a printf conversion of one double, e.g.
+/// "%.6g"); NaN (not estimated, not available) is an en dash (&ndash;).
+std::string html_number(double v, const char* printf_format = "%.6g");
 
 }  // namespace axisid::report

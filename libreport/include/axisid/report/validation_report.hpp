@@ -1,7 +1,9 @@
 /// @file
 /// The HTML report of a validation (docs/validation.md, "Report"): the page and figures of what
 /// axisid::ident::validate_model() computed, or the same sections appended to another page (the
-/// fit report).
+/// fit report). With the libident-typed pieces of the figures and pages: plot_correlation() of an
+/// ident::CorrelationResult, add_metrics_table() of ident::ChannelMetrics (axisid::report; the
+/// figures and the page builder themselves are axisid::figures, without libident).
 #pragma once
 
 #include <Eigen/Core>
@@ -14,6 +16,15 @@
 #include "axisid/report/report.hpp"
 
 namespace axisid::report {
+
+/// plot_correlation() (axisid/report/plot.hpp) of a residual test: its lags, values and bound.
+FigureFiles plot_correlation(const std::filesystem::path& stem,
+                             const ident::CorrelationResult& result, const FigureOptions& options);
+
+/// A table of channel metrics on `page`: channel, fit %, relerr %, RMSE, max |error|, unit,
+/// samples (a NaN metric is shown as a dash).
+void add_metrics_table(HtmlReport& page, const std::string& caption,
+                       const std::vector<ident::ChannelMetrics>& rows);
 
 /// Layout of write_validation_report().
 struct ValidationReportOptions {
