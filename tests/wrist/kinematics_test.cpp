@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 
+#include <cmath>
 #include <numbers>
 #include <random>
 
@@ -73,6 +74,25 @@ TEST(WristFK, AxisIsAUnitVectorIndependentOfTheLinkLengths) {
   const Joints q{0.4, -1.2, 2.5};
   EXPECT_NEAR(forward_kinematics(a, q).axis.norm(), 1.0, 1e-15);
   EXPECT_LT((drill_axis(a, q) - drill_axis(b, q)).norm(), 1e-15);
+}
+
+TEST(DrillAxisJacobian, EqualsCentralDifferencesOfTheForwardKinematics) {
+  const WristGeometry g;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-3, 3);
+  for (int k = 0; k < 50; ++k) {
+    const Joints q{u(rng), u(rng), u(rng)};
+    const Eigen::Matrix3d j = drill_axis_jacobian(g, q);
+    const double h = 1e-6;
+    for (int c = 0; c < 3; ++c) {
+      Joints a = q, b = q;
+      (c == 0 ? a.theta4 : c == 1 ? a.theta5 : a.theta6) += h;
+      (c == 0 ? b.theta4 : c == 1 ? b.theta5 : b.theta6) -= h;
+      const Eigen::Vector3d fd = (drill_axis(g, a) - drill_axis(g, b)) / (2 * h);
+      EXPECT_LT((j.col(c) - fd).norm(), 1e-8) << k << " column " << c;
+      EXPECT_LT(std::abs(j.col(c).dot(drill_axis(g, q))), 1e-12);  // tangent to the sphere
+    }
+  }
 }
 
 }  // namespace

@@ -768,4 +768,31 @@ TEST(LoadScenarioFile, MissingFileFolderAndBadFileNameThePath) {
   fs::remove_all(dir);
 }
 
+// ---- the bundled scenarios ------------------------------------------------------------------
+
+TEST(Scenario, EveryDatasetScenarioLoadsAndIsConsistent) {
+  int count = 0;
+  for (const auto& e : fs::directory_iterator(axisid::testing::source_dir() / "datasets" /
+                                              "scenarios")) {
+    if (e.path().extension() != ".json") continue;
+    const Scenario s = load_scenario(e.path());
+    EXPECT_EQ(s.name, e.path().stem().string());
+    EXPECT_EQ(s.check(), "") << e.path();
+    ++count;
+  }
+  EXPECT_GE(count, 5);
+}
+
+TEST(Scenario, RampSegmentRotatesAtConstantSpeedAboutItsCameraAxis) {
+  const Scenario s = load_scenario(axisid::testing::source_dir() / "datasets" / "scenarios" /
+                                   "surgeon_repositioning.json");
+  const RotationSegment& seg = s.arm.segments.at(0);
+  EXPECT_NEAR(seg.angle_at(1.5), 5 * kDeg, 1e-15);
+  EXPECT_NEAR(seg.angle_at(2.5), 10 * kDeg, 1e-15);
+  const Eigen::Matrix3d r = s.arm.rotation_at(2.5) * s.arm.rotation_at(0.5).transpose();
+  const Eigen::AngleAxisd aa(r);
+  EXPECT_NEAR(aa.angle(), 10 * kDeg, 1e-12);
+  EXPECT_NEAR(std::abs(aa.axis().x()), 1.0, 1e-12);
+}
+
 }  // namespace

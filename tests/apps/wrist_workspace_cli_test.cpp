@@ -1,11 +1,9 @@
-// The closed-loop scenarios and the workspace map, checked on what they compute (issue 17):
-// patient_motion run end to end with its metrics recomputed from the time log, and the content
-// of `wrist workspace --out` checked row by row against an independent inverse-kinematics scan.
+// CLI tests of `axisid wrist workspace` (runs the built binary): the content of
+// `wrist workspace --out` checked row by row against an independent inverse-kinematics scan.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 
-#include <array>
 #include <cmath>
 #include <fstream>
 #include <numbers>
@@ -15,12 +13,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "axisid/axis/model_file.hpp"
-#include "axisid/wrist/closed_loop_simulation.hpp"
 #include "axisid/wrist/geometry.hpp"
 #include "axisid/wrist/inverse_kinematics.hpp"
 #include "axisid/wrist/kinematics.hpp"
-#include "axisid/wrist/scenario.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -28,100 +23,6 @@ namespace {
 using namespace axisid::wrist;
 namespace fs = std::filesystem;
 constexpr double kDeg = std::numbers::pi / 180.0;
-
-std::array<axisid::axis::ModelFile, 3> dataset_axes() {
-  std::array<axisid::axis::ModelFile, 3> a;
-  const char* names[3] = {"theta4.json", "theta5.json", "theta6.json"};
-  for (int j = 0; j < 3; ++j) {
-    a[j] = axisid::axis::load_model_file(axisid::testing::source_dir() / "datasets" / "models" /
-                                         names[j]);
-  }
-  return a;
-}
-
-double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return std::atan2(a.cross(b).norm(), a.dot(b));
-}
-
-// The true angular error of docs/closed_loop.md: the drill axis R_CF(t) drill_axis(q(t)) against
-// the planned axis R_CJ(t) R_JI a_I, from the true joints of the log.
-double true_error(const Scenario& s, const WristGeometry& g, double t, const Joints& q) {
-  const Eigen::Vector3d drill = s.arm.rotation_at(t) * drill_axis(g, q);
-  const Eigen::Vector3d planned = s.jaw.rotation_at(t) * s.image_to_jaw * s.planned_axis;
-  return angle_between(drill, planned);
-}
-
-TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
-  const Scenario s =
-      load_scenario(axisid::testing::source_dir() / "datasets/scenarios/patient_motion.json");
-  const WristGeometry g;
-  const ClosedLoopResult r = run_closed_loop(s, g, dataset_axes());
-  const auto& m = r.metrics;
-  const auto& L = r.log;
-  ASSERT_GT(L.size(), 5000u);
-  // The log's error is the true angular error, sample by sample, and the metrics are its RMS,
-  // maximum and last value.
-  double sum2 = 0, mx = 0;
-  for (std::size_t k = 0; k < L.size(); ++k) {
-    sum2 += L.error[k] * L.error[k];
-    mx = std::max(mx, L.error[k]);
-    if (k % 97 == 0 || k + 1 == L.size()) {
-      const Joints q{L.q[0][k], L.q[1][k], L.q[2][k]};
-      ASSERT_NEAR(L.error[k], true_error(s, g, L.t[k], q), 1e-9) << "t = " << L.t[k];
-    }
-  }
-  EXPECT_NEAR(m.rms_error, std::sqrt(sum2 / static_cast<double>(L.size())), 1e-9);
-  EXPECT_NEAR(m.max_error, mx, 1e-12);
-  EXPECT_NEAR(m.final_error, L.error.back(), 1e-12);
-
-  // Two jaw motions: the 3 deg head turn at 1 s (0.3 s, smooth) and the 1 deg rocking 3-5 s.
-  ASSERT_EQ(m.disturbances.size(), 2u);
-  const auto& turn = m.disturbances[0];
-  const auto& rock = m.disturbances[1];
-  EXPECT_EQ(turn.kind, DisturbanceKind::jaw_motion);
-  EXPECT_EQ(rock.kind, DisturbanceKind::jaw_motion);
-  EXPECT_NEAR(turn.start, 1.0, 1e-12);
-  EXPECT_NEAR(turn.end, 1.3, 1e-12);
-  EXPECT_NEAR(rock.start, 3.0, 1e-12);
-  EXPECT_NEAR(rock.end, 5.0, 1e-12);
-  // The turn was a real disturbance (the error left the 0.5 deg band) and the loop was back
-  // within it well inside the half second the issue asks for; the slow rocking is followed.
-  EXPECT_GT(turn.max_error, 0.5 * kDeg);
-  EXPECT_LT(turn.max_error, 3.0 * kDeg);
-  ASSERT_TRUE(turn.time_to_within.has_value());
-  EXPECT_LE(*turn.time_to_within, 0.5);
-  ASSERT_TRUE(rock.time_to_within.has_value());
-  EXPECT_LE(*rock.time_to_within, 0.5);
-  EXPECT_LT(rock.max_error, 1.0 * kDeg);
-  EXPECT_LT(m.final_error, 0.2 * kDeg);
-  EXPECT_LT(m.rms_error, 0.5 * kDeg);
-
-  // The arm stands still, so the drill axis in the flag frame turned by what the planned axis
-  // turned in the camera frame (to within the errors at both ends).
-  const Eigen::Vector3d a0 = s.jaw.rotation_at(0.0) * s.image_to_jaw * s.planned_axis;
-  const Eigen::Vector3d a1 = s.jaw.rotation_at(s.duration) * s.image_to_jaw * s.planned_axis;
-  const double planned_turn = angle_between(a0, a1);
-  ASSERT_GT(planned_turn, 1.0 * kDeg);
-  const Joints q0{L.q[0].front(), L.q[1].front(), L.q[2].front()};
-  const Joints q1{L.q[0].back(), L.q[1].back(), L.q[2].back()};
-  const double drill_turn = angle_between(drill_axis(g, q0), drill_axis(g, q1));
-  EXPECT_NEAR(drill_turn, planned_turn, L.error.front() + L.error.back() + 1e-9);
-
-  // No safety event but the steady-hold ripple flag (noisy navigation: the servos chase the
-  // noise, docs/closed_loop.md); every limit held; the robot ends tracking.
-  for (const auto& e : m.events)
-    EXPECT_EQ(e.kind, SafetyEventKind::current_ripple) << e.detail;
-  EXPECT_EQ(m.final_state, ControllerState::tracking);
-  EXPECT_TRUE(m.joint_limits_respected);
-  EXPECT_TRUE(m.speed_limits_respected);
-  EXPECT_TRUE(m.current_limits_respected);
-  EXPECT_EQ(m.stale_steps, 0);
-  EXPECT_EQ(m.unreachable_steps, 0);
-  for (int j = 0; j < 3; ++j) {
-    EXPECT_LE(m.peak_speed[j], s.limits.speed[j]) << j;
-    EXPECT_LE(m.peak_current[j], s.limits.current[j]) << j;
-  }
-}
 
 // ---- wrist workspace --out ------------------------------------------------------------------
 

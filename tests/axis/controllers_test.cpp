@@ -1,8 +1,8 @@
-// The laws docs/model.md states, recomputed from what a simulation reports (issue 17): the three
-// controllers (velocity PI with conditional-integration anti-windup, the position loop's clamped
-// reference, EMPS's cascade with the averaged velocity estimate), the difference velocity
-// estimate, the current saturation i_max, and first-order mechanics as inertia with k = 1/Fv,
-// T = M/Fv.
+// Tests of libaxis/src/axis/controllers.cpp: the laws docs/model.md states for the three
+// controllers, recomputed from what a simulation reports (velocity PI with
+// conditional-integration anti-windup, the position loop's clamped reference, EMPS's cascade
+// with the averaged velocity estimate) and the difference velocity estimate. The model's own
+// laws (current saturation, first-order mechanics as inertia): axis_model_test.cpp.
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
@@ -136,52 +136,6 @@ TEST(ControllerLaws, CascadePpdUsesTheAveragedEncoderVelocityAndAddsTheDisturban
     ASSERT_NEAR(r.u(k), u + d(k), 1e-9 * c.u_max) << k;
   }
   EXPECT_GT(saturated, 10);
-}
-
-TEST(ModelLaws, CurrentSaturationHoldsTheCurrentAtImax) {
-  AxisModel m = paper_axis();
-  const Eigen::VectorXd t = times(201, 1e-4);
-  const Eigen::VectorXd u = Eigen::VectorXd::Constant(t.size(), 1000.0);
-  const auto free = simulate_open_loop(m, t, u);
-  m.set(Param::i_max, 1100.0);
-  for (IntegratorKind k : {IntegratorKind::exact, IntegratorKind::cvode, IntegratorKind::odeint}) {
-    SimulationOptions o;
-    o.integrator = k;
-    const auto r = simulate_open_loop(m, t, u, o);
-    int at_limit = 0;
-    for (Eigen::Index j = 0; j < t.size(); ++j) {
-      ASSERT_LE(std::abs(r.i(j)), 1100.0 * (1 + 1e-9)) << to_string(k) << " " << j;
-      at_limit += std::abs(r.i(j) - 1100.0) < 1e-6;
-      // below the limit the saturated and the free loop are the same until the first engagement
-      if (free.i(j) < 1100.0 && t(j) < 3e-3) {
-        ASSERT_NEAR(r.i(j), free.i(j), 1e-6 * 1100) << j;
-      }
-    }
-    EXPECT_GT(at_limit, 3) << to_string(k);
-  }
-  EXPECT_GT(free.i.maxCoeff(), 1200.0);  // the paper's 27 % overshoot, without the limit
-}
-
-TEST(ModelLaws, FirstOrderMechanicsIsInertiaWithKOneOverFvAndTMOverFv) {
-  AxisModel first = paper_axis();
-  AxisModel inertia(AxisStructure{Electronic::second_order, Nonlinearity::deadzone_hysteresis,
-                                  Mechanics::inertia});
-  for (Param p : {Param::K, Param::w0, Param::xi, Param::tau_z, Param::i_max, Param::h, Param::d})
-    inertia.set(p, first[p]);
-  inertia.set(Param::Fv, 1.0 / first[Param::k]);
-  inertia.set(Param::M, first[Param::T] / first[Param::k]);
-  ControllerConfig c;
-  c.type = ControllerType::velocity_pi;
-  c.Ts = 1e-3;
-  c.kp = 2.0;
-  c.ki = 20.0;
-  c.u_max = 1500.0;
-  const Eigen::VectorXd t = times(3001, c.Ts), ref = steps(t, 80.0, 0.5);
-  const auto a = simulate_closed_loop(first, c, t, ref, Eigen::VectorXd());
-  const auto b = simulate_closed_loop(inertia, c, t, ref, Eigen::VectorXd());
-  EXPECT_LT((a.w - b.w).cwiseAbs().maxCoeff(), 1e-8 * a.w.cwiseAbs().maxCoeff());
-  EXPECT_LT((a.q - b.q).cwiseAbs().maxCoeff(), 1e-8 * a.q.cwiseAbs().maxCoeff());
-  EXPECT_LT((a.u - b.u).cwiseAbs().maxCoeff(), 1e-8 * a.u.cwiseAbs().maxCoeff());
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
-// The closed loop of issue 5: orientation controller, joint servos, scenarios, metrics, and each
-// safety behaviour (stale navigation, unreachable target, joint/speed/current limits, encoder
-// jump) by a test that fails when the behaviour breaks.
+// Tests of libaxis/src/wrist/closed_loop_simulation.cpp: the joint servos and their design, the
+// closed loop on the bundled scenarios with the dataset axes, its metrics (patient_motion's
+// recomputed from the time log), and each safety behaviour (stale navigation, unreachable
+// target, joint/speed/current limits, encoder jump) by a test that fails when it breaks. The
+// orientation controller alone: orientation_controller_test.cpp; the scenarios: scenario_test.cpp.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -54,32 +56,6 @@ const SafetyEvent* first_event(const ClosedLoopMetrics& m, SafetyEventKind k) {
   return nullptr;
 }
 
-// ---- scenario files ------------------------------------------------------------------------
-
-TEST(Scenario, EveryDatasetScenarioLoadsAndIsConsistent) {
-  int count = 0;
-  for (const auto& e : fs::directory_iterator(axisid::testing::source_dir() / "datasets" /
-                                              "scenarios")) {
-    if (e.path().extension() != ".json") continue;
-    const Scenario s = load_scenario(e.path());
-    EXPECT_EQ(s.name, e.path().stem().string());
-    EXPECT_EQ(s.check(), "") << e.path();
-    ++count;
-  }
-  EXPECT_GE(count, 5);
-}
-
-TEST(Scenario, RampSegmentRotatesAtConstantSpeedAboutItsCameraAxis) {
-  const Scenario s = scenario("surgeon_repositioning");
-  const RotationSegment& seg = s.arm.segments.at(0);
-  EXPECT_NEAR(seg.angle_at(1.5), 5 * kDeg, 1e-15);
-  EXPECT_NEAR(seg.angle_at(2.5), 10 * kDeg, 1e-15);
-  const Eigen::Matrix3d r = s.arm.rotation_at(2.5) * s.arm.rotation_at(0.5).transpose();
-  const Eigen::AngleAxisd aa(r);
-  EXPECT_NEAR(aa.angle(), 10 * kDeg, 1e-12);
-  EXPECT_NEAR(std::abs(aa.axis().x()), 1.0, 1e-12);
-}
-
 // The refusals of bad scenario files are a table in scenario_file_test.cpp (issue 6).
 
 // ---- pieces --------------------------------------------------------------------------------
@@ -128,141 +104,6 @@ TEST(JointServoDesign, TakesTheScenarioLimitsAndRefusesOnesOutOfRange) {
       EXPECT_NE(std::string(e.what()).find("limits out of range"), std::string::npos) << e.what();
     }
   }
-}
-
-OrientationControllerOptions controller_options(const Scenario& s) {
-  OrientationControllerOptions o;
-  o.rate_hz = s.controller_hz;
-  o.planned_axis = s.planned_axis;
-  o.image_to_jaw = s.image_to_jaw;
-  o.speed_limit = s.limits.speed;
-  return o;
-}
-
-NavigationInput nav_at(const Scenario& s, double t) {
-  NavigationInput in;
-  in.flag = MarkerMeasurement{t, s.arm.rotation_at(t), s.arm.position_mm};
-  in.jaw = MarkerMeasurement{t, s.jaw.rotation_at(t), s.jaw.position_mm};
-  return in;
-}
-
-TEST(OrientationController, TracksThePlannedAxisInTheFlagFrame) {
-  const Scenario s = scenario("steady_hold");
-  const WristGeometry g;
-  OrientationController c(g, controller_options(s));
-  c.reset({}, 0.0);
-  const ControllerOutput o = c.step(0.0, nav_at(s, 0.0), {});
-  ASSERT_EQ(o.state, ControllerState::tracking);
-  const Eigen::Vector3d want =
-      s.arm.rotation_at(0).transpose() * s.jaw.rotation_at(0) * s.planned_axis;
-  EXPECT_NEAR((drill_axis(g, o.setpoint) - want).norm(), 0.0, 1e-12);
-  EXPECT_TRUE(c.safe_geometry().limits().contains(o.setpoint));
-}
-
-TEST(OrientationController, HoldsAndFlagsWhenNavigationIsStaleForMoreThanTwoPeriods) {
-  Scenario s = scenario("steady_hold");
-  const WristGeometry g;
-  OrientationController c(g, controller_options(s));
-  c.reset({}, 0.0);
-  const double T = c.period();
-  const ControllerOutput first = c.step(0.0, nav_at(s, 0.0), {});
-  ASSERT_EQ(first.state, ControllerState::tracking);
-  // The jaw turns, but its marker is no longer seen: the flag pose keeps arriving.
-  s.jaw.segments.push_back({0.0, 0.01, Eigen::Vector3d::UnitX(), 5 * kDeg});
-  for (int k = 1; k <= 4; ++k) {
-    NavigationInput in = nav_at(s, k * T);
-    in.jaw.reset();
-    const ControllerOutput o = c.step(k * T, in, {});  // the joints have not moved
-    EXPECT_EQ(o.setpoint.theta5, first.setpoint.theta5) << k;  // never moves on old data
-    if (k <= 2) {
-      EXPECT_EQ(o.state, ControllerState::tracking) << k;
-      EXPECT_FALSE(o.flags & controller_flag::nav_stale) << k;
-    } else {
-      EXPECT_EQ(o.state, ControllerState::holding_stale_navigation) << k;
-      EXPECT_TRUE(o.flags & controller_flag::nav_stale) << k;
-      EXPECT_TRUE(o.flags & controller_flag::jaw_unseen) << k;
-    }
-  }
-  const ControllerOutput back = c.step(5 * T, nav_at(s, 5 * T), {});
-  EXPECT_EQ(back.state, ControllerState::tracking);
-  EXPECT_GT(std::abs(back.setpoint.theta5 - first.setpoint.theta5) +
-                std::abs(back.setpoint.theta4 - first.setpoint.theta4),
-            1 * kDeg);
-}
-
-TEST(OrientationController, RefusesAnUnreachableTargetHoldsAndSaysWhichLimitBlocks) {
-  const Scenario s = scenario("unreachable_plan");
-  const WristGeometry g;
-  OrientationController c(g, controller_options(s));
-  const Joints start{0.1, -0.2, 0.3};
-  c.reset(start, 0.0);
-  const ControllerOutput o = c.step(0.0, nav_at(s, 0.0), start);
-  EXPECT_EQ(o.state, ControllerState::holding_unreachable);
-  EXPECT_TRUE(o.flags & controller_flag::target_unreachable);
-  EXPECT_EQ(o.setpoint.theta4, start.theta4);
-  EXPECT_EQ(o.setpoint.theta5, start.theta5);
-  EXPECT_EQ(o.setpoint.theta6, start.theta6);
-  EXPECT_TRUE(o.blocking_joints & 2u);  // theta5
-  const std::string why = explain(o, c.safe_geometry());
-  EXPECT_NE(why.find("refused"), std::string::npos) << why;
-  EXPECT_NE(why.find("theta5"), std::string::npos) << why;
-  // Same request, same refusal, still holding.
-  EXPECT_EQ(c.step(c.period(), nav_at(s, c.period()), start).state,
-            ControllerState::holding_unreachable);
-}
-
-TEST(OrientationController, SetPointsStayInsideTheLimitsLessTheMarginForRandomTargets) {
-  const WristGeometry g;
-  OrientationControllerOptions o;
-  o.joint_margin = 2 * kDeg;
-  std::mt19937_64 rng(7);
-  std::normal_distribution<double> n(0, 1);
-  int tracked = 0, refused = 0;
-  for (auto strategy : {Theta4Strategy::paper_step, Theta4Strategy::least_motion,
-                        Theta4Strategy::largest_margin}) {
-    o.theta4.strategy = strategy;
-    for (int k = 0; k < 300; ++k) {
-      o.planned_axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
-      OrientationController c(g, o);
-      c.reset({}, 0.0);
-      NavigationInput in;
-      in.flag = MarkerMeasurement{};
-      in.jaw = MarkerMeasurement{};
-      const ControllerOutput out = c.step(0.0, in, {});
-      const auto& L = g.limits();
-      EXPECT_GE(out.setpoint.theta4, L.theta4.lower + o.joint_margin - 1e-12);
-      EXPECT_LE(out.setpoint.theta4, L.theta4.upper - o.joint_margin + 1e-12);
-      EXPECT_GE(out.setpoint.theta5, L.theta5.lower + o.joint_margin - 1e-12);
-      EXPECT_LE(out.setpoint.theta5, L.theta5.upper - o.joint_margin + 1e-12);
-      EXPECT_GE(out.setpoint.theta6, L.theta6.lower + o.joint_margin - 1e-12);
-      EXPECT_LE(out.setpoint.theta6, L.theta6.upper - o.joint_margin + 1e-12);
-      (out.state == ControllerState::tracking ? tracked : refused) += 1;
-      if (out.state == ControllerState::tracking) {
-        EXPECT_NEAR((drill_axis(g, out.setpoint) - o.planned_axis).norm(), 0, 1e-9);
-      }
-    }
-  }
-  EXPECT_GT(tracked, 100);
-  EXPECT_GT(refused, 10);  // the random targets do visit the unreachable part of the sphere
-}
-
-TEST(OrientationController, StopsOnAnEncoderJumpAndStaysStopped) {
-  const Scenario s = scenario("steady_hold");
-  OrientationController c(WristGeometry{}, controller_options(s));
-  c.reset({}, 0.0);
-  const ControllerOutput o = c.step(0.0, nav_at(s, 0.0), {});
-  ASSERT_EQ(o.state, ControllerState::tracking);
-  Joints enc{};
-  enc.theta6 = 20 * kDeg;  // 20 deg in 50 ms: 400 deg/s, far beyond 3 x 86 deg/s
-  const ControllerOutput j = c.step(c.period(), nav_at(s, c.period()), enc);
-  EXPECT_EQ(j.state, ControllerState::stopped);
-  EXPECT_EQ(j.jump_joint, 2);
-  EXPECT_TRUE(j.flags & controller_flag::encoder_jump);
-  EXPECT_NE(explain(j, c.safe_geometry()).find("theta6"), std::string::npos);
-  EXPECT_EQ(c.step(2 * c.period(), nav_at(s, 2 * c.period()), enc).state,
-            ControllerState::stopped);
-  c.reset(enc, 1.0);
-  EXPECT_NE(c.step(1.0, nav_at(s, 1.0), enc).state, ControllerState::stopped);
 }
 
 JointServoOptions servo_options() {
@@ -543,6 +384,90 @@ TEST(ClosedLoop, TheLogCsvCarriesTheStateAndEveryFlag) {
             std::string::npos);
   EXPECT_NE(csv.find("# flags: 1 nav_stale"), std::string::npos);
   EXPECT_NE(csv.find(",2,"), std::string::npos);  // a holding_stale_navigation row
+}
+
+double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::atan2(a.cross(b).norm(), a.dot(b));
+}
+
+// The true angular error of docs/closed_loop.md: the drill axis R_CF(t) drill_axis(q(t)) against
+// the planned axis R_CJ(t) R_JI a_I, from the true joints of the log.
+double true_error(const Scenario& s, const WristGeometry& g, double t, const Joints& q) {
+  const Eigen::Vector3d drill = s.arm.rotation_at(t) * drill_axis(g, q);
+  const Eigen::Vector3d planned = s.jaw.rotation_at(t) * s.image_to_jaw * s.planned_axis;
+  return angle_between(drill, planned);
+}
+
+TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
+  const Scenario s =
+      load_scenario(axisid::testing::source_dir() / "datasets/scenarios/patient_motion.json");
+  const WristGeometry g;
+  const ClosedLoopResult r = run_closed_loop(s, g, dataset_axes());
+  const auto& m = r.metrics;
+  const auto& L = r.log;
+  ASSERT_GT(L.size(), 5000u);
+  // The log's error is the true angular error, sample by sample, and the metrics are its RMS,
+  // maximum and last value.
+  double sum2 = 0, mx = 0;
+  for (std::size_t k = 0; k < L.size(); ++k) {
+    sum2 += L.error[k] * L.error[k];
+    mx = std::max(mx, L.error[k]);
+    if (k % 97 == 0 || k + 1 == L.size()) {
+      const Joints q{L.q[0][k], L.q[1][k], L.q[2][k]};
+      ASSERT_NEAR(L.error[k], true_error(s, g, L.t[k], q), 1e-9) << "t = " << L.t[k];
+    }
+  }
+  EXPECT_NEAR(m.rms_error, std::sqrt(sum2 / static_cast<double>(L.size())), 1e-9);
+  EXPECT_NEAR(m.max_error, mx, 1e-12);
+  EXPECT_NEAR(m.final_error, L.error.back(), 1e-12);
+
+  // Two jaw motions: the 3 deg head turn at 1 s (0.3 s, smooth) and the 1 deg rocking 3-5 s.
+  ASSERT_EQ(m.disturbances.size(), 2u);
+  const auto& turn = m.disturbances[0];
+  const auto& rock = m.disturbances[1];
+  EXPECT_EQ(turn.kind, DisturbanceKind::jaw_motion);
+  EXPECT_EQ(rock.kind, DisturbanceKind::jaw_motion);
+  EXPECT_NEAR(turn.start, 1.0, 1e-12);
+  EXPECT_NEAR(turn.end, 1.3, 1e-12);
+  EXPECT_NEAR(rock.start, 3.0, 1e-12);
+  EXPECT_NEAR(rock.end, 5.0, 1e-12);
+  // The turn was a real disturbance (the error left the 0.5 deg band) and the loop was back
+  // within it well inside the half second the issue asks for; the slow rocking is followed.
+  EXPECT_GT(turn.max_error, 0.5 * kDeg);
+  EXPECT_LT(turn.max_error, 3.0 * kDeg);
+  ASSERT_TRUE(turn.time_to_within.has_value());
+  EXPECT_LE(*turn.time_to_within, 0.5);
+  ASSERT_TRUE(rock.time_to_within.has_value());
+  EXPECT_LE(*rock.time_to_within, 0.5);
+  EXPECT_LT(rock.max_error, 1.0 * kDeg);
+  EXPECT_LT(m.final_error, 0.2 * kDeg);
+  EXPECT_LT(m.rms_error, 0.5 * kDeg);
+
+  // The arm stands still, so the drill axis in the flag frame turned by what the planned axis
+  // turned in the camera frame (to within the errors at both ends).
+  const Eigen::Vector3d a0 = s.jaw.rotation_at(0.0) * s.image_to_jaw * s.planned_axis;
+  const Eigen::Vector3d a1 = s.jaw.rotation_at(s.duration) * s.image_to_jaw * s.planned_axis;
+  const double planned_turn = angle_between(a0, a1);
+  ASSERT_GT(planned_turn, 1.0 * kDeg);
+  const Joints q0{L.q[0].front(), L.q[1].front(), L.q[2].front()};
+  const Joints q1{L.q[0].back(), L.q[1].back(), L.q[2].back()};
+  const double drill_turn = angle_between(drill_axis(g, q0), drill_axis(g, q1));
+  EXPECT_NEAR(drill_turn, planned_turn, L.error.front() + L.error.back() + 1e-9);
+
+  // No safety event but the steady-hold ripple flag (noisy navigation: the servos chase the
+  // noise, docs/closed_loop.md); every limit held; the robot ends tracking.
+  for (const auto& e : m.events)
+    EXPECT_EQ(e.kind, SafetyEventKind::current_ripple) << e.detail;
+  EXPECT_EQ(m.final_state, ControllerState::tracking);
+  EXPECT_TRUE(m.joint_limits_respected);
+  EXPECT_TRUE(m.speed_limits_respected);
+  EXPECT_TRUE(m.current_limits_respected);
+  EXPECT_EQ(m.stale_steps, 0);
+  EXPECT_EQ(m.unreachable_steps, 0);
+  for (int j = 0; j < 3; ++j) {
+    EXPECT_LE(m.peak_speed[j], s.limits.speed[j]) << j;
+    EXPECT_LE(m.peak_current[j], s.limits.current[j]) << j;
+  }
 }
 
 }  // namespace
