@@ -110,7 +110,7 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
   return {
       {"scenario", sc.name},
       {"duration_s", sc.duration},
-      {"controller_hz", sc.controller_hz},
+      {"controller_hz", sc.controller.rate_hz},
       {"axis_hz", sc.axis_hz},
       {"axes", axes},
       {"error_deg", {{"rms", m.rms_error / kDeg}, {"max", m.max_error / kDeg},
@@ -121,7 +121,7 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
       {"peak_speed_rad_s", per_joint(m.peak_speed)},
       {"peak_current", per_joint(m.peak_current)},
       {"peak_command", per_joint(m.peak_command)},
-      {"speed_limit_deg_s", per_joint(sc.limits.speed, 1.0 / kDeg)},
+      {"speed_limit_deg_s", per_joint(sc.controller.speed_limit, 1.0 / kDeg)},
       {"current_limit", per_joint(sc.limits.current)},
       {"joint_range_deg", range},
       {"limits_respected", {{"joints", m.joint_limits_respected},
@@ -133,9 +133,10 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
                        {"ripple_within_limit", m.ripple_within_limit},
                        {"max_error_deg", m.quiet_max_error / kDeg},
                        {"seconds", m.quiet_seconds}}},
-      {"prediction", {{"enabled", sc.prediction.enabled},
-                      {"lead_s", sc.prediction.lead},
-                      {"acceleration_noise_deg_s2", sc.prediction.acceleration_noise / kDeg}}},
+      {"prediction", {{"enabled", sc.controller.prediction.enabled},
+                      {"lead_s", sc.controller.prediction.lead},
+                      {"acceleration_noise_deg_s2",
+                       sc.controller.prediction.filter.acceleration_noise / kDeg}}},
       {"counts", {{"controller_steps", m.controller_steps},
                   {"stale_steps", m.stale_steps},
                   {"unreachable_steps", m.unreachable_steps},
@@ -172,7 +173,7 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
   rep.add_paragraph(fmt::format(
       "Duration {} s; orientation controller {} Hz; axis loops {} Hz; navigation {} Hz, latency "
       "{} ms, rotation noise {} deg, position noise {} mm, frame loss {} %.",
-      sc.duration, sc.controller_hz, sc.axis_hz, sc.navigation.rate_hz,
+      sc.duration, sc.controller.rate_hz, sc.axis_hz, sc.navigation.rate_hz,
       sc.navigation.latency * 1e3, sc.navigation.rotation_noise / kDeg,
       sc.navigation.position_noise_mm, 100 * sc.navigation.frame_loss_probability));
 
@@ -243,7 +244,7 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
   std::vector<std::vector<std::string>> prow;
   for (int j = 0; j < 3; ++j) {
     prow.push_back({kJoint[j], fmt::format("{:.3f}", r.metrics.peak_speed[j] / kDeg),
-                    fmt::format("{:.3f}", sc.limits.speed[j] / kDeg),
+                    fmt::format("{:.3f}", sc.controller.speed_limit[j] / kDeg),
                     fmt::format("{:.2f} {}", r.metrics.peak_current[j], axes[j].units.i),
                     fmt::format("{:.2f} {}", sc.limits.current[j], axes[j].units.i),
                     fmt::format("[{:.3f}, {:.3f}]", r.metrics.joint_min[j] / kDeg,
@@ -278,8 +279,8 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
   if (!o.out.empty()) outputs.check_file(o.out);
   if (!o.report.empty()) outputs.check_folder(o.report);
   wrist::Scenario sc = wrist::load_scenario(o.scenario);
-  if (!o.strategy.empty()) sc.theta4_strategy = parse_strategy(o.strategy);
-  if (o.no_prediction) sc.prediction.enabled = false;
+  if (!o.strategy.empty()) sc.controller.theta4.strategy = parse_strategy(o.strategy);
+  if (o.no_prediction) sc.controller.prediction.enabled = false;
   const wrist::WristGeometry g = wrist_cli::load_geometry_option(o.geometry);
   std::array<axis::ModelFile, 3> axes;
   for (int j = 0; j < 3; ++j) axes[j] = axis::load_model_file(paths[j]);
@@ -316,8 +317,8 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
   }
   for (int j = 0; j < 3; ++j) {
     fmt::print("{}: peak speed {:.2f} deg/s (limit {:.0f}), peak current {:.1f} (limit {:.0f})\n",
-               kJoint[j], m.peak_speed[j] / kDeg, sc.limits.speed[j] / kDeg, m.peak_current[j],
-               sc.limits.current[j]);
+               kJoint[j], m.peak_speed[j] / kDeg, sc.controller.speed_limit[j] / kDeg,
+               m.peak_current[j], sc.limits.current[j]);
   }
   if (m.quiet_seconds > 0) {
     fmt::print("steady hold ({:.2f} s): current ripple {:.1f}, {:.1f}, {:.1f} peak to peak "

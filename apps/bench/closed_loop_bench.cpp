@@ -22,13 +22,16 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 Scenario base_scenario() {
   Scenario s;
   s.name = "bench";
-  s.planned_axis = Eigen::Vector3d(0.111921948293, -0.317426239616, 0.941654957983).normalized();
+  s.controller.planned_axis =
+      Eigen::Vector3d(0.111921948293, -0.317426239616, 0.941654957983).normalized();
   s.arm.initial_rotation = rpy_rotation(10 * kDeg, -5 * kDeg, 30 * kDeg);
   s.jaw.initial_rotation = rpy_rotation(-20 * kDeg, 10 * kDeg, 0);
   s.navigation.latency = 0.03;
   s.navigation.rotation_noise = 0.02 * kDeg;
+  // What the scenario reader resolves the prediction's measurement noise to.
+  s.controller.prediction.filter.measurement_noise = s.navigation.rotation_noise;
   s.navigation.position_noise_mm = 0.05;
-  s.limits.speed = {60 * kDeg, 60 * kDeg, 90 * kDeg};
+  s.controller.speed_limit = {60 * kDeg, 60 * kDeg, 90 * kDeg};
   return s;
 }
 
@@ -37,9 +40,9 @@ void ControllerStep(benchmark::State& state, Theta4Strategy strategy) {
   s.jaw.segments.push_back({0.0, 60.0, Eigen::Vector3d::UnitX(), 5 * kDeg, MotionProfile::sine,
                             0.2});
   OrientationControllerOptions o;
-  o.planned_axis = s.planned_axis;
+  o.planned_axis = s.controller.planned_axis;
   o.theta4.strategy = strategy;
-  o.speed_limit = s.limits.speed;
+  o.speed_limit = s.controller.speed_limit;
   // The bench feeds the set-point back as the encoders (the joints "arrive" within a period);
   // largest_margin may move theta4 far in one step, which the plausibility test would call a
   // jump, so it is switched off here (it costs the same either way).

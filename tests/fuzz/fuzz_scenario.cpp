@@ -57,13 +57,13 @@ void check_accepted(const Scenario& s) {
   require(s.check().empty(), "accepted scenario fails Scenario::check()");
   require(s.name.find_first_of("\r\n") == std::string::npos, "name with a line break");
   require(finite_in(s.duration, 0, 3600) && s.duration > 0, "duration not in (0, 3600] s");
-  require(finite_in(s.controller_hz, 0, 1e5) && s.controller_hz > 0, "controller_hz");
+  require(finite_in(s.controller.rate_hz, 0, 1e5) && s.controller.rate_hz > 0, "controller_hz");
   require(finite_in(s.axis_hz, 0, 1e5) && s.axis_hz > 0, "axis_hz");
-  const double ratio = s.axis_hz / s.controller_hz;
+  const double ratio = s.axis_hz / s.controller.rate_hz;
   require(ratio >= 1 && ratio <= 1e5 && std::abs(ratio - std::round(ratio)) <= 1e-9,
           "rate ratio not an integer in [1, 100000]");
-  require(is_unit(s.planned_axis), "planned axis not a unit vector");
-  require(is_rotation(s.image_to_jaw), "image_to_jaw not a rotation");
+  require(is_unit(s.controller.planned_axis), "planned axis not a unit vector");
+  require(is_rotation(s.controller.image_to_jaw), "image_to_jaw not a rotation");
   check_motion(s.arm);
   check_motion(s.jaw);
   const NavigationQuality& n = s.navigation;
@@ -85,14 +85,20 @@ void check_accepted(const Scenario& s) {
             "initial joints outside [-180, 180] deg");
   }
   const SafetyLimits& l = s.limits;
+  const OrientationControllerOptions& c = s.controller;
   for (int k = 0; k < 3; ++k) {
-    require(std::isfinite(l.speed[k]) && l.speed[k] > 0, "speed limit not > 0");
+    require(std::isfinite(c.speed_limit[k]) && c.speed_limit[k] > 0, "speed limit not > 0");
     require(std::isfinite(l.current[k]) && l.current[k] > 0, "current limit not > 0");
   }
-  require(finite_in(l.joint_margin, 0, kPi) && l.joint_margin < kPi, "joint margin");
+  require(finite_in(c.joint_margin, 0, kPi) && c.joint_margin < kPi, "joint margin");
   require(finite_in(l.speed_margin, 0, 1) && l.speed_margin > 0, "speed margin");
-  require(std::isfinite(l.encoder_jump_factor) && l.encoder_jump_factor > 1, "jump factor");
-  require(l.stale_periods >= 1 && l.stale_periods <= 1000000, "stale periods");
+  require(c.prediction.speed_fraction == l.speed_margin, "speed margin not the feed-forward's");
+  require(std::isfinite(c.encoder_jump_factor) && c.encoder_jump_factor > 1, "jump factor");
+  require(c.stale_periods >= 1 && c.stale_periods <= 1000000, "stale periods");
+  require(std::isfinite(c.prediction.filter.measurement_noise) &&
+              c.prediction.filter.measurement_noise > 0,
+          "prediction measurement noise not > 0");
+  require(c.check().empty(), "controller options refused by the controller");
   const ServoTuning& v = s.servo;
   require(std::isfinite(v.velocity_bandwidth) && v.velocity_bandwidth > 0 &&
               std::isfinite(v.damping) && v.damping > 0 && std::isfinite(v.position_gain) &&

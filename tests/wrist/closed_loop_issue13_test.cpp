@@ -62,9 +62,9 @@ TEST(ClosedLoopIssue13, PredictionAndFeedForwardCutTheLagOnARampByAFactorOfThree
   // prediction, and only the filter's residual with it. Measured: 0.94 deg RMS without,
   // 0.057 deg with (factor 16); the test asks for 3.
   Scenario s = scenario("surgeon_repositioning");
-  ASSERT_TRUE(s.prediction.enabled);
+  ASSERT_TRUE(s.controller.prediction.enabled);
   const ClosedLoopResult with = run(s, "fitted", axisid::axis::IntegratorKind::exact, 1);
-  s.prediction.enabled = false;
+  s.controller.prediction.enabled = false;
   const ClosedLoopResult without = run(s, "fitted", axisid::axis::IntegratorKind::exact, 1);
   const double a = rms_between(with.log, 1.3, 1.9), b = rms_between(without.log, 1.3, 1.9);
   EXPECT_GT(b, 0.5 * kDeg) << "the ramp no longer lags without prediction: " << b / kDeg;

@@ -103,10 +103,10 @@ TEST(JointServoDesign, TakesTheScenarioLimitsAndRefusesOnesOutOfRange) {
   const auto axes = dataset_axes();
   const Scenario s = scenario("steady_hold");
   JointServoLimits lim;
-  lim.speed = s.limits.speed[0];
+  lim.speed = s.controller.speed_limit[0];
   lim.speed_margin = s.limits.speed_margin;
   lim.current = s.limits.current[0];
-  lim.encoder_jump_factor = s.limits.encoder_jump_factor;
+  lim.encoder_jump_factor = s.controller.encoder_jump_factor;
   lim.range = JointRange{-1.0, 1.0};
   const double Ts = 1.0 / s.axis_hz;
   const JointServoOptions so = design_joint_servo(axes[0], s.servo, lim, Ts);
@@ -132,10 +132,10 @@ TEST(JointServoDesign, TakesTheScenarioLimitsAndRefusesOnesOutOfRange) {
 
 OrientationControllerOptions controller_options(const Scenario& s) {
   OrientationControllerOptions o;
-  o.rate_hz = s.controller_hz;
-  o.planned_axis = s.planned_axis;
-  o.image_to_jaw = s.image_to_jaw;
-  o.speed_limit = s.limits.speed;
+  o.rate_hz = s.controller.rate_hz;
+  o.planned_axis = s.controller.planned_axis;
+  o.image_to_jaw = s.controller.image_to_jaw;
+  o.speed_limit = s.controller.speed_limit;
   return o;
 }
 
@@ -154,7 +154,7 @@ TEST(OrientationController, TracksThePlannedAxisInTheFlagFrame) {
   const ControllerOutput o = c.step(0.0, nav_at(s, 0.0), {});
   ASSERT_EQ(o.state, ControllerState::tracking);
   const Eigen::Vector3d want =
-      s.arm.rotation_at(0).transpose() * s.jaw.rotation_at(0) * s.planned_axis;
+      s.arm.rotation_at(0).transpose() * s.jaw.rotation_at(0) * s.controller.planned_axis;
   EXPECT_NEAR((drill_axis(g, o.setpoint) - want).norm(), 0.0, 1e-12);
   EXPECT_TRUE(c.safe_geometry().limits().contains(o.setpoint));
 }
@@ -363,8 +363,8 @@ TEST(ClosedLoop, StaleNavigationHoldsTheJointsFlagsItInTheLogAndRecovers) {
   const SafetyEvent* stale = first_event(r.metrics, SafetyEventKind::navigation_stale);
   ASSERT_NE(stale, nullptr);
   // The jaw marker vanishes from frames captured at 1.0 s; the last one arrives at 0.95 + latency.
-  EXPECT_GT(stale->time, 0.95 + s.navigation.latency + 2 / s.controller_hz - 1e-9);
-  EXPECT_LT(stale->time, 1.0 + s.navigation.latency + 3 / s.controller_hz + 1e-9);
+  EXPECT_GT(stale->time, 0.95 + s.navigation.latency + 2 / s.controller.rate_hz - 1e-9);
+  EXPECT_LT(stale->time, 1.0 + s.navigation.latency + 3 / s.controller.rate_hz + 1e-9);
   ASSERT_TRUE(has_event(r.metrics, SafetyEventKind::navigation_restored));
   const auto& L = r.log;
   std::size_t flagged = 0;
@@ -421,13 +421,13 @@ Scenario violent_motion() {
 
 TEST(ClosedLoop, JointSpeedsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack) {
   Scenario s = violent_motion();
-  s.limits.speed = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
+  s.controller.speed_limit = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
   const ClosedLoopResult free_run = run_closed_loop(s, WristGeometry{}, dataset_axes());
   const double free_peak = *std::max_element(free_run.metrics.peak_speed.begin(),
                                              free_run.metrics.peak_speed.end());
   const double limit = 20 * kDeg;
   ASSERT_GT(free_peak, 2 * limit);  // unlimited, the joints would run much faster
-  s.limits.speed = {limit, limit, limit};
+  s.controller.speed_limit = {limit, limit, limit};
   s.duration = 5.0;  // 40 deg at 0.6 x 20 deg/s takes more than 3 s
   const ClosedLoopResult r = run_closed_loop(s, WristGeometry{}, dataset_axes());
   EXPECT_TRUE(r.metrics.speed_limits_respected);
@@ -441,7 +441,7 @@ TEST(ClosedLoop, JointSpeedsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack
 
 TEST(ClosedLoop, CurrentsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack) {
   Scenario s = violent_motion();
-  s.limits.speed = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
+  s.controller.speed_limit = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
   const ClosedLoopResult free_run = run_closed_loop(s, WristGeometry{}, dataset_axes());
   const double free_peak = *std::max_element(free_run.metrics.peak_current.begin(),
                                              free_run.metrics.peak_current.end());

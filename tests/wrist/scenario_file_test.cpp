@@ -474,11 +474,11 @@ void expect_same(const Scenario& a, const Scenario& b) {
   EXPECT_EQ(a.name, b.name);
   EXPECT_EQ(a.description, b.description);
   EXPECT_EQ(a.duration, b.duration);
-  EXPECT_EQ(a.controller_hz, b.controller_hz);
+  EXPECT_EQ(a.controller.rate_hz, b.controller.rate_hz);
   EXPECT_EQ(a.axis_hz, b.axis_hz);
   EXPECT_EQ(a.seed, b.seed);
-  EXPECT_TRUE(a.planned_axis == b.planned_axis);
-  EXPECT_TRUE(a.image_to_jaw == b.image_to_jaw);
+  EXPECT_TRUE(a.controller.planned_axis == b.controller.planned_axis);
+  EXPECT_TRUE(a.controller.image_to_jaw == b.controller.image_to_jaw);
   for (const auto& [m, n] : {std::pair{&a.arm, &b.arm}, std::pair{&a.jaw, &b.jaw}}) {
     EXPECT_TRUE(m->initial_rotation == n->initial_rotation);
     EXPECT_TRUE(m->position_mm == n->position_mm);
@@ -510,13 +510,13 @@ void expect_same(const Scenario& a, const Scenario& b) {
     EXPECT_EQ(a.initial_joints->theta5, b.initial_joints->theta5);
     EXPECT_EQ(a.initial_joints->theta6, b.initial_joints->theta6);
   }
-  EXPECT_EQ(a.theta4_strategy, b.theta4_strategy);
-  EXPECT_EQ(a.limits.speed, b.limits.speed);
+  EXPECT_EQ(a.controller.theta4.strategy, b.controller.theta4.strategy);
+  EXPECT_EQ(a.controller.speed_limit, b.controller.speed_limit);
   EXPECT_EQ(a.limits.current, b.limits.current);
-  EXPECT_EQ(a.limits.joint_margin, b.limits.joint_margin);
+  EXPECT_EQ(a.controller.joint_margin, b.controller.joint_margin);
   EXPECT_EQ(a.limits.speed_margin, b.limits.speed_margin);
-  EXPECT_EQ(a.limits.encoder_jump_factor, b.limits.encoder_jump_factor);
-  EXPECT_EQ(a.limits.stale_periods, b.limits.stale_periods);
+  EXPECT_EQ(a.controller.encoder_jump_factor, b.controller.encoder_jump_factor);
+  EXPECT_EQ(a.controller.stale_periods, b.controller.stale_periods);
   EXPECT_EQ(a.servo.velocity_bandwidth, b.servo.velocity_bandwidth);
   EXPECT_EQ(a.servo.damping, b.servo.damping);
   EXPECT_EQ(a.servo.position_gain, b.servo.position_gain);
@@ -546,10 +546,11 @@ TEST(GoodScenarioFile, EveryKeyOfTheFormatIsReadInItsUnits) {
   EXPECT_EQ(s.description, "every key of the format, none at its default");
   EXPECT_EQ(s.duration, 3.5);
   EXPECT_EQ(s.seed, 7u);
-  EXPECT_EQ(s.controller_hz, 25.0);
+  EXPECT_EQ(s.controller.rate_hz, 25.0);
   EXPECT_EQ(s.axis_hz, 2000.0);
-  EXPECT_NEAR((s.planned_axis - Eigen::Vector3d(0, 0.6, 0.8)).norm(), 0.0, 1e-15);
-  EXPECT_TRUE(s.image_to_jaw.isApprox(rpy_rotation(1 * kDeg, 2 * kDeg, 3 * kDeg), 1e-15));
+  EXPECT_NEAR((s.controller.planned_axis - Eigen::Vector3d(0, 0.6, 0.8)).norm(), 0.0, 1e-15);
+  EXPECT_TRUE(
+      s.controller.image_to_jaw.isApprox(rpy_rotation(1 * kDeg, 2 * kDeg, 3 * kDeg), 1e-15));
   EXPECT_TRUE(s.arm.initial_rotation.isApprox(rpy_rotation(10 * kDeg, -5 * kDeg, 30 * kDeg)));
   EXPECT_TRUE(s.arm.position_mm == Eigen::Vector3d(0, 0, 600));
   ASSERT_EQ(s.arm.segments.size(), 2u);
@@ -574,13 +575,13 @@ TEST(GoodScenarioFile, EveryKeyOfTheFormatIsReadInItsUnits) {
   EXPECT_TRUE(s.navigation.dropouts[2].flag && s.navigation.dropouts[2].jaw);
   ASSERT_TRUE(s.initial_joints.has_value());
   EXPECT_EQ(s.initial_joints->theta5, -20 * kDeg);
-  EXPECT_EQ(s.theta4_strategy, Theta4Strategy::paper_step);
-  EXPECT_EQ(s.limits.speed[2], 80 * kDeg);
+  EXPECT_EQ(s.controller.theta4.strategy, Theta4Strategy::paper_step);
+  EXPECT_EQ(s.controller.speed_limit[2], 80 * kDeg);
   EXPECT_EQ(s.limits.current[1], 800.0);
-  EXPECT_EQ(s.limits.joint_margin, 2 * kDeg);
+  EXPECT_EQ(s.controller.joint_margin, 2 * kDeg);
   EXPECT_EQ(s.limits.speed_margin, 0.5);
-  EXPECT_EQ(s.limits.encoder_jump_factor, 4.0);
-  EXPECT_EQ(s.limits.stale_periods, 3);
+  EXPECT_EQ(s.controller.encoder_jump_factor, 4.0);
+  EXPECT_EQ(s.controller.stale_periods, 3);
   EXPECT_EQ(s.servo.velocity_bandwidth, 120.0);
   EXPECT_EQ(s.servo.damping, 0.7);
   EXPECT_EQ(s.servo.position_gain, 12.0);
@@ -596,11 +597,10 @@ TEST(GoodScenarioFile, EveryKeyOfTheFormatIsReadInItsUnits) {
   EXPECT_EQ(s.faults[0].time, 1.5);
   EXPECT_EQ(s.settle_threshold, 0.25 * kDeg);
   EXPECT_DOUBLE_EQ(s.servo.hold_window, 0.02 * kDeg);
-  EXPECT_TRUE(s.prediction.enabled);
-  ASSERT_TRUE(s.prediction.measurement_noise.has_value());
-  EXPECT_DOUBLE_EQ(*s.prediction.measurement_noise, 0.03 * kDeg);
-  EXPECT_DOUBLE_EQ(s.prediction.acceleration_noise, 1.0 * kDeg);
-  EXPECT_EQ(s.prediction.lead, 0.01);
+  EXPECT_TRUE(s.controller.prediction.enabled);
+  EXPECT_DOUBLE_EQ(s.controller.prediction.filter.measurement_noise, 0.03 * kDeg);
+  EXPECT_DOUBLE_EQ(s.controller.prediction.filter.acceleration_noise, 1.0 * kDeg);
+  EXPECT_EQ(s.controller.prediction.lead, 0.01);
   EXPECT_EQ(s.ripple_limit, 12.0);
   EXPECT_EQ(s.quiet_after, 0.4);
 }
@@ -612,17 +612,17 @@ TEST(GoodScenarioFile, OnlyThePlannedAxisIsRequiredAndEverythingElseHasItsDefaul
   EXPECT_EQ(s.name, "");  // load_scenario names it after the file
   EXPECT_EQ(s.duration, d.duration);
   EXPECT_EQ(s.seed, d.seed);
-  EXPECT_EQ(s.controller_hz, d.controller_hz);
+  EXPECT_EQ(s.controller.rate_hz, d.controller.rate_hz);
   EXPECT_EQ(s.axis_hz, d.axis_hz);
   EXPECT_EQ(s.navigation.rate_hz, d.navigation.rate_hz);
   EXPECT_EQ(s.navigation.latency, d.navigation.latency);
-  EXPECT_EQ(s.limits.speed, d.limits.speed);
-  EXPECT_EQ(s.limits.stale_periods, d.limits.stale_periods);
+  EXPECT_EQ(s.controller.speed_limit, d.controller.speed_limit);
+  EXPECT_EQ(s.controller.stale_periods, d.controller.stale_periods);
   EXPECT_EQ(s.servo.compensation, d.servo.compensation);
   EXPECT_FALSE(s.servo.kp.has_value());
   EXPECT_FALSE(s.initial_joints.has_value());
   EXPECT_TRUE(s.arm.segments.empty() && s.faults.empty() && s.navigation.dropouts.empty());
-  EXPECT_EQ(s.theta4_strategy, Theta4Strategy::least_motion);
+  EXPECT_EQ(s.controller.theta4.strategy, Theta4Strategy::least_motion);
 }
 
 /// `j` written with its keys in reverse order at every level (nlohmann sorts them otherwise).
@@ -674,9 +674,9 @@ TEST(GoodScenarioFile, IntegersFloatsAndScalarLimitsAreEquivalent) {
   const Scenario s = parse_scenario(f.dump(), "f.json");
   EXPECT_EQ(s.seed, 7u);
   EXPECT_EQ(s.axis_hz, 2000.0);
-  EXPECT_EQ(s.limits.stale_periods, 3);
+  EXPECT_EQ(s.controller.stale_periods, 3);
   for (int k = 0; k < 3; ++k) {
-    EXPECT_EQ(s.limits.speed[k], 60 * kDeg);
+    EXPECT_EQ(s.controller.speed_limit[k], 60 * kDeg);
     EXPECT_EQ(s.limits.current[k], 1000.0);
   }
 }
@@ -695,11 +695,12 @@ TEST(GoodScenarioFile, ExtremeButValidValuesAreReadExactly) {
   const Scenario s = parse_scenario(text, "extreme.json");
   EXPECT_EQ(s.check(), "");
   EXPECT_EQ(s.seed, std::numeric_limits<std::uint64_t>::max());
-  EXPECT_NEAR((s.planned_axis - Eigen::Vector3d(1, -1, 0).normalized()).norm(), 0.0, 1e-15);
+  EXPECT_NEAR((s.controller.planned_axis - Eigen::Vector3d(1, -1, 0).normalized()).norm(), 0.0,
+              1e-15);
   EXPECT_TRUE(s.arm.segments[0].axis == Eigen::Vector3d(0, 1, 0));
   EXPECT_EQ(s.navigation.rotation_noise, 0.0);
   EXPECT_EQ(s.duration, 3600.0);
-  EXPECT_EQ(s.limits.stale_periods, 1000000);
+  EXPECT_EQ(s.controller.stale_periods, 1000000);
 }
 
 TEST(GoodScenarioFile, EveryBundledScenarioLoadsWithFiniteValuesAndUnitDirections) {
@@ -713,8 +714,8 @@ TEST(GoodScenarioFile, EveryBundledScenarioLoadsWithFiniteValuesAndUnitDirection
     EXPECT_EQ(s.check(), "");
     EXPECT_FALSE(s.description.empty());
     EXPECT_TRUE(s.duration > 0 && s.duration <= 3600);
-    EXPECT_NEAR(s.planned_axis.norm(), 1.0, 1e-12);
-    EXPECT_TRUE(is_rotation(s.image_to_jaw));
+    EXPECT_NEAR(s.controller.planned_axis.norm(), 1.0, 1e-12);
+    EXPECT_TRUE(is_rotation(s.controller.image_to_jaw));
     for (const MarkerMotion* m : {&s.arm, &s.jaw}) {
       EXPECT_TRUE(is_rotation(m->initial_rotation));
       EXPECT_TRUE(m->position_mm.allFinite());

@@ -48,7 +48,8 @@ double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 // the planned axis R_CJ(t) R_JI a_I, from the true joints of the log.
 double true_error(const Scenario& s, const WristGeometry& g, double t, const Joints& q) {
   const Eigen::Vector3d drill = s.arm.rotation_at(t) * drill_axis(g, q);
-  const Eigen::Vector3d planned = s.jaw.rotation_at(t) * s.image_to_jaw * s.planned_axis;
+  const Eigen::Vector3d planned =
+      s.jaw.rotation_at(t) * s.controller.image_to_jaw * s.controller.planned_axis;
   return angle_between(drill, planned);
 }
 
@@ -99,8 +100,9 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
 
   // The arm stands still, so the drill axis in the flag frame turned by what the planned axis
   // turned in the camera frame (to within the errors at both ends).
-  const Eigen::Vector3d a0 = s.jaw.rotation_at(0.0) * s.image_to_jaw * s.planned_axis;
-  const Eigen::Vector3d a1 = s.jaw.rotation_at(s.duration) * s.image_to_jaw * s.planned_axis;
+  const Eigen::Matrix3d& R_JI = s.controller.image_to_jaw;
+  const Eigen::Vector3d a0 = s.jaw.rotation_at(0.0) * R_JI * s.controller.planned_axis;
+  const Eigen::Vector3d a1 = s.jaw.rotation_at(s.duration) * R_JI * s.controller.planned_axis;
   const double planned_turn = angle_between(a0, a1);
   ASSERT_GT(planned_turn, 1.0 * kDeg);
   const Joints q0{L.q[0].front(), L.q[1].front(), L.q[2].front()};
@@ -119,7 +121,7 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
   EXPECT_EQ(m.stale_steps, 0);
   EXPECT_EQ(m.unreachable_steps, 0);
   for (int j = 0; j < 3; ++j) {
-    EXPECT_LE(m.peak_speed[j], s.limits.speed[j]) << j;
+    EXPECT_LE(m.peak_speed[j], s.controller.speed_limit[j]) << j;
     EXPECT_LE(m.peak_current[j], s.limits.current[j]) << j;
   }
 }

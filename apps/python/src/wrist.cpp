@@ -568,7 +568,8 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
       .def_readonly("source", &wrist::Scenario::source)
       .def_readonly("description", &wrist::Scenario::description)
       .def_readonly("duration", &wrist::Scenario::duration, "s")
-      .def_readonly("controller_hz", &wrist::Scenario::controller_hz, "Hz")
+      .def_property_readonly(
+          "controller_hz", [](const wrist::Scenario& s) { return s.controller.rate_hz; }, "Hz")
       .def_readonly("axis_hz", &wrist::Scenario::axis_hz, "Hz")
       .def_readonly("settle_threshold", &wrist::Scenario::settle_threshold, "rad");
   m.def("load_scenario", [](const std::filesystem::path& p) { return wrist::load_scenario(p); },
@@ -641,7 +642,7 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
         run->scenario = py::isinstance<wrist::Scenario>(scenario_arg)
                             ? scenario_arg.cast<wrist::Scenario>()
                             : wrist::load_scenario(scenario_arg.cast<std::filesystem::path>());
-        if (strategy) run->scenario.theta4_strategy = parse_strategy(*strategy);
+        if (strategy) run->scenario.controller.theta4.strategy = parse_strategy(*strategy);
         std::array<axis::ModelFile, 3> axes;
         int j = 0;
         for (auto a : axes_arg) {

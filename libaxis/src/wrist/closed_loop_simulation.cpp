@@ -297,30 +297,15 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   if (auto msg = sc.check(); !msg.empty()) throw std::invalid_argument("scenario: " + msg);
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   const double Ts = 1.0 / sc.axis_hz;
-  const int ratio = static_cast<int>(std::lround(sc.axis_hz / sc.controller_hz));
+  const int ratio = static_cast<int>(std::lround(sc.axis_hz / sc.controller.rate_hz));
   const double period = ratio * Ts;
   const long n = static_cast<long>(std::floor(sc.duration * sc.axis_hz + 1e-9)) + 1;
 
-  OrientationControllerOptions copt;
-  copt.rate_hz = sc.controller_hz;
-  copt.planned_axis = sc.planned_axis;
-  copt.image_to_jaw = sc.image_to_jaw;
-  copt.theta4.strategy = sc.theta4_strategy;
-  copt.joint_margin = sc.limits.joint_margin;
-  copt.speed_limit = sc.limits.speed;
-  copt.encoder_jump_factor = sc.limits.encoder_jump_factor;
-  copt.stale_periods = sc.limits.stale_periods;
-  copt.prediction.enabled = sc.prediction.enabled;
-  copt.prediction.filter.measurement_noise =
-      sc.prediction.measurement_noise ? *sc.prediction.measurement_noise
-                                      : std::max(sc.navigation.rotation_noise, 0.002 * kDeg);
-  copt.prediction.filter.acceleration_noise = sc.prediction.acceleration_noise;
-  copt.prediction.lead = sc.prediction.lead;
-  copt.prediction.speed_fraction = sc.limits.speed_margin;
+  const OrientationControllerOptions& copt = sc.controller;
   OrientationController ctl(g, copt);
   const WristGeometry& safe = ctl.safe_geometry();
 
-  const Eigen::Vector3d planned_jaw = sc.image_to_jaw * sc.planned_axis;
+  const Eigen::Vector3d planned_jaw = copt.image_to_jaw * copt.planned_axis;
   auto desired = [&](double t) -> Eigen::Vector3d { return sc.jaw.rotation_at(t) * planned_jaw; };
 
   ClosedLoopResult res;
@@ -346,10 +331,10 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   servos.reserve(3);
   for (int j = 0; j < 3; ++j) {
     JointServoLimits lim;
-    lim.speed = sc.limits.speed[j];
+    lim.speed = copt.speed_limit[j];
     lim.speed_margin = sc.limits.speed_margin;
     lim.current = sc.limits.current[j];
-    lim.encoder_jump_factor = sc.limits.encoder_jump_factor;
+    lim.encoder_jump_factor = copt.encoder_jump_factor;
     lim.range = range_of(safe.limits(), j);
     res.servos[j] = design_joint_servo(axes[j], sc.servo, lim, Ts);
     sims.emplace_back(axes[j].model, simopt, axis::InitialState{joint_of(q0, j), 0.0});
@@ -461,8 +446,8 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
                                           : (out.flags & controller_flag::jaw_unseen)
                                               ? "the jaw marker"
                                               : "the flag marker",
-                                          sc.limits.stale_periods,
-                                          sc.limits.stale_periods * period * 1e3)});
+                                          copt.stale_periods,
+                                          copt.stale_periods * period * 1e3)});
         } else if (prev_state == ControllerState::holding_stale_navigation &&
                    out.state != ControllerState::stopped) {
           M.events.push_back({t, SafetyEventKind::navigation_restored, -1,
@@ -578,7 +563,7 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
   for (int j = 0; j < 3; ++j) {
     const JointRange& r = range_of(g.limits(), j);
     if (M.joint_min[j] < r.lower || M.joint_max[j] > r.upper) M.joint_limits_respected = false;
-    if (M.peak_speed[j] > sc.limits.speed[j]) M.speed_limits_respected = false;
+    if (M.peak_speed[j] > copt.speed_limit[j]) M.speed_limits_respected = false;
     if (M.peak_current[j] > sc.limits.current[j]) M.current_limits_respected = false;
   }
   for (int j = 0; j < 3; ++j) {
@@ -629,7 +614,8 @@ std::string format_log_csv(const ClosedLoopResult& r, const Scenario& sc) {
   std::string s;
   s += fmt::format("# scenario: {}\n", sc.name);
   s += "# units: t s, error_deg deg, sp/ref/q/qm deg, w rad/s, i and u axis current units\n";
-  s += fmt::format("# rates: controller {} Hz, axis {} Hz\n", sc.controller_hz, sc.axis_hz);
+  s += fmt::format("# rates: controller {} Hz, axis {} Hz\n", sc.controller.rate_hz,
+                   sc.axis_hz);
   s += "# state: 0 waiting_for_navigation, 1 tracking, 2 holding_stale_navigation, "
        "3 holding_unreachable, 4 stopped\n";
   s += "# flags: 1 nav_stale, 2 target_unreachable, 4 encoder_jump, 8 stopped, "

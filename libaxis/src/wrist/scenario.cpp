@@ -6,6 +6,7 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <initializer_list>
 #include <limits>
@@ -33,6 +34,9 @@ constexpr double kMaxAxisHz = 100000.0;
 constexpr double kMaxCameraHz = 1000.0;
 constexpr double kMaxRatio = 100000.0;  // axis samples per controller period
 constexpr int kMaxStalePeriods = 1000000;
+/// The prediction's measurement noise when the file gives none: the navigation's rotation
+/// noise, at least this (noise-free navigation must leave the filters well-posed), rad.
+constexpr double kMinMeasurementNoise = 0.002 * kDeg;
 
 /// Reads one JSON object of the scenario, remembering its key path for messages and refusing
 /// keys nobody asked for.
@@ -289,16 +293,24 @@ Eigen::Matrix3d MarkerMotion::rotation_at(double t) const {
   return r;
 }
 
+OrientationControllerOptions scenario_controller_defaults() {
+  OrientationControllerOptions o;
+  o.prediction.enabled = true;
+  o.prediction.filter.measurement_noise = kMinMeasurementNoise;
+  return o;
+}
+
 std::string Scenario::check() const {
   if (!(duration > 0) || !std::isfinite(duration)) return "duration must be > 0";
   if (!(duration <= kMaxSeconds)) return fmt::format("duration must be <= {} s", kMaxSeconds);
-  if (!(controller_hz > 0) || !(axis_hz > 0)) return "rates must be > 0";
+  const OrientationControllerOptions& c = controller;
+  if (!(c.rate_hz > 0) || !(axis_hz > 0)) return "rates must be > 0";
   if (!(axis_hz <= kMaxAxisHz)) return fmt::format("rates.axis_hz must be <= {}", kMaxAxisHz);
-  const double ratio = axis_hz / controller_hz;
+  const double ratio = axis_hz / c.rate_hz;
   if (std::abs(ratio - std::round(ratio)) > 1e-9 || std::round(ratio) < 1 ||
       !(ratio <= kMaxRatio)) {
     return fmt::format("rates.axis_hz ({}) must be an integer multiple of rates.controller_hz "
-                       "({})", axis_hz, controller_hz);
+                       "({})", axis_hz, c.rate_hz);
   }
   if (!(navigation.rate_hz > 0) || !(navigation.rate_hz <= kMaxCameraHz)) {
     return fmt::format("navigation.rate_hz must lie in (0, {}]", kMaxCameraHz);
@@ -307,17 +319,24 @@ std::string Scenario::check() const {
   if (!(navigation.frame_loss_probability >= 0 && navigation.frame_loss_probability < 1)) {
     return "navigation.frame_loss_probability must lie in [0, 1)";
   }
-  if (!(std::abs(planned_axis.norm() - 1.0) < 1e-9)) return "planned_axis must be a unit vector";
+  if (!(std::abs(c.planned_axis.norm() - 1.0) < 1e-9)) {
+    return "planned_axis must be a unit vector";
+  }
   if (!(limits.speed_margin > 0 && limits.speed_margin <= 1)) {
     return "limits.speed_margin must lie in (0, 1]";
   }
-  if (!(limits.encoder_jump_factor > 1)) return "limits.encoder_jump_factor must be > 1";
-  if (limits.stale_periods < 1 || limits.stale_periods > kMaxStalePeriods) {
+  if (c.prediction.speed_fraction != limits.speed_margin) {
+    return fmt::format("limits.speed_margin ({}) and controller.prediction.speed_fraction ({}) "
+                       "must be equal (the file's limits.speed_margin sets both)",
+                       limits.speed_margin, c.prediction.speed_fraction);
+  }
+  if (!(c.encoder_jump_factor > 1)) return "limits.encoder_jump_factor must be > 1";
+  if (c.stale_periods < 1 || c.stale_periods > kMaxStalePeriods) {
     return fmt::format("limits.stale_periods must lie in [1, {}]", kMaxStalePeriods);
   }
-  if (!(limits.joint_margin >= 0)) return "limits.joint_margin_deg must be >= 0";
+  if (!(c.joint_margin >= 0)) return "limits.joint_margin_deg must be >= 0";
   for (int k = 0; k < 3; ++k) {
-    if (!(limits.speed[k] > 0) || !(limits.current[k] > 0)) {
+    if (!(c.speed_limit[k] > 0) || !(limits.current[k] > 0)) {
       return "limits.speed_deg_s and limits.current must be > 0";
     }
   }
@@ -339,13 +358,13 @@ std::string Scenario::check() const {
   if (!(quiet_after >= 0) || !(quiet_after <= kMaxSeconds)) {
     return fmt::format("metrics.quiet_after must lie in [0, {}] s", kMaxSeconds);
   }
-  if (prediction.measurement_noise && !(*prediction.measurement_noise > 0)) {
+  if (!(c.prediction.filter.measurement_noise > 0)) {
     return "prediction.measurement_noise_deg must be > 0";
   }
-  if (!(prediction.acceleration_noise > 0)) {
+  if (!(c.prediction.filter.acceleration_noise > 0)) {
     return "prediction.acceleration_noise_deg_s2 must be > 0";
   }
-  if (!(prediction.lead >= 0) || !(prediction.lead <= 1.0)) {
+  if (!(c.prediction.lead >= 0) || !(c.prediction.lead <= 1.0)) {
     return "prediction.lead must lie in [0, 1] s";
   }
   // Times index samples (simulator integers): each within [0, kMaxSeconds].
@@ -389,20 +408,20 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
   s.seed = parse_seed(r, "seed");
   if (r.has("rates")) {
     Reader q = r.object("rates");
-    s.controller_hz = q.positive_or("controller_hz", 20.0, kMaxAxisHz, " Hz");
+    s.controller.rate_hz = q.positive_or("controller_hz", 20.0, kMaxAxisHz, " Hz");
     s.axis_hz = q.positive_or("axis_hz", 1000.0, kMaxAxisHz, " Hz");
-    const double ratio = s.axis_hz / s.controller_hz;
+    const double ratio = s.axis_hz / s.controller.rate_hz;
     if (std::abs(ratio - std::round(ratio)) > 1e-9 || ratio < 1 || ratio > kMaxRatio) {
       q.fail("axis_hz", fmt::format("must be an integer multiple of controller_hz, from 1 to {} "
                                     "times ({} / {} = {})",
-                                    kMaxRatio, s.axis_hz, s.controller_hz, ratio));
+                                    kMaxRatio, s.axis_hz, s.controller.rate_hz, ratio));
     }
     q.finish();
   }
   {
     Reader p = r.object("planned_axis");
-    s.planned_axis = p.unit_vector3("direction");
-    s.image_to_jaw = read_rpy(p, "image_to_jaw_rpy_deg");
+    s.controller.planned_axis = p.unit_vector3("direction");
+    s.controller.image_to_jaw = read_rpy(p, "image_to_jaw_rpy_deg");
     p.finish();
   }
   s.arm = read_motion(r, "arm");
@@ -454,28 +473,30 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
   }
   if (r.has("controller")) {
     Reader c = r.object("controller");
-    s.theta4_strategy = parse_strategy(c, "theta4_strategy");
+    s.controller.theta4.strategy = parse_strategy(c, "theta4_strategy");
     c.finish();
   }
   if (r.has("limits")) {
     Reader l = r.object("limits");
     auto& lim = s.limits;
-    lim.speed = l.per_joint_positive("speed_deg_s", lim.speed, kDeg);
+    auto& ctl = s.controller;
+    ctl.speed_limit = l.per_joint_positive("speed_deg_s", ctl.speed_limit, kDeg);
     lim.current = l.per_joint_positive("current", lim.current, 1.0);
     // A joint range is at most 360 deg wide, so a margin of 180 deg or more leaves nothing.
-    lim.joint_margin = l.nonnegative_or("joint_margin_deg", 1.0) * kDeg;
-    if (!(lim.joint_margin < kPi)) l.fail("joint_margin_deg", "must be < 180 deg");
+    ctl.joint_margin = l.nonnegative_or("joint_margin_deg", 1.0) * kDeg;
+    if (!(ctl.joint_margin < kPi)) l.fail("joint_margin_deg", "must be < 180 deg");
     lim.speed_margin = l.positive_or("speed_margin", 0.6, 1.0);
-    lim.encoder_jump_factor = l.positive_or("encoder_jump_factor", 3.0);
-    if (!(lim.encoder_jump_factor > 1)) {
-      l.fail("encoder_jump_factor", fmt::format("must be > 1, got {}", lim.encoder_jump_factor));
+    ctl.prediction.speed_fraction = lim.speed_margin;
+    ctl.encoder_jump_factor = l.positive_or("encoder_jump_factor", 3.0);
+    if (!(ctl.encoder_jump_factor > 1)) {
+      l.fail("encoder_jump_factor", fmt::format("must be > 1, got {}", ctl.encoder_jump_factor));
     }
     const double sp = l.positive_or("stale_periods", 2.0);
     if (sp != std::floor(sp) || sp > kMaxStalePeriods) {
       l.fail("stale_periods",
              fmt::format("must be a whole number from 1 to {}, got {}", kMaxStalePeriods, sp));
     }
-    lim.stale_periods = static_cast<int>(sp);
+    ctl.stale_periods = static_cast<int>(sp);
     l.finish();
   }
   if (r.has("servo")) {
@@ -491,16 +512,18 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
     s.servo.hold_window = v.nonnegative_or("hold_window_deg", 0.01, 10.0, " deg") * kDeg;
     v.finish();
   }
+  PredictionOptions& pred = s.controller.prediction;
+  pred.filter.measurement_noise = std::max(s.navigation.rotation_noise, kMinMeasurementNoise);
   if (r.has("prediction")) {
     Reader v = r.object("prediction");
-    s.prediction.enabled = v.bool_or("enabled", true);
+    pred.enabled = v.bool_or("enabled", true);
     if (v.has("measurement_noise_deg")) {
-      s.prediction.measurement_noise =
+      pred.filter.measurement_noise =
           v.positive_or("measurement_noise_deg", 0.02, 180.0, " deg") * kDeg;
     }
-    s.prediction.acceleration_noise =
+    pred.filter.acceleration_noise =
         v.positive_or("acceleration_noise_deg_s2", 0.5, 1e6, " deg/s^2") * kDeg;
-    s.prediction.lead = v.nonnegative_or("lead", 0.0, 1.0, " s");
+    pred.lead = v.nonnegative_or("lead", 0.0, 1.0, " s");
     v.finish();
   }
   if (r.has("faults")) {

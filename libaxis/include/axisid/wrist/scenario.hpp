@@ -19,6 +19,7 @@
 
 #include "axisid/wrist/geometry.hpp"
 #include "axisid/wrist/inverse_kinematics.hpp"
+#include "axisid/wrist/orientation_controller.hpp"
 
 namespace axisid::wrist {
 
@@ -80,21 +81,17 @@ struct EncoderFault {
   double offset = 0.0;  ///< rad, != 0
 };
 
-/// Safety limits of the closed loop. The controller keeps set-points `joint_margin` inside the
-/// geometry's joint limits, rate-limits them and the velocity references to `speed_margin`
-/// times the speed limit, and saturates each command so that the current can never exceed
-/// the current limit (docs/closed_loop.md, "Safety").
+/// The safety limits the scenario adds to its controller's (Scenario::controller holds the
+/// joint margin, the speed limits, the encoder jump factor and the stale periods). Each command
+/// is saturated so that the current can never exceed the current limit, and the servos ramp the
+/// set-points and clamp their velocity references to `speed_margin` times the speed limit
+/// (docs/closed_loop.md, "Safety").
 struct SafetyLimits {
-  std::array<double, 3> speed = {1.0, 1.0, 1.5};            ///< rad/s, > 0, per joint
   std::array<double, 3> current = {1000.0, 1000.0, 1000.0};  ///< axis current units, > 0
-  double joint_margin = 0.017453292519943295;  ///< rad, >= 0 (1 deg)
-  double speed_margin = 0.6;                   ///< (0, 1]: set-point speed / speed limit
-  /// An encoder change between two axis samples larger than this factor times
-  /// speed limit * Ts (and than 4 counts) is a jump, > 1.
-  double encoder_jump_factor = 3.0;
-  /// Navigation is stale when a marker has not been seen for more than this many controller
-  /// periods (two by default: docs/closed_loop.md, "Safety"), >= 1.
-  int stale_periods = 2;
+  /// (0, 1]: set-point speed / speed limit. The same fraction caps the controller's velocity
+  /// feed-forward: Scenario::check() requires controller.prediction.speed_fraction to equal it
+  /// (the file's limits.speed_margin sets both).
+  double speed_margin = 0.6;
 };
 
 /// Tuning of the three axis position loops (position_p_velocity_pi at the axis rate). By
@@ -119,40 +116,38 @@ struct ServoTuning {
   double hold_window = 0.01 * 3.14159265358979323846 / 180.0;
 };
 
-/// Prediction of the navigation and joint-velocity feed-forward (docs/closed_loop.md,
-/// "Prediction, feed-forward, no hunting"); on by default in scenarios.
-struct PredictionTuning {
-  bool enabled = true;
-  /// rad, std per rotation-vector component the filters assume; default: the navigation's
-  /// rotation noise (at least 0.002 deg, so that noise-free navigation stays well-posed).
-  std::optional<double> measurement_noise;
-  /// rad/s^2 per sqrt(Hz): the filters' angular-acceleration noise (how fast rates change).
-  double acceleration_noise = 0.5 * 3.14159265358979323846 / 180.0;
-  double lead = 0.0;  ///< s, >= 0: aim beyond the controller step by this much
-};
+/// The orientation controller's options as a scenario file without any key sets them:
+/// OrientationControllerOptions' defaults with prediction on (docs/closed_loop.md, "Prediction,
+/// feed-forward, no hunting") and the prediction's measurement noise at its floor, 0.002 deg (the
+/// navigation's rotation noise, 0 by default, at least 0.002 deg).
+OrientationControllerOptions scenario_controller_defaults();
 
 struct Scenario {
   std::string name;         ///< file stem, for reports
   std::string source;       ///< the file it was read from, for messages (parse_scenario's source)
   std::string description;  ///< free text
   double duration = 5.0;        ///< s, > 0
-  double controller_hz = 20.0;  ///< orientation controller rate (paper: 20 Hz)
-  double axis_hz = 1000.0;      ///< axis loops' rate; an integer multiple of controller_hz
+  double axis_hz = 1000.0;      ///< axis loops' rate; an integer multiple of controller.rate_hz
   std::uint64_t seed = 1;       ///< navigation noise and frame losses
-  /// Planned implant axis in the jaw's image frame (unit vector).
-  Eigen::Vector3d planned_axis = Eigen::Vector3d::UnitZ();
-  /// Registration of the image frame in the jaw-marker frame: a_jaw = R * a_image.
-  Eigen::Matrix3d image_to_jaw = Eigen::Matrix3d::Identity();
+  /// The orientation controller exactly as the run builds it. The file's keys fill it:
+  /// rates.controller_hz (rate_hz, paper: 20 Hz); planned_axis.direction and
+  /// planned_axis.image_to_jaw_rpy_deg (planned_axis in the jaw's image frame, image_to_jaw:
+  /// a_jaw = R * a_image); controller.theta4_strategy (theta4.strategy); limits.speed_deg_s,
+  /// joint_margin_deg, encoder_jump_factor, stale_periods (speed_limit, joint_margin,
+  /// encoder_jump_factor, stale_periods); limits.speed_margin (prediction.speed_fraction, with
+  /// limits.speed_margin); prediction.enabled, lead, acceleration_noise_deg_s2 and
+  /// measurement_noise_deg (prediction.filter.measurement_noise; default: the navigation's
+  /// rotation noise, at least 0.002 deg, resolved by the reader). Defaults:
+  /// scenario_controller_defaults().
+  OrientationControllerOptions controller = scenario_controller_defaults();
   MarkerMotion arm;  ///< the robot's flag frame in the camera frame
   MarkerMotion jaw;  ///< the jaw marker in the camera frame
   NavigationQuality navigation;
   /// Joints at t = 0; default: the chosen IK solution of the target at t = 0 (the robot starts
   /// aligned), or zero when the target is unreachable.
   std::optional<Joints> initial_joints;
-  Theta4Strategy theta4_strategy = Theta4Strategy::least_motion;
   SafetyLimits limits;
   ServoTuning servo;
-  PredictionTuning prediction;
   std::vector<EncoderFault> faults;
   double settle_threshold = 0.008726646259971648;  ///< rad (0.5 deg), for the metrics
   /// Current ripple bound at steady hold, axis current units, > 0 (10 mA by default:
