@@ -35,13 +35,6 @@ double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b));
 }
 
-/// One camera frame as the controller will receive it.
-struct NavFrame {
-  double arrival = 0.0;
-  bool flag_seen = false, jaw_seen = false;
-  MarkerMeasurement flag, jaw;
-};
-
 Eigen::Matrix3d noisy(const Eigen::Matrix3d& r, double sigma, std::mt19937_64& rng) {
   if (sigma <= 0) return r;
   std::normal_distribution<double> n(0.0, sigma);
@@ -55,39 +48,6 @@ Eigen::Vector3d noisy(const Eigen::Vector3d& p, double sigma, std::mt19937_64& r
   if (sigma <= 0) return p;
   std::normal_distribution<double> n(0.0, sigma);
   return p + Eigen::Vector3d(n(rng), n(rng), n(rng));
-}
-
-std::vector<NavFrame> navigation_frames(const Scenario& sc) {
-  const NavigationQuality& nav = sc.navigation;
-  std::mt19937_64 rng(sc.seed);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
-  std::vector<NavFrame> frames;
-  const long count = static_cast<long>(std::floor(sc.duration * nav.rate_hz + 1e-9)) + 1;
-  frames.reserve(static_cast<std::size_t>(count));
-  for (long k = 0; k < count; ++k) {
-    const double c = static_cast<double>(k) / nav.rate_hz;
-    NavFrame f;
-    f.arrival = c + nav.latency;
-    const bool lost = nav.frame_loss_probability > 0 && uni(rng) < nav.frame_loss_probability;
-    bool flag_hidden = lost, jaw_hidden = lost;
-    for (const Dropout& d : nav.dropouts) {
-      if (c >= d.start && c < d.start + d.duration) {
-        flag_hidden = flag_hidden || d.flag;
-        jaw_hidden = jaw_hidden || d.jaw;
-      }
-    }
-    // Noise is drawn for every frame (seen or not) so that a dropout does not shift the noise
-    // sequence of the frames after it.
-    f.flag.capture_time = f.jaw.capture_time = c;
-    f.flag.rotation = noisy(sc.arm.rotation_at(c), nav.rotation_noise, rng);
-    f.flag.position_mm = noisy(sc.arm.position_mm, nav.position_noise_mm, rng);
-    f.jaw.rotation = noisy(sc.jaw.rotation_at(c), nav.rotation_noise, rng);
-    f.jaw.position_mm = noisy(sc.jaw.position_mm, nav.position_noise_mm, rng);
-    f.flag_seen = !flag_hidden;
-    f.jaw_seen = !jaw_hidden;
-    frames.push_back(f);
-  }
-  return frames;
 }
 
 struct Disturbance {
@@ -139,6 +99,39 @@ std::string_view to_string(SafetyEventKind k) noexcept {
     case SafetyEventKind::current_ripple: return "current_ripple";
   }
   return "?";
+}
+
+std::vector<NavigationFrame> navigation_frames(const Scenario& sc) {
+  const NavigationQuality& nav = sc.navigation;
+  std::mt19937_64 rng(sc.seed);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  std::vector<NavigationFrame> frames;
+  const long count = static_cast<long>(std::floor(sc.duration * nav.rate_hz + 1e-9)) + 1;
+  frames.reserve(static_cast<std::size_t>(count));
+  for (long k = 0; k < count; ++k) {
+    const double c = static_cast<double>(k) / nav.rate_hz;
+    NavigationFrame f;
+    f.arrival = c + nav.latency;
+    const bool lost = nav.frame_loss_probability > 0 && uni(rng) < nav.frame_loss_probability;
+    bool flag_hidden = lost, jaw_hidden = lost;
+    for (const Dropout& d : nav.dropouts) {
+      if (c >= d.start && c < d.start + d.duration) {
+        flag_hidden = flag_hidden || d.flag;
+        jaw_hidden = jaw_hidden || d.jaw;
+      }
+    }
+    // Noise is drawn for every frame (seen or not) so that a dropout does not shift the noise
+    // sequence of the frames after it.
+    f.flag.capture_time = f.jaw.capture_time = c;
+    f.flag.rotation = noisy(sc.arm.rotation_at(c), nav.rotation_noise, rng);
+    f.flag.position_mm = noisy(sc.arm.position_mm, nav.position_noise_mm, rng);
+    f.jaw.rotation = noisy(sc.jaw.rotation_at(c), nav.rotation_noise, rng);
+    f.jaw.position_mm = noisy(sc.jaw.position_mm, nav.position_noise_mm, rng);
+    f.flag_seen = !flag_hidden;
+    f.jaw_seen = !jaw_hidden;
+    frames.push_back(f);
+  }
+  return frames;
 }
 
 double current_peak_gain(const axis::AxisModel& m) {
@@ -291,294 +284,355 @@ std::string ClosedLoopOptions::check() const {
   return {};
 }
 
-ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
-                                 const std::array<axis::ModelFile, 3>& axes,
-                                 const ClosedLoopOptions& opt) {
+JointServoLimits joint_servo_limits(const Scenario& sc, const WristGeometry& safe, int j) {
+  if (j < 0 || j > 2) {
+    throw std::invalid_argument(fmt::format("joint_servo_limits: joint {} is not 0, 1 or 2", j));
+  }
+  JointServoLimits lim;
+  lim.speed = sc.controller.speed_limit[j];
+  lim.speed_margin = sc.limits.speed_margin;
+  lim.current = sc.limits.current[j];
+  lim.encoder_jump_factor = sc.controller.encoder_jump_factor;
+  lim.range = range_of(safe.limits(), j);
+  return lim;
+}
+
+// ---- events ------------------------------------------------------------------------------
+
+namespace {
+
+SafetyEvent make_event(double t, SafetyEventKind kind, int joint) {
+  SafetyEvent e;
+  e.time = t;
+  e.kind = kind;
+  e.joint = joint;
+  return e;
+}
+
+}  // namespace
+
+void SafetyEventRecorder::controller_step(double t, const ControllerOutput& out) {
+  const ControllerState prev = previous_;
+  if (out.state != prev) {
+    if (out.state == ControllerState::holding_stale_navigation) {
+      SafetyEvent e = make_event(t, SafetyEventKind::navigation_stale, -1);
+      e.flags = out.flags;
+      events_.push_back(e);
+    } else if (prev == ControllerState::holding_stale_navigation &&
+               out.state != ControllerState::stopped) {
+      SafetyEvent e = make_event(t, SafetyEventKind::navigation_restored, -1);
+      e.state = out.state;
+      events_.push_back(e);
+    }
+    if (out.state == ControllerState::holding_unreachable) {
+      SafetyEvent e = make_event(t, SafetyEventKind::target_unreachable, -1);
+      e.target_axis = out.target_axis;
+      e.blocking_joints = out.blocking_joints;
+      events_.push_back(e);
+    } else if (prev == ControllerState::holding_unreachable &&
+               out.state == ControllerState::tracking) {
+      events_.push_back(make_event(t, SafetyEventKind::target_reachable, -1));
+    }
+  }
+  if (out.state == ControllerState::stopped && !stop_recorded_) {
+    stop_recorded_ = true;
+    SafetyEvent jump = make_event(t, SafetyEventKind::encoder_jump, out.jump_joint);
+    jump.value = out.jump_size;
+    events_.push_back(jump);
+    SafetyEvent stop = make_event(t, SafetyEventKind::stopped, out.jump_joint);
+    stop.value = out.jump_size;
+    events_.push_back(stop);
+  }
+  previous_ = out.state;
+}
+
+bool SafetyEventRecorder::servo_jump(double t, int joint, double size, double allowed) {
+  if (stop_recorded_) return false;
+  stop_recorded_ = true;
+  SafetyEvent jump = make_event(t, SafetyEventKind::encoder_jump, joint);
+  jump.seen_by_servo = true;
+  jump.value = size;
+  jump.bound = allowed;
+  events_.push_back(jump);
+  SafetyEvent stop = make_event(t, SafetyEventKind::stopped, joint);
+  stop.value = size;
+  events_.push_back(stop);
+  previous_ = ControllerState::stopped;
+  return true;
+}
+
+std::string describe(const SafetyEvent& e, const Scenario& sc, const WristGeometry& safe) {
+  switch (e.kind) {
+    case SafetyEventKind::navigation_stale: {
+      const bool jaw = (e.flags & controller_flag::jaw_unseen) != 0;
+      const bool flag = (e.flags & controller_flag::flag_unseen) != 0;
+      const double period =
+          static_cast<int>(std::lround(sc.axis_hz / sc.controller.rate_hz)) * (1.0 / sc.axis_hz);
+      return fmt::format("{} unseen for more than {} periods ({:.0f} ms); holding the joints",
+                         jaw && flag ? "both markers" : jaw ? "the jaw marker" : "the flag marker",
+                         sc.controller.stale_periods,
+                         sc.controller.stale_periods * period * 1e3);
+    }
+    case SafetyEventKind::navigation_restored:
+      return "navigation fresh again; " + std::string(to_string(e.state));
+    case SafetyEventKind::target_unreachable: {
+      ControllerOutput out;
+      out.state = ControllerState::holding_unreachable;
+      out.target_axis = e.target_axis;
+      out.blocking_joints = e.blocking_joints;
+      return explain(out, safe);
+    }
+    case SafetyEventKind::target_reachable:
+      return "the planned axis is reachable again; tracking";
+    case SafetyEventKind::encoder_jump:
+      if (e.seen_by_servo) {
+        return fmt::format("servo: {} encoder changed by {:.4f} deg in one axis sample ({:.4f} "
+                           "deg allowed)", kJointNames[std::max(e.joint, 0)], e.value / kDeg,
+                           e.bound / kDeg);
+      }
+      return fmt::format("controller: {} encoder changed by {:.4f} deg in one period",
+                         kJointNames[std::max(e.joint, 0)], e.value / kDeg);
+    case SafetyEventKind::stopped: {
+      ControllerOutput out;
+      out.state = ControllerState::stopped;
+      out.jump_joint = e.joint;
+      out.jump_size = e.value;
+      return explain(out, safe);
+    }
+    case SafetyEventKind::current_ripple:
+      return fmt::format("{} current swings {:.1f} peak to peak at steady hold (bound {:g}): the "
+                         "axis hunts", kJointNames[std::max(e.joint, 0)], e.value, e.bound);
+  }
+  return {};
+}
+
+// ---- setup and one sample ----------------------------------------------------------------
+
+namespace {
+
+const Scenario& checked(const Scenario& sc) {
   if (auto msg = sc.check(); !msg.empty()) throw std::invalid_argument("scenario: " + msg);
-  if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
-  const double Ts = 1.0 / sc.axis_hz;
-  const int ratio = static_cast<int>(std::lround(sc.axis_hz / sc.controller.rate_hz));
-  const double period = ratio * Ts;
-  const long n = static_cast<long>(std::floor(sc.duration * sc.axis_hz + 1e-9)) + 1;
+  return sc;
+}
 
-  const OrientationControllerOptions& copt = sc.controller;
-  OrientationController ctl(g, copt);
-  const WristGeometry& safe = ctl.safe_geometry();
+}  // namespace
 
-  const Eigen::Vector3d planned_jaw = copt.image_to_jaw * copt.planned_axis;
-  auto desired = [&](double t) -> Eigen::Vector3d { return sc.jaw.rotation_at(t) * planned_jaw; };
-
-  ClosedLoopResult res;
-  Joints q0;
+ClosedLoop::ClosedLoop(const Scenario& scenario, const WristGeometry& g,
+                       const std::array<axis::ModelFile, 3>& axes, axis::IntegratorKind integrator)
+    : scenario_(checked(scenario)),
+      geometry_(g),
+      Ts_(1.0 / scenario.axis_hz),
+      ratio_(static_cast<int>(std::lround(scenario.axis_hz / scenario.controller.rate_hz))),
+      samples_(static_cast<long>(std::floor(scenario.duration * scenario.axis_hz + 1e-9)) + 1),
+      controller_(g, scenario.controller),
+      planned_jaw_(scenario.controller.image_to_jaw * scenario.controller.planned_axis) {
+  const Scenario& sc = scenario_;
+  const WristGeometry& safe = controller_.safe_geometry();
+  // Initial joints: the scenario's, else the robot starts aligned on the target at t = 0.
   if (sc.initial_joints) {
-    q0 = *sc.initial_joints;
-    if (!g.limits().contains(q0)) {
+    initial_joints_ = *sc.initial_joints;
+    if (!g.limits().contains(initial_joints_)) {
       throw InputError(sc.source.empty() ? sc.name : sc.source, "key 'initial_joints_deg'",
                        "outside the joint limits");
     }
   } else {
-    const Eigen::Vector3d v0 = (sc.arm.rotation_at(0).transpose() * desired(0)).normalized();
-    const Theta4Choice c = choose_theta4(safe, v0, Joints{}, copt.theta4);
-    q0 = c.found ? c.joints : Joints{};
+    const Eigen::Vector3d desired0 = sc.jaw.rotation_at(0) * planned_jaw_;
+    const Eigen::Vector3d v0 = (sc.arm.rotation_at(0).transpose() * desired0).normalized();
+    const Theta4Choice c = choose_theta4(safe, v0, Joints{}, sc.controller.theta4);
+    initial_joints_ = c.found ? c.joints : Joints{};
   }
-  res.initial_joints = q0;
-
+  // Servos and plant.
   axis::SimulationOptions simopt;
-  simopt.integrator = opt.integrator;
-  std::vector<axis::AxisSimulator> sims;
-  std::vector<JointServo> servos;
-  sims.reserve(3);
-  servos.reserve(3);
+  simopt.integrator = integrator;
+  servos_.reserve(3);
+  axes_.reserve(3);
   for (int j = 0; j < 3; ++j) {
-    JointServoLimits lim;
-    lim.speed = copt.speed_limit[j];
-    lim.speed_margin = sc.limits.speed_margin;
-    lim.current = sc.limits.current[j];
-    lim.encoder_jump_factor = copt.encoder_jump_factor;
-    lim.range = range_of(safe.limits(), j);
-    res.servos[j] = design_joint_servo(axes[j], sc.servo, lim, Ts);
-    sims.emplace_back(axes[j].model, simopt, axis::InitialState{joint_of(q0, j), 0.0});
-    const JointServoOptions& so = res.servos[j];
-    servos.emplace_back(so);
-  }
-
-  auto encoder = [&](int j, double t) {
-    double q = res.servos[j].loop.sensor.quantize(sims[j].position());
-    for (const EncoderFault& f : sc.faults) {
-      if (f.joint == j && t >= f.time) q += f.offset;
+    try {
+      servo_options_[j] =
+          design_joint_servo(axes[j], sc.servo, joint_servo_limits(sc, safe, j), Ts_);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(fmt::format("{}: {}", kJointNames[j], e.what()));
     }
-    return q;
-  };
+    axes_.emplace_back(axes[j].model, simopt,
+                       axis::InitialState{joint_of(initial_joints_, j), 0.0});
+    servos_.emplace_back(servo_options_[j]);
+  }
+  // Encoders at t = 0; the loop starts holding them.
   std::array<double, 3> qm{};
   for (int j = 0; j < 3; ++j) {
     qm[j] = encoder(j, 0.0);
-    servos[j].reset(qm[j]);
+    servos_[j].reset(qm[j]);
   }
-  ctl.reset(Joints{qm[0], qm[1], qm[2]}, 0.0);
+  controller_.reset(Joints{qm[0], qm[1], qm[2]}, 0.0);
+  frames_ = navigation_frames(sc);
+}
 
-  const std::vector<NavFrame> frames = navigation_frames(sc);
-  std::size_t next_frame = 0;
+double ClosedLoop::encoder(int j, double t) const {
+  double q = servo_options_[j].loop.sensor.quantize(axes_[j].position());
+  for (const EncoderFault& f : scenario_.faults) {
+    if (f.joint == j && t >= f.time) q += f.offset;
+  }
+  return q;
+}
 
-  ClosedLoopMetrics& M = res.metrics;
-  ClosedLoopLog& L = res.log;
-  if (opt.log_every > 0) {
-    const std::size_t rows = static_cast<std::size_t>(n / opt.log_every + 1);
-    // 24 doubles, a byte and a word per row, and about 400 bytes of CSV text when written.
-    axisid::check_allocation(static_cast<double>(rows), 24 * 8 + 5 + 400,
-                             "the scenario's duration x axis_hz (a time log row per axis step)",
-                             "the time log of --out/--report");
-    L.t.reserve(rows);
-    L.error.reserve(rows);
-    L.state.reserve(rows);
-    L.flags.reserve(rows);
-    for (auto* col : {&L.setpoint, &L.reference, &L.q, &L.q_m, &L.w, &L.i, &L.u}) {
-      for (auto& v : *col) v.reserve(rows);
+long ClosedLoop::switching_events() const {
+  long n = 0;
+  for (const auto& a : axes_) n += a.events();
+  return n;
+}
+
+const ClosedLoopSample& ClosedLoop::step() {
+  if (done()) throw std::logic_error("ClosedLoop::step: the run is over");
+  const long k = next_++;
+  const double t = static_cast<double>(k) * Ts_;
+  ClosedLoopSample& s = sample_;
+  s.index = k;
+  s.t = t;
+  for (int j = 0; j < 3; ++j) s.q_m[j] = encoder(j, t);
+  const auto& qm = s.q_m;
+
+  // The controller, every ratio_ samples, on the frames that have arrived.
+  s.controller_step = k % ratio_ == 0;
+  s.rate_limited = false;
+  if (s.controller_step) {
+    NavigationInput in;
+    while (next_frame_ < frames_.size() && frames_[next_frame_].arrival <= t + 1e-12) {
+      const NavigationFrame& f = frames_[next_frame_++];
+      if (f.flag_seen) in.flag = f.flag;
+      if (f.jaw_seen) in.jaw = f.jaw;
+    }
+    const ControllerOutput out = controller_.step(t, in, Joints{qm[0], qm[1], qm[2]});
+    servo_flags_ = 0;
+    if (out.state == ControllerState::stopped) {
+      for (auto& sv : servos_) sv.stop();
+    } else {
+      for (int j = 0; j < 3; ++j) {
+        servos_[j].set_target(joint_of(out.setpoint, j), joint_of(out.setpoint_velocity, j),
+                              ratio_ * Ts_);
+        if (servos_[j].rate_limited()) servo_flags_ |= controller_flag::rate_limited;
+        if (servos_[j].clamped()) servo_flags_ |= controller_flag::setpoint_clamped;
+      }
+    }
+    s.controller_state = out.state;
+    s.rate_limited = (servo_flags_ & controller_flag::rate_limited) != 0;
+    events_.controller_step(t, out);
+  }
+
+  // The servos; the first encoder jump a servo sees stops the controller and every servo.
+  s.saturated = 0;
+  for (int j = 0; j < 3; ++j) {
+    s.u[j] = servos_[j].step(qm[j]);
+    if (servos_[j].saturated() && !servos_[j].stopped()) ++s.saturated;
+  }
+  for (int j = 0; j < 3; ++j) {
+    if (servos_[j].jump_detected() && !events_.stop_recorded()) {
+      controller_.stop(j, servos_[j].jump_size());
+      for (auto& sv : servos_) sv.stop();
+      s.u = {0.0, 0.0, 0.0};
+      events_.servo_jump(t, j, servos_[j].jump_size(), servos_[j].options().jump_threshold);
     }
   }
-  std::vector<double> error(static_cast<std::size_t>(n));
-  for (int j = 0; j < 3; ++j) M.joint_min[j] = M.joint_max[j] = joint_of(q0, j);
+  for (int j = 0; j < 3; ++j) axes_[j].set_input(s.u[j]);
 
+  // The true state at the sample, and the error.
+  s.q = Joints{axes_[0].position(), axes_[1].position(), axes_[2].position()};
+  const Eigen::Vector3d actual = scenario_.arm.rotation_at(t) * drill_axis(geometry_, s.q);
+  s.error = angle_between(actual, scenario_.jaw.rotation_at(t) * planned_jaw_);
+  const ControllerOutput& o = controller_.last();
+  s.state = o.state;
+  s.flags = o.flags | servo_flags_;
+  for (int j = 0; j < 3; ++j) {
+    if (servos_[j].saturated() && !servos_[j].stopped()) s.flags |= controller_flag::saturated;
+    s.setpoint[j] = servos_[j].target();
+    s.reference[j] = servos_[j].reference();
+    s.w[j] = axes_[j].velocity();
+    s.i[j] = axes_[j].current();
+  }
+
+  if (next_ < samples_) {
+    for (auto& a : axes_) a.advance(Ts_);
+  }
+  return s;
+}
+
+// ---- metrics -----------------------------------------------------------------------------
+
+ClosedLoopMetricsRecorder::ClosedLoopMetricsRecorder(const Scenario& sc, long samples,
+                                                     const Joints& q0)
+    : scenario_(sc), samples_(samples) {
+  error_.reserve(static_cast<std::size_t>(samples));
+  for (int j = 0; j < 3; ++j) m_.joint_min[j] = m_.joint_max[j] = joint_of(q0, j);
   // Quiet windows (steady hold): the run less [0, quiet_after) and less every disturbance from
   // its start to quiet_after past its end; as sample-index ranges [first, last].
-  std::vector<std::pair<long, long>> quiet;
-  {
-    std::vector<std::pair<double, double>> busy{{0.0, sc.quiet_after}};
-    for (const Disturbance& d : disturbances_of(sc)) {
-      busy.emplace_back(d.start, d.end + sc.quiet_after);
-    }
-    std::sort(busy.begin(), busy.end());
-    double from = 0.0;
-    const auto add = [&](double a, double b) {
-      const long i0 = static_cast<long>(std::ceil(a * sc.axis_hz - 1e-9));
-      const long i1 = std::min(n - 1, static_cast<long>(std::ceil(b * sc.axis_hz - 1e-9)) - 1);
-      if (i1 > i0) quiet.emplace_back(i0, i1);
-    };
-    for (const auto& [a, b] : busy) {
-      if (a > from) add(from, a);
-      from = std::max(from, b);
-    }
-    if (sc.duration > from) add(from, sc.duration + 1.0 / sc.axis_hz);
+  const long n = samples;
+  std::vector<std::pair<double, double>> busy{{0.0, sc.quiet_after}};
+  for (const Disturbance& d : disturbances_of(sc)) {
+    busy.emplace_back(d.start, d.end + sc.quiet_after);
   }
-  std::size_t quiet_index = 0;
-  std::array<double, 3> qmin{}, qmax{};
-  bool in_quiet = false;
+  std::sort(busy.begin(), busy.end());
+  double from = 0.0;
+  const auto add_window = [&](double a, double b) {
+    const long i0 = static_cast<long>(std::ceil(a * sc.axis_hz - 1e-9));
+    const long i1 = std::min(n - 1, static_cast<long>(std::ceil(b * sc.axis_hz - 1e-9)) - 1);
+    if (i1 > i0) quiet_.emplace_back(i0, i1);
+  };
+  for (const auto& [a, b] : busy) {
+    if (a > from) add_window(from, a);
+    from = std::max(from, b);
+  }
+  if (sc.duration > from) add_window(from, sc.duration + 1.0 / sc.axis_hz);
+}
 
-  ControllerState prev_state = ControllerState::waiting_for_navigation;
-  bool stop_reported = false;
-  std::uint32_t servo_flags = 0;
-
-  for (long k = 0; k < n; ++k) {
-    const double t = static_cast<double>(k) * Ts;
-    for (int j = 0; j < 3; ++j) qm[j] = encoder(j, t);
-
-    if (k % ratio == 0) {
-      NavigationInput in;
-      while (next_frame < frames.size() && frames[next_frame].arrival <= t + 1e-12) {
-        const NavFrame& f = frames[next_frame++];
-        if (f.flag_seen) in.flag = f.flag;
-        if (f.jaw_seen) in.jaw = f.jaw;
-      }
-      const ControllerOutput out = ctl.step(t, in, Joints{qm[0], qm[1], qm[2]});
-      ++M.controller_steps;
-      servo_flags = 0;
-      if (out.state == ControllerState::stopped) {
-        for (auto& s : servos) s.stop();
+void ClosedLoopMetricsRecorder::add(const ClosedLoopSample& s) {
+  ClosedLoopMetrics& M = m_;
+  const long k = static_cast<long>(error_.size());
+  if (s.controller_step) {
+    ++M.controller_steps;
+    if (s.rate_limited) ++M.rate_limited_steps;
+    if (s.controller_state == ControllerState::holding_stale_navigation) ++M.stale_steps;
+    if (s.controller_state == ControllerState::holding_unreachable) ++M.unreachable_steps;
+  }
+  M.saturated_samples += s.saturated;
+  error_.push_back(s.error);
+  while (quiet_index_ < quiet_.size() && k > quiet_[quiet_index_].second) {
+    quiet_index_++;
+    in_quiet_ = false;
+  }
+  if (quiet_index_ < quiet_.size() && k >= quiet_[quiet_index_].first) {
+    for (int j = 0; j < 3; ++j) {
+      const double i = s.i[j];
+      if (!in_quiet_) {
+        quiet_min_[j] = quiet_max_[j] = i;
       } else {
-        for (int j = 0; j < 3; ++j) {
-          servos[j].set_target(joint_of(out.setpoint, j), joint_of(out.setpoint_velocity, j),
-                               period);
-          if (servos[j].rate_limited()) servo_flags |= controller_flag::rate_limited;
-          if (servos[j].clamped()) servo_flags |= controller_flag::setpoint_clamped;
-        }
+        quiet_min_[j] = std::min(quiet_min_[j], i);
+        quiet_max_[j] = std::max(quiet_max_[j], i);
       }
-      if (servo_flags & controller_flag::rate_limited) ++M.rate_limited_steps;
-      if (out.state == ControllerState::holding_stale_navigation) ++M.stale_steps;
-      if (out.state == ControllerState::holding_unreachable) ++M.unreachable_steps;
-      // Safety events on state transitions.
-      if (out.state != prev_state) {
-        if (out.state == ControllerState::holding_stale_navigation) {
-          M.events.push_back({t, SafetyEventKind::navigation_stale, -1,
-                              fmt::format("{} unseen for more than {} periods ({:.0f} ms); "
-                                          "holding the joints",
-                                          (out.flags & controller_flag::jaw_unseen) &&
-                                                  (out.flags & controller_flag::flag_unseen)
-                                              ? "both markers"
-                                          : (out.flags & controller_flag::jaw_unseen)
-                                              ? "the jaw marker"
-                                              : "the flag marker",
-                                          copt.stale_periods,
-                                          copt.stale_periods * period * 1e3)});
-        } else if (prev_state == ControllerState::holding_stale_navigation &&
-                   out.state != ControllerState::stopped) {
-          M.events.push_back({t, SafetyEventKind::navigation_restored, -1,
-                              "navigation fresh again; " + std::string(to_string(out.state))});
-        }
-        if (out.state == ControllerState::holding_unreachable) {
-          M.events.push_back({t, SafetyEventKind::target_unreachable, -1, explain(out, safe)});
-        } else if (prev_state == ControllerState::holding_unreachable &&
-                   out.state == ControllerState::tracking) {
-          M.events.push_back({t, SafetyEventKind::target_reachable, -1,
-                              "the planned axis is reachable again; tracking"});
-        }
-      }
-      if (out.state == ControllerState::stopped && !stop_reported) {
-        stop_reported = true;
-        M.events.push_back({t, SafetyEventKind::encoder_jump, out.jump_joint,
-                            fmt::format("controller: {} encoder changed by {:.4f} deg in one "
-                                        "period", kJointNames[std::max(out.jump_joint, 0)],
-                                        out.jump_size / kDeg)});
-        M.events.push_back({t, SafetyEventKind::stopped, out.jump_joint, explain(out, safe)});
-      }
-      prev_state = out.state;
+      M.current_ripple[j] = std::max(M.current_ripple[j], quiet_max_[j] - quiet_min_[j]);
     }
-
-    std::array<double, 3> u{};
-    for (int j = 0; j < 3; ++j) {
-      u[j] = servos[j].step(qm[j]);
-      if (servos[j].saturated() && !servos[j].stopped()) ++M.saturated_samples;
-    }
-    for (int j = 0; j < 3; ++j) {
-      if (servos[j].jump_detected() && !stop_reported) {
-        stop_reported = true;
-        ctl.stop(j, servos[j].jump_size());
-        for (auto& s : servos) s.stop();
-        u = {0.0, 0.0, 0.0};
-        M.events.push_back({t, SafetyEventKind::encoder_jump, j,
-                            fmt::format("servo: {} encoder changed by {:.4f} deg in one axis "
-                                        "sample ({:.4f} deg allowed)", kJointNames[j],
-                                        servos[j].jump_size() / kDeg,
-                                        servos[j].options().jump_threshold / kDeg)});
-        M.events.push_back({t, SafetyEventKind::stopped, j, explain(ctl.last(), safe)});
-        prev_state = ControllerState::stopped;
-      }
-    }
-    for (int j = 0; j < 3; ++j) sims[j].set_input(u[j]);
-
-    const Joints q{sims[0].position(), sims[1].position(), sims[2].position()};
-    const Eigen::Vector3d actual = sc.arm.rotation_at(t) * drill_axis(g, q);
-    const double e = angle_between(actual, desired(t));
-    error[static_cast<std::size_t>(k)] = e;
-    while (quiet_index < quiet.size() && k > quiet[quiet_index].second) {
-      quiet_index++;
-      in_quiet = false;
-    }
-    if (quiet_index < quiet.size() && k >= quiet[quiet_index].first) {
-      for (int j = 0; j < 3; ++j) {
-        const double i = sims[j].current();
-        if (!in_quiet) {
-          qmin[j] = qmax[j] = i;
-        } else {
-          qmin[j] = std::min(qmin[j], i);
-          qmax[j] = std::max(qmax[j], i);
-        }
-        M.current_ripple[j] = std::max(M.current_ripple[j], qmax[j] - qmin[j]);
-      }
-      in_quiet = true;
-      M.quiet_max_error = std::max(M.quiet_max_error, e);
-      M.quiet_seconds += Ts;
-    }
-    for (int j = 0; j < 3; ++j) {
-      const double qj = joint_of(q, j);
-      M.joint_min[j] = std::min(M.joint_min[j], qj);
-      M.joint_max[j] = std::max(M.joint_max[j], qj);
-      M.peak_speed[j] = std::max(M.peak_speed[j], std::abs(sims[j].velocity()));
-      M.peak_current[j] = std::max(M.peak_current[j], std::abs(sims[j].current()));
-      M.peak_command[j] = std::max(M.peak_command[j], std::abs(u[j]));
-    }
-    if (opt.log_every > 0 && k % opt.log_every == 0) {
-      L.t.push_back(t);
-      L.error.push_back(e);
-      const ControllerOutput& o = ctl.last();
-      L.state.push_back(static_cast<std::uint8_t>(o.state));
-      std::uint32_t fl = o.flags | servo_flags;
-      for (const auto& s : servos) {
-        if (s.saturated() && !s.stopped()) fl |= controller_flag::saturated;
-      }
-      L.flags.push_back(fl);
-      for (int j = 0; j < 3; ++j) {
-        L.setpoint[j].push_back(servos[j].target());
-        L.reference[j].push_back(servos[j].reference());
-        L.q[j].push_back(joint_of(q, j));
-        L.q_m[j].push_back(qm[j]);
-        L.w[j].push_back(sims[j].velocity());
-        L.i[j].push_back(sims[j].current());
-        L.u[j].push_back(u[j]);
-      }
-    }
-    if (k + 1 < n) {
-      for (auto& s : sims) s.advance(Ts);
-    }
-  }
-
-  // ---- metrics ----
-  double sum2 = 0;
-  for (double e : error) {
-    sum2 += e * e;
-    M.max_error = std::max(M.max_error, e);
-  }
-  M.rms_error = std::sqrt(sum2 / static_cast<double>(n));
-  M.final_error = error.back();
-  M.final_state = ctl.last().state;
-  for (auto& s : sims) M.switching_events += s.events();
-  for (int j = 0; j < 3; ++j) {
-    const JointRange& r = range_of(g.limits(), j);
-    if (M.joint_min[j] < r.lower || M.joint_max[j] > r.upper) M.joint_limits_respected = false;
-    if (M.peak_speed[j] > copt.speed_limit[j]) M.speed_limits_respected = false;
-    if (M.peak_current[j] > sc.limits.current[j]) M.current_limits_respected = false;
+    in_quiet_ = true;
+    M.quiet_max_error = std::max(M.quiet_max_error, s.error);
+    M.quiet_seconds += 1.0 / scenario_.axis_hz;
   }
   for (int j = 0; j < 3; ++j) {
-    if (M.current_ripple[j] > sc.ripple_limit) {
-      M.ripple_within_limit = false;
-      M.events.push_back(
-          {quiet.empty() ? 0.0 : static_cast<double>(quiet.front().first) * Ts,
-           SafetyEventKind::current_ripple, j,
-           fmt::format("{} current swings {:.1f} peak to peak at steady hold (bound {:g}): the "
-                       "axis hunts", kJointNames[j], M.current_ripple[j], sc.ripple_limit)});
-    }
+    const double qj = joint_of(s.q, j);
+    M.joint_min[j] = std::min(M.joint_min[j], qj);
+    M.joint_max[j] = std::max(M.joint_max[j], qj);
+    M.peak_speed[j] = std::max(M.peak_speed[j], std::abs(s.w[j]));
+    M.peak_current[j] = std::max(M.peak_current[j], std::abs(s.i[j]));
+    M.peak_command[j] = std::max(M.peak_command[j], std::abs(s.u[j]));
   }
-  // In time order (the ripple flags are found after the run).
-  std::stable_sort(M.events.begin(), M.events.end(),
-                   [](const SafetyEvent& a, const SafetyEvent& b) { return a.time < b.time; });
+}
+
+namespace {
+
+/// For each disturbance of the scenario: the largest error from its start until the next one
+/// starts (or the run ends), and the time from its end until the error is within the settling
+/// threshold and stays there. error[k]: the error at sample k.
+std::vector<DisturbanceMetric> recovery_after_disturbances(const Scenario& sc,
+                                                           const std::vector<double>& error) {
+  const long n = static_cast<long>(error.size());
+  const double Ts = 1.0 / sc.axis_hz;
+  std::vector<DisturbanceMetric> out;
   const auto index_at = [&](double t) {
     return std::clamp<long>(static_cast<long>(std::ceil(t * sc.axis_hz - 1e-9)), 0, n - 1);
   };
@@ -604,8 +658,117 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
     } else if (last_above < i1) {
       m.time_to_within = static_cast<double>(last_above + 1) * Ts - d.end;
     }
-    M.disturbances.push_back(m);
+    out.push_back(m);
   }
+  return out;
+}
+
+}  // namespace
+
+ClosedLoopMetrics ClosedLoopMetricsRecorder::finish(const JointLimits& limits,
+                                                    ControllerState final_state,
+                                                    long switching_events,
+                                                    std::vector<SafetyEvent> events) const {
+  const Scenario& sc = scenario_;
+  const long n = samples_;
+  if (static_cast<long>(error_.size()) != n) {
+    throw std::logic_error(fmt::format("ClosedLoopMetricsRecorder::finish: {} of {} samples added",
+                                       error_.size(), n));
+  }
+  const double Ts = 1.0 / sc.axis_hz;
+  ClosedLoopMetrics M = m_;
+  double sum2 = 0;
+  for (double e : error_) {
+    sum2 += e * e;
+    M.max_error = std::max(M.max_error, e);
+  }
+  M.rms_error = std::sqrt(sum2 / static_cast<double>(n));
+  M.final_error = error_.back();
+  M.final_state = final_state;
+  M.switching_events = switching_events;
+  for (int j = 0; j < 3; ++j) {
+    const JointRange& r = range_of(limits, j);
+    if (M.joint_min[j] < r.lower || M.joint_max[j] > r.upper) M.joint_limits_respected = false;
+    if (M.peak_speed[j] > sc.controller.speed_limit[j]) M.speed_limits_respected = false;
+    if (M.peak_current[j] > sc.limits.current[j]) M.current_limits_respected = false;
+  }
+  M.events = std::move(events);
+  for (int j = 0; j < 3; ++j) {
+    if (M.current_ripple[j] > sc.ripple_limit) {
+      M.ripple_within_limit = false;
+      // Dated at the first quiet window's start.
+      const double t = quiet_.empty() ? 0.0 : static_cast<double>(quiet_.front().first) * Ts;
+      SafetyEvent e = make_event(t, SafetyEventKind::current_ripple, j);
+      e.value = M.current_ripple[j];
+      e.bound = sc.ripple_limit;
+      M.events.push_back(e);
+    }
+  }
+  // In time order (the ripple flags are found after the run).
+  std::stable_sort(M.events.begin(), M.events.end(),
+                   [](const SafetyEvent& a, const SafetyEvent& b) { return a.time < b.time; });
+  M.disturbances = recovery_after_disturbances(sc, error_);
+  return M;
+}
+
+// ---- time log ----------------------------------------------------------------------------
+
+void append_log(ClosedLoopLog& L, const ClosedLoopSample& s) {
+  L.t.push_back(s.t);
+  L.error.push_back(s.error);
+  L.state.push_back(static_cast<std::uint8_t>(s.state));
+  L.flags.push_back(s.flags);
+  for (int j = 0; j < 3; ++j) {
+    L.setpoint[j].push_back(s.setpoint[j]);
+    L.reference[j].push_back(s.reference[j]);
+    L.q[j].push_back(joint_of(s.q, j));
+    L.q_m[j].push_back(s.q_m[j]);
+    L.w[j].push_back(s.w[j]);
+    L.i[j].push_back(s.i[j]);
+    L.u[j].push_back(s.u[j]);
+  }
+}
+
+namespace {
+
+void reserve_log(ClosedLoopLog& L, long samples, int log_every) {
+  const std::size_t rows = static_cast<std::size_t>(samples / log_every + 1);
+  // 24 doubles, a byte and a word per row, and about 400 bytes of CSV text when written.
+  axisid::check_allocation(static_cast<double>(rows), 24 * 8 + 5 + 400,
+                           "the scenario's duration x axis_hz (a time log row per axis step)",
+                           "the time log of --out/--report");
+  L.t.reserve(rows);
+  L.error.reserve(rows);
+  L.state.reserve(rows);
+  L.flags.reserve(rows);
+  for (auto* col : {&L.setpoint, &L.reference, &L.q, &L.q_m, &L.w, &L.i, &L.u}) {
+    for (auto& v : *col) v.reserve(rows);
+  }
+}
+
+}  // namespace
+
+// ---- the run -----------------------------------------------------------------------------
+
+ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
+                                 const std::array<axis::ModelFile, 3>& axes,
+                                 const ClosedLoopOptions& opt) {
+  if (auto msg = sc.check(); !msg.empty()) throw std::invalid_argument("scenario: " + msg);
+  if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
+  ClosedLoop loop(sc, g, axes, opt.integrator);
+  ClosedLoopResult res;
+  res.initial_joints = loop.initial_joints();
+  res.servos = loop.servo_options();
+  if (opt.log_every > 0) reserve_log(res.log, loop.samples(), opt.log_every);
+  ClosedLoopMetricsRecorder metrics(sc, loop.samples(), loop.initial_joints());
+  while (!loop.done()) {
+    const ClosedLoopSample& s = loop.step();
+    metrics.add(s);
+    if (opt.log_every > 0 && s.index % opt.log_every == 0) append_log(res.log, s);
+  }
+  res.metrics = metrics.finish(g.limits(), loop.controller().last().state,
+                               loop.switching_events(), loop.event_recorder().events());
+  for (SafetyEvent& e : res.metrics.events) e.detail = describe(e, sc, loop.safe_geometry());
   return res;
 }
 
