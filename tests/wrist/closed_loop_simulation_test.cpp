@@ -79,10 +79,10 @@ TEST(JointServoDesign, TakesTheScenarioLimitsAndRefusesOnesOutOfRange) {
   const auto axes = dataset_axes();
   const Scenario s = scenario("steady_hold");
   JointServoLimits lim;
-  lim.speed = s.limits.speed[0];
+  lim.speed = s.controller.speed_limit[0];
   lim.speed_margin = s.limits.speed_margin;
   lim.current = s.limits.current[0];
-  lim.encoder_jump_factor = s.limits.encoder_jump_factor;
+  lim.encoder_jump_factor = s.controller.encoder_jump_factor;
   lim.range = JointRange{-1.0, 1.0};
   const double Ts = 1.0 / s.axis_hz;
   const JointServoOptions so = design_joint_servo(axes[0], s.servo, lim, Ts);
@@ -204,8 +204,8 @@ TEST(ClosedLoop, StaleNavigationHoldsTheJointsFlagsItInTheLogAndRecovers) {
   const SafetyEvent* stale = first_event(r.metrics, SafetyEventKind::navigation_stale);
   ASSERT_NE(stale, nullptr);
   // The jaw marker vanishes from frames captured at 1.0 s; the last one arrives at 0.95 + latency.
-  EXPECT_GT(stale->time, 0.95 + s.navigation.latency + 2 / s.controller_hz - 1e-9);
-  EXPECT_LT(stale->time, 1.0 + s.navigation.latency + 3 / s.controller_hz + 1e-9);
+  EXPECT_GT(stale->time, 0.95 + s.navigation.latency + 2 / s.controller.rate_hz - 1e-9);
+  EXPECT_LT(stale->time, 1.0 + s.navigation.latency + 3 / s.controller.rate_hz + 1e-9);
   ASSERT_TRUE(has_event(r.metrics, SafetyEventKind::navigation_restored));
   const auto& L = r.log;
   std::size_t flagged = 0;
@@ -262,13 +262,13 @@ Scenario violent_motion() {
 
 TEST(ClosedLoop, JointSpeedsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack) {
   Scenario s = violent_motion();
-  s.limits.speed = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
+  s.controller.speed_limit = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
   const ClosedLoopResult free_run = run_closed_loop(s, WristGeometry{}, dataset_axes());
   const double free_peak = *std::max_element(free_run.metrics.peak_speed.begin(),
                                              free_run.metrics.peak_speed.end());
   const double limit = 20 * kDeg;
   ASSERT_GT(free_peak, 2 * limit);  // unlimited, the joints would run much faster
-  s.limits.speed = {limit, limit, limit};
+  s.controller.speed_limit = {limit, limit, limit};
   s.duration = 5.0;  // 40 deg at 0.6 x 20 deg/s takes more than 3 s
   const ClosedLoopResult r = run_closed_loop(s, WristGeometry{}, dataset_axes());
   EXPECT_TRUE(r.metrics.speed_limits_respected);
@@ -282,7 +282,7 @@ TEST(ClosedLoop, JointSpeedsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack
 
 TEST(ClosedLoop, CurrentsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack) {
   Scenario s = violent_motion();
-  s.limits.speed = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
+  s.controller.speed_limit = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
   const ClosedLoopResult free_run = run_closed_loop(s, WristGeometry{}, dataset_axes());
   const double free_peak = *std::max_element(free_run.metrics.peak_current.begin(),
                                              free_run.metrics.peak_current.end());
@@ -395,7 +395,7 @@ double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 // the planned axis R_CJ(t) R_JI a_I, from the true joints of the log.
 double true_error(const Scenario& s, const WristGeometry& g, double t, const Joints& q) {
   const Eigen::Vector3d drill = s.arm.rotation_at(t) * drill_axis(g, q);
-  const Eigen::Vector3d planned = s.jaw.rotation_at(t) * s.image_to_jaw * s.planned_axis;
+  const Eigen::Vector3d planned = s.jaw.rotation_at(t) * s.controller.image_to_jaw * s.controller.planned_axis;
   return angle_between(drill, planned);
 }
 
@@ -446,8 +446,8 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
 
   // The arm stands still, so the drill axis in the flag frame turned by what the planned axis
   // turned in the camera frame (to within the errors at both ends).
-  const Eigen::Vector3d a0 = s.jaw.rotation_at(0.0) * s.image_to_jaw * s.planned_axis;
-  const Eigen::Vector3d a1 = s.jaw.rotation_at(s.duration) * s.image_to_jaw * s.planned_axis;
+  const Eigen::Vector3d a0 = s.jaw.rotation_at(0.0) * s.controller.image_to_jaw * s.controller.planned_axis;
+  const Eigen::Vector3d a1 = s.jaw.rotation_at(s.duration) * s.controller.image_to_jaw * s.controller.planned_axis;
   const double planned_turn = angle_between(a0, a1);
   ASSERT_GT(planned_turn, 1.0 * kDeg);
   const Joints q0{L.q[0].front(), L.q[1].front(), L.q[2].front()};
@@ -466,7 +466,7 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
   EXPECT_EQ(m.stale_steps, 0);
   EXPECT_EQ(m.unreachable_steps, 0);
   for (int j = 0; j < 3; ++j) {
-    EXPECT_LE(m.peak_speed[j], s.limits.speed[j]) << j;
+    EXPECT_LE(m.peak_speed[j], s.controller.speed_limit[j]) << j;
     EXPECT_LE(m.peak_current[j], s.limits.current[j]) << j;
   }
 }

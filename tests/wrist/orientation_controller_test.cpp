@@ -44,10 +44,10 @@ Eigen::Matrix3d rpy_like(double r, double p, double y) {
 
 OrientationControllerOptions controller_options(const Scenario& s) {
   OrientationControllerOptions o;
-  o.rate_hz = s.controller_hz;
-  o.planned_axis = s.planned_axis;
-  o.image_to_jaw = s.image_to_jaw;
-  o.speed_limit = s.limits.speed;
+  o.rate_hz = s.controller.rate_hz;
+  o.planned_axis = s.controller.planned_axis;
+  o.image_to_jaw = s.controller.image_to_jaw;
+  o.speed_limit = s.controller.speed_limit;
   return o;
 }
 
@@ -66,7 +66,7 @@ TEST(OrientationController, TracksThePlannedAxisInTheFlagFrame) {
   const ControllerOutput o = c.step(0.0, nav_at(s, 0.0), {});
   ASSERT_EQ(o.state, ControllerState::tracking);
   const Eigen::Vector3d want =
-      s.arm.rotation_at(0).transpose() * s.jaw.rotation_at(0) * s.planned_axis;
+      s.arm.rotation_at(0).transpose() * s.jaw.rotation_at(0) * s.controller.planned_axis;
   EXPECT_NEAR((drill_axis(g, o.setpoint) - want).norm(), 0.0, 1e-12);
   EXPECT_TRUE(c.safe_geometry().limits().contains(o.setpoint));
 }
