@@ -6,9 +6,11 @@
 
 #include <chrono>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "axisid/axis/enum_names.hpp"
 #include "axisid/axis/file_io.hpp"
 #include "axisid/report/plot.hpp"
 #include "commands.hpp"
@@ -24,6 +26,52 @@ std::vector<double> parse_numbers(const std::string& text, const std::string& op
 /// Validator of an unsigned whole-number option (a seed): digits only, so that "-1" is refused
 /// instead of wrapping to 2^64-1.
 CLI::Validator whole_number();
+
+/// Binds the option `name` to the enum field `field` through E's name table
+/// (axisid/axis/enum_names.hpp): a value that is not one of the table's names is refused by
+/// CLI11 with the table's message ("--integrator: unknown integrator 'rk45' (valid: cvode,
+/// odeint, exact)", exit 2); the help shows the names as the option's type
+/// ("{cvode,odeint,exact}") and the field's name before parsing as the default. Not
+/// CLI::CheckedTransformer on a map made from the table: CLI11 2.1's also accepts the
+/// enumerators' integers ("--integrator 2": its value_string of an enum is the integer) and
+/// words its refusal "Check rk45 value in {...} OR {...} FAILED" instead of the table's line.
+template <NamedEnum E>
+CLI::Option* add_enum_option(CLI::App* app, const std::string& name, E& field,
+                             const std::string& description) {
+  CLI::Option* opt = app->add_option(
+      name,
+      [&field](const CLI::results_t& values) {
+        field = parse_enum<E>(values.back());  // the validator let only a name through
+        return true;
+      },
+      description, false, [&field] { return std::string(to_string(field)); });
+  opt->type_name("{" + enum_names_list<E>(",") + "}");
+  opt->check(CLI::Validator(
+      [](std::string& value) {
+        return find_enum<E>(value) ? std::string() : unknown_enum_message<E>(value);
+      },
+      ""));
+  return opt;
+}
+/// The same for an optional choice (no default: unset unless given).
+template <NamedEnum E>
+CLI::Option* add_enum_option(CLI::App* app, const std::string& name, std::optional<E>& field,
+                             const std::string& description) {
+  CLI::Option* opt = app->add_option(
+      name,
+      [&field](const CLI::results_t& values) {
+        field = parse_enum<E>(values.back());
+        return true;
+      },
+      description);
+  opt->type_name("{" + enum_names_list<E>(",") + "}");
+  opt->check(CLI::Validator(
+      [](std::string& value) {
+        return find_enum<E>(value) ? std::string() : unknown_enum_message<E>(value);
+      },
+      ""));
+  return opt;
+}
 
 /// Layout of print_json's output.
 enum class JsonLayout {

@@ -20,8 +20,11 @@ namespace axisid::app {
 namespace {
 
 struct CompareOptions {
-  std::string integrator = "exact", initial = "model", outputs = "sensor", derived = "state",
-              report;
+  axis::IntegratorKind integrator = axis::IntegratorKind::exact;
+  ident::InitialStatePolicy initial = ident::InitialStatePolicy::model;
+  ident::ModelOutputs outputs = ident::ModelOutputs::sensor;
+  ident::DerivedVelocityModel derived = ident::DerivedVelocityModel::state;
+  std::string report;
   std::vector<std::string> models, logs, map, out;
   bool closed_loop = false, force = false, json = false, no_derived_velocity = false;
   long skip = 0;
@@ -47,14 +50,10 @@ int run_compare(const CompareOptions& o) {
   using namespace axisid::axis;
   const auto t_start = std::chrono::steady_clock::now();
   ident::ValidationOptions vo;
-  try {
-    vo.simulation.integrator = parse_integrator(o.integrator);
-    vo.initial_state = ident::parse_initial_state_policy(o.initial);
-    vo.outputs = ident::parse_model_outputs(o.outputs);
-    vo.derived_velocity_model = ident::parse_derived_velocity_model(o.derived);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
-  }
+  vo.simulation.integrator = o.integrator;
+  vo.initial_state = o.initial;
+  vo.outputs = o.outputs;
+  vo.derived_velocity_model = o.derived;
   vo.closed_loop = o.closed_loop;
   vo.skip = o.skip;
   vo.derive_velocity = !o.no_derived_velocity;
@@ -203,16 +202,14 @@ void add_compare(CLI::App& app) {
   c->add_flag("--closed-loop", o->closed_loop,
               "Run each model's controller on the logged reference, adding a logged disturbance "
               "d after saturation; compares u too");
-  c->add_option("--initial-state", o->initial, "zero | model | log")->capture_default_str();
+  add_enum_option(c, "--initial-state", o->initial, "Where each simulation starts");
   c->add_option("--skip", o->skip, "Samples left out of the metrics at the start (EMPS: 50)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  c->add_option("--integrator", o->integrator, "cvode | odeint | exact")->capture_default_str();
-  c->add_option("--outputs", o->outputs, "Model signals compared with q and w: sensor | state")
-      ->capture_default_str();
-  c->add_option("--derived-velocity-model", o->derived,
-                "Model velocity against a velocity derived from q: state | filtered")
-      ->capture_default_str();
+  add_enum_option(c, "--integrator", o->integrator, "Integrator of the simulations");
+  add_enum_option(c, "--outputs", o->outputs, "Model signals compared with q and w");
+  add_enum_option(c, "--derived-velocity-model", o->derived,
+                  "Model velocity against a velocity derived from q");
   c->add_option("--velocity-cutoff", o->velocity_cutoff,
                 "Cut-off (Hz) of the filter deriving w from q when the log has no w")
       ->capture_default_str();

@@ -22,8 +22,7 @@ namespace axisid::app {
 namespace {
 
 struct FitCmd {
-  std::string tmpl, out, report, truth, initial = "model", global = "crs2", global_search = "auto",
-      local = "lm", integrator = "exact";
+  std::string tmpl, out, report, truth;
   std::vector<std::string> logs, map, fix;
   ident::FitOptions fit;
   bool force = false, json = false, quiet = false, no_stages = false;
@@ -38,15 +37,6 @@ std::string utc_now() {
 
 int run_fit(FitCmd& o) {
   using nlohmann::json;
-  try {
-    o.fit.initial_state = ident::parse_fit_initial_state_policy(o.initial);
-    o.fit.global = ident::parse_global_algorithm(o.global);
-    o.fit.global_policy = ident::parse_global_policy(o.global_search);
-    o.fit.local = ident::parse_local_algorithm(o.local);
-    o.fit.integrator = axis::parse_integrator(o.integrator);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
-  }
   o.fit.staged = !o.no_stages;
   if (auto msg = o.fit.check(); !msg.empty()) throw UsageError(msg);
   // The outputs (model, report) are checked before the fit, which can take minutes, and
@@ -109,9 +99,9 @@ int run_fit(FitCmd& o) {
                {"template", {{"path", o.tmpl}, {"sha256", sha256_hex(tmpl_bytes)}}},
                {"logs", json::array()},
                {"options",
-                {{"global", o.global},
-                 {"global_search", o.global_search},
-                 {"local", o.local},
+                {{"global", std::string(to_string(o.fit.global))},
+                 {"global_search", std::string(to_string(o.fit.global_policy))},
+                 {"local", std::string(to_string(o.fit.local))},
                  {"global_max_evaluations", o.fit.global_max_evaluations},
                  {"local_max_evaluations", o.fit.local_max_evaluations},
                  {"max_iterations", o.fit.max_iterations},
@@ -120,8 +110,8 @@ int run_fit(FitCmd& o) {
                  {"good_fit_cost", o.fit.good_fit_cost},
                  {"dispersion_starts", o.fit.dispersion_starts},
                  {"staged", o.fit.staged},
-                 {"initial_state", o.initial},
-                 {"integrator", o.integrator},
+                 {"initial_state", std::string(to_string(o.fit.initial_state))},
+                 {"integrator", std::string(to_string(o.fit.integrator))},
                  {"seed", o.fit.seed},
                  {"weights", {{"u", o.fit.weight_u}, {"i", o.fit.weight_i}, {"w", o.fit.weight_w},
                               {"q", o.fit.weight_q}}},
@@ -201,7 +191,8 @@ int run_fit(FitCmd& o) {
     }
     if (o.fit.initial_state != ident::FitInitialStatePolicy::model) {
       for (std::size_t e = 0; e < r.initial_states.size(); ++e) {
-        fmt::print("initial state ({}) of {}: q0 = {:.9g}, w0 = {:.9g}\n", o.initial, o.logs.at(e),
+        fmt::print("initial state ({}) of {}: q0 = {:.9g}, w0 = {:.9g}\n",
+                   to_string(o.fit.initial_state), o.logs.at(e),
                    r.initial_states[e].q, r.initial_states[e].w);
       }
     }
@@ -229,15 +220,16 @@ void add_fit(CLI::App& app) {
   c->add_option("--truth", o->truth,
                 "A known model file (e.g. the one a synthetic log was generated from): print each "
                 "estimate's error against it, and error/std");
-  c->add_option("--initial-state", o->initial, "model (default: the template's initial_state, else rest) | zero | log | estimate");
-  c->add_option("--global-search", o->global_search,
-                "When the global search runs: auto (default: only when the local solver from the "
-                "data-derived start and a multi-start over the box end above --good-fit) | always "
-                "| never");
-  c->add_option("--global", o->global, "Global algorithm: crs2 (default) | isres | direct_l | none");
-  c->add_option("--local", o->local,
-                "Local solver: lm (default: Ceres Levenberg-Marquardt on the residuals, exact "
-                "Jacobian) | bobyqa | sbplx | neldermead (NLopt, on the scalar cost)");
+  add_enum_option(c, "--initial-state", o->fit.initial_state,
+                  "Initial state of each log: the template's initial_state, else rest (model), "
+                  "rest (zero), the log's first sample (log), or fitted (estimate)");
+  add_enum_option(c, "--global-search", o->fit.global_policy,
+                  "When the global search runs (auto: only when the local solver from the "
+                  "data-derived start and a multi-start over the box end above --good-fit)");
+  add_enum_option(c, "--global", o->fit.global, "Global algorithm (NLopt)");
+  add_enum_option(c, "--local", o->fit.local,
+                  "Local solver: Ceres Levenberg-Marquardt on the residuals, exact Jacobian (lm), "
+                  "or NLopt on the scalar cost");
   c->add_option("--global-evals", o->fit.global_max_evaluations, "Global evaluations per search");
   c->add_option("--max-iterations", o->fit.max_iterations,
                 "Levenberg-Marquardt iterations per local start (default 200)");
@@ -252,7 +244,7 @@ void add_fit(CLI::App& app) {
   c->add_option("--good-fit", o->fit.good_fit_cost,
                 "Cost per unit weight under which no global search is needed (default 0.01)");
   c->add_option("--seed", o->fit.seed, "Seed of the global stage")->check(whole_number());
-  c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
+  add_enum_option(c, "--integrator", o->fit.integrator, "Integrator of the simulations");
   c->add_option("--weight-u", o->fit.weight_u, "Weight of the command residual (closed loop)");
   c->add_option("--weight-i", o->fit.weight_i, "Weight of the current residual");
   c->add_option("--weight-w", o->fit.weight_w, "Weight of the velocity residual");

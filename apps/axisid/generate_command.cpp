@@ -13,19 +13,13 @@ namespace axisid::app {
 namespace {
 
 struct GenerateCmd {
-  std::string model, out, kind = "velocity_steps", integrator = "exact";
+  std::string model, out;
   ident::GenerateOptions gen;
   bool force = false, json = false;
 };
 
 int run_generate(GenerateCmd& o) {
   const auto t0 = std::chrono::steady_clock::now();
-  try {
-    o.gen.kind = ident::parse_excitation(o.kind);
-    o.gen.simulation.integrator = axis::parse_integrator(o.integrator);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
-  }
   if (auto msg = o.gen.check(); !msg.empty()) throw UsageError(msg);
   check_output_file(o.out, o.force);
   const auto mf = axis::load_model_file(o.model);
@@ -36,14 +30,14 @@ int run_generate(GenerateCmd& o) {
   std::string command =
       fmt::format("axisid generate --model {} --kind {} --duration {} --rate {} --amplitude {} "
                   "--step-period {} --noise-i {} --noise-w {} --seed {}",
-                  o.model, o.kind, o.gen.duration, tidy(1.0 / e.Ts()),
+                  o.model, to_string(o.gen.kind), o.gen.duration, tidy(1.0 / e.Ts()),
                   *e.find_metadata("amplitude"), *e.find_metadata("step_period"), o.gen.noise_i,
                   o.gen.noise_w, o.gen.seed);
   if (o.gen.kind == ident::Excitation::chirp) {
     command += fmt::format(" --chirp-f0 {} --chirp-f1 {}", o.gen.chirp_f0, o.gen.chirp_f1);
   }
   if (o.gen.simulation.integrator != axis::IntegratorKind::exact) {
-    command += fmt::format(" --integrator {}", o.integrator);
+    command += fmt::format(" --integrator {}", to_string(o.gen.simulation.integrator));
   }
   e.set_metadata("command", command);
   ident::write_log_csv(o.out, e, o.force);
@@ -55,7 +49,7 @@ int run_generate(GenerateCmd& o) {
                 {"seconds", seconds_since(t0)}});
   } else {
     fmt::print(stderr, "axisid generate: {} samples at {} Hz ({}) -> {}\n", e.size(), tidy(1.0 / e.Ts()),
-               o.kind, o.out);
+               to_string(o.gen.kind), o.out);
   }
   return 0;
 }
@@ -68,8 +62,9 @@ void add_generate(CLI::App& app) {
   c->add_option("--model", o->model, "Model file (JSON); closed-loop kinds use its controller")
       ->required();
   c->add_option("--out", o->out, "Output CSV log")->required();
-  c->add_option("--kind", o->kind,
-                "current_steps (open loop, 10 kHz) | velocity_steps | prbs | chirp");
+  add_enum_option(c, "--kind", o->gen.kind,
+                  "Excitation (current_steps: open loop at 10 kHz; the others closed loop when the "
+                  "model has a controller)");
   c->add_option("--duration", o->gen.duration, "Length in s");
   c->add_option("--rate", o->gen.rate_hz, "Sample rate in Hz (default: 10 kHz for current_steps, "
                                           "else the controller's 1/Ts)");
@@ -80,7 +75,7 @@ void add_generate(CLI::App& app) {
   c->add_option("--noise-i", o->gen.noise_i, "Standard deviation of the current noise");
   c->add_option("--noise-w", o->gen.noise_w, "Standard deviation of the velocity noise");
   c->add_option("--seed", o->gen.seed, "Random seed")->check(whole_number());
-  c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
+  add_enum_option(c, "--integrator", o->gen.simulation.integrator, "Integrator");
   c->add_flag("--force", o->force, "Overwrite an existing output");
   c->add_flag("--json", o->json, "Print a JSON summary on stdout");
   c->callback([o] { run_generate(*o); });

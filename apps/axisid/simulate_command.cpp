@@ -11,12 +11,17 @@
 #include "axisid/axis/model_file.hpp"
 #include "axisid/axis/simulator.hpp"
 #include "axisid/ident/log_io.hpp"
+#include "axisid/ident/validation.hpp"
 
 namespace axisid::app {
 namespace {
 
 struct SimulateOptions {
-  std::string model, input, out, integrator = "exact", hold = "zoh", initial = "model";
+  std::string model, input, out;
+  axis::IntegratorKind integrator = axis::IntegratorKind::exact;
+  axis::InputHold hold = axis::InputHold::zoh;
+  /// zero, model or log (InitialStatePolicy's names; `given` is not read).
+  ident::InitialStatePolicy initial = ident::InitialStatePolicy::model;
   std::vector<std::string> map;
   bool closed_loop = false, force = false, json = false;
   double rtol = 1e-8, atol = 1e-10;
@@ -26,19 +31,11 @@ int run_simulate(const SimulateOptions& o) {
   using namespace axisid::axis;
   const auto t_start = std::chrono::steady_clock::now();
   SimulationOptions sim;
-  try {
-    sim.integrator = parse_integrator(o.integrator);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(fmt::format("--integrator: {}", e.what()));
-  }
-  if (o.hold != "zoh" && o.hold != "foh") throw UsageError("--hold must be zoh or foh");
-  sim.hold = o.hold == "foh" ? InputHold::foh : InputHold::zoh;
+  sim.integrator = o.integrator;
+  sim.hold = o.hold;
   sim.rtol = o.rtol;
   sim.atol = o.atol;
   if (auto msg = sim.check(); !msg.empty()) throw UsageError(msg);
-  if (o.initial != "model" && o.initial != "log" && o.initial != "zero") {
-    throw UsageError("--initial-state must be model, log or zero");
-  }
   check_output_file(o.out, o.force);
   const ModelFile mf = load_model_file(o.model);
   ident::LogReadOptions ro;
@@ -49,9 +46,11 @@ int run_simulate(const SimulateOptions& o) {
   }
   const ident::Experiment log = ident::read_log(o.input, ro);
 
-  InitialState x0 = o.initial == "model" ? mf.initial_state.value_or(InitialState{})
-                                         : InitialState{};
-  if (o.initial == "log") {
+  using ident::InitialStatePolicy;
+  InitialState x0 = o.initial == InitialStatePolicy::model
+                        ? mf.initial_state.value_or(InitialState{})
+                        : InitialState{};
+  if (o.initial == InitialStatePolicy::log) {
     if (log.has("q")) x0.q = log.channel("q")(0);
     if (log.has("w")) x0.w = log.channel("w")(0);
   }
@@ -122,11 +121,12 @@ void add_simulate(CLI::App& app) {
   c->add_flag("--closed-loop", o->closed_loop,
               "Run the model's controller on the logged reference (w_ref for velocity_pi, else "
               "q_ref), adding a logged disturbance d after saturation");
-  c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
-  c->add_option("--hold", o->hold, "Open-loop command hold: zoh (default) | foh");
+  add_enum_option(c, "--integrator", o->integrator, "Integrator");
+  add_enum_option(c, "--hold", o->hold, "Open-loop command hold (zero or first order)");
   c->add_option("--map", o->map, "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg)");
-  c->add_option("--initial-state", o->initial,
-                "model (default: the model file's initial_state, else rest) | log | zero");
+  add_enum_option(c, "--initial-state", o->initial,
+                  "Start: the model file's initial_state, else rest (model), the log's first "
+                  "sample (log), or rest (zero)");
   c->add_option("--rtol", o->rtol, "Relative tolerance (cvode, odeint)");
   c->add_option("--atol", o->atol, "Absolute tolerance (cvode, odeint)");
   c->add_flag("--force", o->force, "Overwrite an existing output");

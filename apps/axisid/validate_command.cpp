@@ -21,7 +21,11 @@ namespace axisid::app {
 namespace {
 
 struct ValidateOptions {
-  std::string model, integrator = "exact", initial = "model", outputs = "sensor", derived = "state", report;
+  std::string model, report;
+  axis::IntegratorKind integrator = axis::IntegratorKind::exact;
+  ident::InitialStatePolicy initial = ident::InitialStatePolicy::model;
+  ident::ModelOutputs outputs = ident::ModelOutputs::sensor;
+  ident::DerivedVelocityModel derived = ident::DerivedVelocityModel::state;
   std::vector<std::string> logs, map, out;
   bool closed_loop = false, force = false, json = false, no_derived_velocity = false;
   long skip = 0;
@@ -118,14 +122,10 @@ int run_validate(const ValidateOptions& o) {
   using namespace axisid::axis;
   const auto t_start = std::chrono::steady_clock::now();
   ident::ValidationOptions vo;
-  try {
-    vo.simulation.integrator = parse_integrator(o.integrator);
-    vo.initial_state = ident::parse_initial_state_policy(o.initial);
-    vo.outputs = ident::parse_model_outputs(o.outputs);
-    vo.derived_velocity_model = ident::parse_derived_velocity_model(o.derived);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
-  }
+  vo.simulation.integrator = o.integrator;
+  vo.initial_state = o.initial;
+  vo.outputs = o.outputs;
+  vo.derived_velocity_model = o.derived;
   vo.closed_loop = o.closed_loop;
   vo.skip = o.skip;
   vo.derive_velocity = !o.no_derived_velocity;
@@ -207,20 +207,20 @@ void add_validate(CLI::App& app) {
   c->add_flag("--closed-loop", o->closed_loop,
               "Run the model's controller on the logged reference (w_ref for velocity_pi, else "
               "q_ref), adding a logged disturbance d after saturation; compares u too");
-  c->add_option("--initial-state", o->initial,
-                "zero | model (default: the model file's initial_state, else rest) | log (first "
-                "sample of q and w)");
+  add_enum_option(c, "--initial-state", o->initial,
+                  "Start of the simulation: the model file's initial_state, else rest (model), "
+                  "the first sample of q and w (log), or rest (zero)");
   c->add_option("--skip", o->skip,
                 "Samples left out of the metrics at the start (default 0; EMPS: 50)")
       ->check(CLI::NonNegativeNumber);
-  c->add_option("--integrator", o->integrator, "cvode | odeint | exact (default exact)");
-  c->add_option("--outputs", o->outputs,
-                "Model signals compared with the logged q and w: sensor (default: encoder q_m "
-                "and velocity estimate w_m) | state (plant q and w)");
-  c->add_option("--derived-velocity-model", o->derived,
-                "Model velocity against a velocity derived from q: state (default, EMPS "
-                "benchmark: the simulated velocity) | filtered (the model's q through the same "
-                "filter)");
+  add_enum_option(c, "--integrator", o->integrator, "Integrator of the simulation");
+  add_enum_option(c, "--outputs", o->outputs,
+                  "Model signals compared with the logged q and w: the encoder q_m and velocity "
+                  "estimate w_m (sensor) or the plant's q and w (state)");
+  add_enum_option(c, "--derived-velocity-model", o->derived,
+                  "Model velocity against a velocity derived from q: the simulated velocity "
+                  "(state, the EMPS benchmark's) or the model's q through the same filter "
+                  "(filtered)");
   c->add_option("--velocity-cutoff", o->velocity_cutoff,
                 "Cut-off (Hz) of the zero-phase Butterworth that derives w from q when the log "
                 "has no w (default 100, EMPS)");

@@ -26,12 +26,25 @@ namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
+/// How the simulated calibration picks its configurations.
+enum class ConfigurationChoice {
+  informative,  ///< wrist::informative_configurations (D-optimal)
+  random,       ///< wrist::random_configurations
+};
+inline constexpr EnumNames<ConfigurationChoice, 2> kConfigurationChoiceNames{
+    "configuration choice",
+    {{{ConfigurationChoice::informative, "informative"}, {ConfigurationChoice::random, "random"}}}};
+static_assert(kConfigurationChoiceNames.well_formed());
+constexpr const auto& enum_names(ConfigurationChoice) noexcept {
+  return kConfigurationChoiceNames;
+}
+
 struct CalibrateCliOptions {
   std::string geometry;
   std::string measurements;
   bool simulate = false;
   int configs = 30;
-  std::string choose = "informative";
+  ConfigurationChoice choose = ConfigurationChoice::informative;
   std::uint64_t seed = 1;
   int trials = 1;
   double noise_mm = 0.1;
@@ -75,9 +88,6 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
   if (!(o.noise_deg > 0 && o.noise_deg <= 180)) throw UsageError("--noise-deg must lie in (0, 180]");
   if (o.configs < 3) throw UsageError("--configs must be >= 3");
   if (o.trials < 1) throw UsageError("--trials must be >= 1");
-  if (o.choose != "informative" && o.choose != "random") {
-    throw UsageError("--choose must be informative or random; got '" + o.choose + "'");
-  }
   OutputSet outputs(o.force);  // --out and --write-measurements, committed together
   for (const auto& p : {o.out, o.write_measurements}) {
     if (!p.empty()) outputs.check_file(p);
@@ -97,7 +107,7 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
     for (int t = 0; t < o.trials; ++t) {
       const std::uint64_t s = o.seed + 1000003ull * t;
       const wrist::ErrorVector truth = wrist::random_errors(box, s);
-      const auto qs = o.choose == "informative"
+      const auto qs = o.choose == ConfigurationChoice::informative
                           ? wrist::informative_configurations(g, o.configs, s + 1)
                           : wrist::random_configurations(g, o.configs, s + 1);
       const auto ms = wrist::simulate_measurements(g, truth, qs, copt.noise, s + 2);
@@ -122,7 +132,7 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
     }
     summary["trials"] = o.trials;
     summary["configs"] = o.configs;
-    summary["choose"] = o.choose;
+    summary["choose"] = std::string(to_string(o.choose));
     summary["worst_before_mm"] = worst_before;
     summary["worst_after_mm"] = worst_after;
     summary["mean_before_mm"] = mean_before;
@@ -182,8 +192,7 @@ void add_wrist_calibrate(CLI::App& wrist) {
               "Simulate a wrist with random errors inside the tolerances and measure it");
   c->add_option("--configs", o->configs, "Number of configurations measured (simulation)")
       ->capture_default_str();
-  c->add_option("--choose", o->choose, "Configurations: informative (D-optimal) or random")
-      ->capture_default_str();
+  add_enum_option(c, "--choose", o->choose, "Configurations: D-optimal (informative) or random");
   c->add_option("--seed", o->seed, "Seed of the simulation")->check(whole_number())->capture_default_str();
   c->add_option("--trials", o->trials, "Number of simulated wrists")->capture_default_str();
   c->add_option("--noise-mm", o->noise_mm, "Tip noise (std per coordinate), mm")

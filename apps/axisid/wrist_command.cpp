@@ -90,17 +90,9 @@ struct IkOptions {
   std::string axis;
   std::optional<double> theta4_deg;
   std::string current = "0,0,0";
-  std::string strategy = "least-motion";
+  wrist::Theta4Strategy strategy = wrist::Theta4Strategy::least_motion;
   bool json = false;
 };
-
-wrist::Theta4Strategy parse_strategy(const std::string& s) {
-  if (s == "paper") return wrist::Theta4Strategy::paper_step;
-  if (s == "least-motion") return wrist::Theta4Strategy::least_motion;
-  if (s == "largest-margin") return wrist::Theta4Strategy::largest_margin;
-  throw UsageError("--strategy must be one of paper, least-motion, largest-margin; got '" + s +
-                   "'");
-}
 
 // An angle of the text output of `wrist ik`, in degrees to the micro-degree, like its feasible
 // set (1e-6 deg turns a 100 mm tool by 2 nm; the joint encoders resolve about 2e-3 deg); a value
@@ -109,15 +101,6 @@ std::string deg6(double v) {
   std::string s = fmt::format("{:.6f}", v);
   if (s.front() == '-' && s.find_first_not_of("-0.") == std::string::npos) s.erase(0, 1);
   return s;
-}
-
-const char* status_name(wrist::IkStatus s) {
-  switch (s) {
-    case wrist::IkStatus::two_solutions: return "two_solutions";
-    case wrist::IkStatus::singular: return "singular";
-    case wrist::IkStatus::unreachable: return "unreachable";
-  }
-  return "?";
 }
 
 int run_wrist_ik(const IkOptions& o) {
@@ -133,7 +116,7 @@ int run_wrist_ik(const IkOptions& o) {
   axis.normalize();
   const wrist::Joints current = parse_joints_deg(o.current, "--current");
   wrist::Theta4ChoiceOptions copt;
-  copt.strategy = parse_strategy(o.strategy);
+  copt.strategy = o.strategy;
   double theta4 = 0.0;
   std::string status;
   if (o.theta4_deg) {
@@ -153,7 +136,7 @@ int run_wrist_ik(const IkOptions& o) {
   }
   const std::optional<wrist::Joints> chosen = wrist::nearest_within_limits(r, current);
   if (status.empty()) {
-    status = r.count == 0 ? "unreachable" : !chosen ? "outside_limits" : status_name(r.status);
+    status = r.count == 0 ? "unreachable" : !chosen ? "outside_limits" : to_string(r.status);
   }
   // Each interval with its IK branch (0: theta6 = asin(.), 1: theta6 = 180 deg - asin(.)):
   // both branches may be feasible on the same range.
@@ -170,7 +153,7 @@ int run_wrist_ik(const IkOptions& o) {
                 {"theta4", theta4 / kDeg},
                 {"outside_limits", outside},
                 {"feasible_theta4", feasible},
-                {"strategy", o.theta4_deg ? "given" : o.strategy}},
+                {"strategy", o.theta4_deg ? "given" : std::string(to_string(o.strategy))}},
                JsonLayout::compact);
   } else {
     const auto three = [](const nlohmann::json& s) {
@@ -218,9 +201,8 @@ void add_wrist(CLI::App& app) {
   ikc->add_option("--theta4", ik->theta4_deg, "theta4 in degrees; chosen when absent");
   ikc->add_option("--current", ik->current, "Current joints T4,T5,T6 in degrees")
       ->capture_default_str();
-  ikc->add_option("--strategy", ik->strategy,
-                  "theta4 choice: paper (1-degree steps), least-motion, largest-margin")
-      ->capture_default_str();
+  add_enum_option(ikc, "--strategy", ik->strategy,
+                  "theta4 choice (paper: 1-degree steps as in the paper)");
   ikc->add_flag("--json", ik->json, "Print one JSON object {solutions, chosen, status, ...}");
   ikc->callback([ik] {
     run_wrist_ik(*ik);

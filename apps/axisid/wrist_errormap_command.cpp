@@ -30,7 +30,7 @@ constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
 struct ErrorMapCliOptions {
   std::string geometry;
-  std::string pair = "t4t5";
+  wrist::JointPair pair = wrist::JointPair::t4t5;
   double step_deg = 2.0;
   std::string range;  // empty: each joint over its limits
   std::string out;
@@ -99,17 +99,10 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   box.angle_rad = o.tol_deg * kDeg;
   if (!o.at.empty()) return run_at(o, g, box);
   wrist::ErrorMapOptions mo;
-  if (o.pair == "t4t5") {
-    mo.pair = wrist::JointPair::t4t5;
-  } else if (o.pair == "t4t6") {
-    mo.pair = wrist::JointPair::t4t6;
-  } else if (o.pair == "t5t6") {
-    mo.pair = wrist::JointPair::t5t6;
-  } else {
-    throw UsageError("--pair must be one of t4t5, t4t6, t5t6; got '" + o.pair + "'");
-  }
+  mo.pair = o.pair;
+  const std::string pair(to_string(o.pair));  // "t4t5": the joints' digits
   if (!(o.step_deg > 0)) throw UsageError("--step must be > 0");
-  const int ja = o.pair[1] - '4', jb = o.pair[3] - '4';  // joint indices 0..2 of the pair
+  const int ja = pair[1] - '4', jb = pair[3] - '4';  // joint indices 0..2 of the pair
   const auto& L = g.limits();
   const wrist::JointRange lim[3] = {L.theta4, L.theta5, L.theta6};
   if (o.range.empty()) {  // each joint over its limits
@@ -131,13 +124,13 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const wrist::ErrorMap m = wrist::worst_case_error_map(g, box, mo);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const std::string a = std::string("theta") + o.pair[1], b = std::string("theta") + o.pair[3];
+  const std::string a = std::string("theta") + pair[1], b = std::string("theta") + pair[3];
   Eigen::Index imax = 0, jmax = 0, imin = 0, jmin = 0;
   m.worst_mm.maxCoeff(&imax, &jmax);
   m.worst_mm.minCoeff(&imin, &jmin);
   // The figure first: gnuplot is what most likely fails, and then nothing is written.
   if (figure) {
-    const char third = o.pair == "t4t5" ? '6' : o.pair == "t4t6" ? '5' : '4';
+    const char third = pair == "t4t5" ? '6' : pair == "t4t6" ? '5' : '4';
     report::FigureOptions fo;
     fo.title = fmt::format("Worst-case drill-tip error (mm) over the tolerance box, theta{} = 0",
                            third);
@@ -174,7 +167,7 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   if (o.json) {
     print_json({{"min_mm", m.min_mm},
                 {"max_mm", m.max_mm},
-                {"pair", o.pair},
+                {"pair", pair},
                 {"points", m.first.size() * m.second.size()},
                 {"step_deg", o.step_deg},
                 {"argmax_deg", {tidy(m.first[imax] / kDeg), tidy(m.second[jmax] / kDeg)}},
@@ -208,7 +201,7 @@ void add_wrist_errormap(CLI::App& wrist) {
       "errormap", "Worst-case drill-tip error over the tolerance box on a grid of two joints "
                   "(third at 0), or at one configuration with --at (plus Monte Carlo)");
   c->add_option("--geometry", o->geometry, "Geometry file (JSON); default: built-in wrist");
-  c->add_option("--pair", o->pair, "Joints swept: t4t5, t4t6 or t5t6")->capture_default_str();
+  add_enum_option(c, "--pair", o->pair, "Joints swept");
   c->add_option("--step", o->step_deg, "Grid step, degrees")->capture_default_str();
   c->add_option("--range", o->range,
                 "LO,HI of both sweeps, degrees (default: each joint over its limits, drawn on the "

@@ -41,8 +41,8 @@ struct SimulateCliOptions {
   std::string geometry;
   std::string report;
   std::string out;
-  std::string integrator = "exact";
-  std::string strategy;
+  axis::IntegratorKind integrator = axis::IntegratorKind::exact;
+  std::optional<wrist::Theta4Strategy> strategy;  ///< the scenario's unless given
   bool force = false;
   bool json = false;
   bool no_prediction = false;
@@ -58,16 +58,6 @@ std::vector<std::string> split_paths(const std::string& text) {
                      text + "'");
   }
   return out;
-}
-
-wrist::Theta4Strategy parse_strategy(const std::string& s) {
-  if (s == "paper_step" || s == "paper") return wrist::Theta4Strategy::paper_step;
-  if (s == "least_motion" || s == "least-motion") return wrist::Theta4Strategy::least_motion;
-  if (s == "largest_margin" || s == "largest-margin") {
-    return wrist::Theta4Strategy::largest_margin;
-  }
-  throw UsageError("--strategy must be one of paper_step, least_motion, largest_margin; got '" +
-                   s + "'");
 }
 
 nlohmann::json per_joint(const std::array<double, 3>& v, double scale = 1.0) {
@@ -269,16 +259,12 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
 void run_wrist_simulate(const SimulateCliOptions& o) {
   const auto paths = split_paths(o.axes);
   wrist::ClosedLoopOptions copt;
-  try {
-    copt.integrator = axis::parse_integrator(o.integrator);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("--integrator: ") + e.what());
-  }
+  copt.integrator = o.integrator;
   OutputSet outputs(o.force);  // --out and --report, committed together
   if (!o.out.empty()) outputs.check_file(o.out);
   if (!o.report.empty()) outputs.check_folder(o.report);
   wrist::Scenario sc = wrist::load_scenario(o.scenario);
-  if (!o.strategy.empty()) sc.theta4_strategy = parse_strategy(o.strategy);
+  if (o.strategy) sc.theta4_strategy = *o.strategy;
   if (o.no_prediction) sc.prediction.enabled = false;
   const wrist::WristGeometry g = wrist_cli::load_geometry_option(o.geometry);
   std::array<axis::ModelFile, 3> axes;
@@ -345,9 +331,8 @@ void add_wrist_simulate(CLI::App& wrist) {
   c->add_option("--geometry", o->geometry, "Geometry file (JSON); default: built-in wrist");
   c->add_option("--report", o->report, "Write figures and index.html into this folder");
   c->add_option("--out", o->out, "Write the time log (CSV, 1 row per axis sample)");
-  c->add_option("--integrator", o->integrator, "exact, cvode or odeint")->capture_default_str();
-  c->add_option("--strategy", o->strategy,
-                "Override the scenario's theta4 choice: paper_step, least_motion, largest_margin");
+  add_enum_option(c, "--integrator", o->integrator, "Integrator of the axes");
+  add_enum_option(c, "--strategy", o->strategy, "Override the scenario's theta4 choice");
   c->add_flag("--no-prediction", o->no_prediction,
               "Use the newest poses as measured, without prediction or velocity feed-forward");
   c->add_flag("--force", o->force, "Overwrite existing output files");

@@ -13,25 +13,6 @@ namespace axisid::ident {
 
 using axis::ControllerType;
 
-std::string_view to_string(Excitation e) noexcept {
-  switch (e) {
-    case Excitation::current_steps: return "current_steps";
-    case Excitation::velocity_steps: return "velocity_steps";
-    case Excitation::prbs: return "prbs";
-    case Excitation::chirp: return "chirp";
-  }
-  return "?";
-}
-
-Excitation parse_excitation(std::string_view s) {
-  for (auto e : {Excitation::current_steps, Excitation::velocity_steps, Excitation::prbs,
-                 Excitation::chirp}) {
-    if (to_string(e) == s) return e;
-  }
-  throw std::invalid_argument(fmt::format(
-      "unknown excitation '{}' (valid: current_steps, velocity_steps, prbs, chirp)", s));
-}
-
 std::string GenerateOptions::check() const {
   if (!(duration > 0) || !std::isfinite(duration)) return "duration must be > 0";
   if (!(rate_hz >= 0) || !std::isfinite(rate_hz)) return "rate must be >= 0 (0: default)";

@@ -16,62 +16,6 @@ namespace axisid::ident {
 namespace fs = std::filesystem;
 using axis::ControllerType;
 
-std::string_view to_string(ValidationCriterion c) noexcept {
-  switch (c) {
-    case ValidationCriterion::simulation: return "simulation";
-  }
-  return "?";
-}
-
-std::string_view to_string(InitialStatePolicy p) noexcept {
-  switch (p) {
-    case InitialStatePolicy::zero: return "zero";
-    case InitialStatePolicy::model: return "model";
-    case InitialStatePolicy::log: return "log";
-    case InitialStatePolicy::given: return "given";
-  }
-  return "?";
-}
-
-InitialStatePolicy parse_initial_state_policy(std::string_view s) {
-  for (auto p : {InitialStatePolicy::zero, InitialStatePolicy::model, InitialStatePolicy::log}) {
-    if (to_string(p) == s) return p;
-  }
-  throw std::invalid_argument(
-      fmt::format("unknown initial-state policy '{}' (valid: zero, model, log)", s));
-}
-
-std::string_view to_string(ModelOutputs o) noexcept {
-  switch (o) {
-    case ModelOutputs::sensor: return "sensor";
-    case ModelOutputs::state: return "state";
-  }
-  return "?";
-}
-
-ModelOutputs parse_model_outputs(std::string_view s) {
-  for (auto o : {ModelOutputs::sensor, ModelOutputs::state}) {
-    if (to_string(o) == s) return o;
-  }
-  throw std::invalid_argument(fmt::format("unknown model outputs '{}' (valid: sensor, state)", s));
-}
-
-std::string_view to_string(DerivedVelocityModel v) noexcept {
-  switch (v) {
-    case DerivedVelocityModel::state: return "state";
-    case DerivedVelocityModel::filtered: return "filtered";
-  }
-  return "?";
-}
-
-DerivedVelocityModel parse_derived_velocity_model(std::string_view s) {
-  for (auto v : {DerivedVelocityModel::state, DerivedVelocityModel::filtered}) {
-    if (to_string(v) == s) return v;
-  }
-  throw std::invalid_argument(
-      fmt::format("unknown derived-velocity model '{}' (valid: state, filtered)", s));
-}
-
 std::string ValidationOptions::check() const {
   auto fail = [](std::string m) { return m; };
   if (skip < 0) return fail(fmt::format("skip must be >= 0 (got {})", skip));

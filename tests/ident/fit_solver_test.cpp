@@ -204,12 +204,13 @@ TEST(FitSolver, AnUnidentifiableScaleIsReportedAsRankDeficiency) {
 }
 
 TEST(FitSolver, OptionsAndNamesAreCheckedAndSpelledOnce) {
-  EXPECT_EQ(ident::parse_global_policy("auto"), ident::GlobalPolicy::automatic);
-  EXPECT_EQ(ident::parse_local_algorithm("lm"), ident::LocalAlgorithm::levenberg_marquardt);
+  EXPECT_EQ(axisid::parse_enum<ident::GlobalPolicy>("auto"), ident::GlobalPolicy::automatic);
+  EXPECT_EQ(axisid::parse_enum<ident::LocalAlgorithm>("lm"),
+            ident::LocalAlgorithm::levenberg_marquardt);
   for (auto p : {ident::GlobalPolicy::automatic, ident::GlobalPolicy::always, ident::GlobalPolicy::never})
-    EXPECT_EQ(ident::parse_global_policy(ident::to_string(p)), p);
+    EXPECT_EQ(axisid::parse_enum<ident::GlobalPolicy>(ident::to_string(p)), p);
   try {
-    ident::parse_global_policy("sometimes");
+    axisid::parse_enum<ident::GlobalPolicy>("sometimes");
     FAIL();
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("auto, always, never"), std::string::npos) << e.what();

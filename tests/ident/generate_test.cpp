@@ -247,7 +247,7 @@ TEST(Generate, ClosedLoopKindsNeedAControllerAndItsRate) {
   g.rate_hz = 0;
   g.chirp_f1 = 0.1;  // below f0
   EXPECT_THROW(ident::generate_log(theta4(), g), std::invalid_argument);
-  EXPECT_THROW(ident::parse_excitation("sine"), std::invalid_argument);
+  EXPECT_THROW(axisid::parse_enum<ident::Excitation>("sine"), std::invalid_argument);
 }
 
 }  // namespace

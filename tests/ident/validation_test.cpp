@@ -191,8 +191,8 @@ TEST(Validation, ALogWithoutVelocityGetsTheEmpsDerivedVelocityOnBothSides) {
   EXPECT_LT((s.find("w")->simulated - s.simulation.w).norm(), 1e-300);
   EXPECT_GT(s.find("w")->metrics.relerr_percent, 1e-6);
   EXPECT_LT(s.find("w")->metrics.relerr_percent, 5.0);
-  EXPECT_EQ(parse_derived_velocity_model("filtered"), DerivedVelocityModel::filtered);
-  EXPECT_THROW(parse_derived_velocity_model("raw"), std::invalid_argument);
+  EXPECT_EQ(axisid::parse_enum<DerivedVelocityModel>("filtered"), DerivedVelocityModel::filtered);
+  EXPECT_THROW(axisid::parse_enum<DerivedVelocityModel>("raw"), std::invalid_argument);
 
   // Switched off: no velocity is compared.
   o.derive_velocity = false;
@@ -223,8 +223,8 @@ TEST(Validation, InitialStatePoliciesAreRecordedAndUsed) {
   EXPECT_EQ(zero.initial_state.q, 0.0);
   EXPECT_GT(zero.find("q")->metrics.max_abs_error, 0.1);
 
-  EXPECT_EQ(parse_initial_state_policy("log"), InitialStatePolicy::log);
-  EXPECT_THROW(parse_initial_state_policy("first"), std::invalid_argument);
+  EXPECT_EQ(axisid::parse_enum<InitialStatePolicy>("log"), InitialStatePolicy::log);
+  EXPECT_THROW(axisid::parse_enum<InitialStatePolicy>("first"), std::invalid_argument);
 }
 
 TEST(Validation, AGivenInitialStateIsUsedAndRecordedButNotParsed) {
@@ -241,7 +241,7 @@ TEST(Validation, AGivenInitialStateIsUsedAndRecordedButNotParsed) {
   EXPECT_DOUBLE_EQ(r.initial_state.q, 0.5);
   EXPECT_NEAR(r.find("q")->metrics.relerr_percent, 0.0, 1e-9);
   EXPECT_EQ(to_string(InitialStatePolicy::given), "given");
-  EXPECT_THROW(parse_initial_state_policy("given"), std::invalid_argument);
+  EXPECT_THROW(axisid::parse_enum<InitialStatePolicy>("given"), std::invalid_argument);
   o.given_initial_state.w = std::nan("");
   EXPECT_NE(o.check().find("initial state must be finite"), std::string::npos) << o.check();
   EXPECT_THROW(validate_model(mf, log, o), std::invalid_argument);

@@ -34,7 +34,7 @@ def test_fk_equals_cli_and_vectorises():
 @pytest.mark.parametrize("extra,kw", [([], {}),
                                       (["--theta4", "25"], {"theta4": 25 * DEG}),
                                       (["--strategy", "paper", "--current", "5,0,0"],
-                                       {"strategy": "paper_step", "current": [5 * DEG, 0, 0]})])
+                                       {"strategy": "paper", "current": [5 * DEG, 0, 0]})])
 def test_ik_equals_cli(extra, kw):
     axis = axisid.fk([0.3, 0.4, -0.2])["axis"]
     text = ",".join(repr(float(x)) for x in axis)

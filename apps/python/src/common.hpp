@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "axisid/axis/enum_names.hpp"
 #include "axisid/axis/model_file.hpp"
 #include "axisid/ident/dataset.hpp"
 #include "axisid/ident/log_io.hpp"
@@ -60,5 +61,11 @@ void init_simulate(py::module_& m);
 void init_fit(py::module_& m);
 void init_validate(py::module_& m);
 void init_wrist(py::module_& m);
+
+/// E's names for a docstring, from its table: "'cvode' | 'odeint' | 'exact'".
+template <NamedEnum E>
+std::string quoted_names() {
+  return "'" + enum_names_list<E>("' | '") + "'";
+}
 
 }  // namespace axisid::python

@@ -137,6 +137,26 @@ void init_fit(py::module_& m) {
                     "Per log: the channels compared")
       .def_readonly("summary", &FitResult::summary);
 
+  static const std::string fit_doc =
+      R"doc(Fits a template's free parameters to one or more logs, as `axisid fit`.
+
+template: a Model (partial allowed) or a template path; its "fixed" and "bounds" apply.
+logs: a Log or path, or a list of them (read with map). fix: dict name -> value to hold.
+progress: callable(message: str), called after every stage and during long ones (with the GIL;
+an exception it raises is re-raised when the fit returns). The options are those of the CLI
+(docs/user-guide.md): global_search )doc" + quoted_names<ident::GlobalPolicy>() +
+      "; global_algorithm " + quoted_names<ident::GlobalAlgorithm>() + "; local " +
+      quoted_names<ident::LocalAlgorithm>() + R"doc(;
+global_max_evaluations, max_iterations (Levenberg-Marquardt, per start),
+local_max_evaluations (NLopt), multistart, threads, good_fit_cost, dispersion_starts,
+xtol_rel, ftol_rel, step_tolerance_se (Levenberg-Marquardt ends when a step moved the
+parameters by about this fraction of their standard errors; 0: only ftol_rel), box_factor, staged, initial_state )doc" +
+      quoted_names<ident::FitInitialStatePolicy>() + R"doc(,
+weight_u/i/w/q, seed, integrator )doc" + quoted_names<axis::IntegratorKind>() + R"doc(.
+The estimates are in the log's units (ParameterEstimate.unit: T [s], w0 [rad/s], k
+[(rad/s)/mA] for the paper's axis); costs are dimensionless. Runs without the GIL. Returns a
+FitResult; raises InputError (a log lacks a channel its kind
+needs, bad template values) or ValueError (bad options).)doc";
   m.def(
       "fit",
       [](py::handle tmpl_arg, py::handle logs_arg, py::object map, py::object fix,
@@ -148,11 +168,11 @@ void init_fit(py::module_& m) {
          const std::string& initial_state, double weight_u, double weight_i, double weight_w,
          double weight_q, std::uint64_t seed, const std::string& integrator) {
         ident::FitOptions o;
-        o.global_policy = ident::parse_global_policy(global_search);
-        o.global = ident::parse_global_algorithm(global);
-        o.local = ident::parse_local_algorithm(local);
-        o.initial_state = ident::parse_fit_initial_state_policy(initial_state);
-        o.integrator = axis::parse_integrator(integrator);
+        o.global_policy = parse_enum<ident::GlobalPolicy>(global_search);
+        o.global = parse_enum<ident::GlobalAlgorithm>(global);
+        o.local = parse_enum<ident::LocalAlgorithm>(local);
+        o.initial_state = parse_enum<ident::FitInitialStatePolicy>(initial_state);
+        o.integrator = parse_enum<axis::IntegratorKind>(integrator);
         o.global_max_evaluations = global_max_evaluations;
         o.max_iterations = max_iterations;
         o.local_max_evaluations = local_max_evaluations;
@@ -225,32 +245,19 @@ void init_fit(py::module_& m) {
       },
       py::arg("template"), py::arg("logs"), py::kw_only(), py::arg("map") = py::none(),
       py::arg("fix") = py::none(), py::arg("progress") = py::none(),
-      py::arg("global_search") = "auto", py::arg("global_algorithm") = "crs2",
-      py::arg("local") = "lm", py::arg("global_max_evaluations") = 400,
+      py::arg("global_search") = std::string(to_string(ident::FitOptions{}.global_policy)),
+      py::arg("global_algorithm") = std::string(to_string(ident::FitOptions{}.global)),
+      py::arg("local") = std::string(to_string(ident::FitOptions{}.local)),
+      py::arg("global_max_evaluations") = 400,
       py::arg("max_iterations") = 200, py::arg("local_max_evaluations") = 1500,
       py::arg("multistart") = 4, py::arg("threads") = 2, py::arg("good_fit_cost") = 0.01,
       py::arg("dispersion_starts") = 0, py::arg("xtol_rel") = 1e-8, py::arg("ftol_rel") = 1e-10,
       py::arg("step_tolerance_se") = 0.1, py::arg("box_factor") = 3.0, py::arg("staged") = true,
-      py::arg("initial_state") = "model",
+      py::arg("initial_state") = std::string(to_string(ident::FitOptions{}.initial_state)),
       py::arg("weight_u") = 1.0, py::arg("weight_i") = 1.0, py::arg("weight_w") = 1.0,
-      py::arg("weight_q") = 0.2, py::arg("seed") = 42, py::arg("integrator") = "exact",
-      R"doc(Fits a template's free parameters to one or more logs, as `axisid fit`.
-
-template: a Model (partial allowed) or a template path; its "fixed" and "bounds" apply.
-logs: a Log or path, or a list of them (read with map). fix: dict name -> value to hold.
-progress: callable(message: str), called after every stage and during long ones (with the GIL;
-an exception it raises is re-raised when the fit returns). The options are those of the CLI
-(docs/user-guide.md): global_search 'auto' | 'always' | 'never'; global_algorithm 'crs2' |
-'isres' | 'direct_l' | 'none'; local 'lm' | 'bobyqa' | 'sbplx' | 'neldermead';
-global_max_evaluations, max_iterations (Levenberg-Marquardt, per start),
-local_max_evaluations (NLopt), multistart, threads, good_fit_cost, dispersion_starts,
-xtol_rel, ftol_rel, step_tolerance_se (Levenberg-Marquardt ends when a step moved the
-parameters by about this fraction of their standard errors; 0: only ftol_rel), box_factor, staged, initial_state 'model' | 'zero' | 'log' | 'estimate',
-weight_u/i/w/q, seed, integrator 'exact' | 'cvode' | 'odeint'.
-The estimates are in the log's units (ParameterEstimate.unit: T [s], w0 [rad/s], k
-[(rad/s)/mA] for the paper's axis); costs are dimensionless. Runs without the GIL. Returns a
-FitResult; raises InputError (a log lacks a channel its kind
-needs, bad template values) or ValueError (bad options).)doc");
+      py::arg("weight_q") = 0.2, py::arg("seed") = 42,
+      py::arg("integrator") = std::string(to_string(ident::FitOptions{}.integrator)),
+      fit_doc.c_str());
 }
 
 }  // namespace axisid::python

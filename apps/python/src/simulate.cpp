@@ -81,9 +81,8 @@ position, velocity estimate). The arrays are read-only float64 views of the resu
          std::shared_ptr<SimulationResult> out) -> std::shared_ptr<SimulationResult> {
         const PyModel model = model_argument(model_arg, false);
         axis::SimulationOptions sim;
-        sim.integrator = axis::parse_integrator(integrator);
-        if (hold != "zoh" && hold != "foh") throw py::value_error("hold must be 'zoh' or 'foh'");
-        sim.hold = hold == "foh" ? axis::InputHold::foh : axis::InputHold::zoh;
+        sim.integrator = parse_enum<axis::IntegratorKind>(integrator);
+        sim.hold = parse_enum<axis::InputHold>(hold);
         sim.rtol = rtol;
         sim.atol = atol;
         sim.record_events = record_events;

@@ -179,18 +179,18 @@ void init_validate(py::module_& m) {
          const std::string& integrator, double rtol, double atol) {
         const PyModel model = model_argument(model_arg, false);
         ident::ValidationOptions vo;
-        vo.simulation.integrator = axis::parse_integrator(integrator);
+        vo.simulation.integrator = parse_enum<axis::IntegratorKind>(integrator);
         vo.simulation.rtol = rtol;
         vo.simulation.atol = atol;
         if (py::isinstance<py::str>(initial)) {
-          vo.initial_state = ident::parse_initial_state_policy(initial.cast<std::string>());
+          vo.initial_state = parse_enum<ident::InitialStatePolicy>(initial.cast<std::string>());
         } else {
           const auto qw = initial.cast<std::pair<double, double>>();
           vo.initial_state = ident::InitialStatePolicy::given;
           vo.given_initial_state = {qw.first, qw.second};
         }
-        vo.outputs = ident::parse_model_outputs(outputs);
-        vo.derived_velocity_model = ident::parse_derived_velocity_model(derived);
+        vo.outputs = parse_enum<ident::ModelOutputs>(outputs);
+        vo.derived_velocity_model = parse_enum<ident::DerivedVelocityModel>(derived);
         vo.closed_loop = closed_loop;
         vo.skip = skip;
         vo.derive_velocity = derive_velocity;

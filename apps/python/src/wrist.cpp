@@ -73,23 +73,6 @@ Eigen::Vector3d unit_axis(py::handle obj, const std::string& what) {
   return a;
 }
 
-wrist::Theta4Strategy parse_strategy(const std::string& s) {
-  if (s == "paper_step" || s == "paper") return wrist::Theta4Strategy::paper_step;
-  if (s == "least_motion" || s == "least-motion") return wrist::Theta4Strategy::least_motion;
-  if (s == "largest_margin" || s == "largest-margin") return wrist::Theta4Strategy::largest_margin;
-  throw py::value_error("strategy must be one of paper_step, least_motion, largest_margin; got '" +
-                        s + "'");
-}
-
-const char* status_name(wrist::IkStatus s) {
-  switch (s) {
-    case wrist::IkStatus::two_solutions: return "two_solutions";
-    case wrist::IkStatus::singular: return "singular";
-    case wrist::IkStatus::unreachable: return "unreachable";
-  }
-  return "?";
-}
-
 wrist::ToleranceBox box_of(double length_mm, double angle_rad) {
   if (!(length_mm >= 0) || !(angle_rad >= 0)) throw py::value_error("tolerances must be >= 0");
   wrist::ToleranceBox b;
@@ -276,6 +259,16 @@ axis), tip and effector [mm] in the flag frame, each (3,) or (N, 3) float64, and
 (bool or (N,) bool).)doc");
 
   // ---- ik ---------------------------------------------------------------------------------
+  static const std::string ik_doc =
+      "Inverse kinematics of the drill axis, as `axisid wrist ik` (docs/wrist.md).\n\n"
+      "axis: unit drill axis in the flag frame (normalised when within 1e-3 of unit length).\n"
+      "theta4 [rad]: solve for this theta4; otherwise it is chosen from current (theta4, theta5,\n"
+      "theta6) [rad] by strategy " + quoted_names<wrist::Theta4Strategy>() +
+      " ('paper': 1-degree steps as in the paper). Returns a dict: solutions (within the limits)\n"
+      "and outside_limits, lists of (3,) arrays [rad]; chosen ((3,) [rad], the solution within\n"
+      "the limits nearest to current, or None); status (" + quoted_names<wrist::IkStatus>() +
+      ",\n'outside_limits', 'unreachable_within_limits'); theta4 [rad]; feasible_theta4: (lower,\n"
+      "upper, branch) intervals [rad]; strategy.";
   m.def(
       "ik",
       [](py::handle axis_arg, std::optional<double> theta4_arg, py::handle current_arg,
@@ -285,7 +278,7 @@ axis), tip and effector [mm] in the flag frame, each (3,) or (N, 3) float64, and
         const auto cur_rows = to_rows3(current_arg, "current");
         const Joints current = joints_of(cur_rows.at(0));
         wrist::Theta4ChoiceOptions copt;
-        copt.strategy = parse_strategy(strategy);
+        copt.strategy = parse_enum<wrist::Theta4Strategy>(strategy);
         double theta4 = 0.0;
         std::string status;
         if (theta4_arg) {
@@ -303,7 +296,9 @@ axis), tip and effector [mm] in the flag frame, each (3,) or (N, 3) float64, and
           (r.solutions[k].within_limits ? sols : outside).append(joints_array(r.solutions[k].joints));
         }
         if (status.empty()) {
-          status = r.count == 0 ? "unreachable" : !chosen ? "outside_limits" : status_name(r.status);
+          status = r.count == 0 ? "unreachable"
+                   : !chosen    ? "outside_limits"
+                                : wrist::to_string(r.status);
         }
         py::list feasible;
         const wrist::FeasibleTheta4 set = wrist::feasible_theta4(g, axis);
@@ -318,22 +313,14 @@ axis), tip and effector [mm] in the flag frame, each (3,) or (N, 3) float64, and
         d["theta4"] = theta4;
         d["outside_limits"] = outside;
         d["feasible_theta4"] = feasible;
-        d["strategy"] = theta4_arg ? std::string("given") : strategy;
+        d["strategy"] = theta4_arg ? std::string("given") : std::string(to_string(copt.strategy));
         return d;
       },
       py::arg("axis"), py::kw_only(), py::arg("theta4") = py::none(),
-      py::arg("current") = std::array<double, 3>{0, 0, 0}, py::arg("strategy") = "least_motion",
+      py::arg("current") = std::array<double, 3>{0, 0, 0},
+      py::arg("strategy") = std::string(to_string(wrist::Theta4Strategy::least_motion)),
       py::arg("geometry") = py::none(),
-      R"doc(Inverse kinematics of the drill axis, as `axisid wrist ik` (docs/wrist.md).
-
-axis: unit drill axis in the flag frame (normalised when within 1e-3 of unit length).
-theta4 [rad]: solve for this theta4; otherwise it is chosen from current (theta4, theta5,
-theta6) [rad] by strategy 'least_motion' | 'paper_step' (1-degree steps, the paper) |
-'largest_margin'. Returns a dict: solutions (within the limits) and outside_limits, lists of
-(3,) arrays [rad]; chosen ((3,) [rad], the solution within the limits nearest to current, or
-None); status ('two_solutions', 'singular', 'unreachable', 'outside_limits',
-'unreachable_within_limits'); theta4 [rad]; feasible_theta4: (lower, upper, branch) intervals
-[rad]; strategy.)doc");
+      ik_doc.c_str());
 
   // ---- tolerance --------------------------------------------------------------------------
   m.def("error_names", [] {
@@ -364,15 +351,7 @@ None); status ('two_solutions', 'singular', 'unreachable', 'outside_limits',
       [](const std::string& pair, double step, double lower, double upper, double tol_mm,
          double tol_rad, const GeomArg& geometry) {
         wrist::ErrorMapOptions mo;
-        if (pair == "t4t5") {
-          mo.pair = wrist::JointPair::t4t5;
-        } else if (pair == "t4t6") {
-          mo.pair = wrist::JointPair::t4t6;
-        } else if (pair == "t5t6") {
-          mo.pair = wrist::JointPair::t5t6;
-        } else {
-          throw py::value_error("pair must be one of t4t5, t4t6, t5t6; got '" + pair + "'");
-        }
+        mo.pair = parse_enum<wrist::JointPair>(pair);
         mo.step = step;
         mo.lower = lower;
         mo.upper = upper;
@@ -633,6 +612,14 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
       .def("to_csv", [](const WristRun& r) { return wrist::format_log_csv(r.result, r.scenario); },
            "The time log as the CLI's --out CSV (angles in degrees)");
 
+  static const std::string simulate_doc =
+      "The closed loop (docs/closed_loop.md), as `axisid wrist simulate`: the orientation\n"
+      "controller driving the three axis models through a scenario.\n\n"
+      "scenario: a Scenario or a scenario path. axes: three Models or model paths (theta4,\n"
+      "theta5, theta6). strategy: override the scenario's theta4 choice (" +
+      quoted_names<wrist::Theta4Strategy>() + "). integrator: " +
+      quoted_names<axis::IntegratorKind>() + ". log_every: log every k-th axis\n"
+      "sample (0: metrics only). Runs without the GIL. Returns a WristSimulation (log, metrics).";
   m.def(
       "simulate_wrist",
       [](py::handle scenario_arg, py::handle axes_arg, const GeomArg& geometry,
@@ -641,7 +628,7 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
         run->scenario = py::isinstance<wrist::Scenario>(scenario_arg)
                             ? scenario_arg.cast<wrist::Scenario>()
                             : wrist::load_scenario(scenario_arg.cast<std::filesystem::path>());
-        if (strategy) run->scenario.theta4_strategy = parse_strategy(*strategy);
+        if (strategy) run->scenario.theta4_strategy = parse_enum<wrist::Theta4Strategy>(*strategy);
         std::array<axis::ModelFile, 3> axes;
         int j = 0;
         for (auto a : axes_arg) {
@@ -650,7 +637,7 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
         }
         if (j != 3) throw py::value_error("axes: expected three models (theta4, theta5, theta6)");
         wrist::ClosedLoopOptions o;
-        o.integrator = axis::parse_integrator(integrator);
+        o.integrator = parse_enum<axis::IntegratorKind>(integrator);
         o.log_every = log_every;
         const WristGeometry& g = geometry_or_default(geometry);
         {
@@ -664,15 +651,10 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
         return run;
       },
       py::arg("scenario"), py::arg("axes"), py::kw_only(), py::arg("geometry") = py::none(),
-      py::arg("integrator") = "exact", py::arg("strategy") = py::none(),
+      py::arg("integrator") = std::string(to_string(axis::IntegratorKind::exact)),
+      py::arg("strategy") = py::none(),
       py::arg("log_every") = 1,
-      R"doc(The closed loop (docs/closed_loop.md), as `axisid wrist simulate`: the orientation
-controller driving the three axis models through a scenario.
-
-scenario: a Scenario or a scenario path. axes: three Models or model paths (theta4, theta5,
-theta6). strategy: override the scenario's theta4 choice ('paper_step', 'least_motion',
-'largest_margin'). integrator: 'exact' | 'cvode' | 'odeint'. log_every: log every k-th axis
-sample (0: metrics only). Runs without the GIL. Returns a WristSimulation (log, metrics).)doc");
+      simulate_doc.c_str());
 }
 
 }  // namespace axisid::python

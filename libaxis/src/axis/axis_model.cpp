@@ -7,64 +7,9 @@
 #include <fmt/format.h>
 
 namespace axisid::axis {
-namespace {
-
-constexpr std::array<std::string_view, kParamCount> kNames = {
-    "K", "w0", "xi", "tau_z", "i_max", "h", "d", "d_pos", "d_neg", "Fc",
-    "Fc_pos", "Fc_neg", "offset", "k", "T", "M", "Fv", "Fv_pos", "Fv_neg"};
-
-template <typename E, std::size_t N>
-E parse_enum(std::string_view s, const std::array<std::pair<std::string_view, E>, N>& table,
-             std::string_view what) {
-  std::string valid;
-  for (const auto& [name, value] : table) {
-    if (name == s) return value;
-    if (!valid.empty()) valid += ", ";
-    valid += name;
-  }
-  throw std::invalid_argument(
-      fmt::format("unknown {} '{}' (valid: {})", what, s, valid));
-}
-
-constexpr std::array<std::pair<std::string_view, Electronic>, 2> kElectronic = {
-    {{"static", Electronic::static_gain}, {"second_order", Electronic::second_order}}};
-constexpr std::array<std::pair<std::string_view, Nonlinearity>, 5> kNonlinearity = {
-    {{"none", Nonlinearity::none},
-     {"deadzone_hysteresis", Nonlinearity::deadzone_hysteresis},
-     {"deadzone_hysteresis_asymmetric", Nonlinearity::deadzone_hysteresis_asymmetric},
-     {"coulomb_viscous", Nonlinearity::coulomb_viscous},
-     {"coulomb_viscous_asymmetric", Nonlinearity::coulomb_viscous_asymmetric}}};
-constexpr std::array<std::pair<std::string_view, Mechanics>, 2> kMechanics = {
-    {{"first_order", Mechanics::first_order}, {"inertia", Mechanics::inertia}}};
-
-template <typename E, std::size_t N>
-std::string_view enum_name(E e, const std::array<std::pair<std::string_view, E>, N>& table) {
-  for (const auto& [name, value] : table)
-    if (value == e) return name;
-  return "?";
-}
-
-}  // namespace
-
-std::string_view parameter_name(Param p) noexcept { return kNames[static_cast<int>(p)]; }
 
 double parameter_upper_limit(Param p) noexcept {
   return p == Param::w0 ? 1e5 : std::numeric_limits<double>::infinity();
-}
-
-std::optional<Param> parse_parameter(std::string_view name) noexcept {
-  for (int i = 0; i < kParamCount; ++i)
-    if (kNames[i] == name) return static_cast<Param>(i);
-  return std::nullopt;
-}
-
-std::string parameter_names_list() {
-  std::string s;
-  for (auto n : kNames) {
-    if (!s.empty()) s += ", ";
-    s += n;
-  }
-  return s;
 }
 
 std::pair<double, double> parameter_valid_range(Param p) noexcept {
@@ -102,19 +47,6 @@ std::string parameter_unit(Param p, std::string_view u, std::string_view i, std:
     case Param::Fv_neg: return fmt::format("{}/({})", i, w);
   }
   return "";
-}
-
-std::string_view to_string(Electronic e) noexcept { return enum_name(e, kElectronic); }
-std::string_view to_string(Nonlinearity n) noexcept { return enum_name(n, kNonlinearity); }
-std::string_view to_string(Mechanics m) noexcept { return enum_name(m, kMechanics); }
-Electronic parse_electronic(std::string_view s) {
-  return parse_enum(s, kElectronic, "electronic structure");
-}
-Nonlinearity parse_nonlinearity(std::string_view s) {
-  return parse_enum(s, kNonlinearity, "nonlinearity structure");
-}
-Mechanics parse_mechanics(std::string_view s) {
-  return parse_enum(s, kMechanics, "mechanics structure");
 }
 
 std::vector<Param> structure_parameters(const AxisStructure& s) {

@@ -9,37 +9,6 @@
 
 namespace axisid::axis {
 
-std::string_view to_string(ControllerType t) noexcept {
-  switch (t) {
-    case ControllerType::none: return "none";
-    case ControllerType::velocity_pi: return "velocity_pi";
-    case ControllerType::position_p_velocity_pi: return "position_p_velocity_pi";
-    case ControllerType::cascade_p_pd: return "cascade_p_pd";
-  }
-  return "?";
-}
-
-ControllerType parse_controller_type(std::string_view s) {
-  for (auto t : {ControllerType::none, ControllerType::velocity_pi,
-                 ControllerType::position_p_velocity_pi, ControllerType::cascade_p_pd}) {
-    if (to_string(t) == s) return t;
-  }
-  throw std::invalid_argument(fmt::format(
-      "unknown controller type '{}' (valid: none, velocity_pi, position_p_velocity_pi, "
-      "cascade_p_pd)", s));
-}
-
-std::string_view to_string(VelocityEstimate v) noexcept {
-  return v == VelocityEstimate::difference ? "difference" : "averaged";
-}
-
-VelocityEstimate parse_velocity_estimate(std::string_view s) {
-  if (s == "difference") return VelocityEstimate::difference;
-  if (s == "averaged") return VelocityEstimate::averaged;
-  throw std::invalid_argument(
-      fmt::format("unknown velocity estimate '{}' (valid: difference, averaged)", s));
-}
-
 double SensorConfig::quantize(double q) const noexcept {
   if (resolution <= 0) return q;
   return std::floor(q / resolution) * resolution;

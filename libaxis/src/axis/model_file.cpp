@@ -94,7 +94,7 @@ ControllerConfig parse_controller(const Ctx& c, const json& j) {
   }
   if (!j.contains("type")) c.fail("controller.type", "missing");
   cfg.type = wrap(c, "controller.type",
-                  [&] { return parse_controller_type(c.string(j["type"], "controller.type")); });
+                  [&] { return parse_enum<ControllerType>(c.string(j["type"], "controller.type")); });
   const auto required = [&]() -> std::vector<const char*> {
     switch (cfg.type) {
       case ControllerType::none: return {};
@@ -130,7 +130,7 @@ ControllerConfig parse_controller(const Ctx& c, const json& j) {
   }
   if (j.contains("velocity_estimate")) {
     cfg.sensor.velocity = wrap(c, "controller.velocity_estimate", [&] {
-      return parse_velocity_estimate(c.string(j["velocity_estimate"], "controller.velocity_estimate"));
+      return parse_enum<VelocityEstimate>(c.string(j["velocity_estimate"], "controller.velocity_estimate"));
     });
   }
   if (auto msg = cfg.check(); !msg.empty()) c.fail("controller", msg);
@@ -161,17 +161,17 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
   }
   if (js.contains("electronic")) {
     s.electronic = wrap(c, "structure.electronic", [&] {
-      return parse_electronic(c.string(js["electronic"], "structure.electronic"));
+      return parse_enum<Electronic>(c.string(js["electronic"], "structure.electronic"));
     });
   }
   if (js.contains("nonlinearity")) {
     s.nonlinearity = wrap(c, "structure.nonlinearity", [&] {
-      return parse_nonlinearity(c.string(js["nonlinearity"], "structure.nonlinearity"));
+      return parse_enum<Nonlinearity>(c.string(js["nonlinearity"], "structure.nonlinearity"));
     });
   }
   if (js.contains("mechanics")) {
     s.mechanics = wrap(c, "structure.mechanics", [&] {
-      return parse_mechanics(c.string(js["mechanics"], "structure.mechanics"));
+      return parse_enum<Mechanics>(c.string(js["mechanics"], "structure.mechanics"));
     });
   }
   ModelFile f;

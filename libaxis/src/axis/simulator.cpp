@@ -11,35 +11,6 @@
 
 namespace axisid::axis {
 
-std::string_view to_string(IntegratorKind k) noexcept {
-  switch (k) {
-    case IntegratorKind::cvode: return "cvode";
-    case IntegratorKind::odeint: return "odeint";
-    case IntegratorKind::exact: return "exact";
-  }
-  return "?";
-}
-
-IntegratorKind parse_integrator(std::string_view s) {
-  if (s == "cvode") return IntegratorKind::cvode;
-  if (s == "odeint") return IntegratorKind::odeint;
-  if (s == "exact") return IntegratorKind::exact;
-  throw std::invalid_argument(
-      fmt::format("unknown integrator '{}' (valid: cvode, odeint, exact)", s));
-}
-
-std::string_view to_string(SwitchKind k) noexcept {
-  switch (k) {
-    case SwitchKind::saturation: return "saturation";
-    case SwitchKind::play_engage: return "play_engage";
-    case SwitchKind::play_release: return "play_release";
-    case SwitchKind::deadzone_edge: return "deadzone_edge";
-    case SwitchKind::stick: return "stick";
-    case SwitchKind::slip: return "slip";
-  }
-  return "?";
-}
-
 std::string SimulationOptions::check() const {
   if (!(rtol > 0 && rtol <= 1e-2)) return fmt::format("rtol must be in (0, 1e-2] (got {})", rtol);
   if (!(atol > 0)) return fmt::format("atol must be > 0 (got {})", atol);

@@ -118,29 +118,6 @@ std::vector<Disturbance> disturbances_of(const Scenario& sc) {
 
 }  // namespace
 
-std::string_view to_string(DisturbanceKind k) noexcept {
-  switch (k) {
-    case DisturbanceKind::arm_motion: return "arm_motion";
-    case DisturbanceKind::jaw_motion: return "jaw_motion";
-    case DisturbanceKind::navigation_dropout: return "navigation_dropout";
-    case DisturbanceKind::encoder_fault: return "encoder_fault";
-  }
-  return "?";
-}
-
-std::string_view to_string(SafetyEventKind k) noexcept {
-  switch (k) {
-    case SafetyEventKind::navigation_stale: return "navigation_stale";
-    case SafetyEventKind::navigation_restored: return "navigation_restored";
-    case SafetyEventKind::target_unreachable: return "target_unreachable";
-    case SafetyEventKind::target_reachable: return "target_reachable";
-    case SafetyEventKind::encoder_jump: return "encoder_jump";
-    case SafetyEventKind::stopped: return "stopped";
-    case SafetyEventKind::current_ripple: return "current_ripple";
-  }
-  return "?";
-}
-
 double current_peak_gain(const axis::AxisModel& m) {
   const double K = m[axis::Param::K];
   if (m.structure().electronic == axis::Electronic::static_gain) return std::abs(K);

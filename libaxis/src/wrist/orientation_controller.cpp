@@ -52,17 +52,6 @@ bool finite(const Joints& q) {
 
 }  // namespace
 
-std::string_view to_string(ControllerState s) noexcept {
-  switch (s) {
-    case ControllerState::waiting_for_navigation: return "waiting_for_navigation";
-    case ControllerState::tracking: return "tracking";
-    case ControllerState::holding_stale_navigation: return "holding_stale_navigation";
-    case ControllerState::holding_unreachable: return "holding_unreachable";
-    case ControllerState::stopped: return "stopped";
-  }
-  return "?";
-}
-
 std::string PredictionOptions::check() const {
   if (auto m = filter.check(); !m.empty()) return m;
   if (!(lead >= 0) || !std::isfinite(lead)) return "prediction lead must be >= 0";

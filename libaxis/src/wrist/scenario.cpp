@@ -178,10 +178,8 @@ class Reader {
 
 MotionProfile parse_profile(Reader& r, const std::string& key) {
   const std::string s = r.string_or(key, "ramp");
-  for (auto p : {MotionProfile::ramp, MotionProfile::smooth, MotionProfile::sine}) {
-    if (to_string(p) == s) return p;
-  }
-  r.fail(key, "unknown profile '" + json_input::printable(s) + "' (valid: ramp, smooth, sine)");
+  if (const auto p = find_enum<MotionProfile>(s)) return *p;
+  r.fail(key, unknown_enum_message<MotionProfile>(json_input::printable(s)));
 }
 
 Eigen::Matrix3d read_rpy(Reader& r, const std::string& key) {
@@ -225,12 +223,10 @@ int parse_joint(Reader& r, const std::string& key) {
 }
 
 Theta4Strategy parse_strategy(Reader& r, const std::string& key) {
-  const std::string s = r.string_or(key, "least_motion");
-  if (s == "paper_step") return Theta4Strategy::paper_step;
-  if (s == "least_motion") return Theta4Strategy::least_motion;
-  if (s == "largest_margin") return Theta4Strategy::largest_margin;
-  r.fail(key, "unknown strategy '" + json_input::printable(s) +
-                  "' (valid: paper_step, least_motion, largest_margin)");
+  if (!r.has(key)) return Theta4Strategy::least_motion;
+  const std::string s = r.string(key);
+  if (const auto p = find_enum<Theta4Strategy>(s)) return *p;
+  r.fail(key, unknown_enum_message<Theta4Strategy>(json_input::printable(s)));
 }
 
 /// The noise seed: a whole number in [0, 2^64).
@@ -247,15 +243,6 @@ std::uint64_t parse_seed(Reader& r, const std::string& key) {
 }
 
 }  // namespace
-
-std::string_view to_string(MotionProfile p) noexcept {
-  switch (p) {
-    case MotionProfile::ramp: return "ramp";
-    case MotionProfile::smooth: return "smooth";
-    case MotionProfile::sine: return "sine";
-  }
-  return "?";
-}
 
 Eigen::Matrix3d axis_angle_rotation(const Eigen::Vector3d& unit_axis, double angle) {
   return Eigen::AngleAxisd(angle, unit_axis).toRotationMatrix();

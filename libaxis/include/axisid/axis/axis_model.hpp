@@ -14,13 +14,22 @@
 #include <string_view>
 #include <vector>
 
+#include "axisid/axis/enum_names.hpp"
+
 namespace axisid::axis {
+
+using ::axisid::to_string;
 
 /// Electronic device (PWM + current loop), u -> i.
 enum class Electronic {
   static_gain,   ///< i = K*u ("static" in model files)
   second_order,  ///< G_e(s) = K (1 + tau_z s) w0^2 / (s^2 + 2 xi w0 s + w0^2)
 };
+inline constexpr EnumNames<Electronic, 2> kElectronicNames{
+    "electronic structure",
+    {{{Electronic::static_gain, "static"}, {Electronic::second_order, "second_order"}}}};
+static_assert(kElectronicNames.well_formed());
+constexpr const auto& enum_names(Electronic) noexcept { return kElectronicNames; }
 
 /// Drive nonlinearity between the current i and the mechanics.
 enum class Nonlinearity {
@@ -30,12 +39,26 @@ enum class Nonlinearity {
   coulomb_viscous,                  ///< force = i - offset - Fc sign(w), Karnopp stiction
   coulomb_viscous_asymmetric,       ///< Fc_pos/Fc_neg and (inertia) Fv_pos/Fv_neg
 };
+inline constexpr EnumNames<Nonlinearity, 5> kNonlinearityNames{
+    "nonlinearity structure",
+    {{{Nonlinearity::none, "none"},
+      {Nonlinearity::deadzone_hysteresis, "deadzone_hysteresis"},
+      {Nonlinearity::deadzone_hysteresis_asymmetric, "deadzone_hysteresis_asymmetric"},
+      {Nonlinearity::coulomb_viscous, "coulomb_viscous"},
+      {Nonlinearity::coulomb_viscous_asymmetric, "coulomb_viscous_asymmetric"}}}};
+static_assert(kNonlinearityNames.well_formed());
+constexpr const auto& enum_names(Nonlinearity) noexcept { return kNonlinearityNames; }
 
 /// Mechanics, force -> velocity.
 enum class Mechanics {
   first_order,  ///< T dw/dt = -w + k*force
   inertia,      ///< M dw/dt = force - Fv*w
 };
+inline constexpr EnumNames<Mechanics, 2> kMechanicsNames{
+    "mechanics structure",
+    {{{Mechanics::first_order, "first_order"}, {Mechanics::inertia, "inertia"}}}};
+static_assert(kMechanicsNames.well_formed());
+constexpr const auto& enum_names(Mechanics) noexcept { return kMechanicsNames; }
 
 struct AxisStructure {
   Electronic electronic = Electronic::second_order;
@@ -67,19 +90,32 @@ enum class Param : int {
   Fv_neg,  ///< viscous friction for w < 0 [i / w], >= 0
 };
 inline constexpr int kParamCount = static_cast<int>(Param::Fv_neg) + 1;
+inline constexpr EnumNames<Param, kParamCount> kParamNames{
+    "parameter",
+    {{{Param::K, "K"},           {Param::w0, "w0"},         {Param::xi, "xi"},
+      {Param::tau_z, "tau_z"},   {Param::i_max, "i_max"},   {Param::h, "h"},
+      {Param::d, "d"},           {Param::d_pos, "d_pos"},   {Param::d_neg, "d_neg"},
+      {Param::Fc, "Fc"},         {Param::Fc_pos, "Fc_pos"}, {Param::Fc_neg, "Fc_neg"},
+      {Param::offset, "offset"}, {Param::k, "k"},           {Param::T, "T"},
+      {Param::M, "M"},           {Param::Fv, "Fv"},         {Param::Fv_pos, "Fv_pos"},
+      {Param::Fv_neg, "Fv_neg"}}}};
+static_assert(kParamNames.well_formed());
+constexpr const auto& enum_names(Param) noexcept { return kParamNames; }
 
-/// Name as written in model files ("w0", "Fc_pos", ...).
-std::string_view parameter_name(Param p) noexcept;
+/// Name as written in model files ("w0", "Fc_pos", ...): to_string(p).
+constexpr std::string_view parameter_name(Param p) noexcept { return to_string(p); }
 /// Largest value a parameter may take (+infinity when unbounded above). It bounds the
 /// integrators' work: the default integrator's steps grow with the current loop's natural
 /// frequency, so w0 is limited to 1e5 rad/s (16 kHz, well above any PWM current loop;
 /// w0 = 1e8 took 6.4 s on a 0.3 s log, 1e12 would take hours). Model files, fit bounds and the
 /// fit's own search box all stay within it (docs/reliability.md, "Budgets").
 double parameter_upper_limit(Param p) noexcept;
-/// Parses a parameter name; std::nullopt when unknown.
-std::optional<Param> parse_parameter(std::string_view name) noexcept;
+/// Parses a parameter name; std::nullopt when unknown (find_enum<Param>).
+constexpr std::optional<Param> parse_parameter(std::string_view name) noexcept {
+  return find_enum<Param>(name);
+}
 /// Every valid parameter name, comma-separated (for error messages).
-std::string parameter_names_list();
+inline std::string parameter_names_list() { return enum_names_list<Param>(); }
 /// Unit of a parameter, composed from the log's units of u, i, w (e.g. "mA/mA", "(rad/s)/mA").
 std::string parameter_unit(Param p, std::string_view u_unit, std::string_view i_unit,
                            std::string_view w_unit);
@@ -89,13 +125,6 @@ std::string parameter_unit(Param p, std::string_view u_unit, std::string_view i_
 /// not a range). Used to clip confidence intervals.
 std::pair<double, double> parameter_valid_range(Param p) noexcept;
 
-std::string_view to_string(Electronic e) noexcept;
-std::string_view to_string(Nonlinearity n) noexcept;
-std::string_view to_string(Mechanics m) noexcept;
-/// Parsers for the model-file names; throw std::invalid_argument listing the valid choices.
-Electronic parse_electronic(std::string_view s);
-Nonlinearity parse_nonlinearity(std::string_view s);
-Mechanics parse_mechanics(std::string_view s);
 
 /// The parameters a structure uses, in a fixed documented order (the order of `Param`).
 /// i_max is not listed (optional saturation, never estimated by default).

@@ -8,7 +8,11 @@
 #include <string>
 #include <string_view>
 
+#include "axisid/axis/enum_names.hpp"
+
 namespace axisid::axis {
+
+using ::axisid::to_string;
 
 enum class ControllerType {
   none,                    ///< open loop: the logged command u is replayed
@@ -16,17 +20,25 @@ enum class ControllerType {
   position_p_velocity_pi,  ///< w_ref = kpos (q_ref - q_m), clamped to w_max, then velocity_pi
   cascade_p_pd,            ///< EMPS: u = kp kv (q_ref - q_m) - kv w_m
 };
-std::string_view to_string(ControllerType t) noexcept;
-/// @throws std::invalid_argument listing the valid names.
-ControllerType parse_controller_type(std::string_view s);
+inline constexpr EnumNames<ControllerType, 4> kControllerTypeNames{
+    "controller type",
+    {{{ControllerType::none, "none"},
+      {ControllerType::velocity_pi, "velocity_pi"},
+      {ControllerType::position_p_velocity_pi, "position_p_velocity_pi"},
+      {ControllerType::cascade_p_pd, "cascade_p_pd"}}}};
+static_assert(kControllerTypeNames.well_formed());
+constexpr const auto& enum_names(ControllerType) noexcept { return kControllerTypeNames; }
 
 /// How the measured velocity w_m is formed from the encoder position q_m.
 enum class VelocityEstimate {
   difference,  ///< w_m(k) = (q_m(k) - q_m(k-1)) / Ts
   averaged,    ///< EMPS: qf(k) = (q_m(k) + q_m(k-1))/2, w_m(k) = (qf(k) - qf(k-1)) / Ts
 };
-std::string_view to_string(VelocityEstimate v) noexcept;
-VelocityEstimate parse_velocity_estimate(std::string_view s);
+inline constexpr EnumNames<VelocityEstimate, 2> kVelocityEstimateNames{
+    "velocity estimate",
+    {{{VelocityEstimate::difference, "difference"}, {VelocityEstimate::averaged, "averaged"}}}};
+static_assert(kVelocityEstimateNames.well_formed());
+constexpr const auto& enum_names(VelocityEstimate) noexcept { return kVelocityEstimateNames; }
 
 /// Position sensor and velocity estimate.
 struct SensorConfig {

@@ -23,19 +23,27 @@
 
 #include "axisid/axis/axis_model.hpp"
 #include "axisid/axis/controllers.hpp"
+#include "axisid/axis/enum_names.hpp"
 
 namespace axisid::axis {
 
 enum class IntegratorKind { cvode, odeint, exact };
-std::string_view to_string(IntegratorKind k) noexcept;
-/// @throws std::invalid_argument listing "cvode, odeint, exact".
-IntegratorKind parse_integrator(std::string_view s);
+inline constexpr EnumNames<IntegratorKind, 3> kIntegratorKindNames{
+    "integrator",
+    {{{IntegratorKind::cvode, "cvode"}, {IntegratorKind::odeint, "odeint"},
+      {IntegratorKind::exact, "exact"}}}};
+static_assert(kIntegratorKindNames.well_formed());
+constexpr const auto& enum_names(IntegratorKind) noexcept { return kIntegratorKindNames; }
 
 /// How the logged command is held between samples in open loop.
 enum class InputHold {
   zoh,  ///< zero-order hold (what a digital drive does)
   foh,  ///< linear between samples (ramps, analytic tests)
 };
+inline constexpr EnumNames<InputHold, 2> kInputHoldNames{
+    "command hold", {{{InputHold::zoh, "zoh"}, {InputHold::foh, "foh"}}}};
+static_assert(kInputHoldNames.well_formed());
+constexpr const auto& enum_names(InputHold) noexcept { return kInputHoldNames; }
 
 struct SimulationOptions {
   IntegratorKind integrator = IntegratorKind::exact;
@@ -62,7 +70,16 @@ enum class SwitchKind : std::uint8_t {
   stick,          ///< velocity reached zero and the axis sticks (or reverses)
   slip,           ///< the axis breaks away
 };
-std::string_view to_string(SwitchKind k) noexcept;
+inline constexpr EnumNames<SwitchKind, 6> kSwitchKindNames{
+    "switching event",
+    {{{SwitchKind::saturation, "saturation"},
+      {SwitchKind::play_engage, "play_engage"},
+      {SwitchKind::play_release, "play_release"},
+      {SwitchKind::deadzone_edge, "deadzone_edge"},
+      {SwitchKind::stick, "stick"},
+      {SwitchKind::slip, "slip"}}}};
+static_assert(kSwitchKindNames.well_formed());
+constexpr const auto& enum_names(SwitchKind) noexcept { return kSwitchKindNames; }
 
 struct SwitchEvent {
   double t;

@@ -62,7 +62,17 @@ enum class SafetyEventKind : std::uint8_t {
   stopped,              ///< drives disabled
   current_ripple,       ///< a joint's current swings more than the bound at steady hold
 };
-std::string_view to_string(SafetyEventKind k) noexcept;
+inline constexpr EnumNames<SafetyEventKind, 7> kSafetyEventKindNames{
+    "safety event",
+    {{{SafetyEventKind::navigation_stale, "navigation_stale"},
+      {SafetyEventKind::navigation_restored, "navigation_restored"},
+      {SafetyEventKind::target_unreachable, "target_unreachable"},
+      {SafetyEventKind::target_reachable, "target_reachable"},
+      {SafetyEventKind::encoder_jump, "encoder_jump"},
+      {SafetyEventKind::stopped, "stopped"},
+      {SafetyEventKind::current_ripple, "current_ripple"}}}};
+static_assert(kSafetyEventKindNames.well_formed());
+constexpr const auto& enum_names(SafetyEventKind) noexcept { return kSafetyEventKindNames; }
 
 struct SafetyEvent {
   double time = 0.0;  ///< s
@@ -79,8 +89,15 @@ enum class DisturbanceKind : std::uint8_t {
   navigation_dropout,  ///< an entry of navigation.dropouts
   encoder_fault,       ///< an entry of faults
 };
-/// "arm_motion", "jaw_motion", "navigation_dropout", "encoder_fault" (the JSON and report words).
-std::string_view to_string(DisturbanceKind k) noexcept;
+/// The JSON and report words.
+inline constexpr EnumNames<DisturbanceKind, 4> kDisturbanceKindNames{
+    "disturbance kind",
+    {{{DisturbanceKind::arm_motion, "arm_motion"},
+      {DisturbanceKind::jaw_motion, "jaw_motion"},
+      {DisturbanceKind::navigation_dropout, "navigation_dropout"},
+      {DisturbanceKind::encoder_fault, "encoder_fault"}}}};
+static_assert(kDisturbanceKindNames.well_formed());
+constexpr const auto& enum_names(DisturbanceKind) noexcept { return kDisturbanceKindNames; }
 
 struct DisturbanceMetric {
   DisturbanceKind kind = DisturbanceKind::arm_motion;

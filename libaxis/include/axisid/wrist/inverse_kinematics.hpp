@@ -10,9 +10,12 @@
 #include <optional>
 #include <string>
 
+#include "axisid/axis/enum_names.hpp"
 #include "axisid/wrist/geometry.hpp"
 
 namespace axisid::wrist {
+
+using ::axisid::to_string;
 
 /// What a fixed-theta4 inverse kinematics found.
 enum class IkStatus {
@@ -21,6 +24,13 @@ enum class IkStatus {
                   ///< this theta4 reaches and d(axis)/d(theta5, theta6) has rank 1
   unreachable,    ///< no real solution for this theta4 (|x component after theta4| > sin alpha)
 };
+inline constexpr EnumNames<IkStatus, 3> kIkStatusNames{
+    "IK status",
+    {{{IkStatus::two_solutions, "two_solutions"},
+      {IkStatus::singular, "singular"},
+      {IkStatus::unreachable, "unreachable"}}}};
+static_assert(kIkStatusNames.well_formed());
+constexpr const auto& enum_names(IkStatus) noexcept { return kIkStatusNames; }
 
 /// One real solution and whether it lies within the geometry's joint limits.
 struct IkSolution {
@@ -70,6 +80,17 @@ enum class Theta4Strategy {
                    ///< the feasible set (Gauss-Newton on each feasible interval)
   largest_margin,  ///< continuous: largest distance of any joint to its limits
 };
+/// One spelling everywhere (`wrist ik --strategy`, `wrist simulate --strategy`, a scenario's
+/// `controller.theta4_strategy`, Python's `strategy=`): "paper", "least-motion",
+/// "largest-margin" (until this table, scenario files and Python spelled them paper_step,
+/// least_motion, largest_margin; docs/closed_loop.md).
+inline constexpr EnumNames<Theta4Strategy, 3> kTheta4StrategyNames{
+    "strategy",
+    {{{Theta4Strategy::paper_step, "paper"},
+      {Theta4Strategy::least_motion, "least-motion"},
+      {Theta4Strategy::largest_margin, "largest-margin"}}}};
+static_assert(kTheta4StrategyNames.well_formed());
+constexpr const auto& enum_names(Theta4Strategy) noexcept { return kTheta4StrategyNames; }
 
 struct JointWeights {
   double theta4 = 1.0;  ///< >= 0

@@ -54,7 +54,15 @@ enum class ControllerState : std::uint8_t {
   holding_unreachable,     ///< the planned axis has no solution within the limits: holding
   stopped,                 ///< encoder jump: drives disabled, latched until reset()
 };
-std::string_view to_string(ControllerState s) noexcept;
+inline constexpr EnumNames<ControllerState, 5> kControllerStateNames{
+    "controller state",
+    {{{ControllerState::waiting_for_navigation, "waiting_for_navigation"},
+      {ControllerState::tracking, "tracking"},
+      {ControllerState::holding_stale_navigation, "holding_stale_navigation"},
+      {ControllerState::holding_unreachable, "holding_unreachable"},
+      {ControllerState::stopped, "stopped"}}}};
+static_assert(kControllerStateNames.well_formed());
+constexpr const auto& enum_names(ControllerState) noexcept { return kControllerStateNames; }
 
 /// Bits of ControllerOutput::flags (and of the closed-loop log's `flags` column).
 namespace controller_flag {

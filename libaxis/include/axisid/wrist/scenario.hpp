@@ -28,6 +28,12 @@ enum class MotionProfile {
   smooth,  ///< angle * (1 - cos(pi s)) / 2: starts and stops at zero speed
   sine,    ///< angle * sin(2 pi f (t - start)) while start <= t <= start + duration, else 0
 };
+inline constexpr EnumNames<MotionProfile, 3> kMotionProfileNames{
+    "profile",
+    {{{MotionProfile::ramp, "ramp"}, {MotionProfile::smooth, "smooth"},
+      {MotionProfile::sine, "sine"}}}};
+static_assert(kMotionProfileNames.well_formed());
+constexpr const auto& enum_names(MotionProfile) noexcept { return kMotionProfileNames; }
 
 /// A rotation about a fixed axis of the camera frame, applied about the marker's origin.
 struct RotationSegment {
@@ -181,7 +187,5 @@ Scenario load_scenario(const std::filesystem::path& path);
 Eigen::Matrix3d axis_angle_rotation(const Eigen::Vector3d& unit_axis, double angle);
 /// R = Rz(yaw) Ry(pitch) Rx(roll), rad.
 Eigen::Matrix3d rpy_rotation(double roll, double pitch, double yaw);
-
-std::string_view to_string(MotionProfile p) noexcept;
 
 }  // namespace axisid::wrist

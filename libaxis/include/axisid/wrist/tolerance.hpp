@@ -15,6 +15,7 @@
 #include <string>
 #include <string_view>
 
+#include "axisid/axis/enum_names.hpp"
 #include "axisid/wrist/geometry.hpp"
 #include "axisid/wrist/kinematics.hpp"
 
@@ -90,6 +91,13 @@ enum class ToleranceDistribution {
   uniform,  ///< each error uniform in [-half width, +half width]
   normal,   ///< each error normal, sigma = half width / 3 (tolerance read as 3 sigma)
 };
+inline constexpr EnumNames<ToleranceDistribution, 2> kToleranceDistributionNames{
+    "distribution",
+    {{{ToleranceDistribution::uniform, "uniform"}, {ToleranceDistribution::normal, "normal"}}}};
+static_assert(kToleranceDistributionNames.well_formed());
+constexpr const auto& enum_names(ToleranceDistribution) noexcept {
+  return kToleranceDistributionNames;
+}
 
 struct MonteCarloOptions {
   ToleranceDistribution distribution = ToleranceDistribution::uniform;
@@ -114,6 +122,10 @@ TipErrorDistribution monte_carlo_tip_error(const WristGeometry& geometry, const 
 
 /// The pair of joints swept by an error map; the third joint stays at 0.
 enum class JointPair { t4t5, t4t6, t5t6 };
+inline constexpr EnumNames<JointPair, 3> kJointPairNames{
+    "pair", {{{JointPair::t4t5, "t4t5"}, {JointPair::t4t6, "t4t6"}, {JointPair::t5t6, "t5t6"}}}};
+static_assert(kJointPairNames.well_formed());
+constexpr const auto& enum_names(JointPair) noexcept { return kJointPairNames; }
 
 struct ErrorMapOptions {
   JointPair pair = JointPair::t4t5;

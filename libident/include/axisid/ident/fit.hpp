@@ -24,6 +24,8 @@
 
 namespace axisid::ident {
 
+using ::axisid::to_string;
+
 /// How each experiment's initial state (q, w at its first sample) is set.
 enum class FitInitialStatePolicy {
   zero,      ///< at rest at q = 0
@@ -31,8 +33,14 @@ enum class FitInitialStatePolicy {
   log,       ///< q and w of the log's first sample (at rest, w = 0, without a w channel)
   estimate,  ///< q0 and w0 estimated with the parameters (two extra unknowns per experiment)
 };
-std::string_view to_string(FitInitialStatePolicy p) noexcept;
-FitInitialStatePolicy parse_fit_initial_state_policy(std::string_view s);
+inline constexpr EnumNames<FitInitialStatePolicy, 4> kFitInitialStatePolicyNames{
+    "initial-state policy",
+    {{{FitInitialStatePolicy::zero, "zero"},
+      {FitInitialStatePolicy::model, "model"},
+      {FitInitialStatePolicy::log, "log"},
+      {FitInitialStatePolicy::estimate, "estimate"}}}};
+static_assert(kFitInitialStatePolicyNames.well_formed());
+constexpr const auto& enum_names(FitInitialStatePolicy) noexcept { return kFitInitialStatePolicyNames; }
 
 /// When the global search runs.
 enum class GlobalPolicy {
@@ -41,8 +49,13 @@ enum class GlobalPolicy {
   always,     ///< every stage that has no prepared start (the pre-1.0 behaviour)
   never,
 };
-std::string_view to_string(GlobalPolicy p) noexcept;
-GlobalPolicy parse_global_policy(std::string_view s);
+inline constexpr EnumNames<GlobalPolicy, 3> kGlobalPolicyNames{
+    "global-search policy",
+    {{{GlobalPolicy::automatic, "auto"},
+      {GlobalPolicy::always, "always"},
+      {GlobalPolicy::never, "never"}}}};
+static_assert(kGlobalPolicyNames.well_formed());
+constexpr const auto& enum_names(GlobalPolicy) noexcept { return kGlobalPolicyNames; }
 
 /// Global stage algorithm (NLopt, bounded, derivative-free).
 enum class GlobalAlgorithm {
@@ -61,10 +74,22 @@ enum class LocalAlgorithm {
   sbplx,   ///< LN_SBPLX: Subplex (Nelder-Mead on subspaces), most robust to kinks
   neldermead,
 };
-std::string_view to_string(GlobalAlgorithm a) noexcept;
-std::string_view to_string(LocalAlgorithm a) noexcept;
-GlobalAlgorithm parse_global_algorithm(std::string_view s);
-LocalAlgorithm parse_local_algorithm(std::string_view s);
+inline constexpr EnumNames<GlobalAlgorithm, 4> kGlobalAlgorithmNames{
+    "global algorithm",
+    {{{GlobalAlgorithm::none, "none"},
+      {GlobalAlgorithm::crs2, "crs2"},
+      {GlobalAlgorithm::isres, "isres"},
+      {GlobalAlgorithm::direct_l, "direct_l"}}}};
+static_assert(kGlobalAlgorithmNames.well_formed());
+constexpr const auto& enum_names(GlobalAlgorithm) noexcept { return kGlobalAlgorithmNames; }
+inline constexpr EnumNames<LocalAlgorithm, 4> kLocalAlgorithmNames{
+    "local algorithm",
+    {{{LocalAlgorithm::levenberg_marquardt, "lm"},
+      {LocalAlgorithm::bobyqa, "bobyqa"},
+      {LocalAlgorithm::sbplx, "sbplx"},
+      {LocalAlgorithm::neldermead, "neldermead"}}}};
+static_assert(kLocalAlgorithmNames.well_formed());
+constexpr const auto& enum_names(LocalAlgorithm) noexcept { return kLocalAlgorithmNames; }
 
 /// Why a local solver (or a stage) stopped.
 enum class Termination {
@@ -72,7 +97,13 @@ enum class Termination {
   max_iterations,  ///< the iteration or evaluation budget ran out
   failure,         ///< the solver could not make progress (every trial model failed, ...)
 };
-std::string_view to_string(Termination t) noexcept;
+inline constexpr EnumNames<Termination, 3> kTerminationNames{
+    "termination",
+    {{{Termination::converged, "converged"},
+      {Termination::max_iterations, "max iterations"},
+      {Termination::failure, "failure"}}}};
+static_assert(kTerminationNames.well_formed());
+constexpr const auto& enum_names(Termination) noexcept { return kTerminationNames; }
 
 /// Options of fit(). Every field has a default; check() validates.
 struct FitOptions {
@@ -140,14 +171,25 @@ enum class GlobalSearchState {
                ///< the joint stage's start
   not_run,     ///< switched off by the options: policy 'never', algorithm 'none' or 0 evaluations
 };
-/// "ran", "not needed", "not run": the words of the fit report's "global search" column.
-std::string_view to_string(GlobalSearchState s) noexcept;
+/// The words of the fit report's "global search" column.
+inline constexpr EnumNames<GlobalSearchState, 3> kGlobalSearchStateNames{
+    "global-search state",
+    {{{GlobalSearchState::ran, "ran"},
+      {GlobalSearchState::not_needed, "not needed"},
+      {GlobalSearchState::not_run, "not run"}}}};
+static_assert(kGlobalSearchStateNames.well_formed());
+constexpr const auto& enum_names(GlobalSearchState) noexcept { return kGlobalSearchStateNames; }
 
 /// The fit's stages: the paper's electronic (u -> i) and electromechanical (i -> w) stages, then
 /// the joint stage over every unknown and channel.
 enum class FitStage : std::uint8_t { electronic, electromechanical, joint };
-/// "electronic", "electromechanical", "joint".
-std::string_view to_string(FitStage s) noexcept;
+inline constexpr EnumNames<FitStage, 3> kFitStageNames{
+    "fit stage",
+    {{{FitStage::electronic, "electronic"},
+      {FitStage::electromechanical, "electromechanical"},
+      {FitStage::joint, "joint"}}}};
+static_assert(kFitStageNames.well_formed());
+constexpr const auto& enum_names(FitStage) noexcept { return kFitStageNames; }
 
 /// What one stage of the fit did.
 struct StageSummary {

@@ -14,15 +14,22 @@
 
 namespace axisid::ident {
 
+using ::axisid::to_string;
+
 enum class Excitation {
   current_steps,   ///< open loop, steps of u (the current-loop protocol), fast sampling
   velocity_steps,  ///< closed loop, w_ref (or q_ref ramps) steps +A, 0, -A, 0, ...
   prbs,            ///< closed loop if the model has a controller (else open loop), PRBS reference
   chirp,           ///< closed loop if the model has a controller (else open loop), swept sine
 };
-std::string_view to_string(Excitation e) noexcept;
-/// @throws std::invalid_argument listing the valid names.
-Excitation parse_excitation(std::string_view s);
+inline constexpr EnumNames<Excitation, 4> kExcitationNames{
+    "excitation",
+    {{{Excitation::current_steps, "current_steps"},
+      {Excitation::velocity_steps, "velocity_steps"},
+      {Excitation::prbs, "prbs"},
+      {Excitation::chirp, "chirp"}}}};
+static_assert(kExcitationNames.well_formed());
+constexpr const auto& enum_names(Excitation) noexcept { return kExcitationNames; }
 
 struct GenerateOptions {
   Excitation kind = Excitation::velocity_steps;

@@ -24,12 +24,18 @@
 
 namespace axisid::ident {
 
+using ::axisid::to_string;
+
 /// How the model output is produced from the log. Only simulation (the model runs on the
 /// log's input alone, never corrected by the measured outputs) is implemented.
 enum class ValidationCriterion {
   simulation,  ///< free-run simulation over the whole log ("simulation" in reports)
 };
-std::string_view to_string(ValidationCriterion c) noexcept;
+inline constexpr EnumNames<ValidationCriterion, 1> kValidationCriterionNames{
+    "validation criterion",
+    {{{ValidationCriterion::simulation, "simulation"}}}};
+static_assert(kValidationCriterionNames.well_formed());
+constexpr const auto& enum_names(ValidationCriterion) noexcept { return kValidationCriterionNames; }
 
 /// Where the simulation starts.
 enum class InitialStatePolicy {
@@ -37,13 +43,18 @@ enum class InitialStatePolicy {
   model,  ///< the model file's `initial_state`, else at rest (zero)
   log,    ///< the first sample of the log: q(0) and w(0) (w derived from q when the log has none)
   /// ValidationOptions::given_initial_state, e.g. the initial state a fit estimated for the log
-  /// (validate_fitted_logs). Not a command-line choice: parse_initial_state_policy refuses it.
+  /// (validate_fitted_logs). Not a command-line choice: its name is written, never read.
   given,
 };
-std::string_view to_string(InitialStatePolicy p) noexcept;
-/// Parses "zero", "model" or "log" (`given` needs a state, so it is not parsed).
-/// @throws std::invalid_argument listing "zero, model, log".
-InitialStatePolicy parse_initial_state_policy(std::string_view s);
+/// "zero", "model" and "log" are read; "given" is only written (it needs a state).
+inline constexpr EnumNames<InitialStatePolicy, 4> kInitialStatePolicyNames{
+    "initial-state policy",
+    {{{InitialStatePolicy::zero, "zero"},
+      {InitialStatePolicy::model, "model"},
+      {InitialStatePolicy::log, "log"},
+      {InitialStatePolicy::given, "given", false}}}};
+static_assert(kInitialStatePolicyNames.well_formed());
+constexpr const auto& enum_names(InitialStatePolicy) noexcept { return kInitialStatePolicyNames; }
 
 /// Which model signals are compared with the logged q and w.
 enum class ModelOutputs {
@@ -54,9 +65,12 @@ enum class ModelOutputs {
   /// The plant states q and w themselves.
   state,
 };
-std::string_view to_string(ModelOutputs o) noexcept;
-/// @throws std::invalid_argument listing "sensor, state".
-ModelOutputs parse_model_outputs(std::string_view s);
+inline constexpr EnumNames<ModelOutputs, 2> kModelOutputsNames{
+    "model outputs",
+    {{{ModelOutputs::sensor, "sensor"},
+      {ModelOutputs::state, "state"}}}};
+static_assert(kModelOutputsNames.well_formed());
+constexpr const auto& enum_names(ModelOutputs) noexcept { return kModelOutputsNames; }
 
 /// The model velocity compared with a measured velocity derived from q (log without w).
 enum class DerivedVelocityModel {
@@ -67,9 +81,12 @@ enum class DerivedVelocityModel {
   /// measurement: both sides processed alike (filter lag and attenuation cancel).
   filtered,
 };
-std::string_view to_string(DerivedVelocityModel v) noexcept;
-/// @throws std::invalid_argument listing "state, filtered".
-DerivedVelocityModel parse_derived_velocity_model(std::string_view s);
+inline constexpr EnumNames<DerivedVelocityModel, 2> kDerivedVelocityModelNames{
+    "derived-velocity model",
+    {{{DerivedVelocityModel::state, "state"},
+      {DerivedVelocityModel::filtered, "filtered"}}}};
+static_assert(kDerivedVelocityModelNames.well_formed());
+constexpr const auto& enum_names(DerivedVelocityModel) noexcept { return kDerivedVelocityModelNames; }
 
 /// Options of validate_model(). Every field has a usable default (open loop, model initial state,
 /// nothing skipped, EMPS velocity convention when the log has no w, 25 lags, exact integrator).
