@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -35,16 +36,17 @@ CLI::Validator whole_number();
 /// CLI::CheckedTransformer on a map made from the table: CLI11 2.1's also accepts the
 /// enumerators' integers ("--integrator 2": its value_string of an enum is the integer) and
 /// words its refusal "Check rk45 value in {...} OR {...} FAILED" instead of the table's line.
-template <NamedEnum E>
-CLI::Option* add_enum_option(CLI::App* app, const std::string& name, E& field,
-                             const std::string& description) {
+template <NamedEnum E, typename Field>
+CLI::Option* add_enum_option_to(CLI::App* app, const std::string& name, Field& field,
+                                const std::string& description,
+                                std::function<std::string()> default_name) {
   CLI::Option* opt = app->add_option(
       name,
       [&field](const CLI::results_t& values) {
         field = parse_enum<E>(values.back());  // the validator let only a name through
         return true;
       },
-      description, false, [&field] { return std::string(to_string(field)); });
+      description, false, std::move(default_name));
   opt->type_name("{" + enum_names_list<E>(",") + "}");
   opt->check(CLI::Validator(
       [](std::string& value) {
@@ -53,24 +55,17 @@ CLI::Option* add_enum_option(CLI::App* app, const std::string& name, E& field,
       ""));
   return opt;
 }
+template <NamedEnum E>
+CLI::Option* add_enum_option(CLI::App* app, const std::string& name, E& field,
+                             const std::string& description) {
+  return add_enum_option_to<E>(app, name, field, description,
+                               [&field] { return std::string(to_string(field)); });
+}
 /// The same for an optional choice (no default: unset unless given).
 template <NamedEnum E>
 CLI::Option* add_enum_option(CLI::App* app, const std::string& name, std::optional<E>& field,
                              const std::string& description) {
-  CLI::Option* opt = app->add_option(
-      name,
-      [&field](const CLI::results_t& values) {
-        field = parse_enum<E>(values.back());
-        return true;
-      },
-      description);
-  opt->type_name("{" + enum_names_list<E>(",") + "}");
-  opt->check(CLI::Validator(
-      [](std::string& value) {
-        return find_enum<E>(value) ? std::string() : unknown_enum_message<E>(value);
-      },
-      ""));
-  return opt;
+  return add_enum_option_to<E>(app, name, field, description, {});
 }
 
 /// Layout of print_json's output.
