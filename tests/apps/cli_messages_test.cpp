@@ -154,7 +154,8 @@ TEST(CliMessages, GenerateRecordsTheValuesItUsed) {
 TEST(CliMessages, HelpShowsTheDefaults) {
   const auto r = at::run_axisid("validate --help");
   EXPECT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("--integrator TEXT=exact"), std::string::npos) << r.out;
+  // An enum option shows its names (from the table) as its type.
+  EXPECT_NE(r.out.find("--integrator {cvode,odeint,exact}=exact"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("--max-lag INT=25"), std::string::npos) << r.out;
 }
 
