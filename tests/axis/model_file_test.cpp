@@ -8,6 +8,8 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <limits>
 #include <set>
@@ -15,6 +17,7 @@
 #include <vector>
 
 #include "axisid/axis/errors.hpp"
+#include "axisid/axis/file_io.hpp"
 #include "json_cases.hpp"
 #include "test_support.hpp"
 
@@ -60,6 +63,27 @@ json asymmetric_deadzone() {
                                        "mechanics": "first_order"},
                          "parameters": {"K": 1.0, "w0": 700, "xi": 0.4, "tau_z": 0, "h": 70,
                                         "d_pos": 60, "d_neg": 50, "k": 0.6, "T": 0.5}})");
+}
+
+/// brief() with a provenance and a fit record shaped as `axisid fit` writes them.
+json fitted() {
+  json j = brief();
+  j["provenance"] = json::parse(R"({
+    "tool": "axisid", "version": "0.1.0", "date": "2026-12-18T17:02:11Z",
+    "command": "axisid fit --template t.json --log a.csv --out m.json",
+    "template": {"path": "t.json", "sha256": "3afebd5312e8603300cc268e8b7e1db89bbf0804d6fada4762ceb4c399b2deb1"},
+    "logs": [{"path": "a.csv", "sha256": "b3ed5473ef6866eff0e6fc8138712a4f273af79f60149127d2351d0c7b0758d7"}],
+    "options": {"global": "crs2", "global_search": "auto", "local": "lm",
+                "global_max_evaluations": 400, "local_max_evaluations": 1500, "max_iterations": 200,
+                "multistart": 4, "threads": 2, "good_fit_cost": 0.01, "dispersion_starts": 0,
+                "staged": true, "initial_state": "model", "integrator": "exact", "seed": 42,
+                "weights": {"u": 1.0, "i": 1.0, "w": 1.0, "q": 0.2}, "map": [], "fix": []}})");
+  j["fit"] = json::parse(R"({
+    "cost": 0.00015798, "initial_cost": 0.171564, "evaluations": 41, "seconds": 0.22,
+    "converged": true, "termination": "converged", "warnings": [],
+    "free_parameters": ["K", "w0"], "initial_states": [{"log": "a.csv", "q": 0.0, "w": 0.0}],
+    "correlation": [[1.0, 0.02], [0.02, 1.0]]})");
+  return j;
 }
 
 using axisid::testing::json_cases::with;
@@ -134,6 +158,79 @@ std::vector<BadCase> bad_cases() {
       {"provenance_not_object", with(brief(), "/provenance", "axisid 0.1"), false,
        "key 'provenance'", {"must be an object"}},
       {"fit_not_object", with(brief(), "/fit", 3.0), false, "key 'fit'", {"must be an object"}},
+      // --- the provenance and fit records: typed fields, each refused by its key
+      {"provenance_tool_number", with(fitted(), "/provenance/tool", 1), false,
+       "key 'provenance.tool'", {"must be a string", "number"}},
+      {"provenance_date_not_utc", with(fitted(), "/provenance/date", "18/12/2026"), false,
+       "key 'provenance.date'", {"YYYY-MM-DDTHH:MM:SSZ", "18/12/2026"}},
+      {"provenance_command_array", with(fitted(), "/provenance/command", json::array()), false,
+       "key 'provenance.command'", {"must be a string"}},
+      {"provenance_template_string", with(fitted(), "/provenance/template", "t.json"), false,
+       "key 'provenance.template'", {"must be an object"}},
+      {"provenance_template_no_hash", without(fitted(), "/provenance/template/sha256"), false,
+       "key 'provenance.template.sha256'", {"missing"}},
+      {"provenance_log_hash_short", with(fitted(), "/provenance/logs/0/sha256", "00ff"), false,
+       "key 'provenance.logs[0].sha256'", {"SHA-256", "64 hexadecimal digits", "00ff"}},
+      {"provenance_log_hash_not_hex",
+       with(fitted(), "/provenance/logs/0/sha256", std::string(63, 'a') + "g"), false,
+       "key 'provenance.logs[0].sha256'", {"64 hexadecimal digits"}},
+      {"provenance_log_path_number", with(fitted(), "/provenance/logs/0/path", 7), false,
+       "key 'provenance.logs[0].path'", {"must be a string"}},
+      {"provenance_log_unknown_key", with(fitted(), "/provenance/logs/0/size", 10), false,
+       "key 'provenance.logs[0].size'", {"unknown key", "path, sha256"}},
+      {"provenance_logs_object", with(fitted(), "/provenance/logs", json::object()), false,
+       "key 'provenance.logs'", {"must be an array"}},
+      {"provenance_options_array", with(fitted(), "/provenance/options", json::array()), false,
+       "key 'provenance.options'", {"must be an object"}},
+      {"provenance_options_negative_count",
+       with(fitted(), "/provenance/options/multistart", -1), false,
+       "key 'provenance.options.multistart'", {"whole number", "-1"}},
+      {"provenance_options_fractional_count",
+       with(fitted(), "/provenance/options/threads", 1.5), false,
+       "key 'provenance.options.threads'", {"whole number", "1.5"}},
+      {"provenance_options_staged_string",
+       with(fitted(), "/provenance/options/staged", "yes"), false,
+       "key 'provenance.options.staged'", {"true or false"}},
+      {"provenance_options_unknown_integrator",
+       with(fitted(), "/provenance/options/integrator", "rk4"), false,
+       "key 'provenance.options.integrator'", {"unknown integrator 'rk4'", "cvode, odeint, exact"}},
+      {"provenance_options_negative_seed", with(fitted(), "/provenance/options/seed", -3), false,
+       "key 'provenance.options.seed'", {"whole number >= 0"}},
+      {"provenance_options_weight_missing",
+       without(fitted(), "/provenance/options/weights/q"), false,
+       "key 'provenance.options.weights.q'", {"missing"}},
+      {"provenance_options_weight_string",
+       with(fitted(), "/provenance/options/weights/u", "1"), false,
+       "key 'provenance.options.weights.u'", {"must be a number"}},
+      {"provenance_options_map_numbers", with(fitted(), "/provenance/options/map/0", 3), false,
+       "key 'provenance.options.map[0]'", {"must be a string"}},
+      {"fit_cost_string", with(fitted(), "/fit/cost", "small"), false, "key 'fit.cost'",
+       {"must be a number or null", "string"}},
+      {"fit_evaluations_negative", with(fitted(), "/fit/evaluations", -41), false,
+       "key 'fit.evaluations'", {"whole number"}},
+      {"fit_seconds_negative", with(fitted(), "/fit/seconds", -0.5), false, "key 'fit.seconds'",
+       {">= 0"}},
+      {"fit_converged_number", with(fitted(), "/fit/converged", 1), false,
+       "key 'fit.converged'", {"true or false"}},
+      {"fit_warnings_string", with(fitted(), "/fit/warnings", "none"), false,
+       "key 'fit.warnings'", {"must be an array of strings"}},
+      {"fit_free_parameter_unknown", with(fitted(), "/fit/free_parameters/1", "omega"), false,
+       "key 'fit.free_parameters[1]'", {"unknown parameter 'omega'"}},
+      {"fit_free_parameter_unused", with(fitted(), "/fit/free_parameters/1", "M"), false,
+       "key 'fit.free_parameters[1]'", {"not used by this structure"}},
+      {"fit_free_parameter_twice", with(fitted(), "/fit/free_parameters/1", "K"), false,
+       "key 'fit.free_parameters[1]'", {"listed twice"}},
+      {"fit_initial_state_no_log", without(fitted(), "/fit/initial_states/0/log"), false,
+       "key 'fit.initial_states[0].log'", {"missing"}},
+      {"fit_initial_state_q_null", with(fitted(), "/fit/initial_states/0/q", nullptr), false,
+       "key 'fit.initial_states[0].q'", {"must be a number"}},
+      {"fit_correlation_ragged", with(fitted(), "/fit/correlation/1", json::array({0.02})), false,
+       "key 'fit.correlation[1]'", {"row of 2 numbers"}},
+      {"fit_correlation_entry_string", with(fitted(), "/fit/correlation/0/1", "0.02"), false,
+       "key 'fit.correlation[0][1]'", {"must be a number or null"}},
+      {"fit_correlation_size_mismatch",
+       with(fitted(), "/fit/free_parameters", json::array({"K", "w0", "xi"})), false,
+       "key 'fit.correlation'", {"2 rows", "lists 3 parameters"}},
       // --- unknown names
       {"unknown_electronic", with(brief(), "/structure/electronic", "third_order"), false,
        "key 'structure.electronic'", {"unknown", "'third_order'", "static", "second_order"}},
@@ -497,8 +594,49 @@ ModelFile odd_values_file(ControllerType type) {
   f.initial_state = InitialState{};
   f.initial_state->q = -0.1;
   f.initial_state->w = 1e-3;
-  f.provenance_json = R"({"files":[{"path":"a.csv","sha256":"00ff"}],"tool":"axisid 0.1"})";
-  f.fit_json = R"({"cost":0.125})";
+  Provenance& p = f.provenance.emplace();
+  p.tool = "axisid";
+  p.version = "0.1.0";
+  p.date = "2026-12-18T23:59:60Z";  // a leap second is still the form
+  p.command = "axisid fit --template 't 1.json' --log 'a\"b.csv' --out m.json";
+  p.template_file = InputFileRecord{"t 1.json", std::string(64, 'f')};
+  p.logs = std::vector<InputFileRecord>{{"a\"b.csv", std::string(64, '0')},
+                                        {"\xc3\xa9t\xc3\xa9.mat", "0123456789abcdef0123456789ABCDEF"
+                                                                "0123456789abcdef0123456789abcdef"}};
+  FitOptionsRecord& o = p.options.emplace();
+  o.global = "direct_l";
+  o.global_search = "always";
+  o.local = "bobyqa";
+  o.global_max_evaluations = 0;
+  o.local_max_evaluations = 2147483647;
+  o.max_iterations = 1;
+  o.multistart = 7;
+  o.threads = 3;
+  o.dispersion_starts = 5;
+  o.good_fit_cost = 1.0 / 3.0;
+  o.staged = false;
+  o.initial_state = "estimate";
+  o.integrator = IntegratorKind::cvode;
+  o.seed = 18446744073709551615ull;  // the largest seed
+  o.weights = ChannelWeights{0.0, 1e-300, 2.5, 0.2};
+  o.map = std::vector<std::string>{"u=vir", "q=qm", "q_ref=qg"};
+  o.fix = std::vector<std::string>{};
+  o.other["new_option"] = R"({"nested":[1,2.5,"x"]})";
+  p.other["note"] = R"("hand-written")";
+  FitRecord& r = f.fit.emplace();
+  r.cost = 0.125;
+  r.initial_cost = 1.7976931348623157e308;
+  r.evaluations = 0;
+  r.seconds = 0.0;
+  r.converged = false;
+  r.termination = "max_iterations";
+  r.warnings = std::vector<std::string>{"K and w0 are correlated (0.995)", ""};
+  r.free_parameters = std::vector<Param>{Param::T, Param::K, Param::i_max};
+  r.initial_states = std::vector<LogInitialState>{{"a\"b.csv", InitialState{-0.1, 1e-3}},
+                                                  {"x.mat", InitialState{0.0, -2.5}}};
+  r.correlation = std::vector<std::vector<double>>{
+      {1.0, -0.99999999999999989, 0.0}, {-0.99999999999999989, 1.0, 1e-17}, {0.0, 1e-17, 1.0}};
+  r.other["iterations"] = "120";
   return f;
 }
 
@@ -550,8 +688,8 @@ TEST(GoodModelFile, RoundTripIsExact) {
     ASSERT_TRUE(g.initial_state.has_value());
     EXPECT_EQ(g.initial_state->q, -0.1);
     EXPECT_EQ(g.initial_state->w, 1e-3);
-    EXPECT_EQ(json::parse(g.provenance_json), json::parse(f.provenance_json));
-    EXPECT_EQ(json::parse(g.fit_json), json::parse(f.fit_json));
+    EXPECT_EQ(g.provenance, f.provenance);
+    EXPECT_EQ(g.fit, f.fit);
   }
 }
 
@@ -601,6 +739,183 @@ TEST(GoodModelFile, EmptyTemplateOfAStructureIsAValidPartialFile) {
       "t.json", true);
   EXPECT_EQ(f.model.check(), "");
   for (Param p : structure_parameters(f.model.structure())) EXPECT_FALSE(f.record(p).given);
+}
+
+// ---- The provenance and fit records (typed; libaxis serialises them) ---------------------------
+
+std::string bytes_of(const std::filesystem::path& rel) {
+  return at::read_text(at::source_dir() / rel);
+}
+
+TEST(FitRecords, RoundTripOfEveryFieldEqualsTheOriginal) {
+  const ModelFile f = odd_values_file(ControllerType::velocity_pi);
+  const std::string text = format_model_file(f);
+  const ModelFile g = parse_model_file(text, "rt.json");
+  ASSERT_TRUE(g.provenance && g.fit);
+  EXPECT_EQ(*g.provenance, *f.provenance);
+  EXPECT_EQ(*g.fit, *f.fit);
+  EXPECT_EQ(format_model_file(g), text);
+  // The other keys are written as the JSON they hold, beside the typed fields.
+  const json j = json::parse(text);
+  EXPECT_EQ(j.at("provenance").at("note"), "hand-written");
+  EXPECT_EQ(j.at("provenance").at("options").at("new_option").at("nested")[2], "x");
+  EXPECT_EQ(j.at("provenance").at("options").at("seed").get<std::uint64_t>(),
+            18446744073709551615ull);
+  EXPECT_EQ(j.at("provenance").at("options").at("integrator"), "cvode");
+  EXPECT_EQ(j.at("fit").at("iterations"), 120);
+  EXPECT_EQ(j.at("fit").at("free_parameters"), json::array({"T", "K", "i_max"}));
+}
+
+TEST(FitRecords, NonFiniteCostsAndCorrelationsAreWrittenAsNullAndReadAsNaN) {
+  ModelFile f = odd_values_file(ControllerType::velocity_pi);
+  f.fit->cost = std::numeric_limits<double>::quiet_NaN();
+  f.fit->initial_cost = std::numeric_limits<double>::infinity();
+  (*f.fit->correlation)[0][1] = std::numeric_limits<double>::quiet_NaN();
+  const std::string text = format_model_file(f);
+  const json j = json::parse(text);
+  EXPECT_TRUE(j.at("fit").at("cost").is_null());
+  EXPECT_TRUE(j.at("fit").at("initial_cost").is_null());
+  EXPECT_TRUE(j.at("fit").at("correlation")[0][1].is_null());
+  const ModelFile g = parse_model_file(text, "nan.json");
+  EXPECT_TRUE(std::isnan(*g.fit->cost));
+  EXPECT_TRUE(std::isnan(*g.fit->initial_cost));
+  EXPECT_TRUE(std::isnan((*g.fit->correlation)[0][1]));
+  EXPECT_EQ((*g.fit->correlation)[1][2], 1e-17);
+  EXPECT_EQ(format_model_file(g), text);
+}
+
+TEST(FitRecords, AFileWrittenByTodaysFitReadsIntoTheTypedFieldsAndWritesBackByteForByte) {
+  // tests/axis/data/fitted_by_c5bf688.json: `axisid fit` of commit c5bf688 (before the records
+  // were typed) on the theta4 logs with --initial-state zero --weight-q 0.2 --seed 7
+  // --multistart 2 --threads 1 --local bobyqa --global-search never.
+  const std::string bytes = bytes_of("tests/axis/data/fitted_by_c5bf688.json");
+  const ModelFile f = parse_model_file(bytes, "fitted_by_c5bf688.json");
+  ASSERT_TRUE(f.provenance && f.fit);
+  const Provenance& p = *f.provenance;
+  EXPECT_EQ(p.tool, "axisid");
+  EXPECT_EQ(p.version, "0.1.0");
+  ASSERT_TRUE(p.date);
+  EXPECT_EQ(p.date->size(), 20u);
+  ASSERT_TRUE(p.command);
+  EXPECT_EQ(p.command->rfind("axisid fit --template datasets/templates/theta4.json", 0), 0u);
+  ASSERT_TRUE(p.template_file);
+  EXPECT_EQ(p.template_file->path, "datasets/templates/theta4.json");
+  EXPECT_EQ(p.template_file->sha256,
+            axisid::sha256_hex(bytes_of("datasets/templates/theta4.json")));
+  ASSERT_TRUE(p.logs);
+  ASSERT_EQ(p.logs->size(), 2u);
+  EXPECT_EQ((*p.logs)[1].path, "datasets/theta4/estimation_velocity.csv");
+  EXPECT_EQ((*p.logs)[1].sha256, axisid::sha256_hex(bytes_of("datasets/theta4/estimation_velocity.csv")));
+  ASSERT_TRUE(p.options);
+  const FitOptionsRecord& o = *p.options;
+  EXPECT_EQ(o.global, "crs2");
+  EXPECT_EQ(o.global_search, "never");
+  EXPECT_EQ(o.local, "bobyqa");
+  EXPECT_EQ(o.multistart, 2);
+  EXPECT_EQ(o.threads, 1);
+  EXPECT_EQ(o.max_iterations, 200);
+  EXPECT_EQ(o.seed, 7u);
+  EXPECT_EQ(o.initial_state, "zero");
+  EXPECT_EQ(o.integrator, IntegratorKind::exact);
+  EXPECT_EQ(o.staged, true);
+  ASSERT_TRUE(o.weights);
+  EXPECT_EQ(o.weights->q, 0.2);
+  EXPECT_EQ(o.weights->u, 1.0);
+  EXPECT_EQ(o.map, std::vector<std::string>{});
+  EXPECT_TRUE(o.other.empty());
+  EXPECT_TRUE(p.other.empty());
+  const FitRecord& r = *f.fit;
+  EXPECT_EQ(r.converged, true);
+  ASSERT_TRUE(r.cost && r.initial_cost);
+  EXPECT_GT(*r.initial_cost, *r.cost);
+  EXPECT_GT(r.evaluations.value_or(0), 0);
+  ASSERT_TRUE(r.free_parameters);
+  EXPECT_EQ(r.free_parameters->size(), 8u);
+  ASSERT_TRUE(r.correlation);
+  ASSERT_EQ(r.correlation->size(), 8u);
+  for (std::size_t a = 0; a < 8; ++a) EXPECT_EQ((*r.correlation)[a][a], 1.0);
+  ASSERT_TRUE(r.initial_states);
+  ASSERT_EQ(r.initial_states->size(), 2u);
+  EXPECT_EQ((*r.initial_states)[0].log, "datasets/theta4/estimation_current.csv");
+  EXPECT_TRUE(r.other.empty());
+  EXPECT_EQ(format_model_file(f), bytes);
+}
+
+TEST(FitRecords, FilesOfTheFirstVersionReadWithTheLaterFieldsAbsent) {
+  for (const char* axis : {"theta4", "theta5", "theta6"}) {
+    const std::string rel = std::string("datasets/fitted/") + axis + ".json";
+    const std::string bytes = bytes_of(rel);
+    const ModelFile f = parse_model_file(bytes, rel);
+    ASSERT_TRUE(f.provenance && f.fit) << rel;
+    EXPECT_FALSE(f.provenance->command) << rel;
+    ASSERT_TRUE(f.provenance->options) << rel;
+    EXPECT_FALSE(f.provenance->options->global_search) << rel;
+    EXPECT_FALSE(f.provenance->options->max_iterations) << rel;
+    EXPECT_FALSE(f.provenance->options->threads) << rel;
+    EXPECT_EQ(f.provenance->options->local, "bobyqa") << rel;
+    EXPECT_EQ(f.provenance->options->seed, 42u) << rel;
+    ASSERT_TRUE(f.provenance->logs) << rel;
+    EXPECT_EQ(f.provenance->logs->size(), 2u) << rel;
+    EXPECT_EQ(f.fit->termination, "success") << rel;  // NLopt's word, before the Termination enum
+    EXPECT_FALSE(f.fit->initial_states) << rel;
+    EXPECT_TRUE(f.fit->warnings && f.fit->warnings->empty()) << rel;
+    EXPECT_EQ(format_model_file(f), bytes) << rel << " is not written back byte for byte";
+  }
+}
+
+TEST(FitRecords, HandWrittenKeysAreKeptAndWrittenBack) {
+  const ModelFile ref = load_model_file(at::source_dir() / "datasets/emps/idim_ls_reference.json");
+  ASSERT_TRUE(ref.provenance);
+  EXPECT_FALSE(ref.provenance->tool);
+  EXPECT_EQ(ref.provenance->other.size(), 2u);
+  EXPECT_EQ(json::parse(ref.provenance->other.at("note")),
+            "parameter file only; the EMPS data are read from ../shared/datasets/emps/");
+  EXPECT_TRUE(json::parse(format_model_file(ref)).at("provenance").contains("source"));
+  EXPECT_FALSE(ref.fit);
+  // The fuzz corpus's early shape: "tool" with the version in it, "inputs", "iterations".
+  const ModelFile old = load_model_file(
+      at::source_dir() / "tests/fuzz/corpus/model_file/asymmetric_position_loop.json");
+  ASSERT_TRUE(old.provenance && old.fit);
+  EXPECT_EQ(old.provenance->tool, "axisid 0.1.0");
+  EXPECT_EQ(json::parse(old.provenance->other.at("inputs"))[0].at("sha256"), "ab12");
+  EXPECT_EQ(old.fit->cost, 0.5);
+  EXPECT_EQ(old.fit->other.at("iterations"), "120");
+  EXPECT_FALSE(old.fit->free_parameters);
+  // Empty records stay present and empty.
+  json j = brief();
+  j["provenance"] = json::object();
+  j["fit"] = json::object();
+  const ModelFile e = parse_model_file(j.dump(), "empty.json");
+  ASSERT_TRUE(e.provenance && e.fit);
+  EXPECT_EQ(*e.provenance, Provenance{});
+  EXPECT_EQ(*e.fit, FitRecord{});
+  const json back = json::parse(format_model_file(e));
+  EXPECT_EQ(back.at("provenance"), json::object());
+  EXPECT_EQ(back.at("fit"), json::object());
+}
+
+TEST(FitRecords, ATypedFieldIsWrittenFromItsFieldNotFromAnOtherKeyOfTheSameName) {
+  ModelFile f = parse_model_file(kBriefExample, "b.json");
+  Provenance& p = f.provenance.emplace();
+  p.tool = "axisid";
+  p.other["tool"] = R"("something else")";
+  p.other["x"] = "[1,2]";
+  const json j = json::parse(format_model_file(f));
+  EXPECT_EQ(j.at("provenance").at("tool"), "axisid");
+  EXPECT_EQ(j.at("provenance").at("x"), json::array({1, 2}));
+  p.other["x"] = "not json";
+  EXPECT_THROW(format_model_file(f), std::invalid_argument);
+}
+
+TEST(FitRecords, TheFixtureIsWhatTheFitDatasetsLookLike) {
+  // Every key of a fit record written today is typed: none falls into `other`.
+  const ModelFile f = parse_model_file(bytes_of("tests/axis/data/fitted_by_c5bf688.json"), "x");
+  const json j = json::parse(bytes_of("tests/axis/data/fitted_by_c5bf688.json"));
+  EXPECT_EQ(j.at("provenance").size(), 7u);             // tool version date command template logs options
+  EXPECT_EQ(j.at("provenance").at("options").size(), 17u);
+  EXPECT_EQ(j.at("fit").size(), 10u);
+  EXPECT_TRUE(f.provenance->other.empty() && f.provenance->options->other.empty() &&
+              f.fit->other.empty());
 }
 
 }  // namespace
