@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <stdexcept>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -34,6 +35,13 @@ std::string utc_now() {
   char buf[32];
   std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
   return buf;
+}
+
+/// The --json summary's initial states, as the model file's fit record holds them.
+nlohmann::json initial_states_json(const std::vector<axis::LogInitialState>& states) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const auto& e : states) a.push_back({{"log", e.log}, {"q", e.state.q}, {"w", e.state.w}});
+  return a;
 }
 
 int run_fit(FitCmd& o) {
@@ -102,57 +110,58 @@ int run_fit(FitCmd& o) {
   const ident::FitResult r = ident::fit(tmpl, data, o.fit);
 
   axis::ModelFile out = r.model;
-  json prov = {{"tool", "axisid"},
-               {"version", axisid::version()},
-               {"date", utc_now()},
-               {"command", command_line()},
-               {"template", {{"path", o.tmpl}, {"sha256", sha256_hex(tmpl_bytes)}}},
-               {"logs", json::array()},
-               {"options",
-                {{"global", o.global},
-                 {"global_search", o.global_search},
-                 {"local", o.local},
-                 {"global_max_evaluations", o.fit.global_max_evaluations},
-                 {"local_max_evaluations", o.fit.local_max_evaluations},
-                 {"max_iterations", o.fit.max_iterations},
-                 {"multistart", o.fit.multistart},
-                 {"threads", o.fit.threads},
-                 {"good_fit_cost", o.fit.good_fit_cost},
-                 {"dispersion_starts", o.fit.dispersion_starts},
-                 {"staged", o.fit.staged},
-                 {"initial_state", o.initial},
-                 {"integrator", o.integrator},
-                 {"seed", o.fit.seed},
-                 {"weights", {{"u", o.fit.weight_u}, {"i", o.fit.weight_i}, {"w", o.fit.weight_w},
-                              {"q", o.fit.weight_q}}},
-                 {"map", o.map},
-                 {"fix", o.fix}}}};
-  for (std::size_t k = 0; k < o.logs.size(); ++k) {
-    prov["logs"].push_back({{"path", o.logs[k]}, {"sha256", log_hashes[k]}});
+  axis::Provenance prov;
+  prov.tool = "axisid";
+  prov.version = axisid::version();
+  prov.date = utc_now();
+  prov.command = command_line();
+  prov.template_file = axis::InputFileRecord{o.tmpl, sha256_hex(tmpl_bytes)};
+  prov.logs.emplace();
+  for (std::size_t k = 0; k < o.logs.size(); ++k) prov.logs->push_back({o.logs[k], log_hashes[k]});
+  axis::FitOptionsRecord& opt = prov.options.emplace();
+  opt.global = o.global;
+  opt.global_search = o.global_search;
+  opt.local = o.local;
+  opt.global_max_evaluations = o.fit.global_max_evaluations;
+  opt.local_max_evaluations = o.fit.local_max_evaluations;
+  opt.max_iterations = o.fit.max_iterations;
+  opt.multistart = o.fit.multistart;
+  opt.threads = o.fit.threads;
+  opt.good_fit_cost = o.fit.good_fit_cost;
+  opt.dispersion_starts = o.fit.dispersion_starts;
+  opt.staged = o.fit.staged;
+  opt.initial_state = o.initial;
+  opt.integrator = o.fit.integrator;
+  opt.seed = o.fit.seed;
+  opt.weights = axis::ChannelWeights{o.fit.weight_u, o.fit.weight_i, o.fit.weight_w, o.fit.weight_q};
+  opt.map = o.map;
+  opt.fix = o.fix;
+  out.provenance = std::move(prov);
+
+  axis::FitRecord& rec = out.fit.emplace();
+  rec.cost = r.summary.final_cost;
+  rec.initial_cost = r.summary.initial_cost;
+  rec.evaluations = r.summary.evaluations;
+  rec.seconds = r.summary.seconds;
+  rec.converged = r.summary.converged;
+  rec.termination = std::string(ident::to_string(r.summary.termination));
+  rec.warnings = r.summary.warnings;
+  rec.free_parameters.emplace();
+  for (const auto& name : r.free_names) {
+    const auto p = axis::parse_parameter(name);
+    if (!p) throw std::logic_error("fit: free parameter '" + name + "' is not a parameter name");
+    rec.free_parameters->push_back(*p);
   }
-  out.provenance_json = prov.dump();
-  json fitj = {{"cost", r.summary.final_cost},
-               {"initial_cost", r.summary.initial_cost},
-               {"evaluations", r.summary.evaluations},
-               {"seconds", r.summary.seconds},
-               {"converged", r.summary.converged},
-               {"termination", ident::to_string(r.summary.termination)},
-               {"warnings", r.summary.warnings},
-               {"free_parameters", r.free_names},
-               {"initial_states", json::array()}};
   // Where each log's simulation started (estimated with --initial-state estimate).
+  rec.initial_states.emplace();
   for (std::size_t e = 0; e < r.initial_states.size(); ++e) {
-    fitj["initial_states"].push_back(
-        {{"log", o.logs.at(e)}, {"q", r.initial_states[e].q}, {"w", r.initial_states[e].w}});
+    rec.initial_states->push_back({o.logs.at(e), r.initial_states[e]});
   }
-  json corr = json::array();
+  auto& corr = rec.correlation.emplace();
   for (Eigen::Index a = 0; a < r.correlation.rows(); ++a) {
-    json row = json::array();
+    auto& row = corr.emplace_back();
     for (Eigen::Index b = 0; b < r.correlation.cols(); ++b) row.push_back(r.correlation(a, b));
-    corr.push_back(row);
   }
-  fitj["correlation"] = corr;
-  out.fit_json = fitj.dump();
   outputs.add_file(o.out, axis::format_model_file(out));
   if (!o.report.empty()) {
     write_fit_report(outputs.add_folder(o.report), out, o.out, r, data, /*overwrite=*/true);
@@ -178,7 +187,7 @@ int run_fit(FitCmd& o) {
                 {"evaluations", r.summary.evaluations},
                 {"converged", r.summary.converged},
                 {"warnings", r.summary.warnings},
-                {"initial_states", fitj["initial_states"]},
+                {"initial_states", initial_states_json(*rec.initial_states)},
                 {"out", o.out},
                 {"truth_error", truth ? errs : json(nullptr)}});
   } else {

@@ -4,7 +4,6 @@
 #include "axisid/ident/compare.hpp"
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -20,11 +19,8 @@ namespace axisid::ident {
 namespace fs = std::filesystem;
 
 int estimated_parameter_count(const axis::ModelFile& model) {
-  if (!model.fit_json.empty()) {
-    const auto j = nlohmann::json::parse(model.fit_json, nullptr, /*allow_exceptions=*/false);
-    if (j.is_object() && j.contains("free_parameters") && j["free_parameters"].is_array()) {
-      return static_cast<int>(j["free_parameters"].size());
-    }
+  if (model.fit && model.fit->free_parameters) {
+    return static_cast<int>(model.fit->free_parameters->size());
   }
   int n = 0;
   for (const auto p : axis::structure_parameters(model.model.structure())) {

@@ -4,10 +4,13 @@
 // no output and no temporary file behind.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <set>
 #include <string>
+
+#include <nlohmann/json.hpp>
 
 #include "test_support.hpp"
 
@@ -114,6 +117,38 @@ TEST_F(BadInputCli, ModelSyntaxErrorExitsOneWithLine) {
   EXPECT_NE(r.err.find("broken.json"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("line 4, column 27"), std::string::npos) << r.err;
   expect_unchanged_folder(before);
+}
+
+TEST_F(BadInputCli, MalformedProvenanceOrFitFieldExitsOneNamingTheKey) {
+  // A model file written by `axisid fit` (tests/axis/data), one typed field of its records
+  // spoilt at a time: the program refuses it (exit 1) in one line naming the file and the key.
+  const auto fitted = nlohmann::json::parse(
+      at::read_text(at::source_dir() / "tests/axis/data/fitted_by_c5bf688.json"));
+  const fs::path good = dir_ / "fitted.json";
+  at::write_text(good, fitted.dump());
+  const auto ok = simulate(good, log());
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  fs::remove(out());
+  struct Spoilt {
+    const char* pointer;
+    nlohmann::json value;
+    const char* key;
+  };
+  for (const Spoilt& c : {Spoilt{"/provenance/logs/1/sha256", "not a hash", "provenance.logs[1].sha256"},
+                          Spoilt{"/provenance/options/seed", -1, "provenance.options.seed"},
+                          Spoilt{"/fit/evaluations", "many", "fit.evaluations"},
+                          Spoilt{"/fit/free_parameters/0", "Q", "fit.free_parameters[0]"}}) {
+    auto j = fitted;
+    j[nlohmann::json::json_pointer(c.pointer)] = c.value;
+    const fs::path bad = dir_ / "spoilt.json";
+    at::write_text(bad, j.dump(2));
+    const auto before = listing(dir_);
+    const auto r = simulate(bad, log());
+    EXPECT_EQ(r.exit_code, 1) << c.key << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("axisid: error: " + bad.string() + ": key '" + c.key + "': ", 0), 0u) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    expect_unchanged_folder(before);
+  }
 }
 
 TEST_F(BadInputCli, UnknownStructureExitsOneListingValidNames) {

@@ -101,12 +101,13 @@ TEST(Compare, ParameterCountIsTheFittedFreeParametersOrTheUnfixedOnes) {
   EXPECT_EQ(estimated_parameter_count(mf), 8);  // K w0 xi tau_z h d k T
   mf.record(Param::tau_z).fixed = true;
   EXPECT_EQ(estimated_parameter_count(mf), 7);
-  mf.fit_json = R"({"free_parameters": ["K", "w0", "xi", "h", "d", "k"]})";
+  mf.fit.emplace().free_parameters =
+      std::vector<Param>{Param::K, Param::w0, Param::xi, Param::h, Param::d, Param::k};
   EXPECT_EQ(estimated_parameter_count(mf), 6);
   // The fitted model file in datasets/fitted records its free parameters.
   const auto fitted =
       axis::load_model_file(axisid::testing::source_dir() / "datasets/fitted/theta4.json");
-  EXPECT_GE(estimated_parameter_count(fitted), 7);
+  EXPECT_EQ(estimated_parameter_count(fitted), 8);
 }
 
 TEST(Compare, RefusesNoModelNoLogAndARepeatedLabel) {

@@ -86,3 +86,18 @@ def test_bad_model_names_the_key():
     d["structure"]["mechanics"] = "rubber"
     with pytest.raises(axisid.InputError, match="rubber"):
         axisid.Model.from_dict(d)
+
+
+def test_a_fitted_model_gives_its_provenance_and_fit_record_and_saves_them_byte_for_byte(tmp_path):
+    path = SOURCE / "tests/axis/data/fitted_by_c5bf688.json"
+    m = axisid.load_model(path)
+    on_disk = json.loads(path.read_text())
+    assert m.provenance == on_disk["provenance"]
+    assert m.fit_record == on_disk["fit"]
+    assert m.provenance["options"]["seed"] == 7 and m.fit_record["free_parameters"][0] == "K"
+    m.save(tmp_path / "again.json")
+    assert (tmp_path / "again.json").read_bytes() == path.read_bytes()
+    assert axisid.load_model(THETA4).provenance is None and axisid.load_model(THETA4).fit_record is None
+    bad = dict(on_disk, provenance=dict(on_disk["provenance"], logs=[{"path": "a", "sha256": "00"}]))
+    with pytest.raises(axisid.InputError, match=r"key 'provenance.logs\[0\].sha256'"):
+        axisid.Model.from_dict(bad)

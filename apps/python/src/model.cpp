@@ -166,6 +166,23 @@ save(path) write it back in the CLI's format.)doc");
             return py::make_tuple(p.file.initial_state->q, p.file.initial_state->w);
           },
           "(q, w) the simulation starts from, or None (at rest)")
+      .def_property_readonly(
+          "provenance",
+          [](const PyModel& p) -> py::object {
+            if (!p.file.provenance) return py::none();
+            return json_loads(axis::format_model_file(p.file))["provenance"];
+          },
+          "Where a fitted model came from, as a dict (tool, version, date, command, template and "
+          "logs with their sha256, options), or None")
+      .def_property_readonly(
+          "fit_record",
+          [](const PyModel& p) -> py::object {
+            if (!p.file.fit) return py::none();
+            return json_loads(axis::format_model_file(p.file))["fit"];
+          },
+          "What the fit that wrote the file found, as a dict (cost, initial_cost, evaluations, "
+          "seconds, converged, termination, warnings, free_parameters, initial_states, "
+          "correlation), or None")
       .def("copy", [](const PyModel& p) { return p; }, "An independent copy")
       .def("__repr__", [](const PyModel& p) {
         const auto& s = p.file.model.structure();
