@@ -629,7 +629,9 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
         run->scenario = py::isinstance<wrist::Scenario>(scenario_arg)
                             ? scenario_arg.cast<wrist::Scenario>()
                             : wrist::load_scenario(scenario_arg.cast<std::filesystem::path>());
-        if (strategy) run->scenario.controller.theta4.strategy = parse_enum<wrist::Theta4Strategy>(*strategy);
+        if (strategy) {
+          run->scenario.controller.theta4.strategy = parse_enum<wrist::Theta4Strategy>(*strategy);
+        }
         std::array<axis::ModelFile, 3> axes;
         int j = 0;
         for (auto a : axes_arg) {

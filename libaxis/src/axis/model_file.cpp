@@ -241,7 +241,7 @@ FitOptionsRecord parse_fit_options(const Ctx& c, const json& j) {
     else if (k == "staged") o.staged = boolean(c, v, kk);
     else if (k == "initial_state") o.initial_state = c.string(v, kk);
     else if (k == "integrator") {
-      o.integrator = wrap(c, kk, [&] { return parse_integrator(c.string(v, kk)); });
+      o.integrator = wrap(c, kk, [&] { return parse_enum<IntegratorKind>(c.string(v, kk)); });
     } else if (k == "seed") {
       if (!v.is_number_unsigned()) {
         c.fail(kk, fmt::format("must be a whole number >= 0 (got {})", json_input::describe(v)));
