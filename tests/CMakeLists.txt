@@ -18,7 +18,7 @@ function(axisid_test_area area)
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
     target_compile_options(${target} PRIVATE -Wno-restrict)
   endif()
-  # mat73_test writes HDF5 files: libhdf5's headers, and the libhdf5 the libraries use (the
+  # log_mat_test writes HDF5 files: libhdf5's headers, and the libhdf5 the libraries use (the
   # static archive comes with axisid::ident when AXISID_STATIC_MATIO is on).
   target_include_directories(${target} PRIVATE ${HDF5_INCLUDE_DIRS})
   if(NOT AXISID_STATIC_MATIO)

@@ -21,6 +21,8 @@
 #include "axisid/wrist/orientation_controller.hpp"
 #include "axisid/wrist/scenario.hpp"
 #include "test_support.hpp"
+#include <stdexcept>
+#include <fmt/format.h>
 
 namespace {
 
@@ -472,3 +474,585 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
 }
 
 }  // namespace
+
+// ==== Prediction, feed-forward and the in-position hold in the closed loop: prediction and feed-forward
+// cut the lag, the in-position hold removes the hunting at steady hold (and the ripple metric flags
+// it when it is back), and the three integrators agree within the stated bounds
+// (docs/closed_loop.md, "Prediction, feed-forward, no hunting").
+// (was tests/wrist/closed_loop_issue13_test.cpp; its cases and helpers in namespace closed_loop_issue13_cases)
+namespace closed_loop_issue13_cases {
+
+namespace {
+
+using namespace axisid::wrist;
+namespace fs = std::filesystem;
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+Scenario scenario(const std::string& name) {
+  return load_scenario(axisid::testing::source_dir() / "datasets" / "scenarios" / (name + ".json"));
+}
+
+std::array<axisid::axis::ModelFile, 3> axes(const std::string& folder = "fitted") {
+  std::array<axisid::axis::ModelFile, 3> a;
+  const char* names[3] = {"theta4.json", "theta5.json", "theta6.json"};
+  for (int j = 0; j < 3; ++j) {
+    a[j] = axisid::axis::load_model_file(axisid::testing::source_dir() / "datasets" / folder /
+                                         names[j]);
+  }
+  return a;
+}
+
+ClosedLoopResult run(const Scenario& s, const std::string& folder = "fitted",
+                     axisid::axis::IntegratorKind k = axisid::axis::IntegratorKind::exact,
+                     int log_every = 0) {
+  ClosedLoopOptions o;
+  o.integrator = k;
+  o.log_every = log_every;
+  return run_closed_loop(s, WristGeometry{}, axes(folder), o);
+}
+
+/// RMS of the logged error over [t0, t1].
+double rms_between(const ClosedLoopLog& L, double t0, double t1) {
+  double s = 0;
+  long n = 0;
+  for (std::size_t k = 0; k < L.size(); ++k) {
+    if (L.t[k] < t0 || L.t[k] > t1) continue;
+    s += L.error[k] * L.error[k];
+    ++n;
+  }
+  return std::sqrt(s / double(std::max(n, 1L)));
+}
+
+TEST(ClosedLoopIssue13, PredictionAndFeedForwardCutTheLagOnARampByAFactorOfThree) {
+  // surgeon_repositioning: 10 deg/s ramp of the arm from 1 s to 2 s. The lag while it turns
+  // (1.3 s to 1.9 s, after the onset transient) is the latency and the servo ramp without
+  // prediction, and only the filter's residual with it. Measured: 0.94 deg RMS without,
+  // 0.057 deg with (factor 16); the test asks for 3.
+  Scenario s = scenario("surgeon_repositioning");
+  ASSERT_TRUE(s.controller.prediction.enabled);
+  const ClosedLoopResult with = run(s, "fitted", axisid::axis::IntegratorKind::exact, 1);
+  s.controller.prediction.enabled = false;
+  const ClosedLoopResult without = run(s, "fitted", axisid::axis::IntegratorKind::exact, 1);
+  const double a = rms_between(with.log, 1.3, 1.9), b = rms_between(without.log, 1.3, 1.9);
+  EXPECT_GT(b, 0.5 * kDeg) << "the ramp no longer lags without prediction: " << b / kDeg;
+  EXPECT_LT(a * 3, b) << a / kDeg << " deg with, " << b / kDeg << " deg without";
+  EXPECT_LT(with.metrics.rms_error, 0.6 * without.metrics.rms_error);
+}
+
+TEST(ClosedLoopIssue13, SmoothMotionsStayWithinTheIssueBounds) {
+  // Must show: at most 0.4 deg RMS and 1.0 deg at worst, within 0.5 deg at most 0.3 s after
+  // each motion ends. Measured (exact): issue13_smooth 0.138 / 0.406 deg, patient_motion
+  // 0.160 / 0.857 deg.
+  for (const char* name : {"issue13_smooth", "patient_motion"}) {
+    const ClosedLoopResult r = run(scenario(name));
+    const auto& m = r.metrics;
+    EXPECT_LE(m.rms_error, 0.4 * kDeg) << name << ": " << m.rms_error / kDeg;
+    EXPECT_LE(m.max_error, 1.0 * kDeg) << name << ": " << m.max_error / kDeg;
+    for (const auto& d : m.disturbances) {
+      ASSERT_TRUE(d.time_to_within.has_value()) << name << " " << to_string(d.kind);
+      EXPECT_LE(*d.time_to_within, 0.3) << name << " " << to_string(d.kind);
+    }
+    EXPECT_TRUE(m.speed_limits_respected && m.current_limits_respected && m.joint_limits_respected);
+  }
+}
+
+TEST(ClosedLoopIssue13, RampAndSineMotionsMeetTheRmsAndSettlingBounds) {
+  // A ramp or a sine segment starts (and stops) with an instant velocity step, which no
+  // prediction can foresee: the error at the onset is about rate x (frame interval + latency +
+  // wait for the controller step), up to 12 deg/s x 0.1 s = 1.2 deg of marker rotation
+  // (docs/closed_loop.md). RMS and settling meet the issue's bounds; the worst case is held to
+  // what that onset allows. Measured (exact): surgeon 0.175 / 1.039, combined_ramp
+  // 0.156 / 0.878, combined_sine 0.280 / 1.303 deg.
+  for (const char* name : {"surgeon_repositioning", "combined_ramp", "combined_sine"}) {
+    const ClosedLoopResult r = run(scenario(name));
+    const auto& m = r.metrics;
+    EXPECT_LE(m.rms_error, 0.4 * kDeg) << name << ": " << m.rms_error / kDeg;
+    EXPECT_LE(m.max_error, 1.4 * kDeg) << name << ": " << m.max_error / kDeg;
+    for (const auto& d : m.disturbances) {
+      ASSERT_TRUE(d.time_to_within.has_value()) << name << " " << to_string(d.kind);
+      EXPECT_LE(*d.time_to_within, 0.3) << name << " " << to_string(d.kind);
+    }
+  }
+}
+
+TEST(ClosedLoopIssue13, SteadyHoldDoesNotHuntAndTheRippleFlagFiresWhenItDoes) {
+  // Must show: noise-free navigation, the bundled axes (fitted and nominal): current ripple at
+  // most 10 mA peak to peak and the error at most 0.05 deg over the quiet window.
+  for (const char* folder : {"fitted", "models"}) {
+    const ClosedLoopResult r = run(scenario("steady_hold_noise_free"), folder);
+    const auto& m = r.metrics;
+    EXPECT_GT(m.quiet_seconds, 4.0);
+    for (int j = 0; j < 3; ++j) EXPECT_LE(m.current_ripple[j], 10.0) << folder << " joint " << j;
+    EXPECT_LE(m.quiet_max_error, 0.05 * kDeg) << folder;
+    EXPECT_TRUE(m.ripple_within_limit);
+    EXPECT_TRUE(m.events.empty()) << folder;
+  }
+  // The hold is what removes it: without it the play and dead-zone compensation chatters (the
+  // cause, docs/closed_loop.md) and the metric flags every joint.
+  Scenario s = scenario("steady_hold_noise_free");
+  s.servo.hold_window = 0.0;
+  const ClosedLoopResult h = run(s);
+  EXPECT_FALSE(h.metrics.ripple_within_limit);
+  int flagged = 0;
+  for (const auto& e : h.metrics.events) {
+    if (e.kind == SafetyEventKind::current_ripple) {
+      ++flagged;
+      EXPECT_NE(e.detail.find("hunts"), std::string::npos) << e.detail;
+    }
+  }
+  EXPECT_GE(flagged, 2);
+  EXPECT_GT(*std::max_element(h.metrics.current_ripple.begin(), h.metrics.current_ripple.end()),
+            100.0);
+}
+
+TEST(ClosedLoopIssue13, QuietWindowsLeaveOutEveryDisturbanceAndTheTimeAfterIt) {
+  // issue13_smooth: the jaw moves 1-2 s, the arm 1-2.5 s; quiet: [0.5, 1) and [3, 4] s.
+  const ClosedLoopResult r = run(scenario("issue13_smooth"));
+  EXPECT_NEAR(r.metrics.quiet_seconds, 0.5 + 1.0, 2e-3);
+}
+
+TEST(ClosedLoopIssue13, IntegratorsAgreeSampleBySampleUntilAnEncoderEdgeSplitsThem) {
+  // Noise-free steady hold: nothing crosses an encoder edge, the three loops are the same.
+  const Scenario hold = scenario("steady_hold_noise_free");
+  const ClosedLoopResult e0 = run(hold, "fitted", axisid::axis::IntegratorKind::exact, 1);
+  for (auto k : {axisid::axis::IntegratorKind::cvode, axisid::axis::IntegratorKind::odeint}) {
+    const ClosedLoopResult c = run(hold, "fitted", k, 1);
+    double dq = 0;
+    for (std::size_t i = 0; i < e0.log.size(); ++i) {
+      for (int j = 0; j < 3; ++j) dq = std::max(dq, std::abs(e0.log.q[j][i] - c.log.q[j][i]));
+    }
+    EXPECT_LT(dq, 1e-8);
+    EXPECT_NEAR(e0.metrics.max_error, c.metrics.max_error, 1e-9);
+  }
+  // A moving loop: the true joints agree within 1e-6 rad (measured: 1.7e-8 rad cvode, 2.6e-7
+  // rad odeint after 4 s) until the first sample where the two true angles straddle an
+  // encoder edge; there the readings differ by exactly one count. The metrics (a statistic over the run) stay within
+  // 2 % (RMS) and 5 % (max) although the quantised loop amplifies that count afterwards.
+  const Scenario s = scenario("surgeon_repositioning");
+  const ClosedLoopResult e = run(s, "fitted", axisid::axis::IntegratorKind::exact, 1);
+  const double count = e.servos[0].loop.sensor.resolution;
+  for (auto k : {axisid::axis::IntegratorKind::cvode, axisid::axis::IntegratorKind::odeint}) {
+    const ClosedLoopResult c = run(s, "fitted", k, 1);
+    std::size_t split = e.log.size();
+    double dq = 0;
+    for (std::size_t i = 0; i < e.log.size() && split == e.log.size(); ++i) {
+      for (int j = 0; j < 3; ++j) {
+        if (e.log.q_m[j][i] != c.log.q_m[j][i]) {
+          split = i;
+          EXPECT_NEAR(std::abs(e.log.q_m[j][i] - c.log.q_m[j][i]), count, 1e-12);
+          // The two true positions straddle the encoder edge between the two readings.
+          const double edge = std::max(e.log.q_m[j][i], c.log.q_m[j][i]);
+          EXPECT_LT(std::min(e.log.q[j][i], c.log.q[j][i]), edge);
+          EXPECT_GE(std::max(e.log.q[j][i], c.log.q[j][i]), edge - 1e-12);
+        }
+        dq = std::max(dq, std::abs(e.log.q[j][i] - c.log.q[j][i]));
+      }
+    }
+    EXPECT_LT(dq, 1e-6);
+    EXPECT_GT(split, 100u);  // not at once
+    EXPECT_NEAR(e.metrics.rms_error, c.metrics.rms_error, 0.02 * e.metrics.rms_error);
+    EXPECT_NEAR(e.metrics.max_error, c.metrics.max_error, 0.05 * e.metrics.max_error);
+  }
+}
+
+}  // namespace
+
+}  // namespace closed_loop_issue13_cases
+
+// ==== The closed loop's steps on their own (closed_loop_simulation.hpp): the setup and one sample
+// of ClosedLoop, the SafetyEventRecorder and describe(), the ClosedLoopMetricsRecorder, and
+// joint_servo_limits; and that stepping them by hand gives run_closed_loop's result.
+// (was tests/wrist/closed_loop_steps_test.cpp; its cases and helpers in namespace closed_loop_steps_cases)
+namespace closed_loop_steps_cases {
+
+namespace {
+
+using namespace axisid::wrist;
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+Scenario scenario(const std::string& name) {
+  return load_scenario(axisid::testing::source_dir() / "datasets" / "scenarios" /
+                       (name + ".json"));
+}
+
+std::array<axisid::axis::ModelFile, 3> dataset_axes() {
+  std::array<axisid::axis::ModelFile, 3> a;
+  const char* names[3] = {"theta4.json", "theta5.json", "theta6.json"};
+  for (int j = 0; j < 3; ++j) {
+    a[j] = axisid::axis::load_model_file(axisid::testing::source_dir() / "datasets" / "models" /
+                                         names[j]);
+  }
+  return a;
+}
+
+double joint(const Joints& q, int j) { return j == 0 ? q.theta4 : j == 1 ? q.theta5 : q.theta6; }
+
+// ---- setup and one sample ----------------------------------------------------------------
+
+TEST(ClosedLoopStep, FirstSampleReadsTheInitialStateAndAdvancesThePlantOneSample) {
+  const Scenario s = scenario("steady_hold");
+  const WristGeometry g;
+  ClosedLoop loop(s, g, dataset_axes());
+  const Joints q0 = loop.initial_joints();
+  // Setup: the robot starts aligned on the target (IK at t = 0) and the axes at rest there.
+  const Eigen::Vector3d target0 =
+      s.jaw.rotation_at(0) * s.controller.image_to_jaw * s.controller.planned_axis;
+  const Eigen::Vector3d v0 = (s.arm.rotation_at(0).transpose() * target0).normalized();
+  EXPECT_LT((drill_axis(g, q0) - v0).norm(), 1e-9);
+  EXPECT_EQ(loop.samples(), static_cast<long>(std::lround(s.duration * s.axis_hz)) + 1);
+
+  const ClosedLoopSample& k0 = loop.step();
+  EXPECT_EQ(k0.index, 0);
+  EXPECT_EQ(k0.t, 0.0);
+  EXPECT_TRUE(k0.controller_step);
+  for (int j = 0; j < 3; ++j) {
+    EXPECT_EQ(joint(k0.q, j), joint(q0, j)) << j;  // nothing has moved yet
+    EXPECT_EQ(k0.w[j], 0.0) << j;
+    // The encoder: the quantised true angle (no fault in this scenario).
+    EXPECT_EQ(k0.q_m[j], loop.servo_options()[j].loop.sensor.quantize(joint(q0, j))) << j;
+    EXPECT_NEAR(std::abs(k0.q_m[j] - joint(q0, j)),
+                0.0, loop.servo_options()[j].loop.sensor.resolution) << j;
+  }
+  // The error is the true drill axis against the true target, computed here independently.
+  const Eigen::Vector3d actual = s.arm.rotation_at(0) * drill_axis(g, q0);
+  EXPECT_NEAR(k0.error, std::atan2(actual.cross(target0).norm(), actual.dot(target0)), 1e-15);
+  EXPECT_LT(k0.error, 1e-6);
+  // The camera's first frame arrives after the latency: nothing to track yet.
+  EXPECT_EQ(k0.controller_state, ControllerState::waiting_for_navigation);
+  // After the sample the axes have been integrated over one period, with the held commands.
+  for (int j = 0; j < 3; ++j) {
+    EXPECT_NEAR(loop.plant(j).time(), loop.period(), 1e-15) << j;
+    EXPECT_EQ(loop.servo(j).reference(), k0.reference[j]) << j;
+  }
+  const ClosedLoopSample& k1 = loop.step();
+  EXPECT_EQ(k1.index, 1);
+  EXPECT_DOUBLE_EQ(k1.t, loop.period());
+  EXPECT_FALSE(k1.controller_step);  // the controller runs every axis_hz / controller_hz samples
+}
+
+TEST(ClosedLoopStep, TheControllerRunsEveryRatioSamplesAndTheRunEnds) {
+  Scenario s = scenario("steady_hold");
+  s.duration = 0.2;
+  ClosedLoop loop(s, WristGeometry{}, dataset_axes());
+  const long ratio = std::lround(s.axis_hz / s.controller.rate_hz);
+  long controller_steps = 0;
+  while (!loop.done()) {
+    const ClosedLoopSample& k = loop.step();
+    EXPECT_EQ(k.controller_step, k.index % ratio == 0) << k.index;
+    controller_steps += k.controller_step;
+  }
+  EXPECT_EQ(loop.last_sample().index, loop.samples() - 1);
+  EXPECT_EQ(controller_steps, (loop.samples() - 1) / ratio + 1);
+  // The plant is not advanced past the last sample.
+  EXPECT_NEAR(loop.plant(0).time(), s.duration, 1e-12);
+  EXPECT_THROW(loop.step(), std::logic_error);
+}
+
+TEST(ClosedLoopStep, AnEncoderFaultReachesTheEncoderReadingFromItsTimeOn) {
+  const Scenario s = scenario("encoder_fault");
+  ASSERT_FALSE(s.faults.empty());
+  const EncoderFault f = s.faults[0];
+  ClosedLoop loop(s, WristGeometry{}, dataset_axes());
+  const auto& sensor = loop.servo_options()[static_cast<std::size_t>(f.joint)].loop.sensor;
+  bool seen_before = false, seen_after = false;
+  while (!loop.done()) {
+    const ClosedLoopSample& k = loop.step();
+    const double clean = sensor.quantize(joint(k.q, f.joint));
+    if (k.t < f.time) {
+      EXPECT_EQ(k.q_m[f.joint], clean) << k.t;
+      seen_before = true;
+    } else {
+      EXPECT_EQ(k.q_m[f.joint], clean + f.offset) << k.t;
+      seen_after = true;
+      break;
+    }
+  }
+  EXPECT_TRUE(seen_before && seen_after);
+  // The fault stops the loop in that same sample: one encoder_jump and one stop, on that joint.
+  const std::vector<SafetyEvent>& ev = loop.event_recorder().events();
+  ASSERT_EQ(ev.size(), 2u);
+  EXPECT_EQ(ev[0].kind, SafetyEventKind::encoder_jump);
+  EXPECT_TRUE(ev[0].seen_by_servo);
+  EXPECT_EQ(ev[0].joint, f.joint);
+  EXPECT_NEAR(std::abs(ev[0].value), std::abs(f.offset), 0.05 * kDeg);
+  EXPECT_EQ(ev[1].kind, SafetyEventKind::stopped);
+  EXPECT_EQ(ev[1].time, loop.last_sample().t);
+  EXPECT_EQ(loop.last_sample().u, (std::array<double, 3>{0.0, 0.0, 0.0}));
+}
+
+TEST(ClosedLoopStep, StaleNavigationIsRecordedAtTheControllerStepThatHolds) {
+  const Scenario s = scenario("navigation_dropout");
+  ClosedLoop loop(s, WristGeometry{}, dataset_axes());
+  std::size_t seen = 0;
+  bool found = false;
+  while (!loop.done() && !found) {
+    const ClosedLoopSample& k = loop.step();
+    const auto& ev = loop.event_recorder().events();
+    for (; seen < ev.size(); ++seen) {
+      if (ev[seen].kind != SafetyEventKind::navigation_stale) continue;
+      found = true;
+      // Recorded in the sample whose controller step went into the hold, dated by it.
+      EXPECT_TRUE(k.controller_step);
+      EXPECT_EQ(k.controller_state, ControllerState::holding_stale_navigation);
+      EXPECT_EQ(ev[seen].time, k.t);
+      EXPECT_EQ(ev[seen].joint, -1);
+      EXPECT_NE(ev[seen].flags & (controller_flag::flag_unseen | controller_flag::jaw_unseen), 0u);
+      EXPECT_TRUE(ev[seen].detail.empty());  // the sentence is written after the run
+      // Stale once more than stale_periods controller periods pass after the arrival of the
+      // last jaw frame captured before the dropout.
+      const Dropout& d = s.navigation.dropouts[0];
+      const double last_arrival = d.start - 1.0 / s.navigation.rate_hz + s.navigation.latency;
+      const double period = 1.0 / s.controller.rate_hz;
+      EXPECT_GT(k.t, last_arrival + s.controller.stale_periods * period - 1e-9);
+      EXPECT_LT(k.t, last_arrival + (s.controller.stale_periods + 2) * period + 1e-9);
+    }
+  }
+  EXPECT_TRUE(found);
+}
+
+TEST(ClosedLoopStep, SteppedByHandGivesRunClosedLoopsResult) {
+  for (const char* name : {"navigation_dropout", "unreachable_plan", "encoder_fault"}) {
+    SCOPED_TRACE(name);
+    Scenario s = scenario(name);
+    s.duration = std::min(s.duration, 2.5);
+    const auto axes = dataset_axes();
+    const WristGeometry g;
+    const ClosedLoopResult r = run_closed_loop(s, g, axes);
+    ClosedLoop loop(s, g, axes);
+    ClosedLoopMetricsRecorder metrics(s, loop.samples(), loop.initial_joints());
+    ClosedLoopLog log;
+    while (!loop.done()) {
+      const ClosedLoopSample& k = loop.step();
+      metrics.add(k);
+      append_log(log, k);
+    }
+    const ClosedLoopMetrics m =
+        metrics.finish(g.limits(), loop.controller().last().state, loop.switching_events(),
+                       loop.event_recorder().events());
+    ASSERT_EQ(log.size(), r.log.size());
+    EXPECT_EQ(log.error, r.log.error);
+    EXPECT_EQ(log.flags, r.log.flags);
+    for (int j = 0; j < 3; ++j) EXPECT_EQ(log.u[j], r.log.u[j]);
+    EXPECT_EQ(m.rms_error, r.metrics.rms_error);
+    EXPECT_EQ(m.controller_steps, r.metrics.controller_steps);
+    EXPECT_EQ(m.stale_steps, r.metrics.stale_steps);
+    EXPECT_EQ(m.unreachable_steps, r.metrics.unreachable_steps);
+    ASSERT_EQ(m.events.size(), r.metrics.events.size());
+    for (std::size_t e = 0; e < m.events.size(); ++e) {
+      EXPECT_EQ(m.events[e].kind, r.metrics.events[e].kind);
+      EXPECT_EQ(m.events[e].time, r.metrics.events[e].time);
+      EXPECT_EQ(describe(m.events[e], s, loop.safe_geometry()), r.metrics.events[e].detail);
+    }
+  }
+}
+
+// ---- events --------------------------------------------------------------------------------
+
+ControllerOutput output(ControllerState state, std::uint32_t flags = 0) {
+  ControllerOutput o;
+  o.state = state;
+  o.flags = flags;
+  return o;
+}
+
+TEST(SafetyEventRecorder, StaleNavigationAndItsEndAreOneEventEachWithKindTimeAndMarkers) {
+  SafetyEventRecorder r;
+  r.controller_step(0.00, output(ControllerState::waiting_for_navigation));
+  r.controller_step(0.05, output(ControllerState::tracking));
+  EXPECT_TRUE(r.events().empty());
+  const std::uint32_t jaw = controller_flag::nav_stale | controller_flag::jaw_unseen;
+  r.controller_step(0.20, output(ControllerState::holding_stale_navigation, jaw));
+  r.controller_step(0.25, output(ControllerState::holding_stale_navigation, jaw));  // still
+  r.controller_step(0.30, output(ControllerState::tracking));
+  ASSERT_EQ(r.events().size(), 2u);
+  const SafetyEvent& stale = r.events()[0];
+  EXPECT_EQ(stale.kind, SafetyEventKind::navigation_stale);
+  EXPECT_EQ(stale.time, 0.20);
+  EXPECT_EQ(stale.joint, -1);
+  EXPECT_EQ(stale.flags, jaw);
+  const SafetyEvent& back = r.events()[1];
+  EXPECT_EQ(back.kind, SafetyEventKind::navigation_restored);
+  EXPECT_EQ(back.time, 0.30);
+  EXPECT_EQ(back.state, ControllerState::tracking);
+
+  // The sentences, from the scenario's stale periods and rates (2 periods at 20 Hz: 100 ms).
+  const Scenario s;
+  const WristGeometry g;
+  EXPECT_EQ(describe(stale, s, g),
+            "the jaw marker unseen for more than 2 periods (100 ms); holding the joints");
+  SafetyEvent both = stale;
+  both.flags |= controller_flag::flag_unseen;
+  EXPECT_EQ(describe(both, s, g).rfind("both markers unseen", 0), 0u);
+  EXPECT_EQ(describe(back, s, g), "navigation fresh again; tracking");
+}
+
+TEST(SafetyEventRecorder, AStopIsRecordedOnceWhoeverSeesTheJumpFirst) {
+  {
+    SafetyEventRecorder r;
+    ControllerOutput out = output(ControllerState::stopped);
+    out.jump_joint = 1;
+    out.jump_size = 2 * kDeg;
+    r.controller_step(1.0, out);
+    r.controller_step(1.05, out);  // still stopped: nothing new
+    EXPECT_FALSE(r.servo_jump(1.06, 2, 3 * kDeg, 0.1 * kDeg));
+    ASSERT_EQ(r.events().size(), 2u);
+    EXPECT_TRUE(r.stop_recorded());
+    EXPECT_EQ(r.events()[0].kind, SafetyEventKind::encoder_jump);
+    EXPECT_FALSE(r.events()[0].seen_by_servo);
+    EXPECT_EQ(r.events()[0].joint, 1);
+    EXPECT_EQ(r.events()[1].kind, SafetyEventKind::stopped);
+    EXPECT_EQ(r.events()[1].time, 1.0);
+    const Scenario s;
+    EXPECT_EQ(describe(r.events()[0], s, WristGeometry{}),
+              "controller: theta5 encoder changed by 2.0000 deg in one period");
+  }
+  {
+    SafetyEventRecorder r;
+    r.controller_step(0.05, output(ControllerState::tracking));
+    EXPECT_TRUE(r.servo_jump(0.5, 0, 1.5 * kDeg, 0.25 * kDeg));
+    // The controller, stopped from outside, reports stopped at its next step: no second stop.
+    ControllerOutput out = output(ControllerState::stopped);
+    out.jump_joint = 0;
+    out.jump_size = 1.5 * kDeg;
+    r.controller_step(0.55, out);
+    ASSERT_EQ(r.events().size(), 2u);
+    const SafetyEvent& jump = r.events()[0];
+    EXPECT_TRUE(jump.seen_by_servo);
+    EXPECT_EQ(jump.time, 0.5);
+    EXPECT_EQ(jump.bound, 0.25 * kDeg);
+    const Scenario s;
+    EXPECT_EQ(describe(jump, s, WristGeometry{}),
+              "servo: theta4 encoder changed by 1.5000 deg in one axis sample (0.2500 deg "
+              "allowed)");
+    EXPECT_EQ(describe(r.events()[1], s, WristGeometry{}).rfind("stopped: the theta4 encoder", 0),
+              0u);
+  }
+}
+
+TEST(SafetyEventRecorder, UnreachableAndReachableAgain) {
+  SafetyEventRecorder r;
+  r.controller_step(0.0, output(ControllerState::tracking));
+  ControllerOutput out = output(ControllerState::holding_unreachable);
+  out.target_axis = Eigen::Vector3d(1, 0, 0);
+  out.blocking_joints = 0b010;
+  r.controller_step(0.05, out);
+  r.controller_step(0.10, output(ControllerState::tracking));
+  ASSERT_EQ(r.events().size(), 2u);
+  EXPECT_EQ(r.events()[0].kind, SafetyEventKind::target_unreachable);
+  EXPECT_EQ(r.events()[0].blocking_joints, 0b010);
+  EXPECT_EQ(r.events()[1].kind, SafetyEventKind::target_reachable);
+  // The sentence names the blocking joint's range in the geometry given (the safe one).
+  const WristGeometry g;
+  const std::string text = describe(r.events()[0], Scenario{}, g);
+  EXPECT_NE(text.find("90.0 deg from the flag z axis"), std::string::npos) << text;
+  EXPECT_NE(text.find(fmt::format("theta5 [{:.1f}, {:.1f}] deg", g.limits().theta5.lower / kDeg,
+                                  g.limits().theta5.upper / kDeg)),
+            std::string::npos)
+      << text;
+}
+
+// ---- metrics -------------------------------------------------------------------------------
+
+TEST(ClosedLoopMetricsRecorder, ErrorStatisticsPeaksAndLimitsFromTheSamples) {
+  Scenario s;  // no disturbance; 11 samples at 1 kHz
+  s.duration = 0.01;
+  s.quiet_after = 0.0;
+  const long n = 11;
+  ClosedLoopMetricsRecorder rec(s, n, Joints{0.1, 0.2, 0.3});
+  double sum2 = 0;
+  for (long k = 0; k < n; ++k) {
+    ClosedLoopSample x;
+    x.index = k;
+    x.t = static_cast<double>(k) / s.axis_hz;
+    x.controller_step = k % 50 == 0;
+    x.error = 0.001 * static_cast<double>(k % 7);
+    sum2 += x.error * x.error;
+    x.q = Joints{0.1, 0.2 + 0.01 * static_cast<double>(k), 0.3};
+    x.w = {0.0, k == 4 ? -2.0 : 0.5, 0.0};  // theta5 exceeds its 1 rad/s limit at k = 4
+    x.i = {1.0 + static_cast<double>(k % 2), 0.0, 0.0};  // theta4 swings by 1 at hold
+    x.saturated = k == 3 ? 2 : 0;
+    rec.add(x);
+  }
+  EXPECT_THROW((void)ClosedLoopMetricsRecorder(s, n + 1, Joints{}).finish(
+                   WristGeometry{}.limits(), ControllerState::tracking, 0, {}),
+               std::logic_error);
+  const ClosedLoopMetrics m =
+      rec.finish(WristGeometry{}.limits(), ControllerState::tracking, 7, {});
+  EXPECT_DOUBLE_EQ(m.rms_error, std::sqrt(sum2 / n));
+  EXPECT_DOUBLE_EQ(m.max_error, 0.006);
+  EXPECT_EQ(m.final_error, 0.001 * (10 % 7));
+  EXPECT_EQ(m.peak_speed[1], 2.0);
+  EXPECT_FALSE(m.speed_limits_respected);
+  EXPECT_TRUE(m.current_limits_respected);
+  EXPECT_DOUBLE_EQ(m.joint_max[1], 0.3);
+  EXPECT_EQ(m.joint_min[1], 0.2);
+  EXPECT_EQ(m.controller_steps, 1);
+  EXPECT_EQ(m.saturated_samples, 2);
+  EXPECT_EQ(m.switching_events, 7);
+  EXPECT_EQ(m.current_ripple[0], 1.0);
+  EXPECT_TRUE(m.ripple_within_limit);
+  EXPECT_GT(m.quiet_seconds, 0.0);
+}
+
+TEST(ClosedLoopMetricsRecorder, RippleAboveTheLimitIsAnEventDatedAtTheFirstQuietWindow) {
+  Scenario s;
+  s.duration = 0.01;
+  s.quiet_after = 0.002;
+  s.ripple_limit = 0.5;
+  const long n = 11;
+  ClosedLoopMetricsRecorder rec(s, n, Joints{});
+  for (long k = 0; k < n; ++k) {
+    ClosedLoopSample x;
+    x.index = k;
+    x.i = {0.0, 0.0, static_cast<double>(k % 2)};
+    rec.add(x);
+  }
+  const ClosedLoopMetrics m =
+      rec.finish(WristGeometry{}.limits(), ControllerState::tracking, 0, {});
+  EXPECT_FALSE(m.ripple_within_limit);
+  ASSERT_EQ(m.events.size(), 1u);
+  EXPECT_EQ(m.events[0].kind, SafetyEventKind::current_ripple);
+  EXPECT_EQ(m.events[0].joint, 2);
+  EXPECT_DOUBLE_EQ(m.events[0].time, 0.002);
+  EXPECT_EQ(describe(m.events[0], s, WristGeometry{}),
+            "theta6 current swings 1.0 peak to peak at steady hold (bound 0.5): the axis hunts");
+}
+
+// ---- servo limits ----------------------------------------------------------------------------
+
+TEST(JointServoLimits, EachJointGetsItsOwnLimitsAndItsSafeRange) {
+  Scenario s = scenario("steady_hold");
+  s.controller.speed_limit = {0.5, 0.7, 0.9};
+  s.limits.current = {100.0, 200.0, 300.0};
+  const OrientationController c(WristGeometry{}, s.controller);
+  const WristGeometry& safe = c.safe_geometry();
+  const JointRange* ranges[3] = {&safe.limits().theta4, &safe.limits().theta5,
+                                 &safe.limits().theta6};
+  for (int j = 0; j < 3; ++j) {
+    const JointServoLimits l = joint_servo_limits(s, safe, j);
+    EXPECT_EQ(l.speed, s.controller.speed_limit[j]) << j;
+    EXPECT_EQ(l.current, s.limits.current[j]) << j;
+    EXPECT_EQ(l.speed_margin, s.limits.speed_margin);
+    EXPECT_EQ(l.encoder_jump_factor, s.controller.encoder_jump_factor);
+    EXPECT_EQ(l.range.lower, ranges[j]->lower) << j;
+    EXPECT_EQ(l.range.upper, ranges[j]->upper) << j;
+  }
+  EXPECT_THROW((void)joint_servo_limits(s, safe, 3), std::invalid_argument);
+  EXPECT_THROW((void)joint_servo_limits(s, safe, -1), std::invalid_argument);
+}
+
+TEST(JointServoLimits, AnAxisThatCannotBeTunedIsNamedInTheSetupsMessage) {
+  const Scenario s = scenario("steady_hold");
+  auto axes = dataset_axes();
+  axes[1].model.set(axisid::axis::Param::K, -1.0);
+  try {
+    ClosedLoop loop(s, WristGeometry{}, axes);
+    ADD_FAILURE() << "a negative electronic gain was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("theta5: joint servo design:", 0), 0u) << e.what();
+  }
+}
+
+}  // namespace
+
+}  // namespace closed_loop_steps_cases
