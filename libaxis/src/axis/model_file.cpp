@@ -149,7 +149,8 @@ ControllerConfig parse_controller(const Ctx& c, const json& j) {
 void only_keys(const Ctx& c, const json& j, const std::string& key,
                std::initializer_list<const char*> known) {
   for (const auto& [k, v] : j.items()) {
-    if (std::find_if(known.begin(), known.end(), [&](const char* n) { return k == n; }) ==
+    const std::string& name = k;  // clang 14 (the fuzz build) cannot capture a binding
+    if (std::find_if(known.begin(), known.end(), [&](const char* n) { return name == n; }) ==
         known.end()) {
       std::string list;
       for (const char* n : known) list += (list.empty() ? "" : ", ") + std::string(n);
@@ -241,7 +242,8 @@ FitOptionsRecord parse_fit_options(const Ctx& c, const json& j) {
     else if (k == "staged") o.staged = boolean(c, v, kk);
     else if (k == "initial_state") o.initial_state = c.string(v, kk);
     else if (k == "integrator") {
-      o.integrator = wrap(c, kk, [&] { return parse_enum<IntegratorKind>(c.string(v, kk)); });
+      const json& value = v;  // clang 14 (the fuzz build) cannot capture a binding
+      o.integrator = wrap(c, kk, [&] { return parse_enum<IntegratorKind>(c.string(value, kk)); });
     } else if (k == "seed") {
       if (!v.is_number_unsigned()) {
         c.fail(kk, fmt::format("must be a whole number >= 0 (got {})", json_input::describe(v)));
