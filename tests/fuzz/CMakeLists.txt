@@ -17,7 +17,8 @@ set(AXISID_FUZZ_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-
 
 # Only the readers' own sources are instrumented and linked (not the whole libraries): the
 # readers are what is fuzzed, and this keeps the fuzz build to a few minutes on 2 cores.
-# json_input.cpp is the strict JSON reader shared by the model, geometry and scenario readers.
+# json_input.cpp is the strict JSON reader shared by the model, geometry and scenario readers;
+# orientation_controller.cpp and pose_prediction.cpp check the controller options a scenario holds.
 set(axis_src ${PROJECT_SOURCE_DIR}/libaxis/src)
 set(ident_src ${PROJECT_SOURCE_DIR}/libident/src)
 add_library(axisid_fuzz_readers STATIC
@@ -25,6 +26,7 @@ add_library(axisid_fuzz_readers STATIC
   ${axis_src}/axis/controllers.cpp ${axis_src}/axis/file_io.cpp ${axis_src}/axis/number.cpp
   ${axis_src}/wrist/calibration.cpp ${axis_src}/wrist/kinematics.cpp ${axis_src}/wrist/tolerance.cpp
   ${axis_src}/wrist/inverse_kinematics.cpp ${axis_src}/wrist/workspace.cpp
+  ${axis_src}/wrist/orientation_controller.cpp ${axis_src}/wrist/pose_prediction.cpp
   ${axis_src}/json_input.cpp ${axis_src}/wrist/geometry.cpp ${axis_src}/wrist/scenario.cpp
   ${ident_src}/log_csv.cpp ${ident_src}/log_io.cpp ${ident_src}/log_mat.cpp
   ${ident_src}/dataset.cpp)
