@@ -484,22 +484,9 @@ namespace closed_loop_issue13_cases {
 
 namespace {
 
-using namespace axisid::wrist;
-namespace fs = std::filesystem;
-constexpr double kDeg = std::numbers::pi / 180.0;
-
-Scenario scenario(const std::string& name) {
-  return load_scenario(axisid::testing::source_dir() / "datasets" / "scenarios" / (name + ".json"));
-}
-
+// The file's scenario(), dataset_axes() and kDeg serve here too; these cases use the fitted axes.
 std::array<axisid::axis::ModelFile, 3> axes(const std::string& folder = "fitted") {
-  std::array<axisid::axis::ModelFile, 3> a;
-  const char* names[3] = {"theta4.json", "theta5.json", "theta6.json"};
-  for (int j = 0; j < 3; ++j) {
-    a[j] = axisid::axis::load_model_file(axisid::testing::source_dir() / "datasets" / folder /
-                                         names[j]);
-  }
-  return a;
+  return dataset_axes(folder);
 }
 
 ClosedLoopResult run(const Scenario& s, const std::string& folder = "fitted",
@@ -667,23 +654,7 @@ namespace closed_loop_steps_cases {
 
 namespace {
 
-using namespace axisid::wrist;
-constexpr double kDeg = std::numbers::pi / 180.0;
-
-Scenario scenario(const std::string& name) {
-  return load_scenario(axisid::testing::source_dir() / "datasets" / "scenarios" /
-                       (name + ".json"));
-}
-
-std::array<axisid::axis::ModelFile, 3> dataset_axes() {
-  std::array<axisid::axis::ModelFile, 3> a;
-  const char* names[3] = {"theta4.json", "theta5.json", "theta6.json"};
-  for (int j = 0; j < 3; ++j) {
-    a[j] = axisid::axis::load_model_file(axisid::testing::source_dir() / "datasets" / "models" /
-                                         names[j]);
-  }
-  return a;
-}
+// The file's scenario(), dataset_axes() (the models) and kDeg serve here too.
 
 double joint(const Joints& q, int j) { return j == 0 ? q.theta4 : j == 1 ? q.theta5 : q.theta6; }
 
