@@ -362,6 +362,69 @@ INSTANTIATE_TEST_SUITE_P(EveryStructureAndController, Sensitivities,
                                            coulomb_position_loop(), jittering_clock_open_loop()),
                          [](const auto& info) { return info.param.name; });
 
+// A log's clock jitters by ~1.6e-8 s (DATA_EMPS): on first-order mechanics |M eps| ~ 5e-8, and
+// the jitter is folded into the sample's propagator at first order (sensitivity.cpp, flow()).
+// The fold is checked where it matters and the oracle is sharp: a clock fast by 2e-8 s per
+// sample for the first half of the run and slow by as much after (the mean step stays 1 ms), so
+// the jitter shifts the run by 1e-4 s at its middle; no event (the axis keeps moving forward), so
+// the oracle below is accurate to about 1e-8 relative. Leaving the fold out puts dq/dtheta off
+// by 1e-5 to 5e-5 relative, and with it they agree to 3e-8 or better; the bound is 1e-6.
+TEST(Sensitivities, JitterFoldedAtFirstOrderOnFirstOrderMechanics) {
+  Case c;
+  c.name = "first_order_jitter_fold";
+  AxisStructure s;
+  s.electronic = Electronic::static_gain;
+  s.nonlinearity = Nonlinearity::coulomb_viscous;
+  s.mechanics = Mechanics::inertia;
+  c.model = AxisModel(s);
+  c.model.set(Param::K, 35.15);
+  c.model.set(Param::M, 90.7);
+  c.model.set(Param::Fv, 189.9);
+  c.model.set(Param::Fc, 22.2);
+  c.model.set(Param::offset, -3.37);
+  c.t = grid(10.0, 1e-3);
+  const Eigen::Index n = c.t.size();
+  for (Eigen::Index i = 1; i + 1 < n; ++i) {
+    const double k = static_cast<double>(i), half = static_cast<double>(n - 1) / 2;
+    c.t(i) += 2e-8 * (k <= half ? k : 2 * half - k);
+  }
+  c.input.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) c.input(i) = 2.0 + 1.5 * std::sin(2 * std::numbers::pi * 0.3 * c.t(i));
+  c.request.parameters = {Param::K, Param::M, Param::Fv, Param::Fc, Param::offset};
+  c.request.initial_q = c.request.initial_w = true;
+  c.x0 = {0.0, 0.2};
+  const auto r = run_sens(c);
+  ASSERT_TRUE(r.sim.events.empty()) << "the run must not switch (the oracle is sharp only then)";
+  ASSERT_GT(r.sim.w.minCoeff(), 0.0);
+  // The oracle: central differences with Richardson's extrapolation, (4 D(h) - D(2h)) / 3 at
+  // h = 1e-4 relative (plain central differences at 1e-6 are limited by the round-off that q
+  // gathers over 10 000 samples, about 2e-6 relative on dq/dM).
+  const int np = static_cast<int>(c.request.parameters.size());
+  for (int j = 0; j < c.request.columns(); ++j) {
+    auto central = [&](double scale) {
+      AxisModel mp = c.model, mm = c.model;
+      InitialState xp = c.x0, xm = c.x0;
+      double h;
+      if (j < np) {
+        const Param p = c.request.parameters[j];
+        h = scale * 1e-4 * std::abs(c.model[p]);
+        mp.set(p, c.model[p] + h);
+        mm.set(p, c.model[p] - h);
+      } else {
+        h = scale * 1e-4;
+        (j == np ? xp.q : xp.w) += h;
+        (j == np ? xm.q : xm.w) -= h;
+      }
+      return Eigen::VectorXd((run(c, mp, xp).q - run(c, mm, xm).q) / (2 * h));
+    };
+    const Eigen::VectorXd oracle = (4 * central(1.0) - central(2.0)) / 3;
+    const double ref = oracle.norm();
+    const double err = (r.dq.col(j) - oracle).norm();
+    EXPECT_LE(err, 1e-6 * ref) << "dq/d" << column_name(c, j) << " differs from the oracle by "
+                               << err << " (its norm " << ref << ")";
+  }
+}
+
 TEST(SensitivityRequest, BadRequestsAreRefusedNamingTheParameter) {
   const AxisModel m = AxisModel::paper();
   SensitivityRequest r;

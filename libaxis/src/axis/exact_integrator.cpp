@@ -91,6 +91,14 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
     if (nz) f.col_g[f.ncol_g++] = c;
     f.row_i[c] = d.row_i(c);
   }
+  f.n_m = 0;
+  for (int c = 0; c < kAug; ++c)
+    for (int r = 0; r < kAug; ++r)
+      if (d.M(r, c) != 0.0) {
+        f.m_row[f.n_m] = r;
+        f.m_col[f.n_m] = c;
+        f.m_val[f.n_m++] = d.M(r, c);
+      }
   return &f;
 }
 
@@ -113,19 +121,28 @@ int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
   static_assert(kNG <= kMaxGuards);
   constexpr int kVS = 2 * kMaxGuards;
   const double* x = z.data();
-  // A jittering step: the cached propagator of f.dt applied to exp(M eps) z.
+  // A jittering step: the cached propagator of f.dt applied to exp(M eps) z, by its series on
+  // the non-zero entries of M, to the first term below 1e-17 relative (|M eps| <= 1e-3 here,
+  // so at most four terms; a log's clock off by 1.6e-8 s needs two).
   const double* xp = x;
-  Vec zc;
+  alignas(64) double zc[kAug];
   if (f.dt != dt && !same_step(f.dt, dt)) {
     const double eps = dt - f.dt;
-    const Mat& M = f.mode->M;
-    zc = z;
-    Vec term = z;
+    const double a = f.mode->norm * std::abs(eps);
+    double term[kAug], next[kAug];
+    for (int c = 0; c < kAug; ++c) zc[c] = term[c] = x[c];
+    double bound = 1.0;
     for (int k = 1; k <= 4; ++k) {
-      term = (M.lazyProduct(term) * (eps / k)).eval();  // lazyProduct does not see aliasing
-      zc += term;
+      bound *= a / k;
+      if (bound <= 1e-17) break;
+      for (int c = 0; c < kAug; ++c) next[c] = 0.0;
+      for (int e = 0; e < f.n_m; ++e) next[f.m_row[e]] += f.m_val[e] * term[f.m_col[e]];
+      for (int c = 0; c < kAug; ++c) {
+        term[c] = next[c] * (eps / k);
+        zc[c] += term[c];
+      }
     }
-    xp = zc.data();
+    xp = zc;
   }
   alignas(64) double a0[kVS] = {}, a1[kVS] = {};
   for (int k = 0; k < f.ncol_g; ++k) {

@@ -122,24 +122,26 @@ class SensitivityTracker final : public TrajectoryObserver {
       // A whole sample. A jittering clock's step shares the cached blocks: (z, S) are first
       // carried over eps by the Taylor series, then over the nominal step.
       if (d.dt != nominal_dt_) build_propagator(d, m, nominal_dt_);
-      Vec z_eps = z0;
-      if (eps != 0) z_eps = jitter(d, m, z0, eps);
       // Only rows X1..Q move (U holds, S and the constant have zero derivative), and rows S
       // and ONE of the sensitivities are zero: per column, the rows of Phi that are not the
       // identity on their non-zero columns, plus Psi z0 (build_propagator lists them).
-      for (int j = 0; j < nc_; ++j) {
-        double y[5];
-        for (int k = 0; k < d.nrows; ++k) {
-          const int r = d.rows[k];
-          double a = 0;
-          for (int q = 0; q < d.ncols; ++q) a += d.phi(r, d.cols[q]) * S(d.cols[q], j);
-          if (j < np_) {
-            const Mat& psi = d.psi[j];
-            for (int q = 0; q < d.npsi; ++q) a += psi(r, d.psi_cols[q]) * z_eps(d.psi_cols[q]);
-          }
-          y[k] = a;
-        }
-        for (int k = 0; k < d.nrows; ++k) S(d.rows[k], j) = y[k];
+      // A clock's jitter eps with |M eps| <= 1e-7 (a log's clock: DATA_EMPS's 1.6e-8 s, |M eps|
+      // ~ 5e-8) is folded in at first order, exp(Mbig (dt + eps)) = exp(Mbig dt) (I + eps Mbig)
+      // with Mbig = [[M, 0], [dM, M]]: Phi + eps Phi M on S and Psi + eps (Psi M + Phi dM) on
+      // z0 (the second-order term, below 5e-15 relative, is left out). A larger jitter is carried
+      // by the series first (jitter()).
+      Vec z_eps = z0;
+      double e1 = eps;
+      // |M| without the slope's column when the input is held (rows S of z and S are zero).
+      const double norm = z0(S_) == 0.0 ? d.norm_held : plant_.data(m).norm;
+      if (eps != 0 && std::abs(eps) * norm > 1e-7) {
+        z_eps = jitter(d, m, z0, eps);
+        e1 = 0;
+      }
+      if (e1 == 0.0) {
+        propagate<false>(d, z_eps, 0.0);
+      } else {
+        propagate<true>(d, z_eps, e1);
       }
       return;
     }
@@ -187,8 +189,9 @@ class SensitivityTracker final : public TrajectoryObserver {
     std::vector<Row> drow_i;
     std::vector<std::vector<Row>> dguard;  // [guard][parameter], empty when guards differ
     double dt = -1.0;
-    Mat phi;
-    std::vector<Mat> psi;
+    Mat phi, phim;                // Phi = exp(M dt) and Phi M
+    std::vector<Mat> psi, psim;   // Psi_j = dPhi/dtheta_j and Psi_j M + Phi dM_j
+    double norm_held = 0;         // the norm of M (ModeData::norm) without the slope's column
     // Rows among X1..Q that move over a sample; the columns (< S) of Phi and of the Psi (all)
     // that are non-zero in them.
     int nrows = 0, ncols = 0, npsi = 0;
@@ -203,6 +206,35 @@ class SensitivityTracker final : public TrajectoryObserver {
     std::vector<Entry> m_nz;
     std::vector<std::vector<Entry>> dm_nz;
   };
+
+  // S over a whole sample on the moving rows: Phi S + Psi z, plus e1 (Phi M S + (Psi M + Phi dM)
+  // z) with kJitter (see flow()).
+  template <bool kJitter>
+  void propagate(const Deriv& d, const Vec& z, double e1) {
+    for (int j = 0; j < nc_; ++j) {
+      double y[5];
+      for (int k = 0; k < d.nrows; ++k) {
+        const int r = d.rows[k];
+        double a = 0, b = 0;
+        for (int q = 0; q < d.ncols; ++q) {
+          const double sc = S(d.cols[q], j);
+          a += d.phi(r, d.cols[q]) * sc;
+          if constexpr (kJitter) b += d.phim(r, d.cols[q]) * sc;
+        }
+        if (j < np_) {
+          const Mat& psi = d.psi[j];
+          const Mat& psim = d.psim[j];
+          for (int q = 0; q < d.npsi; ++q) {
+            const double zc = z(d.psi_cols[q]);
+            a += psi(r, d.psi_cols[q]) * zc;
+            if constexpr (kJitter) b += psim(r, d.psi_cols[q]) * zc;
+          }
+        }
+        y[k] = kJitter ? a + e1 * b : a;
+      }
+      for (int k = 0; k < d.nrows; ++k) S(d.rows[k], j) = y[k];
+    }
+  }
 
   static void sparse_add(const std::vector<typename Deriv::Entry>& a, const double* x, double* y) {
     for (const auto& e : a) y[e.r] += e.v * x[e.c];
@@ -282,20 +314,27 @@ class SensitivityTracker final : public TrajectoryObserver {
       const Eigen::Matrix<double, 2 * kAug, 2 * kAug> e = big.exp();
       d.psi[j] = e.bottomLeftCorner<kAug, kAug>();
     }
+    Mat held = M;
+    held.col(S_).setZero();
+    d.norm_held = held.cwiseAbs().rowwise().sum().maxCoeff();
+    d.phim = d.phi * M;
+    d.psim.resize(np_);
+    for (int j = 0; j < np_; ++j) d.psim[j] = d.psi[j] * M + d.phi * d.dM[j];
     d.nrows = d.ncols = d.npsi = 0;
     for (int r = 0; r < 5; ++r) {
       bool moves = false;
       for (int c = 0; c < kAug; ++c) {
-        moves = moves || d.phi(r, c) != (r == c ? 1.0 : 0.0);
-        for (int j = 0; j < np_; ++j) moves = moves || d.psi[j](r, c) != 0.0;
+        moves = moves || d.phi(r, c) != (r == c ? 1.0 : 0.0) || d.phim(r, c) != 0.0;
+        for (int j = 0; j < np_; ++j) moves = moves || d.psi[j](r, c) != 0.0 || d.psim[j](r, c) != 0.0;
       }
       if (moves) d.rows[d.nrows++] = r;
     }
     for (int c = 0; c < kAug; ++c) {
       bool phi_nz = false, psi_nz = false;
       for (int k = 0; k < d.nrows; ++k) {
-        phi_nz = phi_nz || d.phi(d.rows[k], c) != 0.0;
-        for (int j = 0; j < np_; ++j) psi_nz = psi_nz || d.psi[j](d.rows[k], c) != 0.0;
+        phi_nz = phi_nz || d.phi(d.rows[k], c) != 0.0 || d.phim(d.rows[k], c) != 0.0;
+        for (int j = 0; j < np_; ++j)
+          psi_nz = psi_nz || d.psi[j](d.rows[k], c) != 0.0 || d.psim[j](d.rows[k], c) != 0.0;
       }
       if (phi_nz && c < S_) d.cols[d.ncols++] = c;
       if (psi_nz) d.psi_cols[d.npsi++] = c;
