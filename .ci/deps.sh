@@ -10,6 +10,7 @@ packages=(
   libceres-dev python3-numpy python3-scipy
   pybind11-dev python3-pybind11 python3-dev python3-pytest python3-matplotlib
   python3-venv python3-pip python3-setuptools python3-wheel
+  clang-format
 )
 # Optional extras for the reliability checks (fuzzing with clang's libFuzzer).
 if [ "${AXISID_WITH_FUZZ:-0}" = "1" ]; then

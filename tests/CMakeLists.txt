@@ -50,6 +50,20 @@ if(AXISID_BUILD_PYTHON)
   endforeach()
 endif()
 
+# The layout of the C++ sources (.clang-format; docs/tests.md): every tracked .cpp, .hpp and .h
+# is as clang-format 14 writes it (tests/format/check.sh, about 2 s). Skipped, saying why,
+# without clang-format 14 (.ci/deps.sh installs Debian's) or outside a git checkout.
+find_program(AXISID_CLANG_FORMAT NAMES clang-format-14 clang-format)
+if(AXISID_CLANG_FORMAT)
+  set(_axisid_clang_format ${AXISID_CLANG_FORMAT})
+else()
+  set(_axisid_clang_format clang-format)  # not found: the script says so and skips
+endif()
+add_test(NAME format.check
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/format/check.sh ${PROJECT_SOURCE_DIR}
+                 ${_axisid_clang_format})
+set_tests_properties(format.check PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
 # The user guide's examples against the program (docs/tools/guide.py; docs/user-guide.md, "How
 # this guide is kept true"): every marked command of docs/user-guide.md is run and its output
 # compared with the text (about 15 s), and a test that the check fails on a changed output.

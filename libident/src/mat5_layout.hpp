@@ -78,10 +78,12 @@ namespace impl {
 // Data types (miINT8 ... miUTF32) and the bytes of one value; 0 for the others.
 inline std::size_t type_size(std::uint32_t t) {
   switch (t) {
+    // clang-format off
     case 1: case 2: case 16: return 1;           // miINT8, miUINT8, miUTF8
     case 3: case 4: case 17: return 2;           // miINT16, miUINT16, miUTF16
     case 5: case 6: case 7: case 18: return 4;   // miINT32, miUINT32, miSINGLE, miUTF32
     case 9: case 12: case 13: return 8;          // miDOUBLE, miINT64, miUINT64
+    // clang-format on
     default: return 0;
   }
 }

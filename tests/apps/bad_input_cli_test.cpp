@@ -214,7 +214,9 @@ TEST_F(BadInputCli, BinaryAndEmptyInputsExitOne) {
   const fs::path empty = dir_ / "empty.csv";
   at::write_text(empty, "");
   const fs::path binary = dir_ / "garbage.json";
+  // clang-format off
   at::write_text(binary, std::string("\x7f" "ELF\x02\x01\x01\0\0\0", 10));
+  // clang-format on
   const auto before = listing(dir_);
   const auto r1 = simulate(model(), empty);
   EXPECT_EQ(r1.exit_code, 1) << r1.err;

@@ -60,7 +60,8 @@ TEST(BehavioursList, EveryRowNamesTestsThatExist) {
   std::ifstream in(list);
   ASSERT_TRUE(in) << list;
   const std::set<std::string> tests = all_tests();
-  ASSERT_GT(tests.size(), 250u);  // distinct Suite.Name and Suite.* entries (730 tests with parameters)
+  // distinct Suite.Name and Suite.* entries (730 tests with parameters)
+  ASSERT_GT(tests.size(), 250u);
   // Table rows: | behaviour | documented in | held by |; the last column lists `Suite.Name`s.
   const std::regex name_re(R"(`([A-Za-z][A-Za-z0-9_]*\.(?:[A-Za-z0-9_]+|\*))`)");
   std::string line;

@@ -82,6 +82,7 @@ struct CliCase {
 // The files every case may use, written by the fixture: model.json (the paper axis), log.csv
 // (200 samples at 1 kHz), log2ms.csv (the same at 2 ms), tmpl.json (the theta4 template),
 // one.csv (a single sample with a sample time), and the variants named in the cases.
+// clang-format off
 const CliCase kCases[] = {
     // 1. the crash
     {"CalibrateInfiniteNoise", "{bin} wrist calibrate --simulate --noise-mm inf --json", 2,
@@ -194,6 +195,7 @@ const CliCase kCases[] = {
      "{bin} simulate --model {dir}/model.json --input {dir}/corrupt73.mat --out {dir}/s.csv", 1,
      {"corrupt73.mat"}},
 };
+// clang-format on
 
 class ReliabilityCli : public ::testing::TestWithParam<CliCase> {
  protected:

@@ -105,6 +105,7 @@ std::vector<BadCase> bad_cases() {
       R"({"structure": {"electronic": "static", "nonlinearity": "none", "mechanics": "inertia"},
           "parameters": {"K": 1, "M": 1, "Fv": 0}, "provenance": {"x": )" +
       std::string(100000, '[') + std::string(100000, ']') + "}}";
+  // clang-format off
   return {
       // --- not JSON at all
       {"empty", "", false, "", {"not valid JSON"}},
@@ -436,6 +437,7 @@ std::vector<BadCase> bad_cases() {
       {"ci95_reversed", with(brief(), "/ci95", json{{"T", {0.6, 0.5}}}), false, "key 'ci95.T'",
        {"exceeds"}},
   };
+  // clang-format on
 }
 
 class BadModelFile : public ::testing::TestWithParam<BadCase> {};

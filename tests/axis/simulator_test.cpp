@@ -472,7 +472,8 @@ TEST(ExactPath, AJitteringClockGivesTheExactSolutionOfEachStep) {
 
 // ==== Closed forms the model must reproduce with every integrator (docs/behaviours.md, "The axis
 // model"):
-// - the current loop with its stable zero, G_e(s) = K (1 + tau_z s) w0^2 / (s^2 + 2 xi w0 s + w0^2):
+// - the current loop with its stable zero,
+//   G_e(s) = K (1 + tau_z s) w0^2 / (s^2 + 2 xi w0 s + w0^2):
 //   the response to a staircase of steps is K sum_j du_j (h(t - t_j) + tau_z h'(t - t_j)), h the
 //   unit step response of the plain second order;
 // - the asymmetric play and dead zone (deadzone_hysteresis_asymmetric): the force against the

@@ -188,6 +188,7 @@ std::string nested_objects(int depth) {
 }
 
 std::vector<BadCase> bad_cases() {
+  // clang-format off
   std::vector<BadCase> c = {
       // --- not JSON at all
       {"empty", "", "", {"empty file", "not valid JSON"}},
@@ -317,6 +318,7 @@ std::vector<BadCase> bad_cases() {
     c.push_back({joint + "_limits_empty_array", with(full(), ptr, json::array()),
                  "key 'limits." + joint + "'", {"[lower, upper] in degrees"}});
   }
+  // clang-format on
   return c;
 }
 

@@ -95,6 +95,7 @@ std::vector<BadCase> bad_cases() {
   json described = full();
   described["description"] = "duration: 1e400";
   const std::string string_then_number = with_raw(described, "/duration", "1e400");
+  // clang-format off
   return {
       // --- not JSON at all
       {"empty", "", "", {"empty file", "not valid JSON"}},
@@ -440,6 +441,7 @@ std::vector<BadCase> bad_cases() {
       {"name_with_line_break", with(full(), "/name", "steady\n# injected"), "key 'name'",
        {"line break"}},
   };
+  // clang-format on
 }
 
 std::vector<BadCase> table() { return bad_cases(); }

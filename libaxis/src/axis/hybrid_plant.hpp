@@ -46,12 +46,14 @@ struct Mode {
 inline constexpr int kModeKeys = 3 * 4 * 4 * 4;
 
 // Transition codes carried by the guards (HybridPlant::apply_transition).
+// clang-format off
 enum Transition : std::uint8_t {
   kSatToHi, kSatToLo, kSatToNone,
   kPlayToUp, kPlayToDown, kPlayToHold,
   kZoneToAbove, kZoneToInside, kZoneToBelow,
   kFricFromPos, kFricFromNeg, kFricToPos, kFricToNeg,
 };
+// clang-format on
 
 // A guard G(z) = row . z (tolerance folded into the constant): the mode is valid while G >= 0;
 // a crossing to G < 0 fires `transition`.

@@ -90,6 +90,7 @@ enum class Param : int {
   Fv_neg,  ///< viscous friction for w < 0 [i / w], >= 0
 };
 inline constexpr int kParamCount = static_cast<int>(Param::Fv_neg) + 1;
+// clang-format off
 inline constexpr EnumNames<Param, kParamCount> kParamNames{
     "parameter",
     {{{Param::K, "K"},           {Param::w0, "w0"},         {Param::xi, "xi"},
@@ -99,6 +100,7 @@ inline constexpr EnumNames<Param, kParamCount> kParamNames{
       {Param::offset, "offset"}, {Param::k, "k"},           {Param::T, "T"},
       {Param::M, "M"},           {Param::Fv, "Fv"},         {Param::Fv_pos, "Fv_pos"},
       {Param::Fv_neg, "Fv_neg"}}}};
+// clang-format on
 static_assert(kParamNames.well_formed());
 constexpr const auto& enum_names(Param) noexcept { return kParamNames; }
 

@@ -24,11 +24,13 @@ enum class IkStatus {
                   ///< this theta4 reaches and d(axis)/d(theta5, theta6) has rank 1
   unreachable,    ///< no real solution for this theta4 (|x component after theta4| > sin alpha)
 };
+// clang-format off
 inline constexpr EnumNames<IkStatus, 3> kIkStatusNames{
     "IK status",
     {{{IkStatus::two_solutions, "two_solutions"},
       {IkStatus::singular, "singular"},
       {IkStatus::unreachable, "unreachable"}}}};
+// clang-format on
 static_assert(kIkStatusNames.well_formed());
 constexpr const auto& enum_names(IkStatus) noexcept { return kIkStatusNames; }
 

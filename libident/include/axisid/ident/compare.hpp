@@ -63,8 +63,9 @@ ModelComparison compare_models(const std::vector<ComparedModel>& models, const D
                                const ValidationOptions& options = {});
 
 /// Per-sample output of one log: the time, the log's inputs as logged (u in open loop; the
-/// reference and d in closed loop, where u is a compared channel), and for each compared channel `ch` the measured values (`ch`), each model's
-/// (`ch_model`, or `ch_model<k>` for model k = 1, 2, ... when there are several) and its
+/// reference and d in closed loop, where u is a compared channel), and for each compared channel
+/// `ch` the measured values (`ch`), each model's (`ch_model`, or `ch_model<k>` for model k = 1,
+/// 2, ... when there are several) and its
 /// residual measured - model (`ch_residual`, `ch_residual<k>`), with the channel's unit;
 /// metadata `model` (or `model<k>`) names the models, `mode`, `criterion` and `skip` say how
 /// they were obtained. `results` holds one result per model, all validate_model() on `log`.

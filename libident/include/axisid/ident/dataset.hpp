@@ -23,7 +23,8 @@ inline constexpr std::string_view velocity = "w";       ///< velocity
 inline constexpr std::string_view position = "q";       ///< position
 inline constexpr std::string_view position_ref = "q_ref";  ///< position reference (closed loop)
 inline constexpr std::string_view velocity_ref = "w_ref";  ///< velocity reference (closed loop)
-inline constexpr std::string_view disturbance = "d";  ///< command disturbance, added after saturation
+/// command disturbance, added after saturation
+inline constexpr std::string_view disturbance = "d";
 
 /// The channel as figures and tables name it: "velocity w", "position q", "command u",
 /// "current i"; any other name as it is.

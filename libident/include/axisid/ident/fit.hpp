@@ -49,11 +49,13 @@ enum class GlobalPolicy {
   always,     ///< every stage that has no prepared start (the pre-1.0 behaviour)
   never,
 };
+// clang-format off
 inline constexpr EnumNames<GlobalPolicy, 3> kGlobalPolicyNames{
     "global-search policy",
     {{{GlobalPolicy::automatic, "auto"},
       {GlobalPolicy::always, "always"},
       {GlobalPolicy::never, "never"}}}};
+// clang-format on
 static_assert(kGlobalPolicyNames.well_formed());
 constexpr const auto& enum_names(GlobalPolicy) noexcept { return kGlobalPolicyNames; }
 

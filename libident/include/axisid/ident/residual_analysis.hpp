@@ -30,12 +30,14 @@ struct CorrelationOptions {
 /// A correlation sequence with its bound and verdict.
 struct CorrelationResult {
   Eigen::VectorXi lags;     ///< the lags, ascending
-  Eigen::VectorXd values;   ///< normalised correlation at each lag (1 at lag 0 of an autocorrelation)
+  /// normalised correlation at each lag (1 at lag 0 of an autocorrelation)
+  Eigen::VectorXd values;
   double bound = 0.0;       ///< z / sqrt(N)
   int lags_tested = 0;      ///< lags counted in the verdict (auto: 1..M; cross: -M..M)
   int lags_outside = 0;     ///< of them, |value| > bound
   double fraction_outside = 0.0;  ///< lags_outside / lags_tested
-  bool passed = false;      ///< fraction_outside <= max_fraction_outside, no lag beyond strong_factor * bound
+  /// fraction_outside <= max_fraction_outside, no lag beyond strong_factor * bound
+  bool passed = false;
   int peak_lag = 0;         ///< tested lag of the largest |value|
   double peak_value = 0.0;  ///< value there
 };
