@@ -1,14 +1,14 @@
 #include "app_support.hpp"
 
+#include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
-#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
 #include <map>
-#include <algorithm>
 
 #include <fmt/format.h>
 
@@ -47,8 +47,8 @@ std::vector<double> parse_numbers(const std::string& text, const std::string& op
   std::size_t start = 0;
   while (start <= text.size()) {
     const auto end = text.find(',', start);
-    const std::string item = text.substr(start, end == std::string::npos ? std::string::npos
-                                                                         : end - start);
+    const std::string item =
+        text.substr(start, end == std::string::npos ? std::string::npos : end - start);
     std::size_t used = 0;
     double v = 0;
     try {
@@ -67,8 +67,8 @@ std::vector<double> parse_numbers(const std::string& text, const std::string& op
     start = end + 1;
   }
   if (expected != 0 && out.size() != expected) {
-    throw UsageError(fmt::format("{} takes {} comma-separated numbers (got {})", option, expected,
-                                 out.size()));
+    throw UsageError(
+        fmt::format("{} takes {} comma-separated numbers (got {})", option, expected, out.size()));
   }
   return out;
 }
@@ -101,7 +101,8 @@ bool json_printed() noexcept { return g_json_printed; }
 void print_json(const nlohmann::json& j, JsonLayout layout) {
   // A NaN is not a result: it would print as null and pass with exit 0.
   if (const auto p = first_non_finite(j, ""); !p.empty()) {
-    throw NumericalError("result '" + p + "' is not a finite number (NaN or infinite): the "
+    throw NumericalError("result '" + p +
+                         "' is not a finite number (NaN or infinite): the "
                          "options or inputs drive the computation out of range; nothing printed");
   }
   g_json_printed = true;
@@ -220,16 +221,15 @@ void check_command_line(const CLI::App& app, int argc, const char* const* argv) 
   }
 }
 
-void check_output_file(const std::string& path, bool force) {
-  OutputSet(force).check_file(path);
-}
+void check_output_file(const std::string& path, bool force) { OutputSet(force).check_file(path); }
 
-void check_outputs(const OutputSet& outputs, const std::vector<std::string>& outs,
-                   std::size_t logs, const std::string& report) {
+void check_outputs(const OutputSet& outputs, const std::vector<std::string>& outs, std::size_t logs,
+                   const std::string& report) {
   if (!outs.empty() && outs.size() != logs) {
-    throw UsageError(fmt::format("--out: one per-sample file per --log is needed ({} --out for {} "
-                                 "--log)",
-                                 outs.size(), logs));
+    throw UsageError(
+        fmt::format("--out: one per-sample file per --log is needed ({} --out for {} "
+                    "--log)",
+                    outs.size(), logs));
   }
   for (const auto& p : outs) outputs.check_file(p);
   if (!report.empty()) outputs.check_folder(report);

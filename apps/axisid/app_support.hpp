@@ -129,7 +129,7 @@ void check_output_file(const std::string& path, bool force);
 /// The output checks of validate and compare, before any work: `outs` (per-sample CSV files)
 /// must be one per log (UsageError otherwise) and pass outputs.check_file(); `report` must pass
 /// outputs.check_folder() (absent, empty, or a previous report with --force).
-void check_outputs(const OutputSet& outputs, const std::vector<std::string>& outs,
-                   std::size_t logs, const std::string& report);
+void check_outputs(const OutputSet& outputs, const std::vector<std::string>& outs, std::size_t logs,
+                   const std::string& report);
 
 }  // namespace axisid::app

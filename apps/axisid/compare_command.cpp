@@ -75,7 +75,8 @@ int run_compare(const CompareOptions& o) {
   for (const auto& path : o.models) {
     const ModelFile mf = load_model_file(path);
     if (o.closed_loop && (!mf.controller || mf.controller->type == ControllerType::none)) {
-      throw InputError(path, "key 'controller'", "--closed-loop needs a controller in the model file");
+      throw InputError(path, "key 'controller'",
+                       "--closed-loop needs a controller in the model file");
     }
     for (const auto& m : models) {
       if (m.label == path) throw UsageError(fmt::format("--model '{}' is given twice", path));
@@ -97,8 +98,8 @@ int run_compare(const CompareOptions& o) {
   for (std::size_t l = 0; l < o.out.size(); ++l) {
     std::vector<ident::ValidationResult> per_model;
     for (const auto& r : cmp.results) per_model.push_back(r[l]);
-    outputs.add_file(o.out[l], ident::format_log_csv(
-                                   ident::per_sample_log(data.experiments[l], per_model, o.models)));
+    outputs.add_file(o.out[l], ident::format_log_csv(ident::per_sample_log(data.experiments[l],
+                                                                           per_model, o.models)));
   }
   outputs.commit();
   const double secs = seconds_since(t_start);
@@ -116,10 +117,8 @@ int run_compare(const CompareOptions& o) {
           rel[ch] = number_or_null(mt.relerr_percent);
           rms[ch] = number_or_null(mt.rmse);
         }
-        per_log.push_back({{"log", o.logs[l]},
-                           {"fit_percent", fit},
-                           {"relerr_percent", rel},
-                           {"rmse", rms}});
+        per_log.push_back(
+            {{"log", o.logs[l]}, {"fit_percent", fit}, {"relerr_percent", rel}, {"rmse", rms}});
       }
       jm.push_back({{"model", o.models[m]},
                     {"parameters", cmp.parameter_counts[m]},
@@ -150,14 +149,14 @@ int run_compare(const CompareOptions& o) {
     const auto& r0 = cmp.results.front().front();
     fmt::print("{} models on {} log(s), {}, criterion simulation, skip {}\n", models.size(),
                o.logs.size(),
-               r0.closed_loop ? fmt::format("closed loop on {}{}", r0.input_name,
-                                            r0.disturbance ? " + d" : "")
-                              : std::string("open loop on u"),
+               r0.closed_loop
+                   ? fmt::format("closed loop on {}{}", r0.input_name, r0.disturbance ? " + d" : "")
+                   : std::string("open loop on u"),
                o.skip);
     std::size_t wl = 5;
     for (const auto& m : o.models) wl = std::max(wl, m.size());
-    fmt::print("  {:<2} {:<{}} {:>6} {:>10} {:>14} {:>14} {:>11}  {}\n", "#", "model", wl,
-               "params", "residuals", "AIC", "BIC", "FPE", "rank (AIC)");
+    fmt::print("  {:<2} {:<{}} {:>6} {:>10} {:>14} {:>14} {:>11}  {}\n", "#", "model", wl, "params",
+               "residuals", "AIC", "BIC", "FPE", "rank (AIC)");
     for (std::size_t m = 0; m < models.size(); ++m) {
       const auto& ic = cmp.criteria[m];
       fmt::print("  {:<2} {:<{}} {:>6} {:>10} {:>14.1f} {:>14.1f} {:>11.4g}  {}\n", m + 1,
@@ -166,13 +165,13 @@ int run_compare(const CompareOptions& o) {
     }
     for (std::size_t l = 0; l < o.logs.size(); ++l) {
       fmt::print("{}: {} samples\n", o.logs[l], data.experiments[l].size());
-      fmt::print("  {:<3} {:<2} {:>10} {:>12} {:>12}  {}\n", "ch", "#", "fit %", "relerr %",
-                 "RMSE", "unit");
+      fmt::print("  {:<3} {:<2} {:>10} {:>12} {:>12}  {}\n", "ch", "#", "fit %", "relerr %", "RMSE",
+                 "unit");
       for (const auto& ch : cmp.channels[l]) {
         for (std::size_t m = 0; m < models.size(); ++m) {
           const auto& mt = cmp.results[m][l].find(ch)->metrics;
-          fmt::print("  {:<3} {:<2} {:>10.3f} {:>12.4g} {:>12.4g}  {}\n", ch, m + 1,
-                     mt.fit_percent, mt.relerr_percent, mt.rmse, mt.unit);
+          fmt::print("  {:<3} {:<2} {:>10.3f} {:>12.4g} {:>12.4g}  {}\n", ch, m + 1, mt.fit_percent,
+                     mt.relerr_percent, mt.rmse, mt.unit);
         }
       }
     }
@@ -198,7 +197,8 @@ void add_compare(CLI::App& app) {
   c->add_option("--model", o->models, "Model file (JSON); repeat: --model A.json --model B.json")
       ->required();
   c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several logs")->required();
-  c->add_option("--map", o->map, "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg,d=pulses_N)");
+  c->add_option("--map", o->map,
+                "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg,d=pulses_N)");
   c->add_flag("--closed-loop", o->closed_loop,
               "Run each model's controller on the logged reference, adding a logged disturbance "
               "d after saturation; compares u too");

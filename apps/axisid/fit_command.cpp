@@ -67,7 +67,8 @@ int run_fit(FitCmd& o) {
   std::vector<std::string> fixed_names;
   for (const auto& item : o.fix) {
     const auto eq = item.find('=');
-    if (eq == std::string::npos) throw UsageError(fmt::format("--fix '{}': expected name=value", item));
+    if (eq == std::string::npos)
+      throw UsageError(fmt::format("--fix '{}': expected name=value", item));
     const std::string name = item.substr(0, eq);
     const auto p = axis::parse_parameter(name);
     if (!p) {
@@ -123,7 +124,8 @@ int run_fit(FitCmd& o) {
   opt.initial_state = std::string(to_string(o.fit.initial_state));
   opt.integrator = o.fit.integrator;
   opt.seed = o.fit.seed;
-  opt.weights = axis::ChannelWeights{o.fit.weight_u, o.fit.weight_i, o.fit.weight_w, o.fit.weight_q};
+  opt.weights =
+      axis::ChannelWeights{o.fit.weight_u, o.fit.weight_i, o.fit.weight_w, o.fit.weight_q};
   opt.map = o.map;
   opt.fix = o.fix;
   out.provenance = std::move(prov);
@@ -201,8 +203,8 @@ int run_fit(FitCmd& o) {
     if (o.fit.initial_state != ident::FitInitialStatePolicy::model) {
       for (std::size_t e = 0; e < r.initial_states.size(); ++e) {
         fmt::print("initial state ({}) of {}: q0 = {:.9g}, w0 = {:.9g}\n",
-                   to_string(o.fit.initial_state), o.logs.at(e),
-                   r.initial_states[e].q, r.initial_states[e].w);
+                   to_string(o.fit.initial_state), o.logs.at(e), r.initial_states[e].q,
+                   r.initial_states[e].w);
       }
     }
     fmt::print("model written to {}\n", o.out);
@@ -214,14 +216,14 @@ int run_fit(FitCmd& o) {
 
 void add_fit(CLI::App& app) {
   auto o = std::make_shared<FitCmd>();
-  auto* c = app.add_subcommand("fit", "Estimate a model's parameters from logs (global + local "
-                                      "NLopt, staged as in the paper, with uncertainty)");
+  auto* c = app.add_subcommand("fit",
+                               "Estimate a model's parameters from logs (global + local "
+                               "NLopt, staged as in the paper, with uncertainty)");
   c->add_option("--template", o->tmpl,
                 "Model file whose parameters may be partial (starting values), with optional "
                 "\"fixed\" and \"bounds\"")
       ->required();
-  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several experiments")
-      ->required();
+  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several experiments")->required();
   c->add_option("--map", o->map, "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg)");
   c->add_option("--fix", o->fix, "Fix a parameter: name=value (repeatable)");
   c->add_option("--out", o->out, "Output model file (JSON)")->required();

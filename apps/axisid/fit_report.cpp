@@ -1,7 +1,7 @@
 #include "fit_report.hpp"
 
-#include <cmath>
 #include <fmt/format.h>
+#include <cmath>
 
 #include "axisid/axis/errors.hpp"
 #include "axisid/ident/validation.hpp"
@@ -23,26 +23,24 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
   for (const auto& w : r.summary.warnings) rep.add_paragraph(w);
   std::vector<std::vector<std::string>> stage_rows;
   for (const auto& s : r.summary.stages) {
-    stage_rows.push_back({std::string(ident::to_string(s.stage)),
-                          fmt::format("{}", fmt::join(s.parameters, ", ")),
-                          fmt::format("{:.4g}", s.initial_cost), fmt::format("{:.4g}", s.final_cost),
-                          fmt::format("{} ({} Jacobians)", s.evaluations, s.jacobian_evaluations),
-                          std::to_string(s.iterations), fmt::format("{:.3f}", s.seconds),
-                          std::string(ident::to_string(s.termination)),
-                          std::string(ident::to_string(s.search))});
+    stage_rows.push_back(
+        {std::string(ident::to_string(s.stage)), fmt::format("{}", fmt::join(s.parameters, ", ")),
+         fmt::format("{:.4g}", s.initial_cost), fmt::format("{:.4g}", s.final_cost),
+         fmt::format("{} ({} Jacobians)", s.evaluations, s.jacobian_evaluations),
+         std::to_string(s.iterations), fmt::format("{:.3f}", s.seconds),
+         std::string(ident::to_string(s.termination)), std::string(ident::to_string(s.search))});
   }
   rep.add_table("Stages (cost: weighted sum of squared normalised residuals)",
-                {"stage", "parameters", "initial cost", "final cost", "simulations",
-                 "iterations", "s", "termination", "global search"},
+                {"stage", "parameters", "initial cost", "final cost", "simulations", "iterations",
+                 "s", "termination", "global search"},
                 stage_rows);
   // The solver's words and the search decision are sentences: below the table, one per stage.
   for (const auto& s : r.summary.stages) {
-    rep.add_paragraph(fmt::format("{} stage. Solver: {}. Global search: {}.",
-                                  ident::to_string(s.stage),
-                                  s.solver_message.ends_with('.')
-                                      ? s.solver_message.substr(0, s.solver_message.size() - 1)
-                                      : s.solver_message,
-                                  s.decision));
+    rep.add_paragraph(fmt::format(
+        "{} stage. Solver: {}. Global search: {}.", ident::to_string(s.stage),
+        s.solver_message.ends_with('.') ? s.solver_message.substr(0, s.solver_message.size() - 1)
+                                        : s.solver_message,
+        s.decision));
   }
   std::vector<report::ParameterRow> rows;
   for (const auto& p : r.parameters) {
@@ -59,8 +57,10 @@ void write_fit_report(const std::filesystem::path& dir, const axis::ModelFile& m
     rows.push_back(row);
   }
   rep.add_section("Parameters");
-  rep.add_parameter_table("Estimates with standard errors and 95 % intervals (from the Jacobian "
-                          "at the optimum, residuals assumed white)", rows);
+  rep.add_parameter_table(
+      "Estimates with standard errors and 95 % intervals (from the Jacobian "
+      "at the optimum, residuals assumed white)",
+      rows);
   if (r.correlation.rows() > 1) {
     std::vector<std::string> header{""};
     for (const auto& n : r.free_names) header.push_back(n);

@@ -27,12 +27,12 @@ int run_generate(GenerateCmd& o) {
   e.set_metadata("model", o.model);
   // Every setting the numbers depend on, so that the recorded command makes the same log (the
   // values used, defaults resolved: generate_log records them).
-  std::string command =
-      fmt::format("axisid generate --model {} --kind {} --duration {} --rate {} --amplitude {} "
-                  "--step-period {} --noise-i {} --noise-w {} --seed {}",
-                  o.model, to_string(o.gen.kind), o.gen.duration, tidy(1.0 / e.Ts()),
-                  *e.find_metadata("amplitude"), *e.find_metadata("step_period"), o.gen.noise_i,
-                  o.gen.noise_w, o.gen.seed);
+  std::string command = fmt::format(
+      "axisid generate --model {} --kind {} --duration {} --rate {} --amplitude {} "
+      "--step-period {} --noise-i {} --noise-w {} --seed {}",
+      o.model, to_string(o.gen.kind), o.gen.duration, tidy(1.0 / e.Ts()),
+      *e.find_metadata("amplitude"), *e.find_metadata("step_period"), o.gen.noise_i, o.gen.noise_w,
+      o.gen.seed);
   if (o.gen.kind == ident::Excitation::chirp) {
     command += fmt::format(" --chirp-f0 {} --chirp-f1 {}", o.gen.chirp_f0, o.gen.chirp_f1);
   }
@@ -48,8 +48,8 @@ int run_generate(GenerateCmd& o) {
                 {"channels", e.channel_names()},
                 {"seconds", seconds_since(t0)}});
   } else {
-    fmt::print(stderr, "axisid generate: {} samples at {} Hz ({}) -> {}\n", e.size(), tidy(1.0 / e.Ts()),
-               to_string(o.gen.kind), o.out);
+    fmt::print(stderr, "axisid generate: {} samples at {} Hz ({}) -> {}\n", e.size(),
+               tidy(1.0 / e.Ts()), to_string(o.gen.kind), o.out);
   }
   return 0;
 }
@@ -66,8 +66,9 @@ void add_generate(CLI::App& app) {
                   "Excitation (current_steps: open loop at 10 kHz; the others closed loop when the "
                   "model has a controller)");
   c->add_option("--duration", o->gen.duration, "Length in s");
-  c->add_option("--rate", o->gen.rate_hz, "Sample rate in Hz (default: 10 kHz for current_steps, "
-                                          "else the controller's 1/Ts)");
+  c->add_option("--rate", o->gen.rate_hz,
+                "Sample rate in Hz (default: 10 kHz for current_steps, "
+                "else the controller's 1/Ts)");
   c->add_option("--amplitude", o->gen.amplitude, "Reference or command amplitude (0: default)");
   c->add_option("--step-period", o->gen.step_period, "Step / PRBS hold length in s (0: default)");
   c->add_option("--chirp-f0", o->gen.chirp_f0, "Chirp start frequency in Hz");

@@ -1,8 +1,8 @@
 // axisid: one program, subcommands registered from their own files. Exit codes:
 // 0 success, 1 bad input data (message names file, line/key and problem), 2 bad usage.
 // Every error message starts with "axisid: error: " (docs/reliability.md, "Messages").
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <malloc.h>
 #include <sys/mman.h>
@@ -67,8 +67,9 @@ int main(int argc, char** argv) {
   // Every libmatio problem is an InputError printed as one line: its own printing is off.
   axisid::ident::set_matio_messages_quiet(true);
   axisid::app::set_command_line(argc, argv);
-  CLI::App app{"axisid: identification and dynamics of robot axes, and the wrist of a "
-               "dental-implant robot"};
+  CLI::App app{
+      "axisid: identification and dynamics of robot axes, and the wrist of a "
+      "dental-implant robot"};
   app.set_version_flag("--version", std::string("axisid ") + AXISID_VERSION);
   app.require_subcommand(1);
   // --help shows every option's default (the value of its field before parsing).

@@ -101,7 +101,8 @@ int run_simulate(const SimulateOptions& o) {
                 {"mode", mode},
                 {"seconds", secs}});
   } else {
-    fmt::print(stderr, "axisid simulate: {} samples, {} switching events, {} integrator, {:.3f} s -> {}\n",
+    fmt::print(stderr,
+               "axisid simulate: {} samples, {} switching events, {} integrator, {:.3f} s -> {}\n",
                r.t.size(), r.n_events, to_string(sim.integrator), secs, o.out);
   }
   return 0;
@@ -115,8 +116,7 @@ void add_simulate(CLI::App& app) {
                                "Simulate a model on a log's command (open loop) or reference "
                                "(--closed-loop); writes t,u,i,w,q,q_m,w_m");
   c->add_option("--model", o->model, "Model file (JSON)")->required();
-  c->add_option("--input", o->input, "Log with u (open loop) or w_ref/q_ref [and d]")
-      ->required();
+  c->add_option("--input", o->input, "Log with u (open loop) or w_ref/q_ref [and d]")->required();
   c->add_option("--out", o->out, "Output CSV log")->required();
   c->add_flag("--closed-loop", o->closed_loop,
               "Run the model's controller on the logged reference (w_ref for velocity_pi, else "

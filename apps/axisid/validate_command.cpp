@@ -99,20 +99,20 @@ std::string verdict(const std::optional<ident::CorrelationResult>& c) {
 }
 
 void print_table(const ident::ValidationResult& r, const std::string& path) {
-  fmt::print("{}: {} samples, {}, model outputs {}, criterion {}, initial state {} (q0 = {:g}, "
-             "w0 = {:g}), skip {}\n",
-             path, r.t.size(),
-             r.closed_loop ? fmt::format("closed loop on {}{}", r.input_name,
-                                         r.disturbance ? " + d" : "")
-                           : std::string("open loop on u"),
-             to_string(r.outputs), to_string(r.criterion), to_string(r.initial_policy),
-             r.initial_state.q, r.initial_state.w, r.skip);
+  fmt::print(
+      "{}: {} samples, {}, model outputs {}, criterion {}, initial state {} (q0 = {:g}, "
+      "w0 = {:g}), skip {}\n",
+      path, r.t.size(),
+      r.closed_loop ? fmt::format("closed loop on {}{}", r.input_name, r.disturbance ? " + d" : "")
+                    : std::string("open loop on u"),
+      to_string(r.outputs), to_string(r.criterion), to_string(r.initial_policy), r.initial_state.q,
+      r.initial_state.w, r.skip);
   fmt::print("  {:<3} {:>10} {:>12} {:>12} {:>12} {:<8}  {:>10} {:>10}\n", "ch", "fit %",
              "relerr %", "RMSE", "max |err|", "unit", "white", "cross");
   for (const auto& c : r.channels) {
     const auto& m = c.metrics;
-    fmt::print("  {:<3} {:>10.3f} {:>12.5g} {:>12.5g} {:>12.5g} {:<8}  {:>10} {:>10}\n",
-               m.channel, m.fit_percent, m.relerr_percent, m.rmse, m.max_abs_error, m.unit,
+    fmt::print("  {:<3} {:>10.3f} {:>12.5g} {:>12.5g} {:>12.5g} {:<8}  {:>10} {:>10}\n", m.channel,
+               m.fit_percent, m.relerr_percent, m.rmse, m.max_abs_error, m.unit,
                verdict(c.whiteness), verdict(c.cross));
   }
   for (const auto& n : r.notes) fmt::print("  note: {}\n", n);
@@ -153,7 +153,8 @@ int run_validate(const ValidateOptions& o) {
   for (const auto& path : o.logs) {
     const ident::Experiment log = ident::read_log(path, ro);
     results.push_back(ident::validate_model(mf, log, vo));
-    if (!o.out.empty()) per_sample.push_back(ident::per_sample_log(log, {results.back()}, {o.model}));
+    if (!o.out.empty())
+      per_sample.push_back(ident::per_sample_log(log, {results.back()}, {o.model}));
   }
   std::string index;
   if (!o.report.empty()) {
@@ -172,7 +173,8 @@ int run_validate(const ValidateOptions& o) {
     // Top-level metrics are those of the first log; "logs" lists every log's.
     nlohmann::json j = result_json(results.front(), o.logs.front());
     nlohmann::json all = nlohmann::json::array();
-    for (std::size_t k = 0; k < results.size(); ++k) all.push_back(result_json(results[k], o.logs[k]));
+    for (std::size_t k = 0; k < results.size(); ++k)
+      all.push_back(result_json(results[k], o.logs[k]));
     j["logs"] = std::move(all);
     j["model"] = o.model;
     j["integrator"] = std::string(to_string(vo.simulation.integrator));
@@ -200,8 +202,7 @@ void add_validate(CLI::App& app) {
       "controller on the logged reference), fit %, relerr %, RMSE, max |error| per channel, "
       "residual whiteness and cross-correlation; --report writes an HTML page with figures");
   c->add_option("--model", o->model, "Model file (JSON)")->required();
-  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several logs")
-      ->required();
+  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several logs")->required();
   c->add_option("--map", o->map,
                 "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg,d=pulses_N)");
   c->add_flag("--closed-loop", o->closed_loop,

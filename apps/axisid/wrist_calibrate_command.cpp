@@ -6,11 +6,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <string_view>
 #include <filesystem>
 #include <memory>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "app_support.hpp"
@@ -35,9 +35,7 @@ inline constexpr EnumNames<ConfigurationChoice, 2> kConfigurationChoiceNames{
     "configuration choice",
     {{{ConfigurationChoice::informative, "informative"}, {ConfigurationChoice::random, "random"}}}};
 static_assert(kConfigurationChoiceNames.well_formed());
-constexpr const auto& enum_names(ConfigurationChoice) noexcept {
-  return kConfigurationChoiceNames;
-}
+constexpr const auto& enum_names(ConfigurationChoice) noexcept { return kConfigurationChoiceNames; }
 
 struct CalibrateCliOptions {
   std::string geometry;
@@ -85,7 +83,8 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
     throw UsageError("give exactly one of --measurements FILE or --simulate");
   }
   if (!(o.noise_mm > 0 && o.noise_mm <= 1000)) throw UsageError("--noise-mm must lie in (0, 1000]");
-  if (!(o.noise_deg > 0 && o.noise_deg <= 180)) throw UsageError("--noise-deg must lie in (0, 180]");
+  if (!(o.noise_deg > 0 && o.noise_deg <= 180))
+    throw UsageError("--noise-deg must lie in (0, 180]");
   if (o.configs < 3) throw UsageError("--configs must be >= 3");
   if (o.trials < 1) throw UsageError("--trials must be >= 1");
   OutputSet outputs(o.force);  // --out and --write-measurements, committed together
@@ -170,10 +169,11 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
                  len ? res.standard_error[k] : res.standard_error[k] / kDeg, len ? "mm" : "deg");
     }
     if (o.simulate) {
-      fmt::print("worst tip error over 2000 configurations: {:.4f} mm before, {:.4f} mm after "
-                 "(worst of {} simulated wrists)\n",
-                 summary["worst_before_mm"].get<double>(), summary["worst_after_mm"].get<double>(),
-                 o.trials);
+      fmt::print(
+          "worst tip error over 2000 configurations: {:.4f} mm before, {:.4f} mm after "
+          "(worst of {} simulated wrists)\n",
+          summary["worst_before_mm"].get<double>(), summary["worst_after_mm"].get<double>(),
+          o.trials);
     }
   }
 }
@@ -182,9 +182,10 @@ void run_wrist_calibrate(const CalibrateCliOptions& o) {
 
 void add_wrist_calibrate(CLI::App& wrist) {
   auto o = std::make_shared<CalibrateCliOptions>();
-  CLI::App* c = wrist.add_subcommand(
-      "calibrate", "Estimate the 15 geometric errors from measured tip positions and axes "
-                   "(least squares, rank-revealing), from a CSV file or simulated");
+  CLI::App* c =
+      wrist.add_subcommand("calibrate",
+                           "Estimate the 15 geometric errors from measured tip positions and axes "
+                           "(least squares, rank-revealing), from a CSV file or simulated");
   c->add_option("--geometry", o->geometry, "Geometry file (JSON); default: built-in wrist");
   c->add_option("--measurements", o->measurements,
                 "CSV with t4_deg,t5_deg,t6_deg,tip_x,tip_y,tip_z,axis_x,axis_y,axis_z");
@@ -193,7 +194,9 @@ void add_wrist_calibrate(CLI::App& wrist) {
   c->add_option("--configs", o->configs, "Number of configurations measured (simulation)")
       ->capture_default_str();
   add_enum_option(c, "--choose", o->choose, "Configurations: D-optimal (informative) or random");
-  c->add_option("--seed", o->seed, "Seed of the simulation")->check(whole_number())->capture_default_str();
+  c->add_option("--seed", o->seed, "Seed of the simulation")
+      ->check(whole_number())
+      ->capture_default_str();
   c->add_option("--trials", o->trials, "Number of simulated wrists")->capture_default_str();
   c->add_option("--noise-mm", o->noise_mm, "Tip noise (std per coordinate), mm")
       ->capture_default_str();

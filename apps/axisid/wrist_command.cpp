@@ -52,7 +52,6 @@ void add_wrist_workspace(CLI::App& wrist);
 void add_wrist_calibrate(CLI::App& wrist);
 void add_wrist_simulate(CLI::App& wrist);  // wrist_simulate_command.cpp (docs/closed_loop.md)
 
-
 namespace {
 
 using namespace wrist_cli;
@@ -144,7 +143,8 @@ int run_wrist_ik(const IkOptions& o) {
   const wrist::FeasibleTheta4 set = wrist::feasible_theta4(g, axis);
   for (int i = 0; i < set.count; ++i) {
     const wrist::Theta4Interval& f = set.intervals[i];
-    feasible.push_back({{"branch", f.branch}, {"lower", f.lower / kDeg}, {"upper", f.upper / kDeg}});
+    feasible.push_back(
+        {{"branch", f.branch}, {"lower", f.lower / kDeg}, {"upper", f.upper / kDeg}});
   }
   if (o.json) {
     print_json({{"solutions", sols},
@@ -170,7 +170,8 @@ int run_wrist_ik(const IkOptions& o) {
     }
   }
   if (!chosen) {
-    throw InputError("--axis " + o.axis, "", "no solution within the joint limits (" + status + ")");
+    throw InputError("--axis " + o.axis, "",
+                     "no solution within the joint limits (" + status + ")");
   }
   return 0;
 }
@@ -179,8 +180,9 @@ int run_wrist_ik(const IkOptions& o) {
 
 void add_wrist(CLI::App& app) {
   CLI::App* wrist = app.add_subcommand(
-      "wrist", "Wrist geometry: forward and inverse kinematics, tolerance maps, workspace, "
-               "calibration (angles in degrees, lengths in mm)");
+      "wrist",
+      "Wrist geometry: forward and inverse kinematics, tolerance maps, workspace, "
+      "calibration (angles in degrees, lengths in mm)");
   wrist->require_subcommand(1);
 
   auto fk = std::make_shared<FkOptions>();
@@ -188,14 +190,13 @@ void add_wrist(CLI::App& app) {
   fkc->add_option("--geometry", fk->geometry, "Geometry file (JSON); default: built-in wrist");
   fkc->add_option("--joints", fk->joints, "T4,T5,T6 in degrees")->required();
   fkc->add_flag("--json", fk->json, "Print one JSON object {axis, tip, effector}");
-  fkc->callback([fk] {
-    run_wrist_fk(*fk);
-  });
+  fkc->callback([fk] { run_wrist_fk(*fk); });
 
   auto ik = std::make_shared<IkOptions>();
   CLI::App* ikc = wrist->add_subcommand(
-      "ik", "Joint solutions pointing the drill along an axis (closed form; theta4 given or "
-            "chosen)");
+      "ik",
+      "Joint solutions pointing the drill along an axis (closed form; theta4 given or "
+      "chosen)");
   ikc->add_option("--geometry", ik->geometry, "Geometry file (JSON); default: built-in wrist");
   ikc->add_option("--axis", ik->axis, "X,Y,Z unit drill axis in the flag frame")->required();
   ikc->add_option("--theta4", ik->theta4_deg, "theta4 in degrees; chosen when absent");
@@ -204,15 +205,12 @@ void add_wrist(CLI::App& app) {
   add_enum_option(ikc, "--strategy", ik->strategy,
                   "theta4 choice (paper: 1-degree steps as in the paper)");
   ikc->add_flag("--json", ik->json, "Print one JSON object {solutions, chosen, status, ...}");
-  ikc->callback([ik] {
-    run_wrist_ik(*ik);
-  });
+  ikc->callback([ik] { run_wrist_ik(*ik); });
 
   add_wrist_errormap(*wrist);
   add_wrist_workspace(*wrist);
   add_wrist_calibrate(*wrist);
   add_wrist_simulate(*wrist);
-
 }
 
 }  // namespace axisid::app

@@ -46,8 +46,8 @@ struct ErrorMapCliOptions {
 };
 
 nlohmann::json distribution_json(const wrist::TipErrorDistribution& d) {
-  return {{"mean_mm", d.mean_mm}, {"p99_mm", d.p99_mm}, {"max_mm", d.max_mm},
-          {"samples", d.samples}};
+  return {
+      {"mean_mm", d.mean_mm}, {"p99_mm", d.p99_mm}, {"max_mm", d.max_mm}, {"samples", d.samples}};
 }
 
 int run_at(const ErrorMapCliOptions& o, const wrist::WristGeometry& g,
@@ -80,10 +80,11 @@ int run_at(const ErrorMapCliOptions& o, const wrist::WristGeometry& g,
   } else {
     fmt::print("worst case  {:.6f} mm attained, bound {:.6f} mm (linearised {:.6f})\n",
                w.attained_mm, w.upper_bound_mm, w.linearised_mm);
-    if (o.vertices) fmt::print("vertex max  {:.6f} mm (2^15 vertices, nonlinear)\n",
-                               j["vertex_max_mm"].get<double>());
-    fmt::print("uniform     mean {:.6f} mm, p99 {:.6f} mm, max {:.6f} mm ({} draws)\n",
-               uni.mean_mm, uni.p99_mm, uni.max_mm, uni.samples);
+    if (o.vertices)
+      fmt::print("vertex max  {:.6f} mm (2^15 vertices, nonlinear)\n",
+                 j["vertex_max_mm"].get<double>());
+    fmt::print("uniform     mean {:.6f} mm, p99 {:.6f} mm, max {:.6f} mm ({} draws)\n", uni.mean_mm,
+               uni.p99_mm, uni.max_mm, uni.samples);
     fmt::print("normal      mean {:.6f} mm, p99 {:.6f} mm, max {:.6f} mm (sigma = tol/3)\n",
                nor.mean_mm, nor.p99_mm, nor.max_mm);
   }
@@ -92,7 +93,8 @@ int run_at(const ErrorMapCliOptions& o, const wrist::WristGeometry& g,
 
 int run_wrist_errormap(const ErrorMapCliOptions& o) {
   const wrist::WristGeometry g = wrist_cli::load_geometry_option(o.geometry);
-  if (!(o.tol_mm >= 0 && o.tol_mm <= 1000)) throw UsageError("--tolerance-mm must lie in [0, 1000]");
+  if (!(o.tol_mm >= 0 && o.tol_mm <= 1000))
+    throw UsageError("--tolerance-mm must lie in [0, 1000]");
   if (!(o.tol_deg >= 0 && o.tol_deg <= 90)) throw UsageError("--tolerance-deg must lie in [0, 90]");
   wrist::ToleranceBox box;
   box.length_mm = o.tol_mm;
@@ -123,7 +125,8 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   if (!o.figure.empty()) figure = parse_figure_option(o.figure, o.force);
   const auto t0 = std::chrono::steady_clock::now();
   const wrist::ErrorMap m = wrist::worst_case_error_map(g, box, mo);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::string a = std::string("theta") + pair[1], b = std::string("theta") + pair[3];
   Eigen::Index imax = 0, jmax = 0, imin = 0, jmin = 0;
   m.worst_mm.maxCoeff(&imax, &jmax);
@@ -132,13 +135,13 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
   if (figure) {
     const char third = pair == "t4t5" ? '6' : pair == "t4t6" ? '5' : '4';
     report::FigureOptions fo;
-    fo.title = fmt::format("Worst-case drill-tip error (mm) over the tolerance box, theta{} = 0",
-                           third);
+    fo.title =
+        fmt::format("Worst-case drill-tip error (mm) over the tolerance box, theta{} = 0", third);
     fo.xlabel = a + " (deg)";
     fo.ylabel = b + " (deg)";
     // Equal axes: the height follows the map's aspect, plus room for the title and the key.
-    const double aspect = (m.second[m.second.size() - 1] - m.second[0]) /
-                          (m.first[m.first.size() - 1] - m.first[0]);
+    const double aspect =
+        (m.second[m.second.size() - 1] - m.second[0]) / (m.first[m.first.size() - 1] - m.first[0]);
     fo.width_px = 900;
     fo.height_px = std::clamp(static_cast<int>(640 * aspect) + 240, 450, 1000);
     fo.overwrite = true;  // the staged file
@@ -149,9 +152,9 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
     // The joint limits drawn (visible when --range goes beyond them; at the border otherwise).
     ho.x_marks = {tidy(lim[ja].lower / kDeg), tidy(lim[ja].upper / kDeg)};
     ho.y_marks = {tidy(lim[jb].lower / kDeg), tidy(lim[jb].upper / kDeg)};
-    report::plot_heatmap(stage_figure(outputs, o.figure), m.first.unaryExpr([](double v) { return tidy(v / kDeg); }),
-                        m.second.unaryExpr([](double v) { return tidy(v / kDeg); }), m.worst_mm,
-                        fo, ho);
+    report::plot_heatmap(
+        stage_figure(outputs, o.figure), m.first.unaryExpr([](double v) { return tidy(v / kDeg); }),
+        m.second.unaryExpr([](double v) { return tidy(v / kDeg); }), m.worst_mm, fo, ho);
   }
   if (!o.out.empty()) {
     std::string csv = fmt::format("{}_deg,{}_deg,worst_mm,upper_bound_mm\n", a, b);
@@ -172,15 +175,15 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
                 {"step_deg", o.step_deg},
                 {"argmax_deg", {tidy(m.first[imax] / kDeg), tidy(m.second[jmax] / kDeg)}},
                 {"argmin_deg", {tidy(m.first[imin] / kDeg), tidy(m.second[jmin] / kDeg)}},
-                {"range_deg", {{tidy(m.first[0] / kDeg), tidy(m.first[m.first.size() - 1] / kDeg)},
-                               {tidy(m.second[0] / kDeg),
-                                tidy(m.second[m.second.size() - 1] / kDeg)}}},
+                {"range_deg",
+                 {{tidy(m.first[0] / kDeg), tidy(m.first[m.first.size() - 1] / kDeg)},
+                  {tidy(m.second[0] / kDeg), tidy(m.second[m.second.size() - 1] / kDeg)}}},
                 {"max_gap_mm", m.max_gap_mm},
                 {"seconds", seconds}},
                JsonLayout::compact);
   } else {
-    fmt::print("{} x {} worst-case map over {}, {} in {:.3f} s\n", m.first.size(),
-               m.second.size(), a, b, seconds);
+    fmt::print("{} x {} worst-case map over {}, {} in {:.3f} s\n", m.first.size(), m.second.size(),
+               a, b, seconds);
     fmt::print("{} over [{}, {}] deg, {} over [{}, {}] deg\n", a, tidy(m.first[0] / kDeg),
                tidy(m.first[m.first.size() - 1] / kDeg), b, tidy(m.second[0] / kDeg),
                tidy(m.second[m.second.size() - 1] / kDeg));
@@ -198,8 +201,9 @@ int run_wrist_errormap(const ErrorMapCliOptions& o) {
 void add_wrist_errormap(CLI::App& wrist) {
   auto o = std::make_shared<ErrorMapCliOptions>();
   CLI::App* c = wrist.add_subcommand(
-      "errormap", "Worst-case drill-tip error over the tolerance box on a grid of two joints "
-                  "(third at 0), or at one configuration with --at (plus Monte Carlo)");
+      "errormap",
+      "Worst-case drill-tip error over the tolerance box on a grid of two joints "
+      "(third at 0), or at one configuration with --at (plus Monte Carlo)");
   c->add_option("--geometry", o->geometry, "Geometry file (JSON); default: built-in wrist");
   add_enum_option(c, "--pair", o->pair, "Joints swept");
   c->add_option("--step", o->step_deg, "Grid step, degrees")->capture_default_str();
@@ -210,7 +214,9 @@ void add_wrist_errormap(CLI::App& wrist) {
   c->add_option("--figure", o->figure, "Write a heat map, .png or .svg (gnuplot)");
   c->add_option("--at", o->at, "T4,T5,T6 degrees: one configuration instead of a map");
   c->add_option("--samples", o->samples, "Monte-Carlo draws with --at")->capture_default_str();
-  c->add_option("--seed", o->seed, "Monte-Carlo seed")->check(whole_number())->capture_default_str();
+  c->add_option("--seed", o->seed, "Monte-Carlo seed")
+      ->check(whole_number())
+      ->capture_default_str();
   c->add_flag("--vertices", o->vertices, "With --at: also enumerate the 2^15 box vertices");
   c->add_option("--tolerance-mm", o->tol_mm, "Length tolerance, mm")->capture_default_str();
   c->add_option("--tolerance-deg", o->tol_deg, "Orthogonality tolerance, degrees")

@@ -81,10 +81,11 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
   }
   nlohmann::json ev = nlohmann::json::array();
   for (const auto& e : m.events) {
-    ev.push_back({{"t", e.time},
-                  {"kind", std::string(wrist::to_string(e.kind))},
-                  {"joint", e.joint >= 0 ? nlohmann::json(kJoint[e.joint]) : nlohmann::json(nullptr)},
-                  {"detail", e.detail}});
+    ev.push_back(
+        {{"t", e.time},
+         {"kind", std::string(wrist::to_string(e.kind))},
+         {"joint", e.joint >= 0 ? nlohmann::json(kJoint[e.joint]) : nlohmann::json(nullptr)},
+         {"detail", e.detail}});
   }
   nlohmann::json range = nlohmann::json::object();
   nlohmann::json servo = nlohmann::json::object();
@@ -92,10 +93,16 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
     range[kJoint[k]] = {m.joint_min[k] / kDeg, m.joint_max[k] / kDeg};
     const auto& c = r.servos[k].loop;
     const auto& comp = r.servos[k].compensation;
-    servo[kJoint[k]] = {{"kpos", c.kpos}, {"kp", c.kp}, {"ki", c.ki}, {"u_max_pi", c.u_max},
-                        {"command_limit", r.servos[k].command_limit}, {"w_max", c.w_max},
-                        {"Ts", c.Ts}, {"play_half", comp.play_half},
-                        {"dead_pos", comp.dead_pos}, {"dead_neg", comp.dead_neg}};
+    servo[kJoint[k]] = {{"kpos", c.kpos},
+                        {"kp", c.kp},
+                        {"ki", c.ki},
+                        {"u_max_pi", c.u_max},
+                        {"command_limit", r.servos[k].command_limit},
+                        {"w_max", c.w_max},
+                        {"Ts", c.Ts},
+                        {"play_half", comp.play_half},
+                        {"dead_pos", comp.dead_pos},
+                        {"dead_neg", comp.dead_neg}};
   }
   return {
       {"scenario", sc.name},
@@ -103,8 +110,8 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
       {"controller_hz", sc.controller.rate_hz},
       {"axis_hz", sc.axis_hz},
       {"axes", axes},
-      {"error_deg", {{"rms", m.rms_error / kDeg}, {"max", m.max_error / kDeg},
-                     {"final", m.final_error / kDeg}}},
+      {"error_deg",
+       {{"rms", m.rms_error / kDeg}, {"max", m.max_error / kDeg}, {"final", m.final_error / kDeg}}},
       {"settle_threshold_deg", sc.settle_threshold / kDeg},
       {"disturbances", d},
       {"peak_speed_deg_s", per_joint(m.peak_speed, 1.0 / kDeg)},
@@ -114,28 +121,32 @@ nlohmann::json metrics_json(const wrist::ClosedLoopResult& r, const wrist::Scena
       {"speed_limit_deg_s", per_joint(sc.controller.speed_limit, 1.0 / kDeg)},
       {"current_limit", per_joint(sc.limits.current)},
       {"joint_range_deg", range},
-      {"limits_respected", {{"joints", m.joint_limits_respected},
-                            {"speed", m.speed_limits_respected},
-                            {"current", m.current_limits_respected}}},
+      {"limits_respected",
+       {{"joints", m.joint_limits_respected},
+        {"speed", m.speed_limits_respected},
+        {"current", m.current_limits_respected}}},
       {"safety_events", ev},
-      {"steady_hold", {{"current_ripple", per_joint(m.current_ripple)},
-                       {"ripple_limit", sc.ripple_limit},
-                       {"ripple_within_limit", m.ripple_within_limit},
-                       {"max_error_deg", m.quiet_max_error / kDeg},
-                       {"seconds", m.quiet_seconds}}},
-      {"prediction", {{"enabled", sc.controller.prediction.enabled},
-                      {"lead_s", sc.controller.prediction.lead},
-                      {"acceleration_noise_deg_s2",
-                       sc.controller.prediction.filter.acceleration_noise / kDeg}}},
-      {"counts", {{"controller_steps", m.controller_steps},
-                  {"stale_steps", m.stale_steps},
-                  {"unreachable_steps", m.unreachable_steps},
-                  {"rate_limited_steps", m.rate_limited_steps},
-                  {"saturated_samples", m.saturated_samples},
-                  {"switching_events", m.switching_events}}},
+      {"steady_hold",
+       {{"current_ripple", per_joint(m.current_ripple)},
+        {"ripple_limit", sc.ripple_limit},
+        {"ripple_within_limit", m.ripple_within_limit},
+        {"max_error_deg", m.quiet_max_error / kDeg},
+        {"seconds", m.quiet_seconds}}},
+      {"prediction",
+       {{"enabled", sc.controller.prediction.enabled},
+        {"lead_s", sc.controller.prediction.lead},
+        {"acceleration_noise_deg_s2", sc.controller.prediction.filter.acceleration_noise / kDeg}}},
+      {"counts",
+       {{"controller_steps", m.controller_steps},
+        {"stale_steps", m.stale_steps},
+        {"unreachable_steps", m.unreachable_steps},
+        {"rate_limited_steps", m.rate_limited_steps},
+        {"saturated_samples", m.saturated_samples},
+        {"switching_events", m.switching_events}}},
       {"final_state", std::string(wrist::to_string(m.final_state))},
-      {"initial_joints_deg", {r.initial_joints.theta4 / kDeg, r.initial_joints.theta5 / kDeg,
-                              r.initial_joints.theta6 / kDeg}},
+      {"initial_joints_deg",
+       {r.initial_joints.theta4 / kDeg, r.initial_joints.theta5 / kDeg,
+        r.initial_joints.theta6 / kDeg}},
       {"servo", servo},
       {"wall_seconds", wall},
       {"real_time_factor", wall > 0 ? sc.duration / wall : 0.0},
@@ -174,9 +185,8 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
   fo.ylabel = "error [deg]";
   const Eigen::VectorXd thr = Eigen::VectorXd::Constant(t.size(), sc.settle_threshold / kDeg);
   const auto err = report::plot_time_series(
-      dir / "error", {{"angular error", t, column(L.error, 1.0 / kDeg), false},
-                      {"threshold", t, thr, false}},
-      fo);
+      dir / "error",
+      {{"angular error", t, column(L.error, 1.0 / kDeg), false}, {"threshold", t, thr, false}}, fo);
   // One colour per joint in every figure; a joint's set-point is its colour, dashed.
   constexpr const char* kColour[3] = {"#1f77b4", "#d62728", "#2ca02c"};
   std::vector<report::Curve> joints, speeds, currents;
@@ -185,7 +195,7 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
     report::Curve q{std::string(kJoint[j]), t, column(L.q[j], 1.0 / kDeg), false};
     q.colour = kColour[j];
     report::Curve sp{std::string(kJoint[j]) + " set-point", t, column(L.setpoint[j], 1.0 / kDeg),
-                    false};
+                     false};
     sp.colour = kColour[j];
     sp.dashed = true;
     joints.push_back(q);
@@ -195,14 +205,14 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
     speeds.push_back(w);
     // Currents in the model file's unit of i (the label says which when the axes differ).
     const std::string& unit = axes[j].units.i;
-    report::Curve i{std::string(kJoint[j]) + (same_unit || unit.empty() ? "" : " [" + unit + "]"), t,
-                   column(L.i[j]), false};
+    report::Curve i{std::string(kJoint[j]) + (same_unit || unit.empty() ? "" : " [" + unit + "]"),
+                    t, column(L.i[j]), false};
     i.colour = kColour[j];
     currents.push_back(i);
   }
-  const std::string current_label =
-      same_unit && !axes[0].units.i.empty() ? "current [" + axes[0].units.i + "]"
-                                            : "current [unit of each axis, see key]";
+  const std::string current_label = same_unit && !axes[0].units.i.empty()
+                                        ? "current [" + axes[0].units.i + "]"
+                                        : "current [unit of each axis, see key]";
   fo.title = "Joint angles and set-points";
   fo.ylabel = "angle [deg]";
   const auto jf = report::plot_time_series(dir / "joints", joints, fo);
@@ -222,15 +232,13 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
   std::vector<std::vector<std::string>> drows;
   for (const auto& d : r.metrics.disturbances) {
     drows.push_back({std::string(wrist::to_string(d.kind)), fmt::format("{}", d.index),
-                     fmt::format("{:.3f}", d.start),
-                     fmt::format("{:.3f}", d.end),
+                     fmt::format("{:.3f}", d.start), fmt::format("{:.3f}", d.end),
                      d.time_to_within ? fmt::format("{:.3f}", *d.time_to_within) : "never",
                      fmt::format("{:.4f}", d.max_error / kDeg)});
   }
-  rep.add_table(fmt::format("Disturbances: time to within {:.2f} deg after each",
-                            sc.settle_threshold / kDeg),
-                {"kind", "index", "start [s]", "end [s]", "time to within [s]", "max error [deg]"},
-                drows);
+  rep.add_table(
+      fmt::format("Disturbances: time to within {:.2f} deg after each", sc.settle_threshold / kDeg),
+      {"kind", "index", "start [s]", "end [s]", "time to within [s]", "max error [deg]"}, drows);
   std::vector<std::vector<std::string>> prow;
   for (int j = 0; j < 3; ++j) {
     prow.push_back({kJoint[j], fmt::format("{:.3f}", r.metrics.peak_speed[j] / kDeg),
@@ -297,8 +305,8 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
              m.rms_error / kDeg, m.max_error / kDeg, m.final_error / kDeg);
   for (const auto& d : m.disturbances) {
     fmt::print("  {} {} ({:.2f}-{:.2f} s): max {:.3f} deg, within {:.2f} deg after {}\n",
-               wrist::to_string(d.kind),
-               d.index, d.start, d.end, d.max_error / kDeg, sc.settle_threshold / kDeg,
+               wrist::to_string(d.kind), d.index, d.start, d.end, d.max_error / kDeg,
+               sc.settle_threshold / kDeg,
                d.time_to_within ? fmt::format("{:.3f} s", *d.time_to_within) : "never");
   }
   for (int j = 0; j < 3; ++j) {
@@ -307,10 +315,11 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
                m.peak_current[j], sc.limits.current[j]);
   }
   if (m.quiet_seconds > 0) {
-    fmt::print("steady hold ({:.2f} s): current ripple {:.1f}, {:.1f}, {:.1f} peak to peak "
-               "(bound {:g}), max error {:.4f} deg\n",
-               m.quiet_seconds, m.current_ripple[0], m.current_ripple[1], m.current_ripple[2],
-               sc.ripple_limit, m.quiet_max_error / kDeg);
+    fmt::print(
+        "steady hold ({:.2f} s): current ripple {:.1f}, {:.1f}, {:.1f} peak to peak "
+        "(bound {:g}), max error {:.4f} deg\n",
+        m.quiet_seconds, m.current_ripple[0], m.current_ripple[1], m.current_ripple[2],
+        sc.ripple_limit, m.quiet_max_error / kDeg);
   }
   for (const auto& e : m.events) {
     fmt::print("event {:.3f} s {}: {}\n", e.time, wrist::to_string(e.kind), e.detail);
@@ -323,10 +332,10 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
 void add_wrist_simulate(CLI::App& wrist) {
   auto o = std::make_shared<SimulateCliOptions>();
   CLI::App* c = wrist.add_subcommand(
-      "simulate", "Closed loop: the orientation controller (paper section 5.2) driving three "
-                  "axis models through a scenario; prints drill-axis error, peaks, safety events");
-  c->add_option("--scenario", o->scenario, "Scenario file (JSON, datasets/scenarios/)")
-      ->required();
+      "simulate",
+      "Closed loop: the orientation controller (paper section 5.2) driving three "
+      "axis models through a scenario; prints drill-axis error, peaks, safety events");
+  c->add_option("--scenario", o->scenario, "Scenario file (JSON, datasets/scenarios/)")->required();
   c->add_option("--axes", o->axes, "Model files of theta4,theta5,theta6 (comma-separated)")
       ->required();
   c->add_option("--geometry", o->geometry, "Geometry file (JSON); default: built-in wrist");

@@ -61,8 +61,8 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
         const auto& p = w.samples[static_cast<std::size_t>(i) * na + j];
         if (i == 0) azimuth[j] = p.azimuth / kDeg;
         if (j == 0) tilt[i] = p.tilt / kDeg;
-        measure(j, i) = p.reachable ? p.theta4_measure / kDeg
-                                    : std::numeric_limits<double>::quiet_NaN();
+        measure(j, i) =
+            p.reachable ? p.theta4_measure / kDeg : std::numeric_limits<double>::quiet_NaN();
       }
     }
     const auto& L = g.limits();
@@ -71,8 +71,7 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
         "Reachable drill axes (grey: unreachable), {:.1f} % of the sphere\n"
         "limits theta4 [{:.0f},{:.0f}], theta5 [{:.0f},{:.0f}], theta6 [{:.0f},{:.0f}] deg",
         100 * w.reachable_fraction, L.theta4.lower / kDeg, L.theta4.upper / kDeg,
-        L.theta5.lower / kDeg, L.theta5.upper / kDeg, L.theta6.lower / kDeg,
-        L.theta6.upper / kDeg);
+        L.theta5.lower / kDeg, L.theta5.upper / kDeg, L.theta6.lower / kDeg, L.theta6.upper / kDeg);
     fo.xlabel = "azimuth of the axis from +x towards +y (deg)";
     fo.ylabel = "tilt of the axis from +z (deg)";
     fo.width_px = 900;
@@ -88,8 +87,8 @@ void run_wrist_workspace(const WorkspaceCliOptions& o) {
     std::string csv = "tilt_deg,azimuth_deg,x,y,z,reachable,theta4_measure_deg\n";
     for (const auto& s : w.samples) {
       csv += fmt::format("{:.6f},{:.6f},{:.12f},{:.12f},{:.12f},{},{:.6f}\n", s.tilt / kDeg,
-                         s.azimuth / kDeg, s.axis.x(), s.axis.y(), s.axis.z(),
-                         s.reachable ? 1 : 0, s.theta4_measure / kDeg);
+                         s.azimuth / kDeg, s.axis.x(), s.axis.y(), s.axis.z(), s.reachable ? 1 : 0,
+                         s.theta4_measure / kDeg);
     }
     outputs.add_file(o.out, csv);
   }

@@ -37,8 +37,8 @@ Scenario base_scenario() {
 
 void ControllerStep(benchmark::State& state, Theta4Strategy strategy) {
   Scenario s = base_scenario();
-  s.jaw.segments.push_back({0.0, 60.0, Eigen::Vector3d::UnitX(), 5 * kDeg, MotionProfile::sine,
-                            0.2});
+  s.jaw.segments.push_back(
+      {0.0, 60.0, Eigen::Vector3d::UnitX(), 5 * kDeg, MotionProfile::sine, 0.2});
   OrientationControllerOptions o;
   o.planned_axis = s.controller.planned_axis;
   o.theta4.strategy = strategy;
@@ -55,9 +55,9 @@ void ControllerStep(benchmark::State& state, Theta4Strategy strategy) {
     const double t = 0.05 * static_cast<double>(k);
     const Eigen::Vector3d e(n(rng), n(rng), n(rng));
     inputs[k].flag = MarkerMeasurement{t, s.arm.rotation_at(t), Eigen::Vector3d::Zero()};
-    inputs[k].jaw = MarkerMeasurement{
-        t, axis_angle_rotation(e.normalized(), e.norm()) * s.jaw.rotation_at(t),
-        Eigen::Vector3d::Zero()};
+    inputs[k].jaw =
+        MarkerMeasurement{t, axis_angle_rotation(e.normalized(), e.norm()) * s.jaw.rotation_at(t),
+                          Eigen::Vector3d::Zero()};
   }
   c.reset({}, 0.0);
   Joints enc = c.step(0.0, inputs[0], {}).setpoint;
@@ -102,8 +102,8 @@ void ClosedLoop(benchmark::State& state, int log_every) {
   s.arm.segments.push_back({5.0, 1.0, Eigen::Vector3d::UnitX(), 10 * kDeg});
   s.arm.segments.push_back({25.0, 2.0, Eigen::Vector3d::UnitY(), -8 * kDeg});
   s.jaw.segments.push_back({12.0, 0.3, Eigen::Vector3d::UnitY(), 3 * kDeg, MotionProfile::smooth});
-  s.jaw.segments.push_back({35.0, 20.0, Eigen::Vector3d::UnitX(), 1 * kDeg, MotionProfile::sine,
-                            0.5});
+  s.jaw.segments.push_back(
+      {35.0, 20.0, Eigen::Vector3d::UnitX(), 1 * kDeg, MotionProfile::sine, 0.5});
   const auto axes = paper_axes();
   ClosedLoopOptions o;
   o.log_every = log_every;

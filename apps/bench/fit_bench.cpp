@@ -14,7 +14,6 @@
 #include "axisid/ident/fit.hpp"
 #include "axisid/ident/log_io.hpp"
 
-
 namespace {
 
 namespace fs = std::filesystem;
@@ -77,8 +76,8 @@ void emps_simulation(benchmark::State& state, bool sensitivities) {
   const auto found = emps_log(state, "u=vir,q=qm,q_ref=qg");
   if (!found) return;
   const auto& log = *found;
-  const auto mf = axis::load_model_file(fs::path(AXISID_SOURCE_DIR) /
-                                        "datasets/emps/idim_ls_reference.json");
+  const auto mf =
+      axis::load_model_file(fs::path(AXISID_SOURCE_DIR) / "datasets/emps/idim_ls_reference.json");
   axis::SensitivityRequest req;
   req.parameters = {axis::Param::M, axis::Param::Fv, axis::Param::Fc, axis::Param::offset};
   req.outputs = {true, false, false, true, false};  // u and q, as the fit compares
@@ -103,8 +102,8 @@ void emps_open_loop_simulation(benchmark::State& state, bool sensitivities) {
   const auto found = emps_log(state, "u=vir,q=qm");
   if (!found) return;
   const auto& log = *found;
-  const auto mf = axis::load_model_file(fs::path(AXISID_SOURCE_DIR) /
-                                        "datasets/emps/idim_ls_reference.json");
+  const auto mf =
+      axis::load_model_file(fs::path(AXISID_SOURCE_DIR) / "datasets/emps/idim_ls_reference.json");
   axis::SensitivityRequest req;
   req.parameters = {axis::Param::M, axis::Param::Fv, axis::Param::Fc, axis::Param::offset};
   req.outputs = {false, false, false, true, false};  // q, as the open-loop fit compares
@@ -127,10 +126,24 @@ void BM_EmpsOpenLoopSensitivities(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_FitPaperAxis)->Name("Fit/PaperAxis/3k_10kHz+10k_1kHz")->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_FitPaperAxis)
+    ->Name("Fit/PaperAxis/3k_10kHz+10k_1kHz")
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(5);
 BENCHMARK(BM_FitEmps)->Name("Fit/EMPS/24841_1kHz")->Unit(benchmark::kMillisecond)->Iterations(5);
-BENCHMARK(BM_FitEmpsOpenLoop)->Name("Fit/EMPSOpenLoop/24841_1kHz")->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_EmpsSimulation)->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_EmpsSensitivities)->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact_sensitivities_4")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_EmpsOpenLoopSimulation)->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_EmpsOpenLoopSensitivities)->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact_sensitivities_4")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FitEmpsOpenLoop)
+    ->Name("Fit/EMPSOpenLoop/24841_1kHz")
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
+BENCHMARK(BM_EmpsSimulation)
+    ->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsSensitivities)
+    ->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact_sensitivities_4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsOpenLoopSimulation)
+    ->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsOpenLoopSensitivities)
+    ->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact_sensitivities_4")
+    ->Unit(benchmark::kMillisecond);

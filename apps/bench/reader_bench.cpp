@@ -12,8 +12,8 @@
 // by the size, so that linear behaviour shows as constant ratios. On the shared machine the wall
 // time includes waiting for a core; the CPU time is the figure to compare.
 #include <sys/resource.h>
-#include <time.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -48,9 +48,9 @@ std::string csv_rows(std::size_t bytes) {
   std::string s = "# sample_time: 0.001\n# units: t s, u mA, w rad/s, q rad\nt,u,w,q\n";
   char line[128];
   for (std::size_t k = 0; s.size() < bytes; ++k) {
-    const int n = std::snprintf(line, sizeof line, "%.6f,%.4f,%.6f,%.8f\n", 1e-3 * double(k),
-                                300.0 * ((k / 50) % 2 ? 1 : -1), 0.001 * double(k % 977),
-                                1e-6 * double(k));
+    const int n =
+        std::snprintf(line, sizeof line, "%.6f,%.4f,%.6f,%.8f\n", 1e-3 * double(k),
+                      300.0 * ((k / 50) % 2 ? 1 : -1), 0.001 * double(k % 977), 1e-6 * double(k));
     s.append(line, static_cast<std::size_t>(n));
   }
   return s;
@@ -100,8 +100,8 @@ std::string mat_rows(std::size_t bytes) {
   e.add_channel({"u", "mA", Eigen::VectorXd::Constant(n, 3.0)});
   e.add_channel({"w", "rad/s", t * 0.5});
   e.add_channel({"q", "rad", t * 0.25});
-  const fs::path p = fs::temp_directory_path() / ("axisid-bench-" + std::to_string(::getpid()) +
-                                                  ".mat");
+  const fs::path p =
+      fs::temp_directory_path() / ("axisid-bench-" + std::to_string(::getpid()) + ".mat");
   axisid::ident::write_log_mat(p, e, true);
   std::string bytes_read = axisid::read_file(p);
   fs::remove(p);
@@ -110,7 +110,8 @@ std::string mat_rows(std::size_t bytes) {
 
 std::string model_json(std::size_t bytes) {
   // A fitted model whose provenance lists many logs (the part of a model file that grows).
-  std::string s = R"({"structure": {"electronic": "second_order", "nonlinearity": "deadzone_hysteresis",
+  std::string s =
+      R"({"structure": {"electronic": "second_order", "nonlinearity": "deadzone_hysteresis",
  "mechanics": "first_order"},
  "parameters": {"K": 0.9955, "w0": 730.97, "xi": 0.4258, "tau_z": 0.0, "h": 75.0, "d": 115.0,
                 "k": 0.5969, "T": 0.539},
@@ -119,7 +120,8 @@ std::string model_json(std::size_t bytes) {
     if (j) s += ",";
     s += "{\"path\": \"log";
     s += std::to_string(j);
-    s += ".csv\", \"sha256\": \"0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef\"}";
+    s +=
+        ".csv\", \"sha256\": \"0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef\"}";
   }
   return s + "]}}\n";
 }
@@ -228,7 +230,8 @@ int main(int argc, char** argv) {
         } catch (const std::exception& e) {
           status = std::string("refused: ") + e.what();
         }
-        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const double s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
         const long peak = status_kb("VmHWM");
         const double cpu = double(c1.tv_sec - c0.tv_sec) + 1e-9 * double(c1.tv_nsec - c0.tv_nsec);
@@ -253,7 +256,8 @@ int main(int argc, char** argv) {
       long parse_kb = 0;
       std::size_t size = 0;
       char status[256] = "crashed";
-      if (got > 0) std::sscanf(buf, "%lf %lf %ld %zu %255[^\n]", &s, &cpu, &parse_kb, &size, status);
+      if (got > 0)
+        std::sscanf(buf, "%lf %lf %ld %zu %255[^\n]", &s, &cpu, &parse_kb, &size, status);
       const double in_mb = double(size) / (1 << 20);
       // The parse's own peak: the peak since the reset minus what the child held (the input).
       const double parse_mb = double(parse_kb) / 1024.0;

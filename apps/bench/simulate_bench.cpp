@@ -24,7 +24,10 @@ Run paper_run(double seconds) {
   r.w_ref.resize(n);
   for (Eigen::Index k = 0; k < n; ++k) {
     const double s = std::fmod(r.t(k), 2.0);
-    r.w_ref(k) = (s < 0.5 ? 100.0 : s < 1.0 ? 0.0 : s < 1.5 ? -100.0 : 0.0) +
+    r.w_ref(k) = (s < 0.5   ? 100.0
+                  : s < 1.0 ? 0.0
+                  : s < 1.5 ? -100.0
+                            : 0.0) +
                  10.0 * std::sin(2 * std::numbers::pi * 3.0 * r.t(k));
   }
   r.cfg.type = ControllerType::velocity_pi;
@@ -62,7 +65,8 @@ void closed_loop(benchmark::State& state, IntegratorKind kind, double rtol = 1e-
       benchmark::DoNotOptimize(r.q.data());
     }
   }
-  state.counters["x_realtime"] = benchmark::Counter(20.0, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["x_realtime"] =
+      benchmark::Counter(20.0, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["events"] = static_cast<double>(events);
   state.counters["samples"] = static_cast<double>(run.t.size());
   if (steps > 0)
@@ -85,14 +89,30 @@ void BM_cvode3(benchmark::State& s) { closed_loop(s, IntegratorKind::cvode, 1e-3
 
 }  // namespace
 
-BENCHMARK(BM_exact)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/exact")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_exact_reused)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/exact_reused_result")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cvode)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cvode2)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_tol2e-6")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_odeint)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/odeint")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cvode6)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-6")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cvode4)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-4")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_cvode3)->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-3")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_exact)
+    ->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/exact")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_exact_reused)
+    ->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/exact_reused_result")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_cvode)
+    ->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_cvode2)
+    ->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_tol2e-6")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_odeint)
+    ->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/odeint")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_cvode6)
+    ->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-6")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_cvode4)
+    ->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_cvode3)
+    ->Name("Simulate/PaperAxisVelocityLoop/20s_1kHz/cvode_rtol1e-3")
+    ->Unit(benchmark::kMillisecond);
 
 namespace {
 
@@ -116,4 +136,6 @@ void BM_open_loop(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_open_loop)->Name("Simulate/PaperAxisOpenLoop/20s_1kHz/exact")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_open_loop)
+    ->Name("Simulate/PaperAxisOpenLoop/20s_1kHz/exact")
+    ->Unit(benchmark::kMillisecond);

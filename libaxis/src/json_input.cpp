@@ -28,9 +28,9 @@ std::size_t find_number_token(std::string_view text, std::string_view literal) {
       ++k;
     } else if (c == '-' || (c >= '0' && c <= '9')) {
       const std::size_t b = k;
-      while (k < text.size() && (text[k] == '-' || text[k] == '+' || text[k] == '.' ||
-                                 text[k] == 'e' || text[k] == 'E' ||
-                                 (text[k] >= '0' && text[k] <= '9'))) {
+      while (k < text.size() &&
+             (text[k] == '-' || text[k] == '+' || text[k] == '.' || text[k] == 'e' ||
+              text[k] == 'E' || (text[k] >= '0' && text[k] <= '9'))) {
         ++k;
       }
       if (text.substr(b, k - b) == literal) return b;
@@ -44,8 +44,8 @@ std::size_t find_number_token(std::string_view text, std::string_view literal) {
 /// One open object or array while parsing, for duplicate-key detection and key paths.
 struct Frame {
   bool array = false;
-  std::size_t index = 0;      // array: elements completed so far
-  std::string key;            // object: the current key
+  std::size_t index = 0;       // array: elements completed so far
+  std::string key;             // object: the current key
   std::set<std::string> seen;  // object: keys seen so far
 };
 

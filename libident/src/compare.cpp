@@ -46,9 +46,8 @@ InformationCriteria criteria_of(const std::vector<ValidationResult>& results,
       const double ls = s > 0 ? std::log(s) : -std::numeric_limits<double>::infinity();
       ic.samples += nb;
       sum_log += static_cast<double>(nb) * ls;
-      ic.neg2_log_likelihood +=
-          static_cast<double>(nb) * (std::log(2.0 * std::numbers::pi) + 1.0) +
-          static_cast<double>(nb) * ls;
+      ic.neg2_log_likelihood += static_cast<double>(nb) * (std::log(2.0 * std::numbers::pi) + 1.0) +
+                                static_cast<double>(nb) * ls;
     }
   }
   const double N = static_cast<double>(ic.samples);
@@ -77,7 +76,8 @@ ModelComparison compare_models(const std::vector<ComparedModel>& models, const D
     c.labels.push_back(m.label);
     c.parameter_counts.push_back(estimated_parameter_count(m.model));
     std::vector<ValidationResult> per_log;
-    for (const auto& log : logs.experiments) per_log.push_back(validate_model(m.model, log, options));
+    for (const auto& log : logs.experiments)
+      per_log.push_back(validate_model(m.model, log, options));
     c.results.push_back(std::move(per_log));
   }
   for (std::size_t l = 0; l < logs.experiments.size(); ++l) {

@@ -75,9 +75,9 @@ void Experiment::set_channel(Channel channel) {
   for (auto& c : channels_) {
     if (c.name == channel.name) {
       if (channel.values.size() != t_.size()) {
-        throw std::invalid_argument("Experiment::set_channel: channel '" + channel.name +
-                                    "' has " + std::to_string(channel.values.size()) +
-                                    " samples, t has " + std::to_string(t_.size()));
+        throw std::invalid_argument("Experiment::set_channel: channel '" + channel.name + "' has " +
+                                    std::to_string(channel.values.size()) + " samples, t has " +
+                                    std::to_string(t_.size()));
       }
       c = std::move(channel);
       return;
@@ -99,16 +99,16 @@ bool Experiment::remove_channel(std::string_view name) {
 
 void Experiment::rename_channel(std::string_view from, std::string to) {
   if (from == to) {
-    if (!has(from)) throw std::invalid_argument("Experiment::rename_channel: no channel '" +
-                                                std::string(from) + "'");
+    if (!has(from))
+      throw std::invalid_argument("Experiment::rename_channel: no channel '" + std::string(from) +
+                                  "'");
     return;
   }
   if (!is_valid_channel_name(to)) {
     throw std::invalid_argument("Experiment::rename_channel: invalid channel name '" + to + "'");
   }
   if (has(to)) {
-    throw std::invalid_argument("Experiment::rename_channel: channel '" + to +
-                                "' already present");
+    throw std::invalid_argument("Experiment::rename_channel: channel '" + to + "' already present");
   }
   if (const auto j = find_channel(from); j != std::string::npos) {
     channel_index_.erase(channels_[j].name);
@@ -116,8 +116,7 @@ void Experiment::rename_channel(std::string_view from, std::string to) {
     channel_index_.emplace(channels_[j].name, j);
     return;
   }
-  throw std::invalid_argument("Experiment::rename_channel: no channel '" + std::string(from) +
-                              "'");
+  throw std::invalid_argument("Experiment::rename_channel: no channel '" + std::string(from) + "'");
 }
 
 bool Experiment::has(std::string_view name) const noexcept {
@@ -127,8 +126,8 @@ bool Experiment::has(std::string_view name) const noexcept {
 const Channel& Experiment::channel_info(std::string_view name) const {
   if (const auto j = find_channel(name); j != std::string::npos) return channels_[j];
   throw InputError(source_.empty() ? name_ : source_, "column '" + std::string(name) + "'",
-                   "missing channel '" + std::string(name) + "' (channels present: " +
-                       list_names(channels_) + ")");
+                   "missing channel '" + std::string(name) +
+                       "' (channels present: " + list_names(channels_) + ")");
 }
 
 const Eigen::VectorXd& Experiment::channel(std::string_view name) const {

@@ -6,11 +6,11 @@
 #include <array>
 #include <atomic>
 #include <chrono>
-#include <mutex>
-#include <thread>
 #include <cmath>
+#include <mutex>
 #include <numbers>
 #include <stdexcept>
+#include <thread>
 
 #include <fmt/format.h>
 
@@ -51,11 +51,12 @@ std::string FitSummary::brief_report() const {
 std::string FitSummary::full_report() const {
   std::string s = brief_report() + "\n";
   for (const auto& st : stages) {
-    s += fmt::format("  stage {:<18} [{}]: cost {:.6g} -> {:.6g}, {} evaluations ({} Jacobians), "
-                     "{} iterations, {:.3f} s, {}\n",
-                     to_string(st.stage), fmt::join(st.parameters, ", "), st.initial_cost, st.final_cost,
-                     st.evaluations, st.jacobian_evaluations, st.iterations, st.seconds,
-                     to_string(st.termination));
+    s += fmt::format(
+        "  stage {:<18} [{}]: cost {:.6g} -> {:.6g}, {} evaluations ({} Jacobians), "
+        "{} iterations, {:.3f} s, {}\n",
+        to_string(st.stage), fmt::join(st.parameters, ", "), st.initial_cost, st.final_cost,
+        st.evaluations, st.jacobian_evaluations, st.iterations, st.seconds,
+        to_string(st.termination));
     if (!st.solver_message.empty()) s += "    solver: " + st.solver_message + "\n";
     if (!st.decision.empty()) s += "    global search: " + st.decision + "\n";
   }
@@ -115,7 +116,10 @@ void report(const FitOptions& o, const std::string& msg) {
 
 bool positive_param(Param p) {
   switch (p) {
-    case Param::w0: case Param::xi: case Param::T: case Param::M: return true;
+    case Param::w0:
+    case Param::xi:
+    case Param::T:
+    case Param::M: return true;
     default: return false;
   }
 }
@@ -148,10 +152,10 @@ axis::ModelFile hold_redundant_offset(const axis::ModelFile& tmpl, std::string* 
 std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& data,
                                  const FitOptions& o) {
   const bool has_ctl = tmpl.controller && tmpl.controller->type != axis::ControllerType::none;
-  const char* ref_name =
-      has_ctl ? (tmpl.controller->type == axis::ControllerType::velocity_pi ? ch::velocity_ref.data()
-                                                                            : ch::position_ref.data())
-              : "";
+  const char* ref_name = has_ctl ? (tmpl.controller->type == axis::ControllerType::velocity_pi
+                                        ? ch::velocity_ref.data()
+                                        : ch::position_ref.data())
+                                 : "";
   std::vector<Setup> setups;
   for (const auto& e : data.experiments) {
     Setup s;
@@ -170,20 +174,23 @@ std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& dat
     const std::string head = fmt::format("log '{}' (Ts = {:g} s): ", e.name(), e.Ts());
     if (s.u && s.i && e.Ts() <= 2e-4 && !has_ref) {
       s.kind = Kind::current_loop;
-      s.why = head + "current loop (it has u and i, Ts <= 0.0002 s and no reference): fits the "
-                     "electronic stage";
+      s.why = head +
+              "current loop (it has u and i, Ts <= 0.0002 s and no reference): fits the "
+              "electronic stage";
     } else if (has_ctl && e.has(ref_name)) {
       s.kind = Kind::closed_loop;
-      s.why = head + fmt::format("closed loop on {}{} (the template's {} controller and the "
-                                 "log's {})",
-                                 ref_name, e.has(ch::disturbance) ? " + d" : "",
-                                 axis::to_string(tmpl.controller->type), ref_name);
+      s.why = head + fmt::format(
+                         "closed loop on {}{} (the template's {} controller and the "
+                         "log's {})",
+                         ref_name, e.has(ch::disturbance) ? " + d" : "",
+                         axis::to_string(tmpl.controller->type), ref_name);
       s.ref = e.channel(ref_name);
       if (e.has(ch::disturbance)) s.dist = e.channel(ch::disturbance);
       if (std::abs(e.Ts() - tmpl.controller->Ts) > 1e-3 * tmpl.controller->Ts) {
         throw InputError(e.source(), "",
                          fmt::format("closed-loop log sampled at {} s but the controller runs at "
-                                     "Ts = {} s", e.Ts(), tmpl.controller->Ts));
+                                     "Ts = {} s",
+                                     e.Ts(), tmpl.controller->Ts));
       }
     } else {
       if (!s.u) {
@@ -196,9 +203,10 @@ std::vector<Setup> classify_logs(const axis::ModelFile& tmpl, const DataSet& dat
       s.kind = Kind::open_loop;
       std::vector<std::string> why;
       if (s.u && s.i && !has_ref) {
-        why.push_back(fmt::format("it has u and i, but Ts = {:g} s is above the current-loop "
-                                  "rule Ts <= 0.0002 s",
-                                  e.Ts()));
+        why.push_back(
+            fmt::format("it has u and i, but Ts = {:g} s is above the current-loop "
+                        "rule Ts <= 0.0002 s",
+                        e.Ts()));
       }
       if (!has_ctl) {
         why.push_back("the template has no controller");
@@ -267,7 +275,8 @@ Guess initial_guess(const axis::ModelFile& tmpl, const DataSet& data,
   std::vector<double> fts;
   for (const auto& s : setups) {
     if (s.kind == Kind::current_loop) continue;
-    Eigen::VectorXd force = s.i ? *s.i : (s.u ? Eigen::VectorXd(m[Param::K] * *s.u) : Eigen::VectorXd());
+    Eigen::VectorXd force =
+        s.i ? *s.i : (s.u ? Eigen::VectorXd(m[Param::K] * *s.u) : Eigen::VectorXd());
     if (force.size() == 0) continue;
     if (s.w) {
       fi.push_back(force);
@@ -294,8 +303,10 @@ Guess initial_guess(const axis::ModelFile& tmpl, const DataSet& data,
           if (!given(Param::Fv)) m.set(Param::Fv, 1.0 / g->k);
           if (!given(Param::M)) m.set(Param::M, g->T / g->k);
         }
-        notes.push_back(fmt::format("drive guess (grid + ARX 1,1): h {:.4g}, d {:.4g}, k {:.4g}, "
-                                    "T {:.4g}", g->h, g->d, g->k, g->T));
+        notes.push_back(
+            fmt::format("drive guess (grid + ARX 1,1): h {:.4g}, d {:.4g}, k {:.4g}, "
+                        "T {:.4g}",
+                        g->h, g->d, g->k, g->T));
       }
     }
   } else if (coulomb) {
@@ -325,9 +336,10 @@ Guess initial_guess(const axis::ModelFile& tmpl, const DataSet& data,
         if (!given(Param::k)) m.set(Param::k, 1.0 / fv);
         if (!given(Param::T)) m.set(Param::T, g->M / fv);
       }
-      notes.push_back(fmt::format("friction guess (IDIM-LS): M {:.5g}, Fv {:.5g}/{:.5g}, Fc "
-                                  "{:.5g}/{:.5g}, offset {:.5g}", g->M, g->Fv_pos, g->Fv_neg,
-                                  g->Fc_pos, g->Fc_neg, g->offset));
+      notes.push_back(
+          fmt::format("friction guess (IDIM-LS): M {:.5g}, Fv {:.5g}/{:.5g}, Fc "
+                      "{:.5g}/{:.5g}, offset {:.5g}",
+                      g->M, g->Fv_pos, g->Fv_neg, g->Fc_pos, g->Fc_neg, g->offset));
     }
   }
   if (auto msg = m.check(); !msg.empty()) {
@@ -399,18 +411,18 @@ std::vector<Unknown> search_box(const axis::ModelFile& tmpl, axis::AxisModel& m,
     for (std::size_t e = 0; e < setups.size(); ++e) {
       Setup& s = setups[e];
       if (s.kind == Kind::current_loop) continue;
-      const auto g = detail::guess_initial_state(s.q ? &*s.q : nullptr, s.w ? &*s.w : nullptr,
-                                                 s.e->Ts());
+      const auto g =
+          detail::guess_initial_state(s.q ? &*s.q : nullptr, s.w ? &*s.w : nullptr, s.e->Ts());
       const int ex = static_cast<int>(e);
       if (g.has_q) {
         s.x0.q = g.q0;
-        all.push_back({std::nullopt, ex, true, fmt::format("q0[{}]", s.e->name()),
-                       g.q0 - g.q_span, g.q0 + g.q_span, false});
+        all.push_back({std::nullopt, ex, true, fmt::format("q0[{}]", s.e->name()), g.q0 - g.q_span,
+                       g.q0 + g.q_span, false});
       }
       if (g.has_w) {
         s.x0.w = g.w0;
-        all.push_back({std::nullopt, ex, false, fmt::format("w0[{}]", s.e->name()),
-                       g.w0 - g.w_span, g.w0 + g.w_span, false});
+        all.push_back({std::nullopt, ex, false, fmt::format("w0[{}]", s.e->name()), g.w0 - g.w_span,
+                       g.w0 + g.w_span, false});
       }
     }
   }
@@ -478,7 +490,7 @@ class Problem {
     for (Eigen::Index k = 0; k < p.size(); ++k) {
       const auto& x = unknowns_[k];
       const double v = std::clamp(p(k), x.lo, x.hi);
-      u(k) = x.hi == x.lo ? 0.5
+      u(k) = x.hi == x.lo  ? 0.5
              : x.log_scale ? std::log(v / x.lo) / std::log(x.hi / x.lo)
                            : (v - x.lo) / (x.hi - x.lo);
     }
@@ -497,8 +509,9 @@ class Problem {
     Eigen::VectorXd p(unknowns_.size());
     for (std::size_t k = 0; k < unknowns_.size(); ++k) {
       const auto& x = unknowns_[k];
-      p(k) = x.param ? base_.model[*x.param]
-             : x.is_q0 ? setups_[x.experiment].x0.q : setups_[x.experiment].x0.w;
+      p(k) = x.param   ? base_.model[*x.param]
+             : x.is_q0 ? setups_[x.experiment].x0.q
+                       : setups_[x.experiment].x0.w;
     }
     return p;
   }
@@ -634,7 +647,8 @@ class Problem {
         continue;
       }
       evaluations_ += 2;
-      J.col(k) = (evaluate(pp, nullptr, nullptr) - evaluate(pm, nullptr, nullptr)) / (pp(k) - pm(k));
+      J.col(k) =
+          (evaluate(pp, nullptr, nullptr) - evaluate(pm, nullptr, nullptr)) / (pp(k) - pm(k));
     }
   }
 
@@ -739,7 +753,8 @@ class Problem {
         const auto& x = unknowns_[k];
         if (x.param || x.experiment == static_cast<int>(e)) mine.push_back(k);
       }
-      const int cut = split ? (static_cast<int>(mine.size()) + 1) / 2 : static_cast<int>(mine.size());
+      const int cut =
+          split ? (static_cast<int>(mine.size()) + 1) / 2 : static_cast<int>(mine.size());
       for (int h = 0; h < 2; ++h) {
         Part& part = parts[e][h];
         part.column.assign(nu, -1);
@@ -820,7 +835,8 @@ class Problem {
       auto add = [&](std::string_view name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
                      Eigen::MatrixXd axis::SensitivityResult::*dys, double weight) {
         if (weight <= 0) return;
-        blocks.push_back(Residual{e, std::string(name), count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys),
+        blocks.push_back(Residual{e, std::string(name),
+                                  count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys),
                                   spread(y), weight});
         Derivative d;
         d.d[0] = &(sr.*dys);
@@ -939,11 +955,10 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
   if (error) std::rethrow_exception(error);
   std::string message = res.message;
   if (res.rough && !res.stalled) {
-    message += fmt::format(" ({} of {} steps rejected: a cost with kinks)", res.rejected,
-                           res.iterations);
+    message +=
+        fmt::format(" ({} of {} steps rejected: a cost with kinks)", res.rejected, res.iterations);
   }
-  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, message,
-          res.rough};
+  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, message, res.rough};
 }
 
 // An NLopt derivative-free local run (bobyqa, sbplx, neldermead) on the unit box.
@@ -953,8 +968,8 @@ LocalEnd local_nlopt(const Problem& prob, const Eigen::VectorXd& p0, const FitOp
                                         o.xtol_rel, o.ftol_rel);
   const bool ok = r.success;
   const Termination t = r.termination == "max evaluations reached" ? Termination::max_iterations
-                        : ok                                        ? Termination::converged
-                                                                    : Termination::failure;
+                        : ok                                       ? Termination::converged
+                                                                   : Termination::failure;
   return {prob.to_phys(r.x), r.f, r.evaluations, t, r.termination, false};
 }
 
@@ -965,7 +980,8 @@ LocalEnd local_solve(const Problem& prob, const Eigen::VectorXd& p0, const FitOp
 
 // Local runs from several starts on o.threads threads (each run has its own solver; the problem
 // is read-only).
-std::vector<LocalEnd> local_solve_all(const Problem& prob, const std::vector<Eigen::VectorXd>& starts,
+std::vector<LocalEnd> local_solve_all(const Problem& prob,
+                                      const std::vector<Eigen::VectorXd>& starts,
                                       const FitOptions& o) {
   std::vector<LocalEnd> ends(starts.size());
   std::atomic<std::size_t> next{0};
@@ -1015,13 +1031,15 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
   // A search switched off by the options is never run, whatever the policy: with policy 'always'
   // and algorithm 'none' (or 0 evaluations) the local solver runs from the data-derived start.
   const bool search_possible = o.global != GlobalAlgorithm::none && o.global_max_evaluations > 0;
-  const bool search_first = may_search && search_possible && o.global_policy == GlobalPolicy::always;
+  const bool search_first =
+      may_search && search_possible && o.global_policy == GlobalPolicy::always;
   bool need_global = search_first;
   if (!search_first) {
     consider(local_solve(prob, p_start, o));
     report(o, fmt::format("{}: {} from the data-derived start: cost {:.6g} -> {:.6g}, {} "
-                          "iterations, {}", name, to_string(o.local), st.initial_cost, best.cost,
-                          best.iterations, to_string(best.termination)));
+                          "iterations, {}",
+                          name, to_string(o.local), st.initial_cost, best.cost, best.iterations,
+                          to_string(best.termination)));
     if (!may_search) {
       st.search = GlobalSearchState::not_needed;
       st.decision = "not needed: start prepared by the stages";
@@ -1032,15 +1050,17 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
           o.global_policy == GlobalPolicy::never ? std::string("global-search policy 'never'")
           : o.global == GlobalAlgorithm::none    ? std::string("global algorithm 'none'")
                                                  : std::string("0 global evaluations"));
-    } else if (best.cost <= good && (best.cost <= 1e-2 * good ||
-                                     (!best.stalled && best.termination == Termination::converged))) {
+    } else if (best.cost <= good &&
+               (best.cost <= 1e-2 * good ||
+                (!best.stalled && best.termination == Termination::converged))) {
       // Converged below the good-fit cost; or, on a cost with kinks, below a hundredth of it
       // (every channel within 1 % of its spread: the shallow minima around such an end cannot
       // differ by more than that).
       st.search = GlobalSearchState::not_needed;
-      st.decision = fmt::format("not needed: the local optimum from the data-derived start has "
-                                "cost {:.4g} <= {:.4g} (good_fit_cost x weights{})", best.cost,
-                                good, best.stalled ? "; a cost with kinks, but a hundredth of that" : "");
+      st.decision = fmt::format(
+          "not needed: the local optimum from the data-derived start has "
+          "cost {:.4g} <= {:.4g} (good_fit_cost x weights{})",
+          best.cost, good, best.stalled ? "; a cost with kinks, but a hundredth of that" : "");
     } else {
       // Cheap multi-start of the local solver: above the good-fit cost, `multistart` starts over
       // the whole box; after a stall (shallow minima near the end), kStallStarts starts around
@@ -1052,24 +1072,28 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
       const Eigen::VectorXd centre = prob.to_unit(best.p);
       const int count = best.cost > good ? o.multistart : std::min(o.multistart, kStallStarts);
       for (const auto& u : halton_points(prob.size(), count)) {
-        starts.push_back(prob.to_phys(best.cost > good ? u
-                                                       : Eigen::VectorXd((centre + 0.2 * (u.array() - 0.5).matrix())
-                                                                             .cwiseMax(0.0)
-                                                                             .cwiseMin(1.0))));
+        starts.push_back(prob.to_phys(
+            best.cost > good
+                ? u
+                : Eigen::VectorXd(
+                      (centre + 0.2 * (u.array() - 0.5).matrix()).cwiseMax(0.0).cwiseMin(1.0))));
       }
       const double before = best.cost;
       for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
       const std::string why =
           best.cost > good ? fmt::format("cost {:.6g} above {:.4g}", before, good)
-          : best.stalled   ? std::string("the local solver stalled or had most steps rejected (a cost with kinks, shallow minima)")
-                           : fmt::format("the local solver ended by {}", to_string(best.termination));
+          : best.stalled
+              ? std::string(
+                    "the local solver stalled or had most steps rejected (a cost with kinks, shallow minima)")
+              : fmt::format("the local solver ended by {}", to_string(best.termination));
       report(o, fmt::format("{}: {}: {} more local starts over the box: best {:.6g}", name, why,
                             starts.size(), best.cost));
       if (best.cost <= good) {
         st.search = GlobalSearchState::not_needed;
-        st.decision = fmt::format("not needed: {}, so {} more local starts over the box ran; "
-                                  "best cost {:.4g} (the data-derived start ended at {:.4g})",
-                                  why, starts.size(), best.cost, before);
+        st.decision = fmt::format(
+            "not needed: {}, so {} more local starts over the box ran; "
+            "best cost {:.4g} (the data-derived start ended at {:.4g})",
+            why, starts.size(), best.cost, before);
       } else {
         need_global = true;
       }
@@ -1080,9 +1104,10 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
                           to_string(o.global), o.global_max_evaluations, prob.size()));
     Ends visited;
     visited.emplace_back(st.initial_cost, prob.to_unit(p_start));
-    detail::minimize_global([&](const Eigen::VectorXd& x) { return prob.cost(x); },
-                            prob.to_unit(p_start), o.global, o.global_max_evaluations, o.seed,
-                            [&](const Eigen::VectorXd& x, double f) { visited.emplace_back(f, x); });
+    detail::minimize_global(
+        [&](const Eigen::VectorXd& x) { return prob.cost(x); }, prob.to_unit(p_start), o.global,
+        o.global_max_evaluations, o.seed,
+        [&](const Eigen::VectorXd& x, double f) { visited.emplace_back(f, x); });
     std::sort(visited.begin(), visited.end(),
               [](const auto& a, const auto& b) { return a.first < b.first; });
     std::vector<Eigen::VectorXd> starts;
@@ -1097,11 +1122,12 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
     for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
     st.global_search = true;
     st.search = GlobalSearchState::ran;
-    st.decision = search_first
-                      ? "run (policy 'always')"
-                      : fmt::format("run: the local solver from the data-derived start and over "
-                                    "the box ended at cost {:.4g} > {:.4g}; after the search "
-                                    "{:.4g}", before, good, best.cost);
+    st.decision = search_first ? "run (policy 'always')"
+                               : fmt::format(
+                                     "run: the local solver from the data-derived start and over "
+                                     "the box ended at cost {:.4g} > {:.4g}; after the search "
+                                     "{:.4g}",
+                                     before, good, best.cost);
     report(o, fmt::format("{}: global search then {} local starts: cost {:.6g}", name,
                           starts.size(), best.cost));
   }
@@ -1152,8 +1178,8 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
   Uncertainty u;
   const Eigen::VectorXd p_opt = prob.current();
   const auto np = p_opt.size();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Jbuf(
-      prob.residual_count(), np);
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Jbuf(prob.residual_count(),
+                                                                              np);
   detail::JacobianMap J(Jbuf.data(), Jbuf.rows(), Jbuf.cols());
   if (!prob.recall_jacobian(p_opt, J, u.blocks)) prob.residuals(p_opt, &u.blocks, &J);
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(np, np);
@@ -1178,7 +1204,8 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
     }
   }
   // The singular values of J are those of R in J = QR (QR in place: J is megabytes).
-  Eigen::HouseholderQR<Eigen::Ref<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>>
+  Eigen::HouseholderQR<
+      Eigen::Ref<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>>
       qr(Jbuf);
   const Eigen::MatrixXd R = qr.matrixQR().topRows(np).triangularView<Eigen::Upper>();
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(R, Eigen::ComputeThinV);
@@ -1193,7 +1220,8 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
       dir.cwiseAbs().maxCoeff(&worst);
       warnings.push_back(fmt::format(
           "rank deficient: the data cannot identify '{}' (singular value {:.3g} of {:.3g}); its "
-          "standard error is not meaningful", prob.unknowns()[worst].name, sv(k), sv(0)));
+          "standard error is not meaningful",
+          prob.unknowns()[worst].name, sv(k), sv(0)));
     }
   }
   const Eigen::MatrixXd Ainv = svd.matrixV() * inv.asDiagonal() * svd.matrixV().transpose();
@@ -1382,8 +1410,9 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
         const double span = 1e-6 * (u.hi - u.lo);
         pe.at_bound = pe.value <= u.lo + span || pe.value >= u.hi - span;
         if (pe.at_bound && !(p == Param::tau_z && u.lo == 0 && pe.value <= span)) {
-          res.summary.warnings.push_back(fmt::format(
-              "'{}' = {:.6g} lies on its search bound [{:.6g}, {:.6g}]", pe.name, pe.value, u.lo, u.hi));
+          res.summary.warnings.push_back(
+              fmt::format("'{}' = {:.6g} lies on its search bound [{:.6g}, {:.6g}]", pe.name,
+                          pe.value, u.lo, u.hi));
         }
       }
     }

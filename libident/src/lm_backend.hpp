@@ -14,7 +14,8 @@ namespace axisid::ident::detail {
 
 /// Row-major m x n Jacobian in the solver's own buffer (filled in place: no copy of a matrix
 /// that is megabytes for a long log).
-using JacobianMap = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
+using JacobianMap =
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 
 /// Fills r (m entries) at x and, when J is non-null, its Jacobian. Returns false when the trial
 /// point cannot be evaluated (a diverging model): the solver then shrinks its step.

@@ -35,8 +35,8 @@ std::string where(std::size_t line, const std::string& column) {
 bool is_key(std::string_view k) {
   if (k.empty()) return false;
   for (const char c : k) {
-    if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
-          c == '_' || c == '.' || c == '-')) {
+    if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
+          c == '.' || c == '-')) {
       return false;
     }
   }
@@ -148,9 +148,9 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
       double ts = 0.0;
       if (axisid::parse_number(value, ts) != axisid::NumberStatus::ok || !std::isfinite(ts) ||
           !(ts > 0.0)) {
-        throw InputError(src, line_at(line_no) + ", key 'sample_time'",
-                         "sample time '" + printable(value) +
-                             "' is not a positive number of seconds");
+        throw InputError(
+            src, line_at(line_no) + ", key 'sample_time'",
+            "sample time '" + printable(value) + "' is not a positive number of seconds");
       }
       raw.sample_time = ts;
     }
@@ -163,8 +163,8 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
   raw.header_location = line_at(header_line);
   raw.column_where = [header_line](const std::string& col) { return where(header_line, col); };
   const auto header = split_fields(line);
-  if (header.size() == 1 && (line.find(';') != std::string_view::npos ||
-                             line.find('\t') != std::string_view::npos)) {
+  if (header.size() == 1 &&
+      (line.find(';') != std::string_view::npos || line.find('\t') != std::string_view::npos)) {
     throw InputError(src, raw.header_location,
                      "header has a single column; columns must be separated by commas");
   }
@@ -191,8 +191,7 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
     raw.columns.push_back(detail::RawColumn{std::string(name), "", {}});
   }
   if (units_spec) {
-    for (const auto& [col, unit] :
-         detail::parse_units(*units_spec, src, line_at(units_line))) {
+    for (const auto& [col, unit] : detail::parse_units(*units_spec, src, line_at(units_line))) {
       if (col == "t" && unit != "s") {
         throw InputError(src, line_at(units_line) + ", key 'units'",
                          "time unit '" + unit + "' is not 's' (time must be in seconds)");
@@ -223,8 +222,9 @@ Experiment parse_log_csv(std::string_view text, const std::string& source,
   const std::size_t ncol = raw.columns.size();
   std::vector<std::size_t> row_lines;
   const std::size_t estimate = static_cast<std::size_t>(
-      std::count(text.begin() + static_cast<std::ptrdiff_t>(std::min(pos, text.size())),
-                 text.end(), '\n') + 1);
+      std::count(text.begin() + static_cast<std::ptrdiff_t>(std::min(pos, text.size())), text.end(),
+                 '\n') +
+      1);
   for (auto& c : raw.columns) c.values.reserve(estimate);
   row_lines.reserve(estimate);
   while (next_line(line)) {

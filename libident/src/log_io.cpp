@@ -62,9 +62,9 @@ std::vector<std::pair<std::string, std::string>> parse_units(const std::string& 
     }
     const auto space = item.find_first_of(" \t");
     if (space == std::string::npos) {
-      throw InputError(source, where + ", key 'units'",
-                       "units item '" + printable_name(item) +
-                           "' has no unit (expected 'name unit')");
+      throw InputError(
+          source, where + ", key 'units'",
+          "units item '" + printable_name(item) + "' has no unit (expected 'name unit')");
     }
     const std::string name = item.substr(0, space);
     const std::string unit = trim(item.substr(space));
@@ -113,9 +113,8 @@ Experiment finish_log(RawLog raw, const LogReadOptions& options) {
     if (!fresh) {
       const std::size_t k = at->second;
       {
-        const std::string& mapped = raw.columns[j].file_name != names[j]
-                                        ? raw.columns[j].file_name
-                                        : raw.columns[k].file_name;
+        const std::string& mapped = raw.columns[j].file_name != names[j] ? raw.columns[j].file_name
+                                                                         : raw.columns[k].file_name;
         throw InputError(src, raw.column_where(names[j]),
                          "duplicate column '" + printable_name(names[j]) + "': column '" +
                              printable_name(mapped) +
@@ -134,17 +133,17 @@ Experiment finish_log(RawLog raw, const LogReadOptions& options) {
     }
   }
   if (it == names.size()) {
-    throw InputError(src, raw.column_where("t"),
-                     "missing time column 't' (columns present: " + present() +
-                         "; use --map t=<column>)");
+    throw InputError(
+        src, raw.column_where("t"),
+        "missing time column 't' (columns present: " + present() + "; use --map t=<column>)");
   }
   const std::size_t n = raw.columns[it].values.size();
   for (std::size_t j = 0; j < raw.columns.size(); ++j) {
     if (raw.columns[j].values.size() != n) {  // only reachable from .mat
-      throw InputError(src, raw.locate(std::min(n, raw.columns[j].values.size()),
-                                       raw.columns[j].file_name),
-                       "length " + std::to_string(raw.columns[j].values.size()) +
-                           " differs from the length of t (" + std::to_string(n) + ")");
+      throw InputError(
+          src, raw.locate(std::min(n, raw.columns[j].values.size()), raw.columns[j].file_name),
+          "length " + std::to_string(raw.columns[j].values.size()) +
+              " differs from the length of t (" + std::to_string(n) + ")");
     }
   }
   if (n == 0) throw InputError(src, raw.header_location, "no samples");
@@ -191,13 +190,14 @@ Experiment finish_log(RawLog raw, const LogReadOptions& options) {
     for (std::size_t k = 1; k < n; ++k) {
       const double dt = tv[k] - tv[k - 1];
       if (std::abs(dt - Ts) > options.max_relative_jitter * Ts) {
-        throw InputError(
-            src, raw.locate(k, tname),
-            "irregular sampling: interval " + format_short(dt) + " s differs from the sample "
-                "time " + format_short(Ts) + " s by " +
-                format_short(100.0 * std::abs(dt - Ts) / Ts) + " % (tolerance " +
-                format_short(100.0 * options.max_relative_jitter) +
-                " %; allow irregular sampling to accept it)");
+        throw InputError(src, raw.locate(k, tname),
+                         "irregular sampling: interval " + format_short(dt) +
+                             " s differs from the sample "
+                             "time " +
+                             format_short(Ts) + " s by " +
+                             format_short(100.0 * std::abs(dt - Ts) / Ts) + " % (tolerance " +
+                             format_short(100.0 * options.max_relative_jitter) +
+                             " %; allow irregular sampling to accept it)");
       }
     }
   }
@@ -238,7 +238,8 @@ std::string LogReadOptions::check() const {
     }
     if (m.column.empty()) return fail("empty column name in the column map");
     for (std::size_t j = 0; j < i; ++j) {
-      if (column_map[j].channel == m.channel) return fail("channel '" + m.channel + "' mapped twice");
+      if (column_map[j].channel == m.channel)
+        return fail("channel '" + m.channel + "' mapped twice");
       if (column_map[j].column == m.column) return fail("column '" + m.column + "' mapped twice");
     }
   }
@@ -340,8 +341,8 @@ std::string format_log_csv(const Experiment& e) {
       const double v = c.values[k];
       if (!std::isfinite(v) || std::abs(v) > limit) {
         throw axisid::NumericalError(
-            "log '" + e.name() + "': channel '" + c.name + "' at t = " +
-            detail::format_double(e.t()[k]) + " s is " + detail::format_double(v) +
+            "log '" + e.name() + "': channel '" + c.name +
+            "' at t = " + detail::format_double(e.t()[k]) + " s is " + detail::format_double(v) +
             (std::isfinite(v) ? ", beyond the log readers' limit |x| <= 1e12" : "") +
             ": not written (the log readers would refuse it)");
       }

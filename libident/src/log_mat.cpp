@@ -236,10 +236,9 @@ class AnonymousCopy {
 Experiment read_log_mat(const std::filesystem::path& path, const LogReadOptions& options) {
   detail::check_options(options);
   const std::string bytes = axisid::read_input(path, axisid::limits::log_bytes);
-  return detail::parse_log_mat(bytes, path.string(),
-                               options.experiment_name.empty() ? path.stem().string()
-                                                               : options.experiment_name,
-                               options);
+  return detail::parse_log_mat(
+      bytes, path.string(),
+      options.experiment_name.empty() ? path.stem().string() : options.experiment_name, options);
 }
 
 void set_matio_messages_quiet(bool quiet) noexcept {
@@ -254,12 +253,14 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
   apply_matio_messages();
   if (bytes.empty()) throw InputError(src, "", "empty file: not a MATLAB .mat file");
   const bool v5_header =
-      bytes.size() >= 128 &&
-      ((bytes[126] == 'I' && bytes[127] == 'M' && bytes[124] == 0 && (bytes[125] == 1 || bytes[125] == 2)) ||
-       (bytes[126] == 'M' && bytes[127] == 'I' && bytes[125] == 0 && (bytes[124] == 1 || bytes[124] == 2)));
+      bytes.size() >= 128 && ((bytes[126] == 'I' && bytes[127] == 'M' && bytes[124] == 0 &&
+                               (bytes[125] == 1 || bytes[125] == 2)) ||
+                              (bytes[126] == 'M' && bytes[127] == 'I' && bytes[125] == 0 &&
+                               (bytes[124] == 1 || bytes[124] == 2)));
   if (!v5_header) {
-    throw InputError(src, "", "not a MATLAB level-5 or 7.3 .mat file (no 128-byte MAT header; "
-                              "MATLAB 4 files are not read)");
+    throw InputError(src, "",
+                     "not a MATLAB level-5 or 7.3 .mat file (no 128-byte MAT header; "
+                     "MATLAB 4 files are not read)");
   }
   // A level-5 file is read by libmatio one variable at a time, each only after the layout
   // check (mat5_layout.hpp) passed it; 7.3 files are HDF5 and go to libmatio unchecked.
@@ -300,8 +301,9 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
     }
     ++count;
     if (count > kMaxLogColumns) {
-      throw InputError(src, "", "more than " + std::to_string(kMaxLogColumns) +
-                                    " variables, more than a log may have");
+      throw InputError(
+          src, "",
+          "more than " + std::to_string(kMaxLogColumns) + " variables, more than a log may have");
     }
     if (info->name == nullptr) {
       throw InputError(src, "variable " + std::to_string(count), "variable without a name");
@@ -314,13 +316,15 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
     if (info->class_type == MAT_C_CELL || info->class_type == MAT_C_STRUCT ||
         info->class_type == MAT_C_OBJECT || info->class_type == MAT_C_SPARSE ||
         info->class_type == MAT_C_FUNCTION || info->class_type == MAT_C_OPAQUE) {
-      throw InputError(src, where, detail::mat5::unsupported_class_problem(
-                                       static_cast<unsigned>(info->class_type)));
+      throw InputError(
+          src, where,
+          detail::mat5::unsupported_class_problem(static_cast<unsigned>(info->class_type)));
     }
     if (info->isComplex) throw InputError(src, where, "complex values are not supported");
     if (info->rank != 2 || info->dims == nullptr) {
-      throw InputError(src, where, "has " + std::to_string(info->rank) +
-                                       " dimensions; a log holds vectors and scalars");
+      throw InputError(
+          src, where,
+          "has " + std::to_string(info->rank) + " dimensions; a log holds vectors and scalars");
     }
     const std::size_t rows = info->dims[0], cols = info->dims[1];
     if (rows == 0 || cols == 0) throw InputError(src, where, "is empty");
@@ -332,8 +336,9 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
     const std::size_t n = rows * cols;
     // Deflate expands at most ~1032:1: more elements than that cannot be in this file.
     if (static_cast<double>(n) > 1100.0 * static_cast<double>(bytes.size())) {
-      throw InputError(src, where, "declares " + std::to_string(n) +
-                                       " elements, more than the file can hold (corrupt file)");
+      throw InputError(src, where,
+                       "declares " + std::to_string(n) +
+                           " elements, more than the file can hold (corrupt file)");
     }
     MatVar read_by_name;
     if (!level5) read_by_name.reset(Mat_VarRead(mat.get(), vname.c_str()));

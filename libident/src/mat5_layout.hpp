@@ -47,10 +47,10 @@ inline constexpr std::size_t kMaxInflated = std::size_t{1} << 30;
 /// One top-level element of a level-5 file, as the Walker found it: the n-th one is what
 /// libmatio's n-th call of Mat_VarReadNextInfo reads.
 struct Variable {
-  std::size_t at = 0;    ///< byte offset of its tag in the file
-  std::string name;      ///< as libmatio will read it (empty when unknown)
-  std::string where;     ///< location for an InputError ("variable 'x'", "variable 3" or "")
-  std::string problem;   ///< why libmatio must not read it; empty when it may
+  std::size_t at = 0;   ///< byte offset of its tag in the file
+  std::string name;     ///< as libmatio will read it (empty when unknown)
+  std::string where;    ///< location for an InputError ("variable 'x'", "variable 3" or "")
+  std::string problem;  ///< why libmatio must not read it; empty when it may
 };
 
 /// The MATLAB class names (array flags class field), as the reader's messages print them.
@@ -88,7 +88,9 @@ inline std::size_t type_size(std::uint32_t t) {
   }
 }
 // Types libmatio converts to a numeric class (Mat_VarReadNumeric5).
-inline bool numeric_type(std::uint32_t t) { return (t >= 1 && t <= 7) || t == 9 || t == 12 || t == 13; }
+inline bool numeric_type(std::uint32_t t) {
+  return (t >= 1 && t <= 7) || t == 9 || t == 12 || t == 13;
+}
 // Types libmatio reads as char data and the reader decodes (8-bit text, UTF-8, 16-bit units).
 inline bool char_type(std::uint32_t t) { return t == 1 || t == 2 || t == 4 || t == 16 || t == 17; }
 
@@ -143,7 +145,9 @@ class InflateSource final : public Source {
  public:
   InflateSource(std::string_view b, std::size_t at, std::size_t n, std::size_t limit, bool swap,
                 std::size_t tag_at)
-      : Source(swap, 0), limit_(limit), what_("compressed element at byte " + std::to_string(tag_at)) {
+      : Source(swap, 0),
+        limit_(limit),
+        what_("compressed element at byte " + std::to_string(tag_at)) {
     zs_.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(b.data() + at));
     zs_.avail_in = static_cast<uInt>(n);
     if (inflateInit(&zs_) != Z_OK) {
@@ -222,9 +226,10 @@ inline std::string at_byte(std::size_t at, const std::string& ctx) {
   return "byte " + std::to_string(at) + ctx;
 }
 
-inline std::string too_big(std::size_t at, std::size_t n, std::size_t room, const std::string& ctx) {
-  return "element at " + at_byte(at, ctx) + " declares " + std::to_string(n) +
-         " bytes, but only " + std::to_string(room) + " remain (truncated or corrupt file)";
+inline std::string too_big(std::size_t at, std::size_t n, std::size_t room,
+                           const std::string& ctx) {
+  return "element at " + at_byte(at, ctx) + " declares " + std::to_string(n) + " bytes, but only " +
+         std::to_string(room) + " remain (truncated or corrupt file)";
 }
 
 inline std::uint64_t times(std::uint64_t n, std::uint32_t d) {
@@ -243,9 +248,10 @@ inline void check_variable(Source& s, std::size_t at, std::size_t end, const std
   };
   // Bytes that should be there and are not: only possible inside a compressed element.
   auto ended = [&] {
-    out->problem = !s.failure().empty()
-                       ? s.failure()
-                       : matrix + ": its compressed element ends inside it (truncated or corrupt file)";
+    out->problem =
+        !s.failure().empty()
+            ? s.failure()
+            : matrix + ": its compressed element ends inside it (truncated or corrupt file)";
   };
   // Reads the next sub-element's tag into *e; false at the end of the matrix (a problem when
   // `need` names the element expected) or on a problem (out->problem set).
@@ -359,7 +365,8 @@ inline void check_variable(Source& s, std::size_t at, std::size_t end, const std
   const bool has_data = next(nullptr, &data);
   if (!out->problem.empty()) return;
   if (count > 0 && !has_data) {
-    out->problem = "declares " + std::to_string(count) + " values but has no data element (corrupt file)";
+    out->problem =
+        "declares " + std::to_string(count) + " values but has no data element (corrupt file)";
     return;
   }
   if (count > 0 && (is_numeric ? !numeric_type(data.type) : !char_type(data.type))) {
@@ -370,7 +377,8 @@ inline void check_variable(Source& s, std::size_t at, std::size_t end, const std
   if (count > 0 && data.bytes / type_size(data.type) < count) {
     out->problem = "declares " + std::to_string(count) + " values, but its data element at " +
                    at_byte(data.at, ctx) + " holds " +
-                   std::to_string(data.bytes / type_size(data.type)) + " (truncated or corrupt file)";
+                   std::to_string(data.bytes / type_size(data.type)) +
+                   " (truncated or corrupt file)";
     return;
   }
   // Those bytes are there (inflating them, for a compressed element), and so is every further
@@ -414,7 +422,8 @@ class Walker {
       check_variable(s, pos_, pos_ + 8 + n, "", index, out);
     } else {
       InflateSource z(bytes_, pos_ + 8, n, kMaxInflated - inflated_, swap_, pos_);
-      const std::string ctx = " (inside the compressed element at byte " + std::to_string(pos_) + ")";
+      const std::string ctx =
+          " (inside the compressed element at byte " + std::to_string(pos_) + ")";
       std::uint32_t inner = 0, m = 0;
       if (!z.u32(&inner) || !z.u32(&m)) {
         out->problem = !z.failure().empty() ? z.failure()

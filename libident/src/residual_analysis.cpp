@@ -25,8 +25,7 @@ void check(const CorrelationOptions& o, Eigen::Index n, const char* what) {
   }
   if (n < o.max_lag + 2) {
     throw std::invalid_argument(std::string(what) + ": " + std::to_string(n) +
-                                " samples are too few for " + std::to_string(o.max_lag) +
-                                " lags");
+                                " samples are too few for " + std::to_string(o.max_lag) + " lags");
   }
 }
 

@@ -56,9 +56,10 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
   }
   const bool position_ref = !open_loop && mf.controller->type != ControllerType::velocity_pi;
   double rate = o.rate_hz;
-  if (rate == 0) rate = o.kind == Excitation::current_steps || open_loop
-                            ? (o.kind == Excitation::current_steps ? 1e4 : 1e3)
-                            : 1.0 / mf.controller->Ts;
+  if (rate == 0)
+    rate = o.kind == Excitation::current_steps || open_loop
+               ? (o.kind == Excitation::current_steps ? 1e4 : 1e3)
+               : 1.0 / mf.controller->Ts;
   if (!open_loop && std::abs(rate * mf.controller->Ts - 1.0) > 1e-9) {
     throw std::invalid_argument(fmt::format(
         "closed-loop logs are sampled at the controller's rate 1/Ts = {} Hz (got {} Hz)",
@@ -67,8 +68,7 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
   const double Ts = 1.0 / rate;
   // Before anything is allocated: the samples of every channel, the simulation's copies and the
   // CSV text come to about 300 bytes per sample.
-  axisid::check_allocation(o.duration * rate + 1, 300, "--duration x --rate",
-                           "the generated log");
+  axisid::check_allocation(o.duration * rate + 1, 300, "--duration x --rate", "the generated log");
   const auto n = static_cast<Eigen::Index>(std::floor(o.duration * rate + 1e-9)) + 1;
   Eigen::VectorXd t(n);
   for (Eigen::Index k = 0; k < n; ++k) t(k) = k * Ts;
@@ -80,8 +80,8 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
   // Default amplitude: a velocity of about 60 % of what the command saturation allows (or
   // 100 w-units), a current step of 4 dead zones, a position swing of one w-second.
   const double g = std::abs(velocity_gain(model));
-  const double u_cap = (!open_loop && std::isfinite(mf.controller->u_max)) ? mf.controller->u_max
-                                                                           : 1000.0;
+  const double u_cap =
+      (!open_loop && std::isfinite(mf.controller->u_max)) ? mf.controller->u_max : 1000.0;
   double amp = o.amplitude;
   if (amp == 0) {
     if (open_loop) amp = o.kind == Excitation::current_steps ? 500.0 : 0.5 * u_cap;
@@ -89,9 +89,8 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
     if (position_ref) amp *= 0.5;  // q units: about half a second of travel at that speed
   }
   double period = o.step_period;
-  if (period == 0) period = o.kind == Excitation::current_steps ? 0.02
-                            : o.kind == Excitation::prbs        ? 0.25
-                                                                : 1.0;
+  if (period == 0)
+    period = o.kind == Excitation::current_steps ? 0.02 : o.kind == Excitation::prbs ? 0.25 : 1.0;
 
   Eigen::VectorXd ref(n);
   double prbs_level = amp;
@@ -103,7 +102,8 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
         // Steps of random height and alternating sign, back to zero between them.
         if (k == 0 || std::floor(t(k - 1) / period + 1e-12) != step_index) {
           prbs_level = (step_index % 2 == 0) ? 0.0
-                       : (((step_index / 2) % 2 == 0) ? 1.0 : -1.0) * amp * (0.4 + 0.6 * uni(rng));
+                                             : (((step_index / 2) % 2 == 0) ? 1.0 : -1.0) * amp *
+                                                   (0.4 + 0.6 * uni(rng));
         }
         ref(k) = prbs_level;
         break;
@@ -155,7 +155,8 @@ Experiment generate_log(const axis::ModelFile& mf, const GenerateOptions& o) {
   }
   Experiment e(std::string(to_string(o.kind)), "<generated>", t, Ts);
   const auto& u = mf.units;
-  if (!ref_name.empty()) e.add_channel({ref_name, ref_name == channel_names::position_ref ? u.q : u.w, ref});
+  if (!ref_name.empty())
+    e.add_channel({ref_name, ref_name == channel_names::position_ref ? u.q : u.w, ref});
   e.add_channel({std::string(channel_names::command), u.u, r.u});
   e.add_channel({std::string(channel_names::current), u.i, i_log});
   e.add_channel({std::string(channel_names::velocity), u.w, w_log});

@@ -53,8 +53,7 @@ void residual_tests(ChannelValidation& cv, const Eigen::VectorXd& input,
   const Eigen::VectorXd e = cv.measured.tail(n) - cv.simulated.tail(n);
   cv.cross_input = input_name;
   if (n < copt.max_lag + 2) {
-    cv.note = fmt::format("{} samples are too few for {} lags: no residual tests", n,
-                          copt.max_lag);
+    cv.note = fmt::format("{} samples are too few for {} lags: no residual tests", n, copt.max_lag);
     return;
   }
   if (!e.allFinite()) {
@@ -160,8 +159,9 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
           "closed-loop validation needs a controller in the model file (key 'controller')");
     }
     const auto& ctl = *mf.controller;
-    r.input_name = std::string(ctl.type == ControllerType::velocity_pi ? channel_names::velocity_ref
-                                                                       : channel_names::position_ref);
+    r.input_name =
+        std::string(ctl.type == ControllerType::velocity_pi ? channel_names::velocity_ref
+                                                            : channel_names::position_ref);
     r.input = log.channel(r.input_name);
     Eigen::VectorXd d;
     if (log.has(channel_names::disturbance)) {
@@ -169,10 +169,10 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
       r.disturbance = true;
     }
     if (std::abs(log.Ts() - ctl.Ts) > 1e-3 * ctl.Ts) {
-      r.notes.push_back(fmt::format(
-          "The log's sample time {:g} s differs from the controller's Ts = {:g} s: the "
-          "controller runs at its own Ts, samples are labelled by the log's times.",
-          log.Ts(), ctl.Ts));
+      r.notes.push_back(
+          fmt::format("The log's sample time {:g} s differs from the controller's Ts = {:g} s: the "
+                      "controller runs at its own Ts, samples are labelled by the log's times.",
+                      log.Ts(), ctl.Ts));
     }
     r.simulation = axis::simulate_closed_loop(mf.model, ctl, log.t(), r.input, d, o.simulation,
                                               r.initial_state);
@@ -180,8 +180,8 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
     r.input_name = std::string(channel_names::command);
     r.input = log.channel(r.input_name);
     const axis::SensorConfig sensor = mf.controller ? mf.controller->sensor : axis::SensorConfig{};
-    r.simulation = axis::simulate_open_loop(mf.model, log.t(), r.input, o.simulation,
-                                            r.initial_state, sensor);
+    r.simulation =
+        axis::simulate_open_loop(mf.model, log.t(), r.input, o.simulation, r.initial_state, sensor);
   }
   const auto& s = r.simulation;
   const bool sensor_out = o.outputs == ModelOutputs::sensor;
@@ -224,8 +224,9 @@ ValidationResult validate_model(const axis::ModelFile& mf, const Experiment& log
                      : log.unit(channel_names::position) + "/s"));
   }
   if (has_q) {
-    add(std::string(channel_names::position), log.channel(channel_names::position), "log", sensor_out ? s.q_m : s.q,
-        sensor_out ? "q_m" : "q", unit_or(log, channel_names::position, mf.units.q));
+    add(std::string(channel_names::position), log.channel(channel_names::position), "log",
+        sensor_out ? s.q_m : s.q, sensor_out ? "q_m" : "q",
+        unit_or(log, channel_names::position, mf.units.q));
   }
   if (o.closed_loop && log.has(channel_names::command)) {
     add(std::string(channel_names::command), log.channel(channel_names::command), "log", s.u,
@@ -251,9 +252,9 @@ std::vector<ValidationResult> validate_fitted_logs(
         initial_states.size(), data.experiments.size()));
   }
   const bool has_ctl = mf.controller && mf.controller->type != ControllerType::none;
-  const std::string_view ref =
-      has_ctl && mf.controller->type == ControllerType::velocity_pi ? channel_names::velocity_ref
-                                                                    : channel_names::position_ref;
+  const std::string_view ref = has_ctl && mf.controller->type == ControllerType::velocity_pi
+                                   ? channel_names::velocity_ref
+                                   : channel_names::position_ref;
   std::vector<ValidationResult> out;
   for (std::size_t e = 0; e < data.experiments.size(); ++e) {
     const Experiment& log = data.experiments[e];

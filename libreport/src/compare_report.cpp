@@ -108,13 +108,14 @@ fs::path write_comparison_report(const fs::path& dir, const ModelComparison& cmp
       constexpr std::size_t kColours = sizeof(kModelColours) / sizeof(kModelColours[0]);
       for (std::size_t m = 0; m < M; ++m) {
         const ChannelValidation* c = cmp.results[m][l].find(ch);
-        Curve mc = envelope_curve(fmt::format("{} {}: fit {:.3f} %", m + 1, cmp.labels[m],
-                                              c->metrics.fit_percent),
-                                  r.t, c->simulated, P);
+        Curve mc = envelope_curve(
+            fmt::format("{} {}: fit {:.3f} %", m + 1, cmp.labels[m], c->metrics.fit_percent), r.t,
+            c->simulated, P);
         mc.colour = kModelColours[m % kColours];
         // Each model a little wider than the next (drawn over it): where two models coincide,
         // the earlier one's colour still shows at the edges of the later one.
-        mc.line_width = kModelWidth + 0.8 * static_cast<double>(std::min<std::size_t>(M - 1 - m, 3));
+        mc.line_width =
+            kModelWidth + 0.8 * static_cast<double>(std::min<std::size_t>(M - 1 - m, 3));
         mc.dashed = m >= kColours;
         Curve rc = envelope_curve(fmt::format("{}", m + 1), r.t, c0->measured - c->simulated, P);
         rc.colour = mc.colour;

@@ -38,7 +38,7 @@ class TempFolder {
  public:
   /// Beside `beside` (a figure's stem); in $TMPDIR when it is empty (the gnuplot probe).
   explicit TempFolder(const fs::path& beside) {
-    const fs::path dir = beside.empty()               ? fs::temp_directory_path()
+    const fs::path dir = beside.empty()             ? fs::temp_directory_path()
                          : beside.has_parent_path() ? beside.parent_path()
                                                     : fs::path(".");
     std::string tmpl = (dir / ".axisid-plot-XXXXXX").string();
@@ -178,17 +178,19 @@ FigureFiles render(const fs::path& stem, const std::string& data, const std::str
     s += "set output " + quoted(svg.string()) + "\n" + body + "\nunset output\n";
   }
   if (want_png) {
-    s += "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n  set terminal pngcairo size " +
-         size + " noenhanced background rgb 'white' font 'Sans,11'\n} else {\n  set terminal "
-         "png size " + size + " noenhanced background rgb 'white'\n}\n";
+    s += "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n  set terminal pngcairo size " + size +
+         " noenhanced background rgb 'white' font 'Sans,11'\n} else {\n  set terminal "
+         "png size " +
+         size + " noenhanced background rgb 'white'\n}\n";
     s += "set output " + quoted(png.string()) + "\n" + body + "\nunset output\n";
   }
   write_plain(script, s);
   const int status = run_gnuplot(script, log);
   if (status < 0) {
     if (errno == ENOENT) {
-      throw PlotError("gnuplot not found on PATH: install gnuplot (Debian: gnuplot-nox) to "
-                      "write figures");
+      throw PlotError(
+          "gnuplot not found on PATH: install gnuplot (Debian: gnuplot-nox) to "
+          "write figures");
     }
     throw PlotError(std::string("cannot run gnuplot: ") + std::strerror(errno));
   }
@@ -272,14 +274,14 @@ std::string plot_command(const std::vector<Curve>& curves, std::size_t first, bo
 }
 
 std::string curves_plot(const std::vector<Curve>& curves, bool all_points) {
-  return "set grid\nset key outside top center horizontal\n" +
-         plot_command(curves, 0, all_points);
+  return "set grid\nset key outside top center horizontal\n" + plot_command(curves, 0, all_points);
 }
 
 }  // namespace
 
 std::string FigureOptions::check() const {
-  for (const auto& [name, px] : {std::pair{"width_px", width_px}, std::pair{"height_px", height_px}}) {
+  for (const auto& [name, px] :
+       {std::pair{"width_px", width_px}, std::pair{"height_px", height_px}}) {
     if (px < 100 || px > 10000) {
       return std::string(name) + " must lie in 100..10000 pixels (got " + std::to_string(px) + ")";
     }
@@ -364,18 +366,20 @@ FigureFiles plot_with_residuals(const fs::path& stem, const std::vector<Curve>& 
   // Both panels share the left and right margins so that their time axes line up.
   // Every setting the lower panel changes is set again here: the script draws the same body
   // once per format (SVG, then PNG).
-  std::string body = "set grid\nset lmargin 12\nset rmargin 3\nunset xlabel\n"
-                     "set tmargin\nset key outside top center horizontal noopaque\n";
+  std::string body =
+      "set grid\nset lmargin 12\nset rmargin 3\nunset xlabel\n"
+      "set tmargin\nset key outside top center horizontal noopaque\n";
   body += options.title.empty() ? "unset title\n" : "set title " + quoted(options.title) + "\n";
   body += options.ylabel.empty() ? "unset ylabel\n" : "set ylabel " + quoted(options.ylabel) + "\n";
   if (xmax > xmin) body += "set xrange [" + num(xmin) + ":" + num(xmax) + "]\n";
-  body += "set multiplot\nset size 1,0.66\nset origin 0,0.34\nset bmargin 1\n"
-          "set format x ''\n";
+  body +=
+      "set multiplot\nset size 1,0.66\nset origin 0,0.34\nset bmargin 1\n"
+      "set format x ''\n";
   body += plot_command(curves, 0, false) + "\n";
-  body += "unset title\nset size 1,0.34\nset origin 0,0\nset tmargin 0.5\nset bmargin 3.5\n"
-          "set format x '% h'\nset key inside top right horizontal opaque\n";
-  body += "set xlabel " + quoted(options.xlabel) + "\nset ylabel " + quoted(residual_ylabel) +
-          "\n";
+  body +=
+      "unset title\nset size 1,0.34\nset origin 0,0\nset tmargin 0.5\nset bmargin 3.5\n"
+      "set format x '% h'\nset key inside top right horizontal opaque\n";
+  body += "set xlabel " + quoted(options.xlabel) + "\nset ylabel " + quoted(residual_ylabel) + "\n";
   body += plot_command(residuals, curves.size(), false) +
           ", \\\n     0 with lines lc rgb '#606060' lw 0.8 notitle\nunset multiplot";
   FigureOptions o = options;
@@ -406,8 +410,8 @@ FigureFiles plot_correlation(const fs::path& stem, const Eigen::VectorXi& lags,
       "set grid\nset key outside top center horizontal\nset xrange [" +
       std::to_string(lags[0] - 1) + ":" + std::to_string(lags[lags.size() - 1] + 1) +
       "]\nplot DATA using 1:2 with impulses lw 2 title 'correlation', \\\n     " + b +
-      " with lines dt 2 lc rgb 'red' title " + quoted(std::string("99 % bound +-") + shown) + ", \\\n     -" + b +
-      " with lines dt 2 lc rgb 'red' notitle";
+      " with lines dt 2 lc rgb 'red' title " + quoted(std::string("99 % bound +-") + shown) +
+      ", \\\n     -" + b + " with lines dt 2 lc rgb 'red' notitle";
   return render(stem, d, body, options);
 }
 
@@ -447,7 +451,8 @@ FigureFiles plot_heatmap(const fs::path& stem, const Eigen::VectorXd& x, const E
   for (Eigen::Index i = 0; i < x.size(); ++i) {
     for (Eigen::Index j = 0; j < y.size(); ++j) {
       const bool nan = std::isnan(z(i, j));
-      d += num(x[i]) + " " + num(y[j]) + " " + num(nan ? filler : z(i, j)) + (nan ? " 1\n" : " 0\n");
+      d +=
+          num(x[i]) + " " + num(y[j]) + " " + num(nan ? filler : z(i, j)) + (nan ? " 1\n" : " 0\n");
     }
     d += "\n";
   }
@@ -478,8 +483,8 @@ FigureFiles plot_heatmap(const fs::path& stem, const Eigen::VectorXd& x, const E
   }
   for (const double v : h.y_marks) {
     if (std::isfinite(v) && v >= ylo_v && v <= yhi_v) {
-      arrows += "set arrow from " + num(xlo) + "," + num(v) + " to " + num(xhi) + "," + num(v) +
-                style;
+      arrows +=
+          "set arrow from " + num(xlo) + "," + num(v) + " to " + num(xhi) + "," + num(v) + style;
     }
   }
   if (!arrows.empty()) {

@@ -43,11 +43,10 @@ std::string table_open(const std::string& caption) {
 
 /// Relative path of `p` from `dir`, refused when it leaves `dir`.
 std::string relative_inside(const fs::path& p, const fs::path& dir) {
-  const fs::path rel = fs::absolute(p).lexically_normal().lexically_relative(
-      fs::absolute(dir).lexically_normal());
+  const fs::path rel =
+      fs::absolute(p).lexically_normal().lexically_relative(fs::absolute(dir).lexically_normal());
   if (rel.empty() || *rel.begin() == "..") {
-    throw std::invalid_argument("report: figure " + p.string() + " is not inside " +
-                                dir.string());
+    throw std::invalid_argument("report: figure " + p.string() + " is not inside " + dir.string());
   }
   return rel.generic_string();
 }

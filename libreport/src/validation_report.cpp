@@ -90,12 +90,14 @@ std::pair<Eigen::Index, Eigen::Index> first_step_window(const Eigen::VectorXd& u
 }  // namespace
 
 std::string ValidationReportOptions::check() const {
-  for (const auto& [name, px] : {std::pair{"width_px", width_px}, std::pair{"height_px", height_px}}) {
+  for (const auto& [name, px] :
+       {std::pair{"width_px", width_px}, std::pair{"height_px", height_px}}) {
     if (px < 100 || px > 10000) {
       return fmt::format("{} must lie in 100..10000 pixels (got {})", name, px);
     }
   }
-  if (max_plot_points < 100) return fmt::format("max_plot_points must be >= 100 (got {})", max_plot_points);
+  if (max_plot_points < 100)
+    return fmt::format("max_plot_points must be >= 100 (got {})", max_plot_points);
   return {};
 }
 
@@ -111,12 +113,10 @@ void add_metrics_table(HtmlReport& page, const std::string& caption,
   for (const auto& m : rows) {
     cells.push_back({html_escape(m.channel), html_number(m.fit_percent, "%.4f"),
                      html_number(m.relerr_percent, "%.5g"), html_number(m.rmse),
-                     html_number(m.max_abs_error), html_escape(m.unit),
-                     std::to_string(m.samples)});
+                     html_number(m.max_abs_error), html_escape(m.unit), std::to_string(m.samples)});
   }
-  page.add_html_table(caption,
-                      {"channel", "fit %", "relerr %", "RMSE", "max |error|", "unit", "samples"},
-                      cells);
+  page.add_html_table(
+      caption, {"channel", "fit %", "relerr %", "RMSE", "max |error|", "unit", "samples"}, cells);
 }
 
 namespace {
@@ -177,35 +177,33 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
       f.ylabel = std::move(ylabel);
       return f;
     };
-    const std::string tag =
-        fmt::format("{}, {}, initial state {}", r.experiment, to_string(r.criterion),
-                    to_string(r.initial_policy));
+    const std::string tag = fmt::format("{}, {}, initial state {}", r.experiment,
+                                        to_string(r.criterion), to_string(r.initial_policy));
 
     page.add_section(fmt::format("Log {}: {} ({})", k + 1, r.experiment, r.source));
     std::string mode =
         r.closed_loop
-            ? fmt::format("Closed loop: the model's controller on the logged {}{}.", r.input_name,
-                          r.disturbance ? ", plus the logged disturbance d added after saturation"
-                                        : "")
+            ? fmt::format(
+                  "Closed loop: the model's controller on the logged {}{}.", r.input_name,
+                  r.disturbance ? ", plus the logged disturbance d added after saturation" : "")
             : "Open loop: the logged command u replayed (zero-order hold).";
     page.add_paragraph(fmt::format(
         "{} Criterion: {}. Initial state: {}. Model outputs compared: {}. Samples compared: "
         "{} to {} (first {} skipped), Ts = {:g} s.",
-        mode, to_string(r.criterion), policy_text(r), to_string(r.outputs), r.skip,
-        r.t.size() - 1, r.skip, r.Ts));
+        mode, to_string(r.criterion), policy_text(r), to_string(r.outputs), r.skip, r.t.size() - 1,
+        r.skip, r.Ts));
     for (const auto& note : r.notes) page.add_paragraph(note);
 
     std::vector<ChannelMetrics> rows;
     for (const auto& c : r.channels) rows.push_back(c.metrics);
-    add_metrics_table(page,
-                      fmt::format("Metrics ({}, initial state {})", to_string(r.criterion),
-                                  policy_text(r)),
-                      rows);
+    add_metrics_table(
+        page, fmt::format("Metrics ({}, initial state {})", to_string(r.criterion), policy_text(r)),
+        rows);
     std::vector<std::vector<std::string>> tests;
     for (const auto& c : r.channels) {
       tests.push_back({c.metrics.channel, c.measured_from, c.simulated_from,
-                       correlation_cell(c.whiteness), c.cross_input,
-                       correlation_cell(c.cross), c.note.empty() ? "-" : c.note});
+                       correlation_cell(c.whiteness), c.cross_input, correlation_cell(c.cross),
+                       c.note.empty() ? "-" : c.note});
     }
     page.add_table("Signals compared and residual tests (99 % bounds)",
                    {"channel", "measured", "model", "whiteness (lags 1..M)", "cross with",
@@ -236,8 +234,8 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
         return plot_with_residuals(s, {meas, model}, {res}, f,
                                    with_unit("residual", c.metrics.unit));
       };
-      FigureOptions tall = opts(fmt::format("{}: measured vs model ({})", what, tag), "time [s]",
-                                ylabel);
+      FigureOptions tall =
+          opts(fmt::format("{}: measured vs model ({})", what, tag), "time [s]", ylabel);
       tall.height_px = ro.height_px * 4 / 3;
       page.add_figure(overlay(stem(fig), 0, t.size(), tall), caption);
       const Eigen::Index n = t.size();
@@ -248,9 +246,9 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
       (c.measured.tail(n - r.skip) - c.simulated.tail(n - r.skip)).cwiseAbs().maxCoeff(&peak);
       peak += r.skip;
       const Eigen::Index lo = std::clamp<Eigen::Index>(peak - width / 2, 0, n - width);
-      FigureOptions zoom = opts(fmt::format("{}, zoom on the largest error at t = {:.4g} s ({})",
-                                            what, t(peak), tag),
-                                "time [s]", ylabel);
+      FigureOptions zoom = opts(
+          fmt::format("{}, zoom on the largest error at t = {:.4g} s ({})", what, t(peak), tag),
+          "time [s]", ylabel);
       zoom.height_px = tall.height_px;
       page.add_figure(
           overlay(stem(fig + "_zoom"), lo, width, zoom),
@@ -305,9 +303,8 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
     }
     if (ci != nullptr && r.find(channel_names::velocity) != nullptr) {
       const auto* cw = r.find(channel_names::velocity);
-      const std::vector<Curve> curves{
-          thinned_points("measured", ci->measured, cw->measured, P),
-          thinned_points("model", ci->simulated, cw->simulated, P)};
+      const std::vector<Curve> curves{thinned_points("measured", ci->measured, cw->measured, P),
+                                      thinned_points("model", ci->simulated, cw->simulated, P)};
       page.add_figure(
           plot_xy(stem("signature"), curves,
                   opts(fmt::format("Velocity-current signature ({})", tag),
@@ -319,32 +316,29 @@ void add_validation_sections(HtmlReport& page, const fs::path& dir,
     for (const auto& c : r.channels) {
       const Eigen::Index n = c.measured.size() - r.skip;
       const Eigen::VectorXd e = c.measured.tail(n) - c.simulated.tail(n);
-      const std::vector<Curve> curves{
-          envelope_curve("measured - model", t.tail(n), e, P)};
-      page.add_figure(
-          plot_time_series(stem("residual_" + c.metrics.channel), curves,
-                           opts(fmt::format("Residual of {} ({})", channel_label(c.metrics.channel),
-                                            tag),
-                                "time [s]", with_unit("residual", c.metrics.unit))),
-          fmt::format("Residual of {}: RMSE {} {}, max |error| {} {}.", c.metrics.channel,
-                      fmt_num(c.metrics.rmse), c.metrics.unit, fmt_num(c.metrics.max_abs_error),
-                      c.metrics.unit));
+      const std::vector<Curve> curves{envelope_curve("measured - model", t.tail(n), e, P)};
+      page.add_figure(plot_time_series(stem("residual_" + c.metrics.channel), curves,
+                                       opts(fmt::format("Residual of {} ({})",
+                                                        channel_label(c.metrics.channel), tag),
+                                            "time [s]", with_unit("residual", c.metrics.unit))),
+                      fmt::format("Residual of {}: RMSE {} {}, max |error| {} {}.",
+                                  c.metrics.channel, fmt_num(c.metrics.rmse), c.metrics.unit,
+                                  fmt_num(c.metrics.max_abs_error), c.metrics.unit));
       if (c.whiteness) {
-        page.add_figure(
-            plot_correlation(stem("autocorrelation_" + c.metrics.channel), *c.whiteness,
-                             opts(fmt::format("Autocorrelation of the {} residual ({})",
-                                              c.metrics.channel, tag),
-                                  "lag [samples]", "normalised autocorrelation")),
-            fmt::format("Whiteness of the {} residual, 99 % bounds: {}.", c.metrics.channel,
-                        correlation_cell(c.whiteness)));
+        page.add_figure(plot_correlation(stem("autocorrelation_" + c.metrics.channel), *c.whiteness,
+                                         opts(fmt::format("Autocorrelation of the {} residual ({})",
+                                                          c.metrics.channel, tag),
+                                              "lag [samples]", "normalised autocorrelation")),
+                        fmt::format("Whiteness of the {} residual, 99 % bounds: {}.",
+                                    c.metrics.channel, correlation_cell(c.whiteness)));
       }
       if (c.cross) {
         page.add_figure(
-            plot_correlation(stem("crosscorrelation_" + c.metrics.channel), *c.cross,
-                             opts(fmt::format("Cross-correlation of {} with the {} residual ({})",
-                                              c.cross_input, c.metrics.channel, tag),
-                                  "lag [samples] (> 0: residual after input)",
-                                  "normalised cross-correlation")),
+            plot_correlation(
+                stem("crosscorrelation_" + c.metrics.channel), *c.cross,
+                opts(fmt::format("Cross-correlation of {} with the {} residual ({})", c.cross_input,
+                                 c.metrics.channel, tag),
+                     "lag [samples] (> 0: residual after input)", "normalised cross-correlation")),
             fmt::format("Independence of the {} residual from {}, 99 % bounds: {}.",
                         c.metrics.channel, c.cross_input, correlation_cell(c.cross)));
       }

@@ -134,10 +134,11 @@ TEST_F(BadInputCli, MalformedProvenanceOrFitFieldExitsOneNamingTheKey) {
     nlohmann::json value;
     const char* key;
   };
-  for (const Spoilt& c : {Spoilt{"/provenance/logs/1/sha256", "not a hash", "provenance.logs[1].sha256"},
-                          Spoilt{"/provenance/options/seed", -1, "provenance.options.seed"},
-                          Spoilt{"/fit/evaluations", "many", "fit.evaluations"},
-                          Spoilt{"/fit/free_parameters/0", "Q", "fit.free_parameters[0]"}}) {
+  for (const Spoilt& c :
+       {Spoilt{"/provenance/logs/1/sha256", "not a hash", "provenance.logs[1].sha256"},
+        Spoilt{"/provenance/options/seed", -1, "provenance.options.seed"},
+        Spoilt{"/fit/evaluations", "many", "fit.evaluations"},
+        Spoilt{"/fit/free_parameters/0", "Q", "fit.free_parameters[0]"}}) {
     auto j = fitted;
     j[nlohmann::json::json_pointer(c.pointer)] = c.value;
     const fs::path bad = dir_ / "spoilt.json";
@@ -145,7 +146,8 @@ TEST_F(BadInputCli, MalformedProvenanceOrFitFieldExitsOneNamingTheKey) {
     const auto before = listing(dir_);
     const auto r = simulate(bad, log());
     EXPECT_EQ(r.exit_code, 1) << c.key << ": " << r.err;
-    EXPECT_EQ(r.err.rfind("axisid: error: " + bad.string() + ": key '" + c.key + "': ", 0), 0u) << r.err;
+    EXPECT_EQ(r.err.rfind("axisid: error: " + bad.string() + ": key '" + c.key + "': ", 0), 0u)
+        << r.err;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
     expect_unchanged_folder(before);
   }

@@ -47,7 +47,8 @@ std::set<std::string> all_tests() {
         continue;
       }
       name = line.substr(2, line.find_first_of(" #", 2) - 2);  // "Name/param"
-      if (const auto slash = name.find('/'); slash != std::string::npos) name = name.substr(0, slash);
+      if (const auto slash = name.find('/'); slash != std::string::npos)
+        name = name.substr(0, slash);
       names.insert(suite + "." + name);
       names.insert(suite + ".*");
     }

@@ -40,8 +40,9 @@ TEST(CliMessages, ParserErrorsCarryTheProgramPrefixAndExitTwo) {
 // Each message names what is wrong, not what CLI11 checked first (docs/reliability.md, "Exit
 // codes" and "Messages").
 TEST(CliMessages, AnUnknownSubcommandIsNamedAsSuch) {
-  expect_usage_error("fitt", "unknown subcommand 'fitt' (valid: simulate, generate, fit, validate, "
-                             "compare, wrist)");
+  expect_usage_error("fitt",
+                     "unknown subcommand 'fitt' (valid: simulate, generate, fit, validate, "
+                     "compare, wrist)");
   expect_usage_error("wrist fkk", "unknown wrist subcommand 'fkk' (valid: fk, ik");
   const auto r = at::run_axisid("");
   EXPECT_EQ(r.exit_code, 2);
@@ -74,7 +75,8 @@ TEST(CliMessages, AMissingInputFileIsBadDataWhateverTheOption) {
   const std::string log = "'" + src + "/datasets/theta4/validation_chirp.csv'";
   const std::string out = "'" + (dir / "out").string() + "'";
   for (const std::string& args :
-       {"validate --model " + absent + " --log " + log, "validate --model " + model + " --log " + absent,
+       {"validate --model " + absent + " --log " + log,
+        "validate --model " + model + " --log " + absent,
         "compare --model " + model + " --model " + absent + " --log " + log,
         "fit --template " + absent + " --log " + log + " --out " + out,
         "fit --template " + model + " --log " + absent + " --out " + out,
@@ -94,9 +96,10 @@ TEST(CliMessages, AMissingInputFileIsBadDataWhateverTheOption) {
 
 TEST(CliMessages, AMissingOutputFolderIsReportedBeforeTheFit) {
   const std::string src = at::source_dir().string();
-  const auto r = at::run_axisid("fit --template '" + src + "/datasets/templates/theta4.json' --log '" +
-                                src + "/datasets/theta4/estimation_velocity.csv' --out "
-                                "/nonexistent-folder/m.json");
+  const auto r =
+      at::run_axisid("fit --template '" + src + "/datasets/templates/theta4.json' --log '" + src +
+                     "/datasets/theta4/estimation_velocity.csv' --out "
+                     "/nonexistent-folder/m.json");
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("/nonexistent-folder/m.json: the output folder '/nonexistent-folder' does "
                        "not exist"),
@@ -132,14 +135,16 @@ TEST(CliMessages, GenerateRecordsTheValuesItUsed) {
   const auto dir = at::temp_dir("cli-generate-record");
   const std::string src = at::source_dir().string();
   const auto first = dir / "a.csv", again = dir / "b.csv";
-  auto r = at::run_axisid("generate --model '" + src + "/datasets/models/theta4.json' --duration 2 "
-                          "--noise-i 1 --out '" + first.string() + "'");
+  auto r = at::run_axisid("generate --model '" + src +
+                          "/datasets/models/theta4.json' --duration 2 "
+                          "--noise-i 1 --out '" +
+                          first.string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string text = at::read_text(first);
   const auto cmd = text.find("# command: ");
   ASSERT_NE(cmd, std::string::npos);
   const std::string line = text.substr(cmd + 11, text.find('\n', cmd) - cmd - 11);
-  EXPECT_EQ(line.find("--amplitude 0 "), std::string::npos) << line;   // not "the default"
+  EXPECT_EQ(line.find("--amplitude 0 "), std::string::npos) << line;  // not "the default"
   EXPECT_EQ(line.find("--step-period 0 "), std::string::npos) << line;
   EXPECT_NE(text.find("# amplitude: "), std::string::npos);
   // Running the recorded command (the model path was given absolute) gives the same samples.
@@ -162,8 +167,7 @@ TEST(CliMessages, HelpShowsTheDefaults) {
 TEST(CliMessages, PrintedAnglesCarryNoFloatNoise) {
   const auto r = at::run_axisid("wrist errormap --pair t4t5 --step 20");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("theta4 over [-120, 120] deg, theta5 over [-60, 60] deg"),
-            std::string::npos)
+  EXPECT_NE(r.out.find("theta4 over [-120, 120] deg, theta5 over [-60, 60] deg"), std::string::npos)
       << r.out;
   for (const char* noise : {"00000000", "99999999"}) {
     EXPECT_EQ(r.out.find(noise), std::string::npos) << r.out;
@@ -184,8 +188,10 @@ TEST(CliMessages, TheFitSaysHowItClassifiedEachLogAndWhy) {
   const auto dir = at::temp_dir("cli-classify");
   const std::string src = at::source_dir().string();
   const std::string log = (dir / "steps_1khz.csv").string();
-  auto r = at::run_axisid("generate --model '" + src + "/datasets/models/theta4.json' --kind "
-                          "current_steps --rate 1000 --duration 1 --noise-i 2 --out '" + log + "'");
+  auto r = at::run_axisid("generate --model '" + src +
+                          "/datasets/models/theta4.json' --kind "
+                          "current_steps --rate 1000 --duration 1 --noise-i 2 --out '" +
+                          log + "'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   r = at::run_axisid("fit --template '" + src + "/datasets/templates/theta4.json' --log '" + log +
                      "' --log '" + src + "/datasets/theta4/estimation_velocity.csv' --out '" +
@@ -207,11 +213,11 @@ TEST(CliMessages, IntervalsAreClippedToTheValidRange) {
   const auto dir = at::temp_dir("cli-intervals");
   const std::string src = at::source_dir().string();
   const auto model = dir / "theta4.json";
-  const auto r = at::run_axisid(
-      "fit --template '" + src + "/datasets/templates/theta4.json' --log '" + src +
-      "/datasets/theta4/estimation_current.csv' --log '" + src +
-      "/datasets/theta4/estimation_velocity.csv' --quiet --out '" + model.string() +
-      "' --truth '" + src + "/datasets/models/theta4.json'");
+  const auto r =
+      at::run_axisid("fit --template '" + src + "/datasets/templates/theta4.json' --log '" + src +
+                     "/datasets/theta4/estimation_current.csv' --log '" + src +
+                     "/datasets/theta4/estimation_velocity.csv' --quiet --out '" + model.string() +
+                     "' --truth '" + src + "/datasets/models/theta4.json'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(at::read_text(model));
   ASSERT_TRUE(j.contains("ci95")) << j.dump();

@@ -43,14 +43,15 @@ TEST(FitProvenance, RecordsTheCommandEveryLogsHashAndTheVersionAndTheCommandRuns
   const fs::path tmpl = testing::source_dir() / "datasets/templates/theta4.json";
   const fs::path out = dir / "fitted.json";
   auto q = [](const fs::path& p) {  // quoted for a POSIX shell where needed, as the program does
-    const std::string plain = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=,:+@%";
+    const std::string plain =
+        "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=,:+@%";
     if (p.string().find_first_not_of(plain) == std::string::npos) return p.string();
     std::string s = "'";
     for (char c : p.string()) s += c == '\'' ? std::string("'\\''") : std::string(1, c);
     return s + "'";
   };
-  const std::string args = "fit --template " + q(tmpl) + " --log " + q(log1) + " --log " +
-                           q(log2) + " --fix h=75 --fix d=115 --initial-state log " +
+  const std::string args = "fit --template " + q(tmpl) + " --log " + q(log1) + " --log " + q(log2) +
+                           " --fix h=75 --fix d=115 --initial-state log " +
                            "--threads 1 --quiet --out " + q(out);
   const auto r = run_axisid(args);
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -93,7 +94,8 @@ TEST(FitProvenance, RecordsTheCommandEveryLogsHashAndTheVersionAndTheCommandRuns
 
   // The recorded command, run again by a shell (with --force, the output exists), makes the
   // same model.
-  const std::string again = prov.at("command").get<std::string>().substr(std::string("axisid ").size());
+  const std::string again =
+      prov.at("command").get<std::string>().substr(std::string("axisid ").size());
   const auto r2 = run_axisid(again + " --force");
   ASSERT_EQ(r2.exit_code, 0) << again << "\n" << r2.err;
   const auto model2 = nlohmann::json::parse(testing::read_text(out));

@@ -64,7 +64,8 @@ TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
   const std::string args = "fit --template '" + tmpl.string() + "' --log '" + closed.string() +
                            "' --log '" + open.string() +
                            "' --no-stages --global none --multistart 1 --local-evals 60 --quiet "
-                           "--report '" + rep.string() + "'";
+                           "--report '" +
+                           rep.string() + "'";
   const auto r = run_axisid(args + " --out '" + (dir / "fitted.json").string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string html = testing::read_text(rep / "index.html");
@@ -81,10 +82,10 @@ TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
     EXPECT_NE(html.find(text), std::string::npos) << text;
   }
   // Its figures (SVG and PNG each), the fitted logs' counterparts of the validation report's.
-  for (const char* stem : {"1_steps_velocity", "1_steps_position", "1_steps_command",
-                           "1_steps_residual_w", "1_steps_autocorrelation_i",
-                           "1_steps_crosscorrelation_i", "1_steps_signature",
-                           "2_current_current_step", "2_current_residual_i"}) {
+  for (const char* stem :
+       {"1_steps_velocity", "1_steps_position", "1_steps_command", "1_steps_residual_w",
+        "1_steps_autocorrelation_i", "1_steps_crosscorrelation_i", "1_steps_signature",
+        "2_current_current_step", "2_current_residual_i"}) {
     for (const char* ext : {".svg", ".png"}) {
       EXPECT_TRUE(fs::exists(rep / (std::string(stem) + ext))) << stem << ext;
     }
@@ -113,8 +114,7 @@ TEST(FitReportCli, TheReportHoldsTheFitAndTheValidationOfEveryFittedLog) {
   EXPECT_FALSE(fs::exists(rep / "1_steps_velocity.svg")) << "a figure was drawn";
   EXPECT_FALSE(fs::exists(dir / "again.json"))
       << "the refusal must come before the fit, which wrote its model file";
-  const auto forced =
-      run_axisid(args + " --force --out '" + (dir / "again.json").string() + "'");
+  const auto forced = run_axisid(args + " --force --out '" + (dir / "again.json").string() + "'");
   EXPECT_EQ(forced.exit_code, 0) << forced.err;
   EXPECT_EQ(listing(rep), before);
   fs::remove_all(dir);

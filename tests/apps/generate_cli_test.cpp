@@ -47,8 +47,8 @@ TEST(GenerateCli, PrintsItsSummaryAndWritesTheChirpItWasAskedFor) {
   const fs::path out = dir / "chirp.csv";
   const auto r = run_axisid("generate --model " + model("theta4.json") +
                             " --kind chirp --duration 2 --amplitude 50 --chirp-f0 0.5 "
-                            "--chirp-f1 3 --noise-i 1 --seed 9 --out '" + out.string() +
-                            "' --json");
+                            "--chirp-f1 3 --noise-i 1 --seed 9 --out '" +
+                            out.string() + "' --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j.at("samples"), 2001);
@@ -67,8 +67,9 @@ TEST(GenerateCli, PrintsItsSummaryAndWritesTheChirpItWasAskedFor) {
   EXPECT_EQ(*e.find_metadata("noise_i"), "1");
   EXPECT_EQ(*e.find_metadata("excitation"), "chirp");
   // Without --json: one summary line on stderr, nothing on stdout.
-  const auto quiet = run_axisid("generate --model " + model("theta4.json") +
-                                " --kind prbs --duration 1 --out '" + (dir / "p.csv").string() + "'");
+  const auto quiet =
+      run_axisid("generate --model " + model("theta4.json") + " --kind prbs --duration 1 --out '" +
+                 (dir / "p.csv").string() + "'");
   ASSERT_EQ(quiet.exit_code, 0) << quiet.err;
   EXPECT_EQ(quiet.out, "");
   EXPECT_EQ(quiet.err, "axisid generate: 1001 samples at 1000 Hz (prbs) -> " +
@@ -78,12 +79,15 @@ TEST(GenerateCli, PrintsItsSummaryAndWritesTheChirpItWasAskedFor) {
 TEST(GenerateCli, TheRecordedCommandMakesTheSameLogAgain) {
   const fs::path dir = testing::temp_dir("generate-cli-repeat");
   const std::vector<std::string> runs = {
-      "--model " + model("theta5.json") + " --kind chirp --duration 1.5 --amplitude 60 "
-      "--chirp-f0 0.3 --chirp-f1 2.5 --noise-i 2 --seed 4",
-      "--model " + model("theta6.json") + " --kind current_steps --duration 0.1 --noise-i 2 "
-      "--seed 12",
-      "--model " + model("theta4.json") + " --kind velocity_steps --duration 2 --amplitude 80 "
-      "--step-period 0.3 --noise-w 0.5 --seed 3 --integrator cvode"};
+      "--model " + model("theta5.json") +
+          " --kind chirp --duration 1.5 --amplitude 60 "
+          "--chirp-f0 0.3 --chirp-f1 2.5 --noise-i 2 --seed 4",
+      "--model " + model("theta6.json") +
+          " --kind current_steps --duration 0.1 --noise-i 2 "
+          "--seed 12",
+      "--model " + model("theta4.json") +
+          " --kind velocity_steps --duration 2 --amplitude 80 "
+          "--step-period 0.3 --noise-w 0.5 --seed 3 --integrator cvode"};
   int n = 0;
   for (const auto& args : runs) {
     const fs::path a = dir / ("a" + std::to_string(n) + ".csv");
@@ -108,12 +112,16 @@ TEST(GenerateCli, BadOptionsExitTwoAndAnExistingOutputExitsOne) {
   auto r = run_axisid("generate --model " + model("theta4.json") + " --kind sine" + out);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("unknown excitation 'sine' (valid: current_steps, velocity_steps, prbs, "
-                       "chirp)"), std::string::npos) << r.err;
+                       "chirp)"),
+            std::string::npos)
+      << r.err;
   r = run_axisid("generate --model " + model("theta4.json") + " --noise-i -1" + out);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("noise"), std::string::npos) << r.err;
-  r = run_axisid("generate --model " + model("theta4.json") + " --kind chirp --chirp-f0 3 "
-                 "--chirp-f1 1" + out);
+  r = run_axisid("generate --model " + model("theta4.json") +
+                 " --kind chirp --chirp-f0 3 "
+                 "--chirp-f1 1" +
+                 out);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("chirp needs 0 < f0 < f1"), std::string::npos) << r.err;
   r = run_axisid("generate --model " + model("theta4.json") + " --rate 500" + out);

@@ -59,14 +59,21 @@ TEST(KillTest, EveryOutputIsTheCompleteOldOrTheCompleteNewOne) {
   const fs::path dir = at::temp_dir("kill");
   const fs::path model = dir / "m.json", report = dir / "rep";
   const std::vector<std::string> args = {
-      "fit",           "--template",
+      "fit",
+      "--template",
       (at::source_dir() / "datasets/templates/theta4.json").string(),
-      "--log",         (at::source_dir() / "datasets/theta4/estimation_velocity.csv").string(),
-      "--out",         model.string(),
-      "--report",      report.string(),
-      "--force",       "--quiet",
-      "--no-stages",   "--max-iterations",
-      "5",             "--global-search",
+      "--log",
+      (at::source_dir() / "datasets/theta4/estimation_velocity.csv").string(),
+      "--out",
+      model.string(),
+      "--report",
+      report.string(),
+      "--force",
+      "--quiet",
+      "--no-stages",
+      "--max-iterations",
+      "5",
+      "--global-search",
       "never"};
   // A first complete run: the "previous" outputs, and how long a run takes here.
   const auto t0 = std::chrono::steady_clock::now();
@@ -106,8 +113,8 @@ TEST(KillTest, EveryOutputIsTheCompleteOldOrTheCompleteNewOne) {
     for (const auto& f : figs) {
       std::error_code ec;
       EXPECT_TRUE(fs::exists(report / f) && fs::file_size(report / f, ec) > 0)
-          << "delay " << delay << " s: figure " << f << " of " << (now_index == old_index ? "the old" : "a new")
-          << " report missing";
+          << "delay " << delay << " s: figure " << f << " of "
+          << (now_index == old_index ? "the old" : "a new") << " report missing";
     }
     // Nothing but the outputs and hidden temporaries.
     for (const auto& e : fs::directory_iterator(dir)) {

@@ -51,11 +51,11 @@ std::string shell_quote(const std::string& s) { return "'" + replace_all(s, "'",
 
 /// Runs a shell command line; {bin} is the axisid binary and {dir} the test's folder.
 at::RunResult sh(const std::string& line, const fs::path& dir) {
-  const std::string cmd = replace_all(replace_all(line, "{bin}", std::string("'") +
-                                                  AXISID_BINARY + "'"), "{dir}", dir.string());
+  const std::string cmd = replace_all(
+      replace_all(line, "{bin}", std::string("'") + AXISID_BINARY + "'"), "{dir}", dir.string());
   const fs::path out = dir / ".stdout", err = dir / ".stderr";
-  const std::string full = "( " + cmd + " ) >'" + out.string() + "' 2>'" + err.string() +
-                           "' </dev/null";
+  const std::string full =
+      "( " + cmd + " ) >'" + out.string() + "' 2>'" + err.string() + "' </dev/null";
   const int status = std::system(("bash -c " + shell_quote(full)).c_str());
   at::RunResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -205,8 +205,9 @@ class ReliabilityCli : public ::testing::TestWithParam<CliCase> {
     at::write_text(dir_ / "log.csv", log_csv(200));
     at::write_text(dir_ / "log2ms.csv", log_csv(200, 0.002));
     at::write_text(dir_ / "one.csv", "# sample_time: 0.001\nt,u,w_ref\n0,1,1\n");
-    at::write_text(dir_ / "two.csv", "# sample_time: 0.001\nt,u,w_ref,w,q\n0,300,2,0,0\n"
-                                     "0.001,-300,-2,0.01,0\n");
+    at::write_text(dir_ / "two.csv",
+                   "# sample_time: 0.001\nt,u,w_ref,w,q\n0,300,2,0,0\n"
+                   "0.001,-300,-2,0.01,0\n");
     {
       std::string zero = "# sample_time: 0.001\nt,u,w_ref,w,q\n";
       for (int k = 0; k < 500; ++k) zero += std::to_string(k * 0.001) + ",0,0,0,0\n";
@@ -223,8 +224,9 @@ class ReliabilityCli : public ::testing::TestWithParam<CliCase> {
     at::write_text(dir_ / "bounds_cross.json", with("\"bounds\": {\"K\": [-1, 1]}"));
     at::write_text(dir_ / "bounds_neg.json", with("\"bounds\": {\"xi\": [-1, 1]}"));
     at::write_text(dir_ / "fixed_novalue.json", with("\"fixed\": [\"K\"]"));
-    at::write_text(dir_ / "x0huge.json",
-                   replace_all(kModel, "\"units\"", "\"initial_state\": {\"q\": 1e300}, \"units\""));
+    at::write_text(
+        dir_ / "x0huge.json",
+        replace_all(kModel, "\"units\"", "\"initial_state\": {\"q\": 1e300}, \"units\""));
     std::string digits = "# sample_time: 0.001\nt,u,w_ref\n0," + std::string(400, '9') + ",0\n";
     digits += "0.001,1,0\n";
     // line 3 is the first data row
@@ -258,7 +260,8 @@ TEST_P(ReliabilityCli, RefusedCleanly) {
                              r.err.find("\nRun with --help") != std::string::npos))
       << r.err;
   EXPECT_LT(r.err.size(), 1000u) << r.err.substr(0, 300);
-  for (const char* s : c.in_stderr) EXPECT_NE(r.err.find(s), std::string::npos) << s << "\n" << r.err;
+  for (const char* s : c.in_stderr)
+    EXPECT_NE(r.err.find(s), std::string::npos) << s << "\n" << r.err;
   // No output, no temporary left by a refused run.
   for (const auto& name : listing(dir_)) {
     EXPECT_NE(name.rfind(".", 0), 0u) << "temporary left behind: " << name;
@@ -283,15 +286,17 @@ class ReliabilityCliRun : public ::testing::Test {
 
 TEST_F(ReliabilityCliRun, PipeInputIsReadOnce) {
   // <(cat log.csv) was refused with "duplicate column '0'": the .mat sniff ate the stream's start.
-  const auto r = sh("{bin} simulate --model {dir}/model.json --input <(cat {dir}/log.csv) "
-                    "--out {dir}/s.csv --json",
-                    dir_);
+  const auto r =
+      sh("{bin} simulate --model {dir}/model.json --input <(cat {dir}/log.csv) "
+         "--out {dir}/s.csv --json",
+         dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("\"samples\": 200"), std::string::npos) << r.out;
   // and the same through stdin
-  const auto r2 = sh("cat {dir}/log.csv | {bin} simulate --model {dir}/model.json --input "
-                     "/dev/stdin --out {dir}/s2.csv",
-                     dir_);
+  const auto r2 =
+      sh("cat {dir}/log.csv | {bin} simulate --model {dir}/model.json --input "
+         "/dev/stdin --out {dir}/s2.csv",
+         dir_);
   EXPECT_EQ(r2.exit_code, 0) << r2.err;
   // The same outputs but for the "# input:" line, which names each run's input path.
   const auto without_input = [](std::string text) {
@@ -314,55 +319,60 @@ TEST_F(ReliabilityCliRun, FitProvenanceHashesTheBytesParsed) {
                     dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string model = at::read_text(dir_ / "m.json");
-  const std::string empty_hash =
-      "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855";
+  const std::string empty_hash = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855";
   EXPECT_EQ(model.find(empty_hash), std::string::npos) << "hash of empty input recorded";
-  const auto h = sh("sha256sum " + at::source_dir().string() + "/datasets/templates/theta4.json",
-                    dir_);
+  const auto h =
+      sh("sha256sum " + at::source_dir().string() + "/datasets/templates/theta4.json", dir_);
   EXPECT_NE(model.find(h.out.substr(0, 64)), std::string::npos) << model;
 }
 
 TEST_F(ReliabilityCliRun, FitWritesModelAndReportTogetherOrNeither) {
   // No gnuplot on PATH: the report fails; the model must not be left behind alone.
-  const auto r = sh("mkdir -p {dir}/bin && "
-                    "PATH={dir}/bin {bin} fit --template " + at::source_dir().string() +
-                        "/datasets/templates/theta4.json --log " + at::source_dir().string() +
-                        "/datasets/theta4/estimation_velocity.csv --out {dir}/m.json "
-                        "--report {dir}/rep --quiet --no-stages --max-iterations 3 "
-                        "--global-search never",
-                    dir_);
+  const auto r =
+      sh("mkdir -p {dir}/bin && "
+         "PATH={dir}/bin {bin} fit --template " +
+             at::source_dir().string() + "/datasets/templates/theta4.json --log " +
+             at::source_dir().string() +
+             "/datasets/theta4/estimation_velocity.csv --out {dir}/m.json "
+             "--report {dir}/rep --quiet --no-stages --max-iterations 3 "
+             "--global-search never",
+         dir_);
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("gnuplot"), std::string::npos) << r.err;
   EXPECT_EQ(listing(dir_), (std::set<std::string>{"bin", "log.csv", "model.json"}));
 }
 
 TEST_F(ReliabilityCliRun, ErrormapWritesFigureAndOutTogetherOrNeither) {
-  const auto r = sh("mkdir -p {dir}/bin && PATH={dir}/bin {bin} wrist errormap --step 10 "
-                    "--figure {dir}/map.png --out {dir}/map.csv",
-                    dir_);
+  const auto r =
+      sh("mkdir -p {dir}/bin && PATH={dir}/bin {bin} wrist errormap --step 10 "
+         "--figure {dir}/map.png --out {dir}/map.csv",
+         dir_);
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_EQ(listing(dir_), (std::set<std::string>{"bin", "log.csv", "model.json"}));
 }
 
 TEST_F(ReliabilityCliRun, ValidateAndCompareWriteReportAndOutTogetherOrNeither) {
   // No gnuplot on PATH: the report fails; the per-sample --out must not be left behind alone.
-  const auto v = sh("mkdir -p {dir}/bin && PATH={dir}/bin {bin} validate --model {dir}/model.json "
-                    "--log {dir}/log.csv --out {dir}/v.csv --report {dir}/rep",
-                    dir_);
+  const auto v =
+      sh("mkdir -p {dir}/bin && PATH={dir}/bin {bin} validate --model {dir}/model.json "
+         "--log {dir}/log.csv --out {dir}/v.csv --report {dir}/rep",
+         dir_);
   EXPECT_EQ(v.exit_code, 1) << v.err;
   EXPECT_NE(v.err.find("gnuplot"), std::string::npos) << v.err;
   EXPECT_EQ(listing(dir_), (std::set<std::string>{"bin", "log.csv", "model.json"}));
   at::write_text(dir_ / "model2.json", kModel);
-  const auto c = sh("PATH={dir}/bin {bin} compare --model {dir}/model.json --model "
-                    "{dir}/model2.json --log {dir}/log.csv --out {dir}/c.csv --report {dir}/rep",
-                    dir_);
+  const auto c =
+      sh("PATH={dir}/bin {bin} compare --model {dir}/model.json --model "
+         "{dir}/model2.json --log {dir}/log.csv --out {dir}/c.csv --report {dir}/rep",
+         dir_);
   EXPECT_EQ(c.exit_code, 1) << c.err;
   EXPECT_NE(c.err.find("gnuplot"), std::string::npos) << c.err;
   EXPECT_EQ(listing(dir_), (std::set<std::string>{"bin", "log.csv", "model.json", "model2.json"}));
   // Without the report the same run writes --out, and leaves no temporary.
-  const auto ok = sh("{bin} validate --model {dir}/model.json --log {dir}/log.csv --out "
-                     "{dir}/v.csv",
-                     dir_);
+  const auto ok =
+      sh("{bin} validate --model {dir}/model.json --log {dir}/log.csv --out "
+         "{dir}/v.csv",
+         dir_);
   ASSERT_EQ(ok.exit_code, 0) << ok.err;
   EXPECT_TRUE(fs::is_regular_file(dir_ / "v.csv"));
   for (const auto& name : listing(dir_)) EXPECT_NE(name.rfind(".", 0), 0u) << name;
@@ -376,18 +386,22 @@ TEST_F(ReliabilityCliRun, SignalDuringAReportLeavesNothingBehind) {
   fs::permissions(dir_ / "bin" / "gnuplot", fs::perms::owner_all);
   for (const char* sig : {"INT", "TERM"}) {
     // set -m: the background job keeps SIGINT (a non-interactive shell ignores it otherwise).
-    const auto r = sh(std::string("set -m; export TMPDIR={dir}/tmp PATH={dir}/bin:$PATH; ") +
-                          "{bin} simulate --model {dir}/model.json --input {dir}/log.csv --out "
-                          "{dir}/s.csv >/dev/null && "
-                          "{ {bin} validate --model {dir}/model.json --log {dir}/log.csv "
-                          "--report {dir}/rep & pid=$!; "
-                          "for i in $(seq 200); do test -n \"$(find {dir} -name '.axisid-plot-*')\" "
-                          "&& break; sleep 0.05; done; kill -" + sig + " $pid; wait $pid; "
-                          "echo \"rc=$?\"; kill -KILL -- -$pid 2>/dev/null; true; }",
-                      dir_);
+    const auto r =
+        sh(std::string("set -m; export TMPDIR={dir}/tmp PATH={dir}/bin:$PATH; ") +
+               "{bin} simulate --model {dir}/model.json --input {dir}/log.csv --out "
+               "{dir}/s.csv >/dev/null && "
+               "{ {bin} validate --model {dir}/model.json --log {dir}/log.csv "
+               "--report {dir}/rep & pid=$!; "
+               "for i in $(seq 200); do test -n \"$(find {dir} -name '.axisid-plot-*')\" "
+               "&& break; sleep 0.05; done; kill -" +
+               sig +
+               " $pid; wait $pid; "
+               "echo \"rc=$?\"; kill -KILL -- -$pid 2>/dev/null; true; }",
+           dir_);
     EXPECT_NE(r.out.find(std::string("rc=") + (sig[0] == 'I' ? "130" : "143")), std::string::npos)
         << sig << ": " << r.out << r.err;
-    EXPECT_EQ(listing(dir_), (std::set<std::string>{"bin", "log.csv", "model.json", "s.csv", "tmp"}))
+    EXPECT_EQ(listing(dir_),
+              (std::set<std::string>{"bin", "log.csv", "model.json", "s.csv", "tmp"}))
         << sig;
     EXPECT_TRUE(fs::is_empty(dir_ / "tmp")) << sig << ": TMPDIR not clean";
     fs::remove(dir_ / "s.csv");
@@ -396,18 +410,18 @@ TEST_F(ReliabilityCliRun, SignalDuringAReportLeavesNothingBehind) {
 
 TEST_F(ReliabilityCliRun, LongLegalOutputName) {
   const std::string name = std::string(250, 'x') + ".csv";  // 254 bytes
-  const auto r = sh("{bin} simulate --model {dir}/model.json --input {dir}/log.csv --out {dir}/" +
-                        name,
-                    dir_);
+  const auto r =
+      sh("{bin} simulate --model {dir}/model.json --input {dir}/log.csv --out {dir}/" + name, dir_);
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir_ / name));
 }
 
 TEST_F(ReliabilityCliRun, HugeColumnNameGivesAShortMessage) {
   at::write_text(dir_ / "wide.csv", "t,u," + std::string(1 << 20, 'a') + " b\n0,1,2\n0.001,1,2\n");
-  const auto r = sh("{bin} simulate --model {dir}/model.json --input {dir}/wide.csv --out "
-                    "{dir}/s.csv",
-                    dir_);
+  const auto r =
+      sh("{bin} simulate --model {dir}/model.json --input {dir}/wide.csv --out "
+         "{dir}/s.csv",
+         dir_);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_LT(r.err.size(), 1000u);
   EXPECT_NE(r.err.find("invalid column name"), std::string::npos) << r.err.substr(0, 300);

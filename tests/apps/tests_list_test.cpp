@@ -124,15 +124,15 @@ TEST(TestsList, EveryLibrarySourceHasItsTestFileOrAReason) {
     EXPECT_FALSE(tested && reason) << s << " is listed both with a test file and a reason";
   }
   for (const auto& [source, test] : page.tested_by) {
-    EXPECT_TRUE(sources.count(source)) << "docs/tests.md names " << source
-                                       << ", which is not a library source";
+    EXPECT_TRUE(sources.count(source))
+        << "docs/tests.md names " << source << ", which is not a library source";
     EXPECT_EQ(fs::path(test).filename().string(), stem_of(source) + "_test.cpp")
         << source << " is tested by " << test << ", not named after it";
     EXPECT_TRUE(fs::is_regular_file(root / test)) << test << " (for " << source << ") is missing";
   }
   for (const auto& source : page.reasons) {
-    EXPECT_TRUE(sources.count(source)) << "docs/tests.md names " << source
-                                       << ", which is not a library source";
+    EXPECT_TRUE(sources.count(source))
+        << "docs/tests.md names " << source << ", which is not a library source";
   }
 }
 
@@ -149,8 +149,8 @@ TEST(TestsList, EveryTestFileIsListed) {
     EXPECT_FALSE(mapped.count(f) && page.listed_tests.count(f)) << f << " is listed twice";
   }
   for (const auto& t : page.listed_tests) {
-    EXPECT_TRUE(fs::is_regular_file(root / t)) << "docs/tests.md lists " << t
-                                               << ", which does not exist";
+    EXPECT_TRUE(fs::is_regular_file(root / t))
+        << "docs/tests.md lists " << t << ", which does not exist";
   }
 }
 

@@ -112,8 +112,8 @@ TEST_F(ValidateCli, PrintsATableWithoutJson) {
 TEST_F(ValidateCli, BadLogDataExitsOneNamingTheFileAndLine) {
   const fs::path bad = dir_ / "broken.csv";
   testing::write_text(bad, "t,u,w,q\n0,1,2,3\n0.001,1,nan,3\n0.002,1,2,3\n");
-  const auto r = run_axisid("validate --model '" + model_.string() + "' --log '" + bad.string() +
-                            "' --json");
+  const auto r =
+      run_axisid("validate --model '" + model_.string() + "' --log '" + bad.string() + "' --json");
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("broken.csv"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("line 3"), std::string::npos) << r.err;
@@ -135,9 +135,9 @@ TEST_F(ValidateCli, AMissingReferenceExitsOneNamingTheChannel) {
 }
 
 TEST_F(ValidateCli, BadOptionsExitTwo) {
-  for (const char* extra : {"--initial-state first", "--integrator rk4", "--skip -3",
-                            "--no-such-option", "--outputs both", "--max-lag 0",
-                            "--derived-velocity-model raw"}) {
+  for (const char* extra :
+       {"--initial-state first", "--integrator rk4", "--skip -3", "--no-such-option",
+        "--outputs both", "--max-lag 0", "--derived-velocity-model raw"}) {
     const auto r = run_axisid(args(extra));
     EXPECT_EQ(r.exit_code, 2) << extra << ": " << r.err;
     EXPECT_FALSE(r.err.empty()) << extra;

@@ -33,7 +33,7 @@ using nlohmann::json;
 /// Runs the axisid binary without a shell, in the folder `cwd`, with TMPDIR set to `tmpdir`;
 /// stdout and stderr are captured through files in `cwd`.
 axisid::testing::RunResult run_axisid_in(const fs::path& cwd, const fs::path& tmpdir,
-                                          const std::vector<std::string>& args) {
+                                         const std::vector<std::string>& args) {
   const fs::path out = cwd / "stdout.txt", err = cwd / "stderr.txt";
   std::vector<std::string> env_text;
   for (char** e = environ; *e != nullptr; ++e) {
@@ -92,8 +92,8 @@ TEST(WristCommand, IkSolutionsPointTheDrillAlongTheAxisAndChosenIsOneOfThem) {
   const auto a = fk["axis"];
   const std::string axis = fmt::format("{:.17g},{:.17g},{:.17g}", a[0].get<double>(),
                                        a[1].get<double>(), a[2].get<double>());
-  for (const std::string extra : {"--theta4 15", "--current 10,-20,30", "--strategy paper",
-                                  "--strategy largest-margin"}) {
+  for (const std::string extra :
+       {"--theta4 15", "--current 10,-20,30", "--strategy paper", "--strategy largest-margin"}) {
     const auto r = run_axisid("wrist ik --axis " + axis + " " + extra + " --json");
     ASSERT_EQ(r.exit_code, 0) << extra << ": " << r.err;
     const json j = json::parse(r.out);
@@ -103,7 +103,8 @@ TEST(WristCommand, IkSolutionsPointTheDrillAlongTheAxisAndChosenIsOneOfThem) {
           run_axisid(fmt::format("wrist fk --joints {:.17g},{:.17g},{:.17g} --json",
                                  s[0].get<double>(), s[1].get<double>(), s[2].get<double>()))
               .out);
-      for (int k = 0; k < 3; ++k) EXPECT_NEAR(back["axis"][k].get<double>(), a[k].get<double>(), 1e-12);
+      for (int k = 0; k < 3; ++k)
+        EXPECT_NEAR(back["axis"][k].get<double>(), a[k].get<double>(), 1e-12);
     }
     EXPECT_EQ(j["chosen"].size(), 3u);
   }
@@ -132,7 +133,8 @@ TEST(WristCommand, IkTextRoundsAnglesToTheMicroDegreeAndJsonKeepsEveryDigit) {
     return s == "-0.000000" ? std::string("0.000000") : s;
   };
   int reachable = 0;
-  for (const char* axis : {"0,0.3420,0.9397", "0,0,1", "0.3,-0.4,0.8660254", "-0.2,0.1,0.97467943"}) {
+  for (const char* axis :
+       {"0,0.3420,0.9397", "0,0,1", "0.3,-0.4,0.8660254", "-0.2,0.1,0.97467943"}) {
     const auto jr = run_axisid(std::string("wrist ik --axis ") + axis + " --json");
     const auto tr = run_axisid(std::string("wrist ik --axis ") + axis);
     ASSERT_EQ(jr.exit_code, tr.exit_code) << axis;
@@ -144,7 +146,8 @@ TEST(WristCommand, IkTextRoundsAnglesToTheMicroDegreeAndJsonKeepsEveryDigit) {
                                deg6(c[1].get<double>()) + " " + deg6(c[2].get<double>()) + " deg\n";
     EXPECT_NE(tr.out.find(chosen), std::string::npos) << axis << "\n" << chosen << tr.out;
     EXPECT_NE(tr.out.find("theta4  " + deg6(j["theta4"].get<double>()) + " deg\n"),
-              std::string::npos) << tr.out;
+              std::string::npos)
+        << tr.out;
     EXPECT_EQ(tr.out.find("-0.000000"), std::string::npos) << tr.out;
     std::istringstream lines(tr.out);
     for (std::string line; std::getline(lines, line);) {
@@ -225,8 +228,9 @@ TEST(WristCommand, CalibrateOnASimulatedWristReportsIdentifiabilityAndTheImprove
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(json::parse(r.out)["rank"], 12);
   EXPECT_TRUE(json::parse(axisid::testing::read_text(e)).contains("errors"));
-  axisid::testing::write_text(m, "t4_deg,t5_deg,t6_deg,tip_x,tip_y,tip_z,axis_x,axis_y,axis_z\n"
-                                 "1,2,3,4,5,6,0,0,1\n1,2,x,4,5,6,0,0,1\n");
+  axisid::testing::write_text(m,
+                              "t4_deg,t5_deg,t6_deg,tip_x,tip_y,tip_z,axis_x,axis_y,axis_z\n"
+                              "1,2,3,4,5,6,0,0,1\n1,2,x,4,5,6,0,0,1\n");
   r = run_axisid("wrist calibrate --measurements '" + m.string() + "'");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("line 3, column 't6_deg'"), std::string::npos) << r.err;
@@ -238,8 +242,7 @@ TEST(WristCommand, CalibrateOnASimulatedWristReportsIdentifiabilityAndTheImprove
 TEST(WristCommand, NumberListsAreParsedLikeTheOtherSubcommands) {
   auto r = run_axisid("wrist fk --joints 10,20,30,");
   EXPECT_EQ(r.exit_code, 2) << r.out;
-  EXPECT_NE(r.err.find("axisid: error: --joints: '' is not a number"), std::string::npos)
-      << r.err;
+  EXPECT_NE(r.err.find("axisid: error: --joints: '' is not a number"), std::string::npos) << r.err;
   r = run_axisid("wrist ik --axis 0,1");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("axisid: error: --axis takes 3 comma-separated numbers (got 2)"),
@@ -298,11 +301,12 @@ TEST(WristCommand, FiguresAreDrawnWithoutAShellAndWithPrivateTemporaryFiles) {
   const fs::path out = dir / "out";
   fs::create_directories(tmp);
   fs::create_directories(out);
-  auto r = run_axisid_in(dir, tmp, {"wrist", "errormap", "--pair", "t4t6", "--step", "20",
-                                    "--figure", (out / "map.png").string()});
+  auto r = run_axisid_in(dir, tmp,
+                         {"wrist", "errormap", "--pair", "t4t6", "--step", "20", "--figure",
+                          (out / "map.png").string()});
   EXPECT_EQ(r.exit_code, 0) << r.err;
-  r = run_axisid_in(dir, tmp, {"wrist", "workspace", "--step", "15", "--figure",
-                               (out / "ws.svg").string()});
+  r = run_axisid_in(dir, tmp,
+                    {"wrist", "workspace", "--step", "15", "--figure", (out / "ws.svg").string()});
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_FALSE(fs::exists(dir / "INJECTED")) << "a shell ran the command in TMPDIR's name";
   EXPECT_TRUE(fs::is_empty(tmp)) << "temporary files left in TMPDIR";
@@ -326,8 +330,8 @@ TEST(WristCommand, ABadOrExistingFigureIsRefusedBeforeAnyOutputIsWritten) {
       << r.err;
   EXPECT_FALSE(fs::exists(csv)) << "the CSV was written by a failed run";
   axisid::testing::write_text(dir / "ws.png", "keep");
-  r = run_axisid("wrist workspace --step 30 --out '" + (dir / "ws.csv").string() +
-                 "' --figure '" + (dir / "ws.png").string() + "'");
+  r = run_axisid("wrist workspace --step 30 --out '" + (dir / "ws.csv").string() + "' --figure '" +
+                 (dir / "ws.png").string() + "'");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("--force"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "ws.csv"));

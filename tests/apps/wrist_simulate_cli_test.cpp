@@ -42,9 +42,9 @@ TEST(WristSimulateCommand, PrintsTheMetricsAsOneJsonObject) {
 }
 
 TEST(WristSimulateCommand, UnreachablePlanReportsTheRefusalAndWhy) {
-  const auto r = run_axisid("wrist simulate --scenario " +
-                            src("datasets/scenarios/unreachable_plan.json") + " --axes " + axes() +
-                            " --json");
+  const auto r =
+      run_axisid("wrist simulate --scenario " + src("datasets/scenarios/unreachable_plan.json") +
+                 " --axes " + axes() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json j = json::parse(r.out);
   EXPECT_EQ(j["final_state"], "holding_unreachable");
@@ -57,8 +57,8 @@ TEST(WristSimulateCommand, WritesTheLogAndTheReportAndRefusesToOverwriteWithoutF
   const fs::path dir = axisid::testing::temp_dir("wrist-simulate");
   const std::string log = (dir / "log.csv").string();
   const std::string args = "wrist simulate --scenario " +
-                           src("datasets/scenarios/navigation_dropout.json") + " --axes " +
-                           axes() + " --out " + log;
+                           src("datasets/scenarios/navigation_dropout.json") + " --axes " + axes() +
+                           " --out " + log;
   auto r = run_axisid(args + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string csv = axisid::testing::read_text(log);

@@ -51,8 +51,8 @@ std::vector<Row> read_workspace_csv(const fs::path& p, std::string* header) {
 TEST(WorkspaceOutput, EveryRowIsItsDirectionAndItsReachabilityAsAnIkScanFindsIt) {
   const auto dir = axisid::testing::temp_dir("workspace-content");
   const auto csv = dir / "w.csv";
-  const auto res = axisid::testing::run_axisid("wrist workspace --step 10 --out '" + csv.string() +
-                                               "' --json");
+  const auto res =
+      axisid::testing::run_axisid("wrist workspace --step 10 --out '" + csv.string() + "' --json");
   ASSERT_EQ(res.exit_code, 0) << res.err;
   const auto j = nlohmann::json::parse(res.out);
   std::string header;

@@ -103,8 +103,8 @@ TEST(ControllerLaws, PositionLoopClampsItsVelocityReferenceAtWmax) {
 }
 
 TEST(ControllerLaws, CascadePpdUsesTheAveragedEncoderVelocityAndAddsTheDisturbanceAfterSaturation) {
-  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::coulomb_viscous,
-                            Mechanics::inertia});
+  AxisModel m(
+      AxisStructure{Electronic::static_gain, Nonlinearity::coulomb_viscous, Mechanics::inertia});
   m.set(Param::K, 35.15);
   m.set(Param::i_max, std::numeric_limits<double>::infinity());
   m.set(Param::Fc, 20.4);

@@ -33,15 +33,16 @@ namespace ident = axisid::ident;
 namespace wrist = axisid::wrist;
 
 // Every enum with a name table. A new table is added here.
-using NamedEnums = std::tuple<
-    axis::IntegratorKind, axis::InputHold, axis::SwitchKind, axis::ControllerType,
-    axis::VelocityEstimate, axis::Electronic, axis::Nonlinearity, axis::Mechanics, axis::Param,
-    wrist::IkStatus, wrist::Theta4Strategy, wrist::ToleranceDistribution, wrist::JointPair,
-    wrist::ControllerState, wrist::MotionProfile, wrist::SafetyEventKind, wrist::DisturbanceKind,
-    ident::ValidationCriterion, ident::InitialStatePolicy, ident::ModelOutputs,
-    ident::DerivedVelocityModel, ident::FitInitialStatePolicy, ident::GlobalPolicy,
-    ident::GlobalAlgorithm, ident::LocalAlgorithm, ident::Termination, ident::GlobalSearchState,
-    ident::FitStage, ident::Excitation>;
+using NamedEnums =
+    std::tuple<axis::IntegratorKind, axis::InputHold, axis::SwitchKind, axis::ControllerType,
+               axis::VelocityEstimate, axis::Electronic, axis::Nonlinearity, axis::Mechanics,
+               axis::Param, wrist::IkStatus, wrist::Theta4Strategy, wrist::ToleranceDistribution,
+               wrist::JointPair, wrist::ControllerState, wrist::MotionProfile,
+               wrist::SafetyEventKind, wrist::DisturbanceKind, ident::ValidationCriterion,
+               ident::InitialStatePolicy, ident::ModelOutputs, ident::DerivedVelocityModel,
+               ident::FitInitialStatePolicy, ident::GlobalPolicy, ident::GlobalAlgorithm,
+               ident::LocalAlgorithm, ident::Termination, ident::GlobalSearchState, ident::FitStage,
+               ident::Excitation>;
 
 // Whether the value V is a declared enumerator, from the compiler's name of the template
 // argument: GCC and Clang print a declared one by its name ("V = axisid::axis::IntegratorKind::

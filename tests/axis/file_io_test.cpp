@@ -57,7 +57,7 @@ TEST_F(InputOutput, InputsOfTheWrongKindAreRefusedNamingTheFile) {
     fs::path path;
     const char* problem;
   } cases[] = {
-      {"/dev/zero", "not a regular file or a pipe"},    // was read until bad_alloc (4 GB)
+      {"/dev/zero", "not a regular file or a pipe"},  // was read until bad_alloc (4 GB)
       {"/dev/null", "not a regular file or a pipe"},
       {"/dev/urandom", "not a regular file or a pipe"},
       {dir_, "is a folder"},

@@ -19,8 +19,8 @@ using namespace axisid::axis::detail;
 
 // The EMPS-like axis: static current gain, Coulomb and viscous friction with an offset, inertia.
 AxisModel emps_like(double i_max = std::numeric_limits<double>::infinity()) {
-  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::coulomb_viscous,
-                            Mechanics::inertia});
+  AxisModel m(
+      AxisStructure{Electronic::static_gain, Nonlinearity::coulomb_viscous, Mechanics::inertia});
   m.set(Param::K, 35.15);
   m.set(Param::M, 95.0);
   m.set(Param::Fv, 200.0);

@@ -32,7 +32,8 @@ const char* const kSource = "models/theta4_bad.json";
 
 /// The paper's axis as docs/user-guide.md, "Model files and templates", shows its model file,
 /// verbatim.
-const char* const kBriefExample = R"({"structure": {"electronic": "second_order", "nonlinearity": "deadzone_hysteresis",
+const char* const kBriefExample =
+    R"({"structure": {"electronic": "second_order", "nonlinearity": "deadzone_hysteresis",
                "mechanics": "first_order"},
  "parameters": {"K": 0.9955, "w0": 730.97, "xi": 0.4258, "tau_z": 0.0,
                 "h": 75.0, "d": 115.0, "k": 0.5969, "T": 0.539},
@@ -603,8 +604,9 @@ ModelFile odd_values_file(ControllerType type) {
   p.command = "axisid fit --template 't 1.json' --log 'a\"b.csv' --out m.json";
   p.template_file = InputFileRecord{"t 1.json", std::string(64, 'f')};
   p.logs = std::vector<InputFileRecord>{{"a\"b.csv", std::string(64, '0')},
-                                        {"\xc3\xa9t\xc3\xa9.mat", "0123456789abcdef0123456789ABCDEF"
-                                                                "0123456789abcdef0123456789abcdef"}};
+                                        {"\xc3\xa9t\xc3\xa9.mat",
+                                         "0123456789abcdef0123456789ABCDEF"
+                                         "0123456789abcdef0123456789abcdef"}};
   FitOptionsRecord& o = p.options.emplace();
   o.global = "direct_l";
   o.global_search = "always";
@@ -807,7 +809,8 @@ TEST(FitRecords, AFileWrittenByTodaysFitReadsIntoTheTypedFieldsAndWritesBackByte
   ASSERT_TRUE(p.logs);
   ASSERT_EQ(p.logs->size(), 2u);
   EXPECT_EQ((*p.logs)[1].path, "datasets/theta4/estimation_velocity.csv");
-  EXPECT_EQ((*p.logs)[1].sha256, axisid::sha256_hex(bytes_of("datasets/theta4/estimation_velocity.csv")));
+  EXPECT_EQ((*p.logs)[1].sha256,
+            axisid::sha256_hex(bytes_of("datasets/theta4/estimation_velocity.csv")));
   ASSERT_TRUE(p.options);
   const FitOptionsRecord& o = *p.options;
   EXPECT_EQ(o.global, "crs2");
@@ -913,7 +916,7 @@ TEST(FitRecords, TheFixtureIsWhatTheFitDatasetsLookLike) {
   // Every key of a fit record written today is typed: none falls into `other`.
   const ModelFile f = parse_model_file(bytes_of("tests/axis/data/fitted_by_c5bf688.json"), "x");
   const json j = json::parse(bytes_of("tests/axis/data/fitted_by_c5bf688.json"));
-  EXPECT_EQ(j.at("provenance").size(), 7u);             // tool version date command template logs options
+  EXPECT_EQ(j.at("provenance").size(), 7u);  // tool version date command template logs options
   EXPECT_EQ(j.at("provenance").at("options").size(), 17u);
   EXPECT_EQ(j.at("fit").size(), 10u);
   EXPECT_TRUE(f.provenance->other.empty() && f.provenance->options->other.empty() &&

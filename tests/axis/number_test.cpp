@@ -1,4 +1,5 @@
-// Tests of libaxis/src/axis/number.cpp: the one number rule every reader applies (docs/reliability.md).
+// Tests of libaxis/src/axis/number.cpp: the one number rule every reader applies
+// (docs/reliability.md).
 #include "axisid/axis/number.hpp"
 
 #include <gtest/gtest.h>
@@ -24,11 +25,11 @@ TEST(NumberRule, OneRuleForEveryReader) {
       {"1e308", axisid::NumberStatus::ok, 1e308},
       {"1e400", axisid::NumberStatus::overflow, 0},
       {"-1e400", axisid::NumberStatus::overflow, 0},
-      {big.c_str(), axisid::NumberStatus::overflow, 0},      // no exponent: was read as 0
+      {big.c_str(), axisid::NumberStatus::overflow, 0},  // no exponent: was read as 0
       {neg_big.c_str(), axisid::NumberStatus::overflow, 0},
-      {"1e-400", axisid::NumberStatus::ok, 0.0},              // underflow rounds to zero
+      {"1e-400", axisid::NumberStatus::ok, 0.0},  // underflow rounds to zero
       {tiny.c_str(), axisid::NumberStatus::ok, 0.0},
-      {"4.9e-324", axisid::NumberStatus::ok, 4.9e-324},       // subnormal kept
+      {"4.9e-324", axisid::NumberStatus::ok, 4.9e-324},  // subnormal kept
       {"", axisid::NumberStatus::not_a_number, 0},
       {"1.5x", axisid::NumberStatus::not_a_number, 0},
       {"abc", axisid::NumberStatus::not_a_number, 0},

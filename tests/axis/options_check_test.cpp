@@ -72,8 +72,8 @@ TEST(AxisOptionsCheck, EveryDefaultPasses) {
   EXPECT_EQ(ClosedLoopOptions{}.check(), "");
   EXPECT_EQ(Scenario{}.check(), "");
   // Every strategy with the other defaults.
-  for (auto s : {Theta4Strategy::paper_step, Theta4Strategy::least_motion,
-                 Theta4Strategy::largest_margin}) {
+  for (auto s :
+       {Theta4Strategy::paper_step, Theta4Strategy::least_motion, Theta4Strategy::largest_margin}) {
     Theta4ChoiceOptions o;
     o.strategy = s;
     EXPECT_EQ(o.check(), "");

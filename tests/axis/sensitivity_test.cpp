@@ -21,10 +21,10 @@ struct Case {
   AxisModel model;
   std::optional<ControllerConfig> controller;  // closed loop when set
   SensitivityRequest request;
-  Eigen::VectorXd t, input, disturbance;       // input: u (open) or the reference (closed)
+  Eigen::VectorXd t, input, disturbance;  // input: u (open) or the reference (closed)
   InitialState x0;
   InputHold hold = InputHold::zoh;
-  std::set<SwitchKind> must_cross;             // the run must contain these events
+  std::set<SwitchKind> must_cross;  // the run must contain these events
 };
 
 SimulationOptions options(const Case& c) {
@@ -77,8 +77,8 @@ Case paper_velocity_pi() {
     const double t = c.t(i);
     c.input(i) = t < 0.05 ? 0.0 : (t < 0.6 ? 60.0 : -40.0) + 10.0 * std::sin(9 * t);
   }
-  c.request.parameters = {Param::K, Param::w0, Param::xi, Param::tau_z, Param::h, Param::d,
-                          Param::k, Param::T};
+  c.request.parameters = {Param::K, Param::w0, Param::xi, Param::tau_z,
+                          Param::h, Param::d,  Param::k,  Param::T};
   c.request.initial_q = c.request.initial_w = true;
   c.x0 = {0.01, 0.0};
   c.must_cross = {SwitchKind::play_engage, SwitchKind::play_release, SwitchKind::deadzone_edge};
@@ -104,10 +104,11 @@ Case asymmetric_deadzone_open_loop() {
   c.model.set(Param::T, 0.3);
   c.t = grid(0.8, 1e-3);
   c.input.resize(c.t.size());
-  for (Eigen::Index i = 0; i < c.t.size(); ++i) c.input(i) = 300.0 * std::sin(2 * std::numbers::pi * 2.5 * c.t(i));
+  for (Eigen::Index i = 0; i < c.t.size(); ++i)
+    c.input(i) = 300.0 * std::sin(2 * std::numbers::pi * 2.5 * c.t(i));
   c.hold = InputHold::foh;
-  c.request.parameters = {Param::K, Param::w0, Param::xi, Param::tau_z, Param::i_max, Param::h,
-                          Param::d_pos, Param::d_neg, Param::k, Param::T};
+  c.request.parameters = {Param::K, Param::w0,    Param::xi,    Param::tau_z, Param::i_max,
+                          Param::h, Param::d_pos, Param::d_neg, Param::k,     Param::T};
   c.request.initial_w = true;
   c.x0 = {0.0, 0.2};
   c.must_cross = {SwitchKind::play_engage, SwitchKind::play_release, SwitchKind::deadzone_edge,
@@ -130,7 +131,8 @@ Case static_play_open_loop() {
   c.model.set(Param::T, 0.2);
   c.t = grid(0.6, 1e-3);
   c.input.resize(c.t.size());
-  for (Eigen::Index i = 0; i < c.t.size(); ++i) c.input(i) = 200.0 * std::sin(2 * std::numbers::pi * 3.0 * c.t(i)) + 20.0;
+  for (Eigen::Index i = 0; i < c.t.size(); ++i)
+    c.input(i) = 200.0 * std::sin(2 * std::numbers::pi * 3.0 * c.t(i)) + 20.0;
   c.request.parameters = {Param::K, Param::h, Param::d, Param::k, Param::T};
   c.must_cross = {SwitchKind::play_engage, SwitchKind::play_release, SwitchKind::deadzone_edge};
   return c;
@@ -195,8 +197,8 @@ Case asymmetric_friction_open_loop() {
     const double t = c.t(i);  // a pause long enough to stick, then a break-away
     c.input(i) = (t > 0.75 && t < 1.2) ? 0.1 : 1.4 * std::sin(2 * std::numbers::pi * 1.5 * t);
   }
-  c.request.parameters = {Param::K, Param::M, Param::Fc_pos, Param::Fc_neg, Param::Fv_pos,
-                          Param::Fv_neg, Param::offset};
+  c.request.parameters = {Param::K,      Param::M,      Param::Fc_pos, Param::Fc_neg,
+                          Param::Fv_pos, Param::Fv_neg, Param::offset};
   c.request.initial_q = c.request.initial_w = true;
   c.x0 = {0.0, 0.05};  // moving: at rest, w0 = 0 is a switching point (no derivative there)
   c.must_cross = {SwitchKind::stick, SwitchKind::slip};
@@ -229,8 +231,8 @@ Case jittering_clock_open_loop() {
     const double t = c.t(i);  // a pause long enough to stick, then a break-away
     c.input(i) = (t > 0.6 && t < 0.9) ? 10.0 : 120.0 * std::sin(2 * std::numbers::pi * 1.2 * t);
   }
-  c.request.parameters = {Param::K, Param::w0, Param::xi, Param::Fc, Param::offset, Param::k,
-                          Param::T};
+  c.request.parameters = {Param::K,      Param::w0, Param::xi, Param::Fc,
+                          Param::offset, Param::k,  Param::T};
   c.request.initial_q = c.request.initial_w = true;
   c.x0 = {0.0, 0.05};
   c.must_cross = {SwitchKind::stick, SwitchKind::slip};
@@ -263,9 +265,10 @@ Case coulomb_position_loop() {
   c.controller = k;
   c.t = grid(1.5, 1e-3);
   c.input.resize(c.t.size());
-  for (Eigen::Index i = 0; i < c.t.size(); ++i) c.input(i) = c.t(i) < 0.1 ? 0.0 : (c.t(i) < 0.8 ? 0.2 : -0.05);
-  c.request.parameters = {Param::K, Param::w0, Param::xi, Param::Fc, Param::offset, Param::k,
-                          Param::T};
+  for (Eigen::Index i = 0; i < c.t.size(); ++i)
+    c.input(i) = c.t(i) < 0.1 ? 0.0 : (c.t(i) < 0.8 ? 0.2 : -0.05);
+  c.request.parameters = {Param::K,      Param::w0, Param::xi, Param::Fc,
+                          Param::offset, Param::k,  Param::T};
   c.request.initial_q = true;
   c.must_cross = {SwitchKind::stick, SwitchKind::slip};
   return c;
@@ -328,7 +331,8 @@ TEST_P(Sensitivities, MatchCentralFiniteDifferencesAcrossEvents) {
   std::set<SwitchKind> seen;
   for (const auto& e : r.sim.events) seen.insert(e.kind);
   for (SwitchKind k : c.must_cross)
-    EXPECT_TRUE(seen.count(k)) << c.name << ": the run never crosses a " << to_string(k) << " event";
+    EXPECT_TRUE(seen.count(k)) << c.name << ": the run never crosses a " << to_string(k)
+                               << " event";
 
   const Fd fd = finite_differences(c);
   struct Channel {
@@ -336,8 +340,11 @@ TEST_P(Sensitivities, MatchCentralFiniteDifferencesAcrossEvents) {
     const Eigen::MatrixXd& sens;
     const Eigen::MatrixXd& fd;
   };
-  const Channel channels[] = {{"u", r.du, fd.du}, {"i", r.di, fd.di}, {"w", r.dw, fd.dw},
-                              {"q", r.dq, fd.dq}, {"w_m", r.dw_m, fd.dw_m}};
+  const Channel channels[] = {{"u", r.du, fd.du},
+                              {"i", r.di, fd.di},
+                              {"w", r.dw, fd.dw},
+                              {"q", r.dq, fd.dq},
+                              {"w_m", r.dw_m, fd.dw_m}};
   for (const auto& ch : channels) {
     // A column that is zero in exact arithmetic (the command of an open loop, dw_m/dq0) shows
     // round-off in both: the floor is relative to the channel's largest column.
@@ -358,8 +365,8 @@ TEST_P(Sensitivities, MatchCentralFiniteDifferencesAcrossEvents) {
 INSTANTIATE_TEST_SUITE_P(EveryStructureAndController, Sensitivities,
                          ::testing::Values(paper_velocity_pi(), asymmetric_deadzone_open_loop(),
                                            static_play_open_loop(), emps_cascade(),
-                                           asymmetric_friction_open_loop(),
-                                           coulomb_position_loop(), jittering_clock_open_loop()),
+                                           asymmetric_friction_open_loop(), coulomb_position_loop(),
+                                           jittering_clock_open_loop()),
                          [](const auto& info) { return info.param.name; });
 
 TEST(SensitivityRequest, BadRequestsAreRefusedNamingTheParameter) {

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <numbers>
 
-#include "axisid/axis/errors.hpp"
 #include <Eigen/Core>
 #include <algorithm>
 #include <set>
@@ -13,6 +12,7 @@
 #include <vector>
 #include "axisid/axis/axis_model.hpp"
 #include "axisid/axis/controllers.hpp"
+#include "axisid/axis/errors.hpp"
 
 namespace {
 
@@ -155,8 +155,8 @@ TEST_P(EachIntegrator, DeadZoneStaticMapIsZeroInsideAndShiftedOutside) {
 }
 
 TEST_P(EachIntegrator, CoulombAxisBelowBreakawayNeverMoves) {
-  AxisModel m(AxisStructure{Electronic::second_order, Nonlinearity::coulomb_viscous,
-                            Mechanics::inertia});
+  AxisModel m(
+      AxisStructure{Electronic::second_order, Nonlinearity::coulomb_viscous, Mechanics::inertia});
   m.set(Param::Fc, 20.0);
   m.set(Param::offset, -3.0);
   m.set(Param::M, 95.0);
@@ -201,8 +201,8 @@ TEST_P(EachIntegrator, SwitchingTimesOfARampAreLocatedWithin1ns) {
 }
 
 TEST_P(EachIntegrator, CoulombBreakawayOfARampIsLocatedWithin1ns) {
-  AxisModel m(AxisStructure{Electronic::static_gain, Nonlinearity::coulomb_viscous,
-                            Mechanics::inertia});
+  AxisModel m(
+      AxisStructure{Electronic::static_gain, Nonlinearity::coulomb_viscous, Mechanics::inertia});
   m.set(Param::K, 35.15);
   m.set(Param::Fc, 20.39);
   m.set(Param::offset, -3.16);
@@ -238,10 +238,11 @@ SimulationResult five_second_run(const SimulationOptions& o) {
   const int n = 5001;
   Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 5.0);
   Eigen::VectorXd w_ref(n);
-  for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
-                                       (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
-  return simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref,
-                              Eigen::VectorXd(), o);
+  for (int j = 0; j < n; ++j)
+    w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
+               (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
+  return simulate_closed_loop(AxisModel::paper(), paper_velocity_pi(), t, w_ref, Eigen::VectorXd(),
+                              o);
 }
 
 SimulationResult five_second_run(IntegratorKind k, double rtol = 1e-10, double atol = 1e-10) {
@@ -275,8 +276,9 @@ TEST(Integrators, FusedExactClosedLoopEqualsSteppingTheSimulator) {
   const int n = 3001;
   Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(n, 0.0, 3.0);
   Eigen::VectorXd w_ref(n);
-  for (int j = 0; j < n; ++j) w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
-                                       (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
+  for (int j = 0; j < n; ++j)
+    w_ref(j) = 80.0 * std::sin(2 * std::numbers::pi * 2.0 * t(j)) +
+               (std::fmod(t(j), 0.5) < 0.25 ? 40.0 : -40.0);
   ControllerConfig c = paper_velocity_pi();
   c.sensor.resolution = 2 * std::numbers::pi / 200000;
   SimulationOptions o;
@@ -333,9 +335,9 @@ TEST(Integrators, CvodeAtTheBenchmarkTolerancesAgreesWithExact) {
 }
 
 using Channel = Eigen::VectorXd SimulationResult::*;
-constexpr Channel kChannels[] = {&SimulationResult::t, &SimulationResult::u, &SimulationResult::i,
-                                 &SimulationResult::w, &SimulationResult::q, &SimulationResult::q_m,
-                                 &SimulationResult::w_m};
+constexpr Channel kChannels[] = {
+    &SimulationResult::t, &SimulationResult::u,   &SimulationResult::i,  &SimulationResult::w,
+    &SimulationResult::q, &SimulationResult::q_m, &SimulationResult::w_m};
 
 // Every member of a result, so that a member the reusing overloads forget to write shows.
 void expect_same_result(const SimulationResult& a, const SimulationResult& b, const char* what) {

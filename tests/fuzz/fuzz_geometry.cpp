@@ -18,9 +18,9 @@ namespace {
 bool close(double a, double b) { return std::abs(a - b) <= 1e-12 * (1.0 + std::abs(a)); }
 
 bool same(const axisid::wrist::WristDimensions& a, const axisid::wrist::WristDimensions& b) {
-  return a.Lx0 == b.Lx0 && a.Ly0 == b.Ly0 && a.Lz0 == b.Lz0 && a.Lx5 == b.Lx5 &&
-         a.Lz6 == b.Lz6 && a.Lyca == b.Lyca && a.Lzca == b.Lzca && a.Lztool == b.Lztool &&
-         close(a.alpha, b.alpha) && close(a.limits.theta4.lower, b.limits.theta4.lower) &&
+  return a.Lx0 == b.Lx0 && a.Ly0 == b.Ly0 && a.Lz0 == b.Lz0 && a.Lx5 == b.Lx5 && a.Lz6 == b.Lz6 &&
+         a.Lyca == b.Lyca && a.Lzca == b.Lzca && a.Lztool == b.Lztool && close(a.alpha, b.alpha) &&
+         close(a.limits.theta4.lower, b.limits.theta4.lower) &&
          close(a.limits.theta4.upper, b.limits.theta4.upper) &&
          close(a.limits.theta5.lower, b.limits.theta5.lower) &&
          close(a.limits.theta5.upper, b.limits.theta5.upper) &&

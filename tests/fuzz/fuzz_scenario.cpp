@@ -33,9 +33,7 @@ bool is_rotation(const Eigen::Matrix3d& r) {
          std::abs(r.determinant() - 1.0) < 1e-9;
 }
 
-bool is_unit(const Eigen::Vector3d& v) {
-  return v.allFinite() && std::abs(v.norm() - 1.0) < 1e-12;
-}
+bool is_unit(const Eigen::Vector3d& v) { return v.allFinite() && std::abs(v.norm() - 1.0) < 1e-12; }
 
 void check_motion(const MarkerMotion& m) {
   require(is_rotation(m.initial_rotation), "initial rotation not a rotation");

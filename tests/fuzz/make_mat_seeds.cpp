@@ -25,7 +25,8 @@ void put(File& f, const char* name, matio_classes c, matio_types t, std::vector<
          std::size_t rows, std::size_t cols, matio_compression z = MAT_COMPRESSION_NONE) {
   std::size_t dims[2] = {rows, cols};
   matvar_t* var = Mat_VarCreate(name, c, t, 2, dims, v.data(), 0);
-  if (var == nullptr || Mat_VarWrite(f.m, var, z) != 0) std::fprintf(stderr, "cannot write %s\n", name);
+  if (var == nullptr || Mat_VarWrite(f.m, var, z) != 0)
+    std::fprintf(stderr, "cannot write %s\n", name);
   Mat_VarFree(var);
 }
 

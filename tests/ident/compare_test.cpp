@@ -21,9 +21,9 @@
 namespace axisid::ident {
 namespace {
 
-using axisid::testing::fixtures::theta4;
-using axisid::testing::fixtures::noisy_log;
 using axisid::testing::fixtures::closed_loop;
+using axisid::testing::fixtures::noisy_log;
+using axisid::testing::fixtures::theta4;
 
 namespace fs = std::filesystem;
 using axis::Param;
@@ -36,8 +36,8 @@ TEST(Compare, TheModelThatMadeTheLogRanksFirst) {
   no_play.model.set(Param::h, 0.0);
   DataSet data;
   data.experiments.push_back(noisy_log());
-  const auto cmp = compare_models({{"slow", slow}, {"truth", truth}, {"no_play", no_play}}, data,
-                                  closed_loop());
+  const auto cmp =
+      compare_models({{"slow", slow}, {"truth", truth}, {"no_play", no_play}}, data, closed_loop());
   ASSERT_EQ(cmp.criteria.size(), 3u);
   ASSERT_EQ(cmp.channels.size(), 1u);
   EXPECT_NE(std::find(cmp.channels[0].begin(), cmp.channels[0].end(), "w"), cmp.channels[0].end());

@@ -75,7 +75,8 @@ TEST(EmpsFit, AsymmetricFrictionFitMatchesTheAsymmetricIdimLsAndImprovesTheCross
   EXPECT_EQ(m[Param::offset], 0.0);
   EXPECT_TRUE(fitted.model.record(Param::offset).fixed);
   bool noted = false;
-  for (const auto& n : fitted.summary.notes) noted = noted || n.find("offset held at 0") != std::string::npos;
+  for (const auto& n : fitted.summary.notes)
+    noted = noted || n.find("offset held at 0") != std::string::npos;
   EXPECT_TRUE(noted) << "no note explains why the offset is held";
   for (const auto& w : fitted.summary.warnings)
     EXPECT_EQ(w.find("rank deficient"), std::string::npos) << w;
@@ -87,10 +88,10 @@ TEST(EmpsFit, AsymmetricFrictionFitMatchesTheAsymmetricIdimLsAndImprovesTheCross
   EXPECT_NEAR(m[Param::Fc_pos], 20.144, 1.5);
   EXPECT_NEAR(m[Param::Fc_neg], 20.628, 1.5);
   const auto asym = cross_test(fitted.model, val);
-  const auto idim = cross_test(
-      axis::load_model_file(axisid::testing::source_dir() /
-                            "datasets/emps/idim_ls_reference_asymmetric.json"),
-      val);
+  const auto idim =
+      cross_test(axis::load_model_file(axisid::testing::source_dir() /
+                                       "datasets/emps/idim_ls_reference_asymmetric.json"),
+                 val);
   EXPECT_LT(asym.q, idim.q * 1.02);
   EXPECT_LT(asym.w, idim.w * 1.01);
   EXPECT_LT(asym.u, idim.u * 1.01);
@@ -106,8 +107,8 @@ TEST(EmpsFit, AsymmetricFrictionFitMatchesTheAsymmetricIdimLsAndImprovesTheCross
 // PULSES test RMSE of 6.96 mm against 5.55). The fit must not depend on the machine.
 TEST(EmpsFit, OpenLoopFitIsTheSameOnOneAndTwoThreads) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
-  const auto tmpl =
-      axis::load_model_file(axisid::testing::source_dir() / "datasets/emps/fit_template.json", true);
+  const auto tmpl = axis::load_model_file(
+      axisid::testing::source_dir() / "datasets/emps/fit_template.json", true);
   ident::LogReadOptions ro;
   ro.column_map = ident::parse_column_map({"u=vir,q=qm"});
   const auto logs = ident::read_logs({est}, ro);

@@ -42,8 +42,8 @@ TEST(Butterworth, FourthOrderAt0p2NyquistMatchesTheTransferFunctionOfButter) {
   const auto& s1 = f.sections[0];
   const auto& s2 = f.sections[1];
   const double b[5] = {s1.b0 * s2.b0, s1.b0 * s2.b1 + s1.b1 * s2.b0,
-                       s1.b0 * s2.b2 + s1.b1 * s2.b1 + s1.b2 * s2.b0,
-                       s1.b1 * s2.b2 + s1.b2 * s2.b1, s1.b2 * s2.b2};
+                       s1.b0 * s2.b2 + s1.b1 * s2.b1 + s1.b2 * s2.b0, s1.b1 * s2.b2 + s1.b2 * s2.b1,
+                       s1.b2 * s2.b2};
   const double a[5] = {1.0, s1.a1 + s2.a1, s1.a2 + s1.a1 * s2.a1 + s2.a2,
                        s1.a1 * s2.a2 + s1.a2 * s2.a1, s1.a2 * s2.a2};
   const double b_ref[5] = {0.004824343357716, 0.019297373430865, 0.028946060146297,

@@ -4,18 +4,18 @@
 
 #include <cmath>
 
-#include "axisid/axis/model_file.hpp"
-#include "axisid/ident/synthetic.hpp"
-#include "axisid/axis/errors.hpp"
-#include "test_support.hpp"
 #include <algorithm>
+#include <array>
 #include <limits>
 #include <numbers>
 #include <regex>
 #include <string>
+#include "axisid/axis/errors.hpp"
+#include "axisid/axis/model_file.hpp"
 #include "axisid/axis/simulator.hpp"
-#include <array>
 #include "axisid/ident/log_io.hpp"
+#include "axisid/ident/synthetic.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -121,8 +121,8 @@ TEST(Fit, BadOptionsAreRefused) {
 
 }  // namespace
 
-// ==== Documented fit behaviours held by tests (docs/behaviours.md, "Identification"): recovery of a
-// current loop with its zero and of the asymmetric dead zone and play, template bounds, the fit's
+// ==== Documented fit behaviours held by tests (docs/behaviours.md, "Identification"): recovery of
+// a current loop with its zero and of the asymmetric dead zone and play, template bounds, the fit's
 // warnings (rank deficiency naming the parameter, correlation above 0.99, a parameter on its bound,
 // diverged trial models counted) and every initial-state policy, `estimate` recovering q0 and w0 of
 // a log that starts in motion.
@@ -191,7 +191,8 @@ axis::ModelFile drive_template(const std::string& bounds) {
   return parse(std::string(R"({"structure": {"electronic": "second_order",
     "nonlinearity": "deadzone_hysteresis", "mechanics": "first_order"},
     "parameters": {"K": 0.9955, "w0": 730.97, "xi": 0.4258, "tau_z": 0},
-    "fixed": ["K", "w0", "xi", "tau_z"], "bounds": )") + bounds + ", " + kTheta4Controller + "}",
+    "fixed": ["K", "w0", "xi", "tau_z"], "bounds": )") +
+                   bounds + ", " + kTheta4Controller + "}",
                true);
 }
 
@@ -206,7 +207,8 @@ TEST(FitRecovery, TheCurrentLoopZeroOfTheta5IsRecoveredWithEveryOtherParameter) 
   for (const auto& pe : r.parameters) {
     const double ref = truth.model[pe.id];
     const double tol = pe.id == Param::tau_z ? 0.02 : 0.005;
-    EXPECT_NEAR(pe.value / ref, 1.0, tol) << pe.name << " = " << pe.value << " (true " << ref << ")";
+    EXPECT_NEAR(pe.value / ref, 1.0, tol)
+        << pe.name << " = " << pe.value << " (true " << ref << ")";
   }
   // The zero is a free parameter off its bound, with a standard error.
   const auto& tz = estimate(r, Param::tau_z);
@@ -221,12 +223,12 @@ TEST(FitRecovery, TheAsymmetricDeadZoneEdgesAndThePlayAreRecovered) {
     "xi": 0.4258, "tau_z": 0, "h": 75, "d_pos": 40, "d_neg": 80, "k": 0.5969, "T": 0.539}, )" +
                                kTheta4Controller + "}",
                            false);
-  const auto tmpl = parse("{" + structure + R"(, "parameters": {}, )" + kTheta4Controller + "}",
-                          true);
+  const auto tmpl =
+      parse("{" + structure + R"(, "parameters": {}, )" + kTheta4Controller + "}", true);
   const auto r = ident::fit(tmpl, estimation_logs(truth, 0.0, 11), ident::FitOptions{});
   EXPECT_TRUE(r.summary.converged) << r.summary.full_report();
-  for (Param p : {Param::K, Param::w0, Param::xi, Param::h, Param::d_pos, Param::d_neg, Param::k,
-                  Param::T}) {
+  for (Param p :
+       {Param::K, Param::w0, Param::xi, Param::h, Param::d_pos, Param::d_neg, Param::k, Param::T}) {
     const double est = r.model.model[p], ref = truth.model[p];
     EXPECT_NEAR(est / ref, 1.0, 0.01) << axis::parameter_name(p) << " = " << est;
   }
@@ -289,7 +291,8 @@ TEST(FitWarnings, AParameterTheDataNeverExerciseIsNamedRankDeficient) {
     "nonlinearity": "deadzone_hysteresis_asymmetric", "mechanics": "first_order"},
     "units": {"u": "mA", "i": "mA", "w": "rad/s", "q": "rad"})";
   const auto truth = parse("{" + structure + R"(, "parameters": {"K": 1, "h": 75, "d_pos": 40,
-                           "d_neg": 80, "k": 0.6, "T": 0.5}})", false);
+                           "d_neg": 80, "k": 0.6, "T": 0.5}})",
+                           false);
   const auto tmpl = parse("{" + structure + R"(, "parameters": {"K": 1}, "fixed": ["K"]})", true);
   const double levels[] = {0, 150, 300, 100, 250, 0, 200, 50};
   const int n = 6001;
@@ -342,7 +345,8 @@ TEST(FitWarnings, ACorrelationAboveNinetyNineHundredthsIsReported) {
     for (Eigen::Index b = a + 1; b < weak.correlation.cols(); ++b)
       pairs += std::abs(weak.correlation(a, b)) > 0.99;
   int reported = 0;
-  for (const auto& w : weak.summary.warnings) reported += w.find("strongly correlated") != std::string::npos;
+  for (const auto& w : weak.summary.warnings)
+    reported += w.find("strongly correlated") != std::string::npos;
   EXPECT_EQ(reported, pairs);
   EXPECT_GT(pairs, 0);
 
@@ -454,8 +458,8 @@ TEST(FitInitialState, ModelUsesTheTemplatesInitialStateElseRest) {
   EXPECT_NEAR(given.model.model[Param::k] / 0.5969, 1.0, 1e-3);
   EXPECT_NEAR(given.model.model[Param::T] / 0.539, 1.0, 1e-3);
   // Without one the log is taken to start at rest at 0: the fit pays for the 0.7 rad offset.
-  const auto none = ident::fit(mechanics_template(), d,
-                               with_policy(ident::FitInitialStatePolicy::model));
+  const auto none =
+      ident::fit(mechanics_template(), d, with_policy(ident::FitInitialStatePolicy::model));
   EXPECT_EQ(none.initial_states[0].q, 0.0);
   EXPECT_GT(none.summary.final_cost, 10 * given.summary.final_cost);
 }
@@ -488,8 +492,8 @@ TEST(FitInitialState, EstimateRecoversQ0AndW0OfALogThatStartsInMotion) {
   d.experiments.push_back(log_from(q0, w0));
   d.experiments.push_back(log_from(-0.2, -25.0));
   ASSERT_EQ(d.experiments[0].channel("w")(0), 0.0);
-  const auto r = ident::fit(mechanics_template(), d,
-                            with_policy(ident::FitInitialStatePolicy::estimate));
+  const auto r =
+      ident::fit(mechanics_template(), d, with_policy(ident::FitInitialStatePolicy::estimate));
   ASSERT_EQ(r.initial_states.size(), 2u);
   const double count = 2 * std::numbers::pi / 200000;
   EXPECT_NEAR(r.initial_states[0].q, q0, 2 * count);
@@ -503,8 +507,8 @@ TEST(FitInitialState, EstimateRecoversQ0AndW0OfALogThatStartsInMotion) {
   EXPECT_NEAR(r.model.model[Param::k] / 0.5969, 1.0, 2e-3);
   EXPECT_NEAR(r.model.model[Param::T] / 0.539, 1.0, 2e-3);
   // `log` starts the first log at rest (w = 0 at its first sample) and fits worse.
-  const auto from_log = ident::fit(mechanics_template(), d,
-                                   with_policy(ident::FitInitialStatePolicy::log));
+  const auto from_log =
+      ident::fit(mechanics_template(), d, with_policy(ident::FitInitialStatePolicy::log));
   EXPECT_EQ(from_log.initial_states[0].w, 0.0);
   EXPECT_GT(from_log.summary.final_cost, 10 * r.summary.final_cost);
 }
@@ -527,15 +531,15 @@ using axis::Param;
 // An EMPS-like axis (static gain, Coulomb/viscous friction, inertia, cascade loop) and one
 // noise-free closed-loop log of it.
 axis::ModelFile friction_axis() {
-  axis::ModelFile m = axis::load_model_file(axisid::testing::source_dir() /
-                                            "datasets/emps/idim_ls_reference.json");
+  axis::ModelFile m =
+      axis::load_model_file(axisid::testing::source_dir() / "datasets/emps/idim_ls_reference.json");
   return m;
 }
 
 ident::DataSet friction_log(double duration = 6.0, double noise = 0.0) {
   ident::GenerateOptions g;
-  g.noise_i = noise;          // N
-  g.noise_w = 1e-4 * noise;   // m/s
+  g.noise_i = noise;         // N
+  g.noise_w = 1e-4 * noise;  // m/s
   // A swept sine the loop follows without driving the command from one limit to the other in a
   // sample (bang-bang saturation makes the cost discontinuous at the scale of 1e-6 relative).
   g.kind = ident::Excitation::chirp;
@@ -604,7 +608,8 @@ TEST(FitSolver, PolicyNeverAndAlwaysAreObeyed) {
   EXPECT_FALSE(a.summary.stages.back().global_search);
   EXPECT_EQ(a.summary.stages.back().search, ident::GlobalSearchState::not_run);
   EXPECT_NE(a.summary.stages.back().decision.find("disabled: global-search policy 'never'"),
-            std::string::npos) << a.summary.stages.back().decision;
+            std::string::npos)
+      << a.summary.stages.back().decision;
   ident::FitOptions always;
   always.global_policy = ident::GlobalPolicy::always;
   always.global_max_evaluations = 40;
@@ -626,7 +631,8 @@ TEST(FitSolver, PolicyAlwaysWithTheSearchSwitchedOffStillRunsTheLocalSolver) {
   const auto& st = a.summary.stages.back();
   EXPECT_FALSE(st.global_search);
   EXPECT_EQ(st.search, ident::GlobalSearchState::not_run);
-  EXPECT_NE(st.decision.find("disabled: global algorithm 'none'"), std::string::npos) << st.decision;
+  EXPECT_NE(st.decision.find("disabled: global algorithm 'none'"), std::string::npos)
+      << st.decision;
   EXPECT_LT(st.final_cost, st.initial_cost) << a.summary.full_report();
   EXPECT_GT(st.iterations, 0) << a.summary.full_report();
   expect_recovered(a, 1e-3);
@@ -636,7 +642,8 @@ TEST(FitSolver, PolicyAlwaysWithTheSearchSwitchedOffStillRunsTheLocalSolver) {
   const auto b = ident::fit(friction_template(), friction_log(), zero);
   EXPECT_EQ(b.summary.stages.back().search, ident::GlobalSearchState::not_run);
   EXPECT_NE(b.summary.stages.back().decision.find("disabled: 0 global evaluations"),
-            std::string::npos) << b.summary.stages.back().decision;
+            std::string::npos)
+      << b.summary.stages.back().decision;
   expect_recovered(b, 1e-3);
 }
 
@@ -701,7 +708,8 @@ TEST(FitSolver, AnUnidentifiableScaleIsReportedAsRankDeficiency) {
   o.weight_i = 0.0;
   o.staged = false;
   const auto r = ident::fit(t, friction_log(), o);
-  EXPECT_TRUE(has_warning(r, "rank deficient: the data cannot identify")) << r.summary.full_report();
+  EXPECT_TRUE(has_warning(r, "rank deficient: the data cannot identify"))
+      << r.summary.full_report();
   ident::FitOptions with_force;
   with_force.staged = false;
   const auto c = ident::fit(t, friction_log(), with_force);
@@ -713,7 +721,8 @@ TEST(FitSolver, OptionsAndNamesAreCheckedAndSpelledOnce) {
   EXPECT_EQ(axisid::parse_enum<ident::GlobalPolicy>("auto"), ident::GlobalPolicy::automatic);
   EXPECT_EQ(axisid::parse_enum<ident::LocalAlgorithm>("lm"),
             ident::LocalAlgorithm::levenberg_marquardt);
-  for (auto p : {ident::GlobalPolicy::automatic, ident::GlobalPolicy::always, ident::GlobalPolicy::never})
+  for (auto p :
+       {ident::GlobalPolicy::automatic, ident::GlobalPolicy::always, ident::GlobalPolicy::never})
     EXPECT_EQ(axisid::parse_enum<ident::GlobalPolicy>(ident::to_string(p)), p);
   try {
     axisid::parse_enum<ident::GlobalPolicy>("sometimes");
@@ -750,8 +759,8 @@ using axis::Param;
 ident::FitResult paper_fit(double step_tolerance_se) {
   const auto src = axisid::testing::source_dir();
   const auto tmpl = axis::load_model_file(src / "datasets/templates/theta4.json", true);
-  const auto data = ident::read_logs(
-      {src / "datasets/theta4/estimation_current.csv", src / "datasets/theta4/estimation_velocity.csv"});
+  const auto data = ident::read_logs({src / "datasets/theta4/estimation_current.csv",
+                                      src / "datasets/theta4/estimation_velocity.csv"});
   ident::FitOptions o;
   o.step_tolerance_se = step_tolerance_se;
   return ident::fit(tmpl, data, o);
@@ -774,8 +783,8 @@ TEST(FitStopping, AStepOfATenthOfTheStandardErrorsEndsTheRunAtTheFullRunsResolut
     const auto& s = settled.parameters[k];
     if (f.fixed || !(f.std_error > 0)) continue;
     EXPECT_LE(std::abs(s.value - f.value), 0.5 * f.std_error)
-        << f.name << ": " << s.value << " against " << f.value << " (standard error "
-        << f.std_error << ")";
+        << f.name << ": " << s.value << " against " << f.value << " (standard error " << f.std_error
+        << ")";
   }
 }
 

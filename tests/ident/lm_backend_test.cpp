@@ -31,8 +31,8 @@ bool rosenbrock(const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, Jacobi
 
 TEST(LmBackend, FindsTheMinimumWithTheCallersJacobian) {
   const Eigen::Vector2d lo(-5, -5), hi(5, 5);
-  const auto r = minimize_least_squares(rosenbrock, 2, Eigen::Vector2d(-1.2, 1.0), lo, hi, 200,
-                                        1e-12, 1e-14);
+  const auto r =
+      minimize_least_squares(rosenbrock, 2, Eigen::Vector2d(-1.2, 1.0), lo, hi, 200, 1e-12, 1e-14);
   EXPECT_EQ(r.termination, Termination::converged) << r.message;
   EXPECT_NEAR(r.x(0), 1.0, 1e-6);
   EXPECT_NEAR(r.x(1), 1.0, 1e-6);
@@ -45,8 +45,8 @@ TEST(LmBackend, FindsTheMinimumWithTheCallersJacobian) {
 // the best x1 there (x1 = x0^2 = 0.25), with the cost the sum of squares (1 - 0.5)^2 = 0.25.
 TEST(LmBackend, StaysInTheBoxAndStartsFromTheClampedStart) {
   const Eigen::Vector2d lo(-2, -2), hi(0.5, 2);
-  const auto r = minimize_least_squares(rosenbrock, 2, Eigen::Vector2d(3.0, 1.0), lo, hi, 200,
-                                        1e-12, 1e-14);
+  const auto r =
+      minimize_least_squares(rosenbrock, 2, Eigen::Vector2d(3.0, 1.0), lo, hi, 200, 1e-12, 1e-14);
   EXPECT_NE(r.termination, Termination::failure) << r.message;
   EXPECT_LE(r.x(0), 0.5);
   EXPECT_NEAR(r.x(0), 0.5, 1e-9);

@@ -90,8 +90,8 @@ TEST(ParseColumnMap, AcceptsSeparateAndCommaJoinedItems) {
 }
 
 TEST(ParseColumnMap, RefusesMalformedItems) {
-  for (const std::string bad : {"u", "=vir", "u=", "u=vir=x", "u=vir,u=qm", "u=vir,i=vir",
-                                "u v=vir", "u=vir,"}) {
+  for (const std::string bad :
+       {"u", "=vir", "u=", "u=vir=x", "u=vir,u=qm", "u=vir,i=vir", "u v=vir", "u=vir,"}) {
     EXPECT_THROW(parse_column_map({bad}), std::invalid_argument) << bad;
   }
 }
@@ -232,24 +232,34 @@ const MatBadCase kMatBadCases[] = {
     // Fuzz findings and what reading libmatio's source found.
     {"regression_function_handle_alloc_40gb.mat", "variable 'vir'",
      "unsupported type (function handle): a log holds"},
-    {"regression_big_endian_function_handle.mat", "variable 'vir'", "unsupported type (function handle)"},
-    {"regression_compressed_cell_60000_elements.mat", "variable 'c'", "unsupported type (cell array)"},
+    {"regression_big_endian_function_handle.mat", "variable 'vir'",
+     "unsupported type (function handle)"},
+    {"regression_compressed_cell_60000_elements.mat", "variable 'c'",
+     "unsupported type (cell array)"},
     {"regression_cell_dims_huge.mat", "variable 'c'", "unsupported type (cell array)"},
     {"regression_struct_fieldnames_huge.mat", "variable 's'", "unsupported type (struct)"},
-    {"regression_data_element_not_numeric.mat", "variable 'u'", "numeric data stored as element type 14"},
+    {"regression_data_element_not_numeric.mat", "variable 'u'",
+     "numeric data stored as element type 14"},
     {"regression_char_data_shorter.mat", "variable 'note'",
      "declares 40 values, but its data element at byte 352 holds 3"},
-    {"regression_big_endian_not_a_variable.mat", "", "element at byte 216 is not a variable (type 2"},
-    {"regression_compressed_huge_header.mat", "", "compressed element at byte 128 is not a valid zlib stream"},
-    {"regression_flags_garbage.mat", "", "matrix at byte 128: array flags must be 8 bytes of miUINT32"},
+    {"regression_big_endian_not_a_variable.mat", "",
+     "element at byte 216 is not a variable (type 2"},
+    {"regression_compressed_huge_header.mat", "",
+     "compressed element at byte 128 is not a valid zlib stream"},
+    {"regression_flags_garbage.mat", "",
+     "matrix at byte 128: array flags must be 8 bytes of miUINT32"},
     {"regression_mat4_header_huge.mat", "", "not a MATLAB level-5 or 7.3 .mat file"},
-    {"regress_dims_tag_5gb.mat", "", "element at byte 152 declares 2768240648 bytes, but only 280 remain"},
+    {"regress_dims_tag_5gb.mat", "",
+     "element at byte 152 declares 2768240648 bytes, but only 280 remain"},
     // Its name ends in a control byte: quoted escaped, so the message stays printable.
-    {"regress_char_shorter_than_dims.mat", "variable 'controlle\\x01'", "unknown element type 29185"},
+    {"regress_char_shorter_than_dims.mat", "variable 'controlle\\x01'",
+     "unknown element type 29185"},
     // Refusals.
-    {"bad_big_endian_dims_huge.mat", "variable 'u'", "declares 4294967296 values, but its data element"},
+    {"bad_big_endian_dims_huge.mat", "variable 'u'",
+     "declares 4294967296 values, but its data element"},
     {"bad_big_endian_zlib_nested.mat", "", "compressed element at byte 216 does not hold a matrix"},
-    {"bad_zlib_truncated.mat", "", "compressed element at byte 216 ends before its zlib stream does"},
+    {"bad_zlib_truncated.mat", "",
+     "compressed element at byte 216 ends before its zlib stream does"},
     {"bad_name_not_int8.mat", "", "matrix at byte 216: the variable name must be miINT8 text"},
     {"bad_name_empty.mat", "variable 2", "variable without a name"},
     {"bad_negative_dimension.mat", "", "matrix at byte 216: negative dimension -1"},
@@ -346,11 +356,11 @@ std::string mat_header_and_t() {
   b += std::string(8, ' ');
   b += std::string("\x00\x01IM", 4);
   auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
-  u32(14), u32(80);                                  // miMATRIX, 80 bytes
-  u32(6), u32(8), u32(6), u32(0);                    // flags: double
-  u32(5), u32(8), u32(4), u32(1);                    // dims 4 x 1
+  u32(14), u32(80);                                     // miMATRIX, 80 bytes
+  u32(6), u32(8), u32(6), u32(0);                       // flags: double
+  u32(5), u32(8), u32(4), u32(1);                       // dims 4 x 1
   u32((1u << 16) | 1), b += std::string("t\0\0\0", 4);  // name "t" in a small element
-  u32(9), u32(32);                                   // 4 doubles
+  u32(9), u32(32);                                      // 4 doubles
   for (double x : {0.0, 1e-3, 2e-3, 3e-3}) b.append(reinterpret_cast<const char*>(&x), 8);
   return b;
 }
@@ -537,7 +547,9 @@ TEST_P(BadInput, IsRefusedNamingFileLineColumnAndProblem) {
 std::string case_name(const ::testing::TestParamInfo<BadCase>& info) {
   std::string n = info.param.file;
   n = n.substr(0, n.find('.'));
-  std::replace_if(n.begin(), n.end(), [](char ch) { return !std::isalnum(static_cast<unsigned char>(ch)); }, '_');
+  std::replace_if(
+      n.begin(), n.end(), [](char ch) { return !std::isalnum(static_cast<unsigned char>(ch)); },
+      '_');
   return n;
 }
 
@@ -601,20 +613,20 @@ TEST(ReadLogCsv, OddCaseUnitsAreKept) {
 }
 
 TEST(MakeLog, BuildsWhatTheCsvReaderReadsFromTheSameColumns) {
-  const std::string csv = "# units: t s, u mA, w rad/s\n# sample_time: 0.01\nt,u,w\n"
-                          "0,1,0.5\n0.01,2,0.25\n0.02,3,0\n";
+  const std::string csv =
+      "# units: t s, u mA, w rad/s\n# sample_time: 0.01\nt,u,w\n"
+      "0,1,0.5\n0.01,2,0.25\n0.02,3,0\n";
   const Experiment file = parse_log_csv(csv, "f.csv");
   Eigen::VectorXd t(3), u(3), w(3);
   t << 0, 0.01, 0.02;
   u << 1, 2, 3;
   w << 0.5, 0.25, 0;
-  const Experiment mem =
-      make_log({{"t", "s", t}, {"vir", "mA", u}, {"w", "rad/s", w}}, "arrays", 0.01,
-               {{"operator", "jd"}}, [] {
-                 LogReadOptions o;
-                 o.column_map = {{"u", "vir"}};
-                 return o;
-               }());
+  const Experiment mem = make_log({{"t", "s", t}, {"vir", "mA", u}, {"w", "rad/s", w}}, "arrays",
+                                  0.01, {{"operator", "jd"}}, [] {
+                                    LogReadOptions o;
+                                    o.column_map = {{"u", "vir"}};
+                                    return o;
+                                  }());
   EXPECT_EQ(mem.channel_names(), file.channel_names());
   EXPECT_EQ(mem.channel("u"), file.channel("u"));
   EXPECT_EQ(mem.t(), file.t());
@@ -628,7 +640,9 @@ TEST(MakeLog, RefusesBadColumnsNamingColumnAndIndex) {
   Eigen::VectorXd t(4), u(4);
   t << 0, 1, 2, 3;
   u << 0, 1, NAN, 3;
-  EXPECT_EQ(input_error_of([&] { make_log({{"t", "", t}, {"u", "", u}}, "mem"); }),
+  EXPECT_EQ(input_error_of([&] {
+              make_log({{"t", "", t}, {"u", "", u}}, "mem");
+            }),
             "mem: column 'u', index 2: value is NaN or infinite");
   u(2) = 2;
   Eigen::VectorXd back = t;
@@ -639,11 +653,11 @@ TEST(MakeLog, RefusesBadColumnsNamingColumnAndIndex) {
   } catch (const InputError& e) {
     EXPECT_EQ(e.location(), "column 't', index 3");
   }
-  EXPECT_THROW(make_log({{"u", "", u}}, "mem"), InputError);                      // no t
+  EXPECT_THROW(make_log({{"u", "", u}}, "mem"), InputError);  // no t
   EXPECT_THROW(make_log({{"t", "", t}, {"u", "", u}, {"u", "", u}}, "mem"), InputError);
-  EXPECT_THROW(make_log({{"t", "", t}}, "mem", -1.0), InputError);                 // bad Ts
+  EXPECT_THROW(make_log({{"t", "", t}}, "mem", -1.0), InputError);                  // bad Ts
   EXPECT_THROW(make_log({{"t", "", t}}, "mem", {}, {{"units", "x"}}), InputError);  // reserved
-  EXPECT_THROW(make_log({{"t", "ms", t}}, "mem"), InputError);                     // time unit
+  EXPECT_THROW(make_log({{"t", "ms", t}}, "mem"), InputError);                      // time unit
 }
 
 }  // namespace

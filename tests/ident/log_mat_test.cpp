@@ -45,8 +45,8 @@ void write_v73(const fs::path& p,
     const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
     const hsize_t chunk[2] = {n_declared ? 1000000 : n, 1};
     H5Pset_chunk(dcpl, 2, chunk);
-    const hid_t d = H5Dcreate2(f, name.c_str(), H5T_IEEE_F64LE, space, H5P_DEFAULT, dcpl,
-                               H5P_DEFAULT);
+    const hid_t d =
+        H5Dcreate2(f, name.c_str(), H5T_IEEE_F64LE, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
     set_class(d, "double");
     if (!n_declared) H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data());
     H5Dclose(d);
@@ -69,8 +69,8 @@ void write_v73(const fs::path& p,
 class MatV73 : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = axisid::testing::temp_dir(std::string("mat73-") +
-                                     ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = axisid::testing::temp_dir(
+        std::string("mat73-") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
   }
   void TearDown() override { fs::remove_all(dir_); }
   fs::path dir_;

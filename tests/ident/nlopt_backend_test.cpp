@@ -24,11 +24,9 @@ std::vector<double> host_crs2() {
   opt.set_lower_bounds(std::vector<double>{0.0, 0.0});
   opt.set_upper_bounds(std::vector<double>{1.0, 1.0});
   opt.set_maxeval(60);
-  opt.set_min_objective(
-      [](const std::vector<double>& x, std::vector<double>&, void*) {
-        return bumpy(Eigen::Map<const Eigen::VectorXd>(x.data(), 2));
-      },
-      nullptr);
+  opt.set_min_objective([](const std::vector<double>& x, std::vector<double>&,
+                           void*) { return bumpy(Eigen::Map<const Eigen::VectorXd>(x.data(), 2)); },
+                        nullptr);
   std::vector<double> x{0.9, 0.9};
   double f = 0;
   opt.optimize(x, f);

@@ -110,8 +110,7 @@ TEST(IdentOptionsCheck, EntryFunctionsRefuseWithTheChecksMessage) {
     generate_log(m, g);
     ADD_FAILURE() << "an infinite chirp end frequency was accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("chirp f1 must be finite"), std::string::npos)
-        << e.what();
+    EXPECT_NE(std::string(e.what()).find("chirp f1 must be finite"), std::string::npos) << e.what();
   }
   // compare_models refuses bad options before it simulates anything.
   GenerateOptions ok;

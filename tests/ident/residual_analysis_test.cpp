@@ -82,8 +82,7 @@ TEST(ResidualAnalysis, RefusesBadArguments) {
   CorrelationOptions bad;
   bad.max_lag = 0;
   EXPECT_THROW(residual_autocorrelation(white(100, 1), bad), std::invalid_argument);
-  EXPECT_THROW(input_residual_crosscorrelation(white(100, 1), white(99, 2)),
-               std::invalid_argument);
+  EXPECT_THROW(input_residual_crosscorrelation(white(100, 1), white(99, 2)), std::invalid_argument);
 }
 
 }  // namespace

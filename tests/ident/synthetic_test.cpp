@@ -132,7 +132,7 @@ TEST(Generate, PrbsSwitchesBetweenTwoLevelsOnlyAtHoldBoundaries) {
     }
   }
   EXPECT_EQ(levels, (std::set<double>{-50.0, 50.0}));
-  EXPECT_GE(switches, 8);   // 32 holds of a fair coin
+  EXPECT_GE(switches, 8);  // 32 holds of a fair coin
   EXPECT_LE(switches, 31);
   // Without a controller the PRBS drives u open loop.
   const auto open = ident::generate_log(theta4_with(""), g);

@@ -18,9 +18,9 @@
 namespace axisid::report {
 namespace {
 
-using axisid::testing::fixtures::theta4;
-using axisid::testing::fixtures::noisy_log;
 using axisid::testing::fixtures::closed_loop;
+using axisid::testing::fixtures::noisy_log;
+using axisid::testing::fixtures::theta4;
 
 namespace fs = std::filesystem;
 using namespace axisid::ident;

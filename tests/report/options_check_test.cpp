@@ -73,8 +73,11 @@ TEST(ReportOptionsCheck, EntryFunctionsRefuseWithTheChecksMessage) {
   const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(5, 0, 1);
   FigureOptions f;
   f.width_px = 20;
-  expect_throws([&] { plot_time_series(dir / "f", {{"c", x, x}}, f); },
-                {"figure: ", "width_px must lie in 100..10000 pixels (got 20)"});
+  expect_throws(
+      [&] {
+        plot_time_series(dir / "f", {{"c", x, x}}, f);
+      },
+      {"figure: ", "width_px must lie in 100..10000 pixels (got 20)"});
   HeatmapOptions h;
   h.nan_colour = "red";
   expect_throws([&] { plot_heatmap(dir / "h", x, x, Eigen::MatrixXd::Zero(5, 5), {}, h); },

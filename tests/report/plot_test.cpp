@@ -17,7 +17,7 @@ using namespace axisid::report;
 namespace at = axisid::testing;
 namespace fs = std::filesystem;
 
-#define SKIP_WITHOUT_GNUPLOT()                                     \
+#define SKIP_WITHOUT_GNUPLOT() \
   if (!gnuplot_available()) GTEST_SKIP() << "gnuplot not installed"
 
 void expect_figure(const FigureFiles& f, const std::vector<std::string>& titles) {
@@ -45,8 +45,8 @@ TEST(Plot, TimeSeriesWritesSvgAndPngWithTheCurveTitles) {
   o.title = "Velocity, measured vs model";
   o.xlabel = "t (s)";
   o.ylabel = "w (m/s)";
-  const auto f = plot_time_series(dir / "velocity", {sine("w measured", 0), sine("w_model", 0.1)},
-                                  o);
+  const auto f =
+      plot_time_series(dir / "velocity", {sine("w measured", 0), sine("w_model", 0.1)}, o);
   EXPECT_EQ(f.svg, dir / "velocity.svg");
   expect_figure(f, {"w measured", "w_model", "Velocity, measured vs model", "t (s)"});
   // No temporary file is left beside the outputs.

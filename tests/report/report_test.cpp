@@ -26,9 +26,9 @@ TEST(HtmlReport, WritesTablesAndReferencesEveryFigure) {
 
   HtmlReport r("EMPS <fit> & validation");
   r.add_section("Parameters");
-  r.add_parameter_table("Estimated", {{"M", "kg", 95.1089, 0.12, 94.87, 95.35, false},
-                                      {"gtau", "N/V", 35.15, std::nan(""), std::nan(""),
-                                       std::nan(""), true}});
+  r.add_parameter_table("Estimated",
+                        {{"M", "kg", 95.1089, 0.12, 94.87, 95.35, false},
+                         {"gtau", "N/V", 35.15, std::nan(""), std::nan(""), std::nan(""), true}});
   r.add_section("Validation");
   // Cells of an HTML table are inserted as they are (a link, a number or its dash).
   r.add_html_table("Simulation, zero initial state", {"channel", "fit %", "samples"},
@@ -42,12 +42,12 @@ TEST(HtmlReport, WritesTablesAndReferencesEveryFigure) {
   EXPECT_EQ(index, dir / "index.html");
   const std::string html = at::read_text(index);
   EXPECT_NE(html.find("<title>EMPS &lt;fit&gt; &amp; validation</title>"), std::string::npos);
-  for (const char* s : {"src=\"velocity.svg\"", "href=\"velocity.png\"",
-                        "src=\"figs/signature.svg\"", "href=\"figs/signature.png\"", "95.1089",
-                        "[94.87, 95.35]", "&lt;Butterworth&gt;", "yes", "simulation",
-                        "<th>fit %</th>",
-                        "<tr><td><a href=\"#w\">w</a></td><td>0.479</td><td>24791</td></tr>",
-                        "<tr><td>i &lt;A&gt;</td><td>&ndash;</td><td>10</td></tr>"}) {
+  for (const char* s :
+       {"src=\"velocity.svg\"", "href=\"velocity.png\"", "src=\"figs/signature.svg\"",
+        "href=\"figs/signature.png\"", "95.1089", "[94.87, 95.35]", "&lt;Butterworth&gt;", "yes",
+        "simulation", "<th>fit %</th>",
+        "<tr><td><a href=\"#w\">w</a></td><td>0.479</td><td>24791</td></tr>",
+        "<tr><td>i &lt;A&gt;</td><td>&ndash;</td><td>10</td></tr>"}) {
     EXPECT_NE(html.find(s), std::string::npos) << s;
   }
   EXPECT_EQ(html.find("<Butterworth>"), std::string::npos);

@@ -45,11 +45,11 @@ TEST(ValidationReport, WritesAPageWithEveryFigure) {
   const auto index = write_validation_report(dir, {r, fast}, {});
   EXPECT_EQ(index, dir / "index.html");
   const std::string html = testing::read_text(index);
-  for (const char* stem : {"1_velocity_steps_velocity", "1_velocity_steps_position",
-                           "1_velocity_steps_command", "1_velocity_steps_signature",
-                           "1_velocity_steps_residual_w", "1_velocity_steps_autocorrelation_i",
-                           "1_velocity_steps_crosscorrelation_i", "2_current_steps_current_step",
-                           "2_current_steps_signature"}) {
+  for (const char* stem :
+       {"1_velocity_steps_velocity", "1_velocity_steps_position", "1_velocity_steps_command",
+        "1_velocity_steps_signature", "1_velocity_steps_residual_w",
+        "1_velocity_steps_autocorrelation_i", "1_velocity_steps_crosscorrelation_i",
+        "2_current_steps_current_step", "2_current_steps_signature"}) {
     for (const char* ext : {".svg", ".png"}) {
       EXPECT_TRUE(std::filesystem::exists(dir / (std::string(stem) + ext))) << stem << ext;
     }

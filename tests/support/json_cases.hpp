@@ -53,8 +53,9 @@ inline void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name; }
 /// `parse(text, source)` must throw an InputError that names `source` first, is located where
 /// the case says (or nowhere), holds every expected fragment of the problem, and is one line
 /// of fewer than 600 bytes. `what` names the file kind in the failure message.
-inline void expect_refused(const BadCase& c, const std::string& source, const std::string& what,
-                           const std::function<void(const std::string&, const std::string&)>& parse) {
+inline void expect_refused(
+    const BadCase& c, const std::string& source, const std::string& what,
+    const std::function<void(const std::string&, const std::string&)>& parse) {
   try {
     parse(c.text, source);
     ADD_FAILURE() << "accepted a bad " << what << ": " << c.text.substr(0, 300);

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
 #include <array>
 #include <cstdio>
 #include <cstdlib>
@@ -10,8 +12,6 @@
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <sys/wait.h>
-#include <unistd.h>
 
 namespace axisid::testing {
 
@@ -27,13 +27,13 @@ inline bool shared_required() {
   return v != nullptr && std::string(v) == "1";
 }
 
-#define AXISID_SHARED_FILE_OR_SKIP(var, relative)                                              \
-  const std::filesystem::path var = ::axisid::testing::shared_file(relative);                  \
-  if (!std::filesystem::exists(var)) {                                                         \
-    if (::axisid::testing::shared_required()) {                                                \
-      FAIL() << "required shared data missing (AXISID_REQUIRE_SHARED=1): " << var;             \
-    }                                                                                          \
-    GTEST_SKIP() << "shared data not present, skipping: " << var;                              \
+#define AXISID_SHARED_FILE_OR_SKIP(var, relative)                                  \
+  const std::filesystem::path var = ::axisid::testing::shared_file(relative);      \
+  if (!std::filesystem::exists(var)) {                                             \
+    if (::axisid::testing::shared_required()) {                                    \
+      FAIL() << "required shared data missing (AXISID_REQUIRE_SHARED=1): " << var; \
+    }                                                                              \
+    GTEST_SKIP() << "shared data not present, skipping: " << var;                  \
   }
 
 inline std::filesystem::path source_dir() { return AXISID_SOURCE_DIR; }

@@ -7,7 +7,9 @@
 namespace axisid::wrist {
 namespace {
 
-bool contains(const std::vector<int>& v, int k) { return std::find(v.begin(), v.end(), k) != v.end(); }
+bool contains(const std::vector<int>& v, int k) {
+  return std::find(v.begin(), v.end(), k) != v.end();
+}
 
 TEST(WristCalibration, NoiseFreeDataRecoverTheIdentifiableErrorsAndTheTipExactly) {
   const WristGeometry g;
@@ -28,8 +30,8 @@ TEST(WristCalibration, ReportsTheThreeStructurallyRedundantParametersAsNotIdenti
   // e3 and e6 turn about the same axis; e4 is a theta6 offset, the same as e7/e8 combined;
   // lz6 is the combination sin(alpha) lyca + cos(alpha) lzca (docs/wrist.md).
   const WristGeometry g;
-  const auto ms = simulate_measurements(g, ErrorVector::Zero(), random_configurations(g, 30, 1),
-                                        {}, 2);
+  const auto ms =
+      simulate_measurements(g, ErrorVector::Zero(), random_configurations(g, 30, 1), {}, 2);
   const CalibrationResult r = calibrate(g, ms);
   ASSERT_EQ(r.not_identifiable.size(), 3u);
   EXPECT_TRUE(contains(r.not_identifiable, error_index("e3")) ||
@@ -59,14 +61,16 @@ TEST(WristCalibration, NoisyMeasurementsBringTheWorstTipErrorBelowPointTwoMillim
 
 TEST(WristCalibration, TooFewMeasurementsOrZeroWeightsAreRefused) {
   const WristGeometry g;
-  const auto ms = simulate_measurements(g, ErrorVector::Zero(), random_configurations(g, 2, 1),
-                                        {}, 2);
+  const auto ms =
+      simulate_measurements(g, ErrorVector::Zero(), random_configurations(g, 2, 1), {}, 2);
   EXPECT_THROW(calibrate(g, ms), std::invalid_argument);
   CalibrationOptions o;
   o.noise.tip_mm = 0;
-  EXPECT_THROW(calibrate(g, simulate_measurements(g, ErrorVector::Zero(),
-                                                  random_configurations(g, 5, 1), {}, 2), o),
-               std::invalid_argument);
+  EXPECT_THROW(
+      calibrate(
+          g, simulate_measurements(g, ErrorVector::Zero(), random_configurations(g, 5, 1), {}, 2),
+          o),
+      std::invalid_argument);
 }
 
 }  // namespace

@@ -14,6 +14,8 @@
 #include <random>
 #include <string>
 
+#include <fmt/format.h>
+#include <stdexcept>
 #include "axisid/axis/errors.hpp"
 #include "axisid/axis/model_file.hpp"
 #include "axisid/wrist/closed_loop_simulation.hpp"
@@ -21,8 +23,6 @@
 #include "axisid/wrist/orientation_controller.hpp"
 #include "axisid/wrist/scenario.hpp"
 #include "test_support.hpp"
-#include <stdexcept>
-#include <fmt/format.h>
 
 namespace {
 
@@ -168,8 +168,8 @@ TEST(ClosedLoop, SteadyHoldErrorIsBelowATenthOfADegreeRmsWithTheDatasetAxes) {
     folders.push_back("fitted");
   }
   for (const auto& folder : folders) {
-    const ClosedLoopResult r = run_closed_loop(scenario("steady_hold"), WristGeometry{},
-                                               dataset_axes(folder));
+    const ClosedLoopResult r =
+        run_closed_loop(scenario("steady_hold"), WristGeometry{}, dataset_axes(folder));
     EXPECT_LT(r.metrics.rms_error, 0.1 * kDeg) << folder << ": " << r.metrics.rms_error / kDeg;
     EXPECT_LT(r.metrics.max_error, 0.3 * kDeg) << folder;
     EXPECT_EQ(r.metrics.final_state, ControllerState::tracking);
@@ -266,8 +266,8 @@ TEST(ClosedLoop, JointSpeedsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack
   Scenario s = violent_motion();
   s.controller.speed_limit = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
   const ClosedLoopResult free_run = run_closed_loop(s, WristGeometry{}, dataset_axes());
-  const double free_peak = *std::max_element(free_run.metrics.peak_speed.begin(),
-                                             free_run.metrics.peak_speed.end());
+  const double free_peak =
+      *std::max_element(free_run.metrics.peak_speed.begin(), free_run.metrics.peak_speed.end());
   const double limit = 20 * kDeg;
   ASSERT_GT(free_peak, 2 * limit);  // unlimited, the joints would run much faster
   s.controller.speed_limit = {limit, limit, limit};
@@ -286,8 +286,8 @@ TEST(ClosedLoop, CurrentsNeverExceedTheirLimitsAndTheLimitIsWhatHoldsThemBack) {
   Scenario s = violent_motion();
   s.controller.speed_limit = {1000 * kDeg, 1000 * kDeg, 1000 * kDeg};
   const ClosedLoopResult free_run = run_closed_loop(s, WristGeometry{}, dataset_axes());
-  const double free_peak = *std::max_element(free_run.metrics.peak_current.begin(),
-                                             free_run.metrics.peak_current.end());
+  const double free_peak =
+      *std::max_element(free_run.metrics.peak_current.begin(), free_run.metrics.peak_current.end());
   const double limit = 0.5 * free_peak;
   ASSERT_GT(limit, 150.0);  // still above what the dead zone and play need to move
   s.limits.current = {limit, limit, limit};
@@ -322,8 +322,8 @@ TEST(ClosedLoop, JointLimitsAreNeverExceededWhenTheTargetRunsOutOfTheWorkspace) 
   Scenario s = scenario("steady_hold");
   s.duration = 4.0;
   s.initial_joints.reset();
-  s.jaw.segments.push_back({0.2, 2.0, Eigen::Vector3d::UnitX(), 80 * kDeg, MotionProfile::sine,
-                            0.5});
+  s.jaw.segments.push_back(
+      {0.2, 2.0, Eigen::Vector3d::UnitX(), 80 * kDeg, MotionProfile::sine, 0.5});
   const ClosedLoopResult r = run_closed_loop(s, g, dataset_axes());
   EXPECT_TRUE(r.metrics.joint_limits_respected);
   EXPECT_GE(r.metrics.joint_min[1], -25 * kDeg);
@@ -397,7 +397,8 @@ double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 // the planned axis R_CJ(t) R_JI a_I, from the true joints of the log.
 double true_error(const Scenario& s, const WristGeometry& g, double t, const Joints& q) {
   const Eigen::Vector3d drill = s.arm.rotation_at(t) * drill_axis(g, q);
-  const Eigen::Vector3d planned = s.jaw.rotation_at(t) * s.controller.image_to_jaw * s.controller.planned_axis;
+  const Eigen::Vector3d planned =
+      s.jaw.rotation_at(t) * s.controller.image_to_jaw * s.controller.planned_axis;
   return angle_between(drill, planned);
 }
 
@@ -448,8 +449,10 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
 
   // The arm stands still, so the drill axis in the flag frame turned by what the planned axis
   // turned in the camera frame (to within the errors at both ends).
-  const Eigen::Vector3d a0 = s.jaw.rotation_at(0.0) * s.controller.image_to_jaw * s.controller.planned_axis;
-  const Eigen::Vector3d a1 = s.jaw.rotation_at(s.duration) * s.controller.image_to_jaw * s.controller.planned_axis;
+  const Eigen::Vector3d a0 =
+      s.jaw.rotation_at(0.0) * s.controller.image_to_jaw * s.controller.planned_axis;
+  const Eigen::Vector3d a1 =
+      s.jaw.rotation_at(s.duration) * s.controller.image_to_jaw * s.controller.planned_axis;
   const double planned_turn = angle_between(a0, a1);
   ASSERT_GT(planned_turn, 1.0 * kDeg);
   const Joints q0{L.q[0].front(), L.q[1].front(), L.q[2].front()};
@@ -459,8 +462,7 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
 
   // No safety event but the steady-hold ripple flag (noisy navigation: the servos chase the
   // noise, docs/closed_loop.md); every limit held; the robot ends tracking.
-  for (const auto& e : m.events)
-    EXPECT_EQ(e.kind, SafetyEventKind::current_ripple) << e.detail;
+  for (const auto& e : m.events) EXPECT_EQ(e.kind, SafetyEventKind::current_ripple) << e.detail;
   EXPECT_EQ(m.final_state, ControllerState::tracking);
   EXPECT_TRUE(m.joint_limits_respected);
   EXPECT_TRUE(m.speed_limits_respected);
@@ -475,11 +477,12 @@ TEST(PatientMotion, TheHeadTurnIsFollowedAndTheMetricsAreThoseOfTheLog) {
 
 }  // namespace
 
-// ==== Prediction, feed-forward and the in-position hold in the closed loop: prediction and feed-forward
-// cut the lag, the in-position hold removes the hunting at steady hold (and the ripple metric flags
-// it when it is back), and the three integrators agree within the stated bounds
+// ==== Prediction, feed-forward and the in-position hold in the closed loop: prediction and
+// feed-forward cut the lag, the in-position hold removes the hunting at steady hold (and the ripple
+// metric flags it when it is back), and the three integrators agree within the stated bounds
 // (docs/closed_loop.md, "Prediction, feed-forward, no hunting").
-// (was tests/wrist/closed_loop_issue13_test.cpp; its cases and helpers in namespace closed_loop_issue13_cases)
+// (was tests/wrist/closed_loop_issue13_test.cpp; its cases and helpers in namespace
+// closed_loop_issue13_cases)
 namespace closed_loop_issue13_cases {
 
 namespace {
@@ -613,8 +616,9 @@ TEST(ClosedLoopIssue13, IntegratorsAgreeSampleBySampleUntilAnEncoderEdgeSplitsTh
   }
   // A moving loop: the true joints agree within 1e-6 rad (measured: 1.7e-8 rad cvode, 2.6e-7
   // rad odeint after 4 s) until the first sample where the two true angles straddle an
-  // encoder edge; there the readings differ by exactly one count. The metrics (a statistic over the run) stay within
-  // 2 % (RMS) and 5 % (max) although the quantised loop amplifies that count afterwards.
+  // encoder edge; there the readings differ by exactly one count. The metrics (a statistic over the
+  // run) stay within 2 % (RMS) and 5 % (max) although the quantised loop amplifies that count
+  // afterwards.
   const Scenario s = scenario("surgeon_repositioning");
   const ClosedLoopResult e = run(s, "fitted", axisid::axis::IntegratorKind::exact, 1);
   const double count = e.servos[0].loop.sensor.resolution;
@@ -649,7 +653,8 @@ TEST(ClosedLoopIssue13, IntegratorsAgreeSampleBySampleUntilAnEncoderEdgeSplitsTh
 // ==== The closed loop's steps on their own (closed_loop_simulation.hpp): the setup and one sample
 // of ClosedLoop, the SafetyEventRecorder and describe(), the ClosedLoopMetricsRecorder, and
 // joint_servo_limits; and that stepping them by hand gives run_closed_loop's result.
-// (was tests/wrist/closed_loop_steps_test.cpp; its cases and helpers in namespace closed_loop_steps_cases)
+// (was tests/wrist/closed_loop_steps_test.cpp; its cases and helpers in namespace
+// closed_loop_steps_cases)
 namespace closed_loop_steps_cases {
 
 namespace {
@@ -681,8 +686,9 @@ TEST(ClosedLoopStep, FirstSampleReadsTheInitialStateAndAdvancesThePlantOneSample
     EXPECT_EQ(k0.w[j], 0.0) << j;
     // The encoder: the quantised true angle (no fault in this scenario).
     EXPECT_EQ(k0.q_m[j], loop.servo_options()[j].loop.sensor.quantize(joint(q0, j))) << j;
-    EXPECT_NEAR(std::abs(k0.q_m[j] - joint(q0, j)),
-                0.0, loop.servo_options()[j].loop.sensor.resolution) << j;
+    EXPECT_NEAR(std::abs(k0.q_m[j] - joint(q0, j)), 0.0,
+                loop.servo_options()[j].loop.sensor.resolution)
+        << j;
   }
   // The error is the true drill axis against the true target, computed here independently.
   const Eigen::Vector3d actual = s.arm.rotation_at(0) * drill_axis(g, q0);
@@ -944,8 +950,8 @@ TEST(ClosedLoopMetricsRecorder, ErrorStatisticsPeaksAndLimitsFromTheSamples) {
     x.saturated = k == 3 ? 2 : 0;
     rec.add(x);
   }
-  EXPECT_THROW((void)ClosedLoopMetricsRecorder(s, n + 1, Joints{}).finish(
-                   WristGeometry{}.limits(), ControllerState::tracking, 0, {}),
+  EXPECT_THROW((void)ClosedLoopMetricsRecorder(s, n + 1, Joints{})
+                   .finish(WristGeometry{}.limits(), ControllerState::tracking, 0, {}),
                std::logic_error);
   const ClosedLoopMetrics m =
       rec.finish(WristGeometry{}.limits(), ControllerState::tracking, 7, {});

@@ -5,15 +5,15 @@
 #include <cmath>
 #include <numbers>
 
-#include "axisid/axis/errors.hpp"
-#include "test_support.hpp"
-#include <nlohmann/json.hpp>
 #include <filesystem>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <string>
 #include <vector>
+#include "axisid/axis/errors.hpp"
 #include "json_cases.hpp"
+#include "test_support.hpp"
 
 namespace axisid::wrist {
 namespace {
@@ -176,7 +176,9 @@ using axisid::testing::json_cases::without;
 
 BadCase raw_number(const std::string& name, const std::string& path, const std::string& lit) {
   const std::string text = with_raw(full(), path, lit);
-  return {name, text, "line 1, column " + std::to_string(text.find(lit) + 1),
+  return {name,
+          text,
+          "line 1, column " + std::to_string(text.find(lit) + 1),
           {lit.substr(0, 40), "out of range", "finite number"}};
 }
 
@@ -328,8 +330,9 @@ class BadGeometryFile : public ::testing::TestWithParam<BadCase> {};
 
 TEST_P(BadGeometryFile, RefusedWithFileKeyAndProblem) {
   axisid::testing::json_cases::expect_refused(
-      GetParam(), kSource, "geometry file",
-      [](const std::string& text, const std::string& source) { (void)parse_geometry(text, source); });
+      GetParam(), kSource, "geometry file", [](const std::string& text, const std::string& source) {
+        (void)parse_geometry(text, source);
+      });
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, BadGeometryFile, ::testing::ValuesIn(table()),

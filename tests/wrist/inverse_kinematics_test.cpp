@@ -5,10 +5,10 @@
 #include <numbers>
 #include <random>
 
-#include "axisid/wrist/kinematics.hpp"
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
+#include "axisid/wrist/kinematics.hpp"
 
 namespace axisid::wrist {
 namespace {
@@ -134,8 +134,8 @@ TEST(WristIK, FeasibleThetaFourSetAgreesWithDenseSamplingAwayFromItsEndPoints) {
 TEST(WristIK, EveryStrategyReturnsAnExactSolutionWithinTheLimitsOrReportsNone) {
   const WristGeometry g;
   std::mt19937_64 rng(3);
-  for (const auto strategy : {Theta4Strategy::paper_step, Theta4Strategy::least_motion,
-                              Theta4Strategy::largest_margin}) {
+  for (const auto strategy :
+       {Theta4Strategy::paper_step, Theta4Strategy::least_motion, Theta4Strategy::largest_margin}) {
     Theta4ChoiceOptions o;
     o.strategy = strategy;
     for (int i = 0; i < 3000; ++i) {
@@ -182,7 +182,8 @@ TEST(WristIK, LeastMotionNeverMovesMoreThanKeepingThetaFour) {
     const IkResult r = inverse_kinematics(g, v, cur.theta4);
     for (int k = 0; k < r.count; ++k) {
       if (!r.solutions[k].within_limits) continue;
-      EXPECT_LE(joint_distance2(c.joints, cur), joint_distance2(r.solutions[k].joints, cur) + 1e-15);
+      EXPECT_LE(joint_distance2(c.joints, cur),
+                joint_distance2(r.solutions[k].joints, cur) + 1e-15);
     }
   }
 }
@@ -231,7 +232,8 @@ TEST(WristIK, NearestWithinLimitsPicksTheClosestSolutionInsideTheLimits) {
 // ==== The theta4 strategies compared (docs/wrist.md quotes the figures this test prints): random
 // targets (success, joint motion) and a slowly moving target tracked at 20 Hz (largest joint
 // jump per period). Times come from axisid-bench, not from here.
-// (was tests/wrist/theta4_strategy_study_test.cpp; its cases and helpers in namespace theta4_strategy_study_cases)
+// (was tests/wrist/theta4_strategy_study_test.cpp; its cases and helpers in namespace
+// theta4_strategy_study_cases)
 namespace theta4_strategy_study_cases {
 using namespace axisid::wrist;
 namespace {
@@ -240,13 +242,14 @@ constexpr double kPi = std::numbers::pi;
 constexpr double kDeg = kPi / 180.0;
 
 const char* name(Theta4Strategy s) {
-  return s == Theta4Strategy::paper_step ? "paper_step"
+  return s == Theta4Strategy::paper_step     ? "paper_step"
          : s == Theta4Strategy::least_motion ? "least_motion"
                                              : "largest_margin";
 }
 
 double max_jump(const Joints& a, const Joints& b) {
-  return std::max({std::abs(wrap_angle(a.theta4 - b.theta4)), std::abs(wrap_angle(a.theta5 - b.theta5)),
+  return std::max({std::abs(wrap_angle(a.theta4 - b.theta4)),
+                   std::abs(wrap_angle(a.theta5 - b.theta5)),
                    std::abs(wrap_angle(a.theta6 - b.theta6))});
 }
 
@@ -255,7 +258,11 @@ TEST(WristTheta4Study, ContinuousLeastMotionSucceedsWheneverPossibleAndMovesLess
   std::mt19937_64 rng(2024);
   std::normal_distribution<double> n;
   const int count = 20000;
-  struct Tally { int found = 0; double motion = 0; double worst_motion = 0; } t[3];
+  struct Tally {
+    int found = 0;
+    double motion = 0;
+    double worst_motion = 0;
+  } t[3];
   int reachable = 0;
   for (int i = 0; i < count; ++i) {
     const Eigen::Vector3d v = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
@@ -325,9 +332,10 @@ TEST(WristTheta4Study, TrackingASlowlyMovingTargetAtTwentyHertzLeastMotionHasNoJ
       worst[s] = std::max(worst[s], max_jump(c.joints, cur));
       cur = c.joints;
     }
-    std::printf("tracking at 20 Hz (%.1f deg/s along the path): %-15s largest joint jump %.3f deg "
-                "per period, %d failures\n",
-                std::sin(beta) * omega / kDeg, name(o.strategy), worst[s] / kDeg, failures[s]);
+    std::printf(
+        "tracking at 20 Hz (%.1f deg/s along the path): %-15s largest joint jump %.3f deg "
+        "per period, %d failures\n",
+        std::sin(beta) * omega / kDeg, name(o.strategy), worst[s] / kDeg, failures[s]);
   }
   EXPECT_EQ(failures[1], 0);
   EXPECT_LT(worst[1], 2 * kDeg);  // the path moves ~7 deg/s, i.e. ~0.35 deg per period

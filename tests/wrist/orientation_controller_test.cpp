@@ -28,8 +28,7 @@ namespace fs = std::filesystem;
 constexpr double kDeg = std::numbers::pi / 180.0;
 
 Scenario scenario(const std::string& name) {
-  return load_scenario(axisid::testing::source_dir() / "datasets" / "scenarios" /
-                       (name + ".json"));
+  return load_scenario(axisid::testing::source_dir() / "datasets" / "scenarios" / (name + ".json"));
 }
 
 double joint(const Joints& q, int j) { return j == 0 ? q.theta4 : j == 1 ? q.theta5 : q.theta6; }
@@ -84,7 +83,7 @@ TEST(OrientationController, HoldsAndFlagsWhenNavigationIsStaleForMoreThanTwoPeri
   for (int k = 1; k <= 4; ++k) {
     NavigationInput in = nav_at(s, k * T);
     in.jaw.reset();
-    const ControllerOutput o = c.step(k * T, in, {});  // the joints have not moved
+    const ControllerOutput o = c.step(k * T, in, {});          // the joints have not moved
     EXPECT_EQ(o.setpoint.theta5, first.setpoint.theta5) << k;  // never moves on old data
     if (k <= 2) {
       EXPECT_EQ(o.state, ControllerState::tracking) << k;
@@ -130,8 +129,8 @@ TEST(OrientationController, SetPointsStayInsideTheLimitsLessTheMarginForRandomTa
   std::mt19937_64 rng(7);
   std::normal_distribution<double> n(0, 1);
   int tracked = 0, refused = 0;
-  for (auto strategy : {Theta4Strategy::paper_step, Theta4Strategy::least_motion,
-                        Theta4Strategy::largest_margin}) {
+  for (auto strategy :
+       {Theta4Strategy::paper_step, Theta4Strategy::least_motion, Theta4Strategy::largest_margin}) {
     o.theta4.strategy = strategy;
     for (int k = 0; k < 300; ++k) {
       o.planned_axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
@@ -171,8 +170,7 @@ TEST(OrientationController, StopsOnAnEncoderJumpAndStaysStopped) {
   EXPECT_EQ(j.jump_joint, 2);
   EXPECT_TRUE(j.flags & controller_flag::encoder_jump);
   EXPECT_NE(explain(j, c.safe_geometry()).find("theta6"), std::string::npos);
-  EXPECT_EQ(c.step(2 * c.period(), nav_at(s, 2 * c.period()), enc).state,
-            ControllerState::stopped);
+  EXPECT_EQ(c.step(2 * c.period(), nav_at(s, 2 * c.period()), enc).state, ControllerState::stopped);
   c.reset(enc, 1.0);
   EXPECT_NE(c.step(1.0, nav_at(s, 1.0), enc).state, ControllerState::stopped);
 }
@@ -210,13 +208,14 @@ TEST(OrientationControllerPrediction, AimsAtTheAxisWhereItWillBeAndFeedsItsJoint
     EXPECT_DOUBLE_EQ(out.aim_time, t + 0.01);
     enc = out.setpoint;  // a perfect servo
     if (k >= 20) {
-      const double e = std::acos(std::clamp(drill_axis(g, out.setpoint).dot(target(out.aim_time)),
-                                            -1.0, 1.0));
+      const double e =
+          std::acos(std::clamp(drill_axis(g, out.setpoint).dot(target(out.aim_time)), -1.0, 1.0));
       worst_axis = std::max(worst_axis, e);
       // The feed-forward is the derivative of the set-points (central in time: midpoint rate).
       for (int j = 0; j < 3; ++j) {
         const double fd = (joint(out.setpoint, j) - joint(prev.setpoint, j)) / 0.05;
-        const double mid = 0.5 * (joint(out.setpoint_velocity, j) + joint(prev.setpoint_velocity, j));
+        const double mid =
+            0.5 * (joint(out.setpoint_velocity, j) + joint(prev.setpoint_velocity, j));
         worst_rate = std::max(worst_rate, std::abs(fd - mid));
       }
     }
@@ -233,7 +232,8 @@ TEST(OrientationControllerPrediction, AimsAtTheAxisWhereItWillBeAndFeedsItsJoint
   in.jaw = MarkerMeasurement{1.0, jaw0, Eigen::Vector3d::Zero()};
   const ControllerOutput late = raw.step(1.03, in, {});
   EXPECT_EQ(late.setpoint_velocity.theta5, 0.0);
-  const double lag = std::acos(std::clamp(drill_axis(g, late.setpoint).dot(target(1.04)), -1.0, 1.0));
+  const double lag =
+      std::acos(std::clamp(drill_axis(g, late.setpoint).dot(target(1.04)), -1.0, 1.0));
   EXPECT_GT(lag, 0.3 * kDeg);
 }
 
@@ -252,8 +252,8 @@ TEST(JointVelocityFor, MovesTheAxisAtTheAskedRateAndPaperStepHoldsTheta4) {
       Theta4ChoiceOptions c;
       c.strategy = strategy;
       const Joints qd = joint_velocity_for(g, q, r, c);
-      const Eigen::Vector3d got = drill_axis_jacobian(g, q) * Eigen::Vector3d(qd.theta4, qd.theta5,
-                                                                              qd.theta6);
+      const Eigen::Vector3d got =
+          drill_axis_jacobian(g, q) * Eigen::Vector3d(qd.theta4, qd.theta5, qd.theta6);
       // The damping (lambda = 0.02) costs a fraction lambda^2 / sigma^2 of the rate (measured
       // at most 2.2 % on these poses).
       EXPECT_LT((got - r).norm(), 0.05 * r.norm()) << k;

@@ -33,8 +33,9 @@ const Eigen::Matrix3d kR0 =
     (Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized())).toRotationMatrix();
 
 TEST(RotationExpLog, AreInversesAndExactNearZero) {
-  for (const Eigen::Vector3d& v : {Eigen::Vector3d(1e-12, -2e-12, 3e-12),
-                                  Eigen::Vector3d(0.3, -0.2, 0.1), Eigen::Vector3d(2.0, 1.0, -1.5)}) {
+  for (const Eigen::Vector3d& v :
+       {Eigen::Vector3d(1e-12, -2e-12, 3e-12), Eigen::Vector3d(0.3, -0.2, 0.1),
+        Eigen::Vector3d(2.0, 1.0, -1.5)}) {
     EXPECT_LT((rotation_log(rotation_exp(v)) - v).norm(), 1e-14 + 1e-12 * v.norm()) << v;
   }
   EXPECT_EQ(rotation_log(Eigen::Matrix3d::Identity()).norm(), 0.0);

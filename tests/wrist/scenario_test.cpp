@@ -7,8 +7,8 @@
 // check the values read.
 #include "axisid/wrist/scenario.hpp"
 
-#include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <Eigen/Dense>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -88,8 +88,8 @@ BadCase raw_number(const std::string& name, const std::string& path, const std::
 }
 
 std::vector<BadCase> bad_cases() {
-  const std::string deep = with_raw(full(), "/description",
-                                    std::string(100000, '[') + std::string(100000, ']'));
+  const std::string deep =
+      with_raw(full(), "/description", std::string(100000, '[') + std::string(100000, ']'));
   const std::string huge_integer = "1" + std::string(400, '0');
   // "1e400" first inside a string, then as a number: the location is the number's.
   json described = full();
@@ -450,8 +450,9 @@ class BadScenarioFile : public ::testing::TestWithParam<BadCase> {};
 
 TEST_P(BadScenarioFile, RefusedWithFileKeyAndProblem) {
   axisid::testing::json_cases::expect_refused(
-      GetParam(), kSource, "scenario file",
-      [](const std::string& text, const std::string& source) { (void)parse_scenario(text, source); });
+      GetParam(), kSource, "scenario file", [](const std::string& text, const std::string& source) {
+        (void)parse_scenario(text, source);
+      });
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, BadScenarioFile, ::testing::ValuesIn(table()),
@@ -686,7 +687,7 @@ TEST(GoodScenarioFile, IntegersFloatsAndScalarLimitsAreEquivalent) {
 TEST(GoodScenarioFile, ExtremeButValidValuesAreReadExactly) {
   json f = full();
   f["seed"] = std::numeric_limits<std::uint64_t>::max();  // 18446744073709551615, exact
-  f["planned_axis"]["direction"] = {1e308, -1e308, 0};   // its norm overflows a double
+  f["planned_axis"]["direction"] = {1e308, -1e308, 0};    // its norm overflows a double
   f["arm"]["motions"][0]["axis"] = {0, 3e-9, 0};          // short, but longer than 1e-9
   f["duration"] = 3600;
   f["rates"] = {{"controller_hz", 1}, {"axis_hz", 100000}};
@@ -776,8 +777,8 @@ TEST(LoadScenarioFile, MissingFileFolderAndBadFileNameThePath) {
 
 TEST(Scenario, EveryDatasetScenarioLoadsAndIsConsistent) {
   int count = 0;
-  for (const auto& e : fs::directory_iterator(axisid::testing::source_dir() / "datasets" /
-                                              "scenarios")) {
+  for (const auto& e :
+       fs::directory_iterator(axisid::testing::source_dir() / "datasets" / "scenarios")) {
     if (e.path().extension() != ".json") continue;
     const Scenario s = load_scenario(e.path());
     EXPECT_EQ(s.name, e.path().stem().string());

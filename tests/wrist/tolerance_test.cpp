@@ -68,7 +68,10 @@ double linear_vertex_max(const WristGeometry& g, const ToleranceBox& box, const 
 TEST(WristTolerance, LinearisedWorstCaseEqualsBruteForceOverAllVerticesIncludingDegenerateOnes) {
   const WristGeometry g;
   const ToleranceBox box;
-  std::vector<Joints> qs = {{0, 0, 0}, {0, 0.5, 0}, {kDeg * 90, 0, 0}, {0, kDeg * 90, kDeg * 90},
+  std::vector<Joints> qs = {{0, 0, 0},
+                            {0, 0.5, 0},
+                            {kDeg * 90, 0, 0},
+                            {0, kDeg * 90, kDeg * 90},
                             {kDeg * 180, kDeg * -90, 0}};
   std::mt19937_64 rng(8);
   std::uniform_real_distribution<double> u(-3.1, 3.1);
@@ -116,7 +119,8 @@ TEST(WristTolerance, MonteCarloIsSeededAndBelowTheWorstCase) {
   EXPECT_THROW(monte_carlo_tip_error(g, box, q, o), std::invalid_argument);
 }
 
-TEST(WristTolerance, DefaultGeometryMapsShowThePaperFiguresAboveOneMillimetreUpToAboutOnePointFive) {
+TEST(WristTolerance,
+     DefaultGeometryMapsShowThePaperFiguresAboveOneMillimetreUpToAboutOnePointFive) {
   const WristGeometry g;
   const ToleranceBox box;
   double lo = 1e9, hi = 0;

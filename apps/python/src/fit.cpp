@@ -72,8 +72,7 @@ void init_fit(py::module_& m) {
       .def_readonly("solver_message", &StageSummary::solver_message)
       .def_readonly("global_search", &StageSummary::global_search, "Whether the global search ran")
       .def_property_readonly(
-          "search",
-          [](const StageSummary& s) { return std::string(ident::to_string(s.search)); },
+          "search", [](const StageSummary& s) { return std::string(ident::to_string(s.search)); },
           "'ran', 'not needed' (the fit decided so) or 'not run' (switched off by the options): "
           "the fit report's 'global search' column")
       .def_readonly("decision", &StageSummary::decision, "Why the global search ran or did not");
@@ -101,7 +100,10 @@ void init_fit(py::module_& m) {
                         "What fit() returns: the fitted model, the estimates with standard "
                         "errors and 95 % intervals, their correlations, the summary")
       .def_property_readonly(
-          "model", [](const FitResult& r) { return PyModel{r.model, "<fit>"}; },
+          "model",
+          [](const FitResult& r) {
+            return PyModel{r.model, "<fit>"};
+          },
           "The template with the estimated values, std and ci95 (a new Model)")
       .def_property_readonly("parameters", &estimates_dict,
                              "dict name -> ParameterEstimate, in structure order")
@@ -144,15 +146,17 @@ template: a Model (partial allowed) or a template path; its "fixed" and "bounds"
 logs: a Log or path, or a list of them (read with map). fix: dict name -> value to hold.
 progress: callable(message: str), called after every stage and during long ones (with the GIL;
 an exception it raises is re-raised when the fit returns). The options are those of the CLI
-(docs/user-guide.md): global_search )doc" + quoted_names<ident::GlobalPolicy>() +
-      "; global_algorithm " + quoted_names<ident::GlobalAlgorithm>() + "; local " +
-      quoted_names<ident::LocalAlgorithm>() + R"doc(;
+(docs/user-guide.md): global_search )doc" +
+      quoted_names<ident::GlobalPolicy>() + "; global_algorithm " +
+      quoted_names<ident::GlobalAlgorithm>() + "; local " + quoted_names<ident::LocalAlgorithm>() +
+      R"doc(;
 global_max_evaluations, max_iterations (Levenberg-Marquardt, per start),
 local_max_evaluations (NLopt), multistart, threads, good_fit_cost, dispersion_starts,
 xtol_rel, ftol_rel, step_tolerance_se (Levenberg-Marquardt ends when a step moved the
 parameters by about this fraction of their standard errors; 0: only ftol_rel), box_factor, staged, initial_state )doc" +
       quoted_names<ident::FitInitialStatePolicy>() + R"doc(,
-weight_u/i/w/q, seed, integrator )doc" + quoted_names<axis::IntegratorKind>() + R"doc(.
+weight_u/i/w/q, seed, integrator )doc" +
+      quoted_names<axis::IntegratorKind>() + R"doc(.
 The estimates are in the log's units (ParameterEstimate.unit: T [s], w0 [rad/s], k
 [(rad/s)/mA] for the paper's axis); costs are dimensionless. Runs without the GIL. Returns a
 FitResult; raises InputError (a log lacks a channel its kind
@@ -164,9 +168,9 @@ needs, bad template values) or ValueError (bad options).)doc";
          const std::string& local, int global_max_evaluations, int max_iterations,
          int local_max_evaluations, int multistart, int threads, double good_fit_cost,
          int dispersion_starts, double xtol_rel, double ftol_rel, double step_tolerance_se,
-         double box_factor, bool staged,
-         const std::string& initial_state, double weight_u, double weight_i, double weight_w,
-         double weight_q, std::uint64_t seed, const std::string& integrator) {
+         double box_factor, bool staged, const std::string& initial_state, double weight_u,
+         double weight_i, double weight_w, double weight_q, std::uint64_t seed,
+         const std::string& integrator) {
         ident::FitOptions o;
         o.global_policy = parse_enum<ident::GlobalPolicy>(global_search);
         o.global = parse_enum<ident::GlobalAlgorithm>(global);
@@ -248,11 +252,11 @@ needs, bad template values) or ValueError (bad options).)doc";
       py::arg("global_search") = std::string(to_string(ident::FitOptions{}.global_policy)),
       py::arg("global_algorithm") = std::string(to_string(ident::FitOptions{}.global)),
       py::arg("local") = std::string(to_string(ident::FitOptions{}.local)),
-      py::arg("global_max_evaluations") = 400,
-      py::arg("max_iterations") = 200, py::arg("local_max_evaluations") = 1500,
-      py::arg("multistart") = 4, py::arg("threads") = 2, py::arg("good_fit_cost") = 0.01,
-      py::arg("dispersion_starts") = 0, py::arg("xtol_rel") = 1e-8, py::arg("ftol_rel") = 1e-10,
-      py::arg("step_tolerance_se") = 0.1, py::arg("box_factor") = 3.0, py::arg("staged") = true,
+      py::arg("global_max_evaluations") = 400, py::arg("max_iterations") = 200,
+      py::arg("local_max_evaluations") = 1500, py::arg("multistart") = 4, py::arg("threads") = 2,
+      py::arg("good_fit_cost") = 0.01, py::arg("dispersion_starts") = 0, py::arg("xtol_rel") = 1e-8,
+      py::arg("ftol_rel") = 1e-10, py::arg("step_tolerance_se") = 0.1, py::arg("box_factor") = 3.0,
+      py::arg("staged") = true,
       py::arg("initial_state") = std::string(to_string(ident::FitOptions{}.initial_state)),
       py::arg("weight_u") = 1.0, py::arg("weight_i") = 1.0, py::arg("weight_w") = 1.0,
       py::arg("weight_q") = 0.2, py::arg("seed") = 42,

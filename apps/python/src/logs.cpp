@@ -124,8 +124,9 @@ metadata: dict key -> value (strings), as a log file's "# key: value" lines.)doc
       .def("rename_channel", &Experiment::rename_channel, py::arg("old"), py::arg("new"))
       .def("segment", &Experiment::segment, py::arg("first"), py::arg("count"),
            "Samples first .. first+count-1 as a new Log")
-      .def("to_csv", [](const Experiment& e) { return ident::format_log_csv(e); },
-           "The log as CSV text (read back bit for bit)")
+      .def(
+          "to_csv", [](const Experiment& e) { return ident::format_log_csv(e); },
+          "The log as CSV text (read back bit for bit)")
       .def(
           "save",
           [](const Experiment& e, const std::filesystem::path& path, bool overwrite) {

@@ -14,8 +14,8 @@ namespace {
 axis::Param param_or_key_error(const std::string& name) {
   const auto p = axis::parse_parameter(name);
   if (!p) {
-    throw py::key_error("unknown parameter '" + name + "' (valid: " +
-                        axis::parameter_names_list() + ")");
+    throw py::key_error("unknown parameter '" + name + "' (valid: " + axis::parameter_names_list() +
+                        ")");
   }
   return *p;
 }
@@ -50,20 +50,23 @@ save(path) write it back in the CLI's format.)doc");
           },
           py::arg("d"), py::kw_only(), py::arg("partial") = false, py::arg("source") = "<dict>",
           "A model from a dict shaped like a model file (as json.load gives)")
-      .def_static("paper",
-                  [] {
-                    PyModel p;
-                    p.file.model = axis::AxisModel::paper();
-                    p.source = "<paper>";
-                    return p;
-                  },
-                  "The paper's axis (w0 = 730.97 rad/s, xi = 0.4258, K = 0.9955, h = 75 mA, "
-                  "d = 115 mA, k = 0.5969 (rad/s)/mA, T = 0.539 s), no controller")
+      .def_static(
+          "paper",
+          [] {
+            PyModel p;
+            p.file.model = axis::AxisModel::paper();
+            p.source = "<paper>";
+            return p;
+          },
+          "The paper's axis (w0 = 730.97 rad/s, xi = 0.4258, K = 0.9955, h = 75 mA, "
+          "d = 115 mA, k = 0.5969 (rad/s)/mA, T = 0.539 s), no controller")
       .def_readonly("source", &PyModel::source, "Where the model came from (path, <dict>, ...)")
-      .def("to_json", [](const PyModel& p) { return axis::format_model_file(p.file); },
-           "The model file's JSON text (the CLI's format)")
-      .def("to_dict", [](const PyModel& p) { return json_loads(axis::format_model_file(p.file)); },
-           "The model file as a dict")
+      .def(
+          "to_json", [](const PyModel& p) { return axis::format_model_file(p.file); },
+          "The model file's JSON text (the CLI's format)")
+      .def(
+          "to_dict", [](const PyModel& p) { return json_loads(axis::format_model_file(p.file)); },
+          "The model file as a dict")
       .def(
           "save",
           [](const PyModel& p, const std::filesystem::path& path, bool overwrite) {
@@ -101,8 +104,8 @@ save(path) write it back in the CLI's format.)doc");
               e["value"] = p.file.model[id];
               e["unit"] = axis::parameter_unit(id, u.u, u.i, u.w);
               e["std"] = r.std ? py::object(py::float_(*r.std)) : py::none();
-              e["ci95"] = r.ci95 ? py::object(py::make_tuple((*r.ci95)[0], (*r.ci95)[1]))
-                                 : py::none();
+              e["ci95"] =
+                  r.ci95 ? py::object(py::make_tuple((*r.ci95)[0], (*r.ci95)[1])) : py::none();
               e["bounds"] = r.bounds ? py::object(py::make_tuple((*r.bounds)[0], (*r.bounds)[1]))
                                      : py::none();
               e["fixed"] = r.fixed;
@@ -127,8 +130,9 @@ save(path) write it back in the CLI's format.)doc");
           },
           py::arg("name"), py::arg("value"),
           "Sets a parameter (checked when the model is used; check() tells now)")
-      .def("check", [](const PyModel& p) { return p.file.model.check(); },
-           "Empty when every parameter is valid, otherwise the problem naming the parameter")
+      .def(
+          "check", [](const PyModel& p) { return p.file.model.check(); },
+          "Empty when every parameter is valid, otherwise the problem naming the parameter")
       .def_property_readonly(
           "fixed",
           [](const PyModel& p) {
@@ -183,7 +187,8 @@ save(path) write it back in the CLI's format.)doc");
           "What the fit that wrote the file found, as a dict (cost, initial_cost, evaluations, "
           "seconds, converged, termination, warnings, free_parameters, initial_states, "
           "correlation), or None")
-      .def("copy", [](const PyModel& p) { return p; }, "An independent copy")
+      .def(
+          "copy", [](const PyModel& p) { return p; }, "An independent copy")
       .def("__repr__", [](const PyModel& p) {
         const auto& s = p.file.model.structure();
         return "<axisid.Model " + std::string(axis::to_string(s.electronic)) + "/" +

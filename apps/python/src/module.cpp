@@ -53,8 +53,7 @@ Eigen::VectorXd to_vector(py::handle obj, const std::string& what) {
   return v;
 }
 
-std::vector<std::array<double, 3>> to_rows3(py::handle obj, const std::string& what,
-                                            bool* single) {
+std::vector<std::array<double, 3>> to_rows3(py::handle obj, const std::string& what, bool* single) {
   py::array_t<double, py::array::c_style | py::array::forcecast> a;
   try {
     a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
@@ -119,8 +118,9 @@ std::string json_dumps(py::handle obj) {
 
 PYBIND11_MODULE(_axisid, m) {
   using namespace axisid::python;
-  m.doc() = "axisid: system identification and axis dynamics of a dental-implant robot wrist "
-            "(bindings of libaxis and libident; guide: docs/python.md)";
+  m.doc() =
+      "axisid: system identification and axis dynamics of a dental-implant robot wrist "
+      "(bindings of libaxis and libident; guide: docs/python.md)";
   m.attr("__version__") = axisid::version();
   // Every libmatio problem reaches Python as an InputError: libmatio's own printing to stderr is
   // switched off (process-wide, libmatio's log function; docs/python.md).
@@ -135,8 +135,9 @@ PYBIND11_MODULE(_axisid, m) {
       "the attributes source, location and problem. A ValueError.";
   static py::exception<axisid::NumericalError> numerical_error(m, "NumericalError",
                                                                PyExc_RuntimeError);
-  numerical_error.doc() = "A numerical failure: a diverging simulation, an integrator or solver "
-                          "error. A RuntimeError.";
+  numerical_error.doc() =
+      "A numerical failure: a diverging simulation, an integrator or solver "
+      "error. A RuntimeError.";
   static py::exception<axisid::report::PlotError> plot_error(m, "PlotError", PyExc_RuntimeError);
   plot_error.doc() = "gnuplot is missing or failed while writing a figure. A RuntimeError.";
   g_input_error = input_error.ptr();

@@ -76,8 +76,8 @@ position, velocity estimate). The arrays are read-only float64 views of the resu
       "simulate",
       [](py::handle model_arg, py::object log_arg, bool closed_loop, py::object t_arg,
          py::object u_arg, py::object ref_arg, py::object d_arg, const std::string& integrator,
-         const std::string& hold, py::object initial, double rtol, double atol,
-         bool record_events, py::object map,
+         const std::string& hold, py::object initial, double rtol, double atol, bool record_events,
+         py::object map,
          std::shared_ptr<SimulationResult> out) -> std::shared_ptr<SimulationResult> {
         const PyModel model = model_argument(model_arg, false);
         axis::SimulationOptions sim;
@@ -122,8 +122,9 @@ position, velocity estimate). The arrays are read-only float64 views of the resu
           in = &in_own;
         }
         if (closed_loop ? !u_arg.is_none() : !ref_arg.is_none()) {
-          throw py::value_error(closed_loop ? "u applies to open loop (closed_loop=False)"
-                                            : "reference applies to closed loop (closed_loop=True)");
+          throw py::value_error(closed_loop
+                                    ? "u applies to open loop (closed_loop=False)"
+                                    : "reference applies to closed loop (closed_loop=True)");
         }
         if (closed_loop) {
           if (!model.file.controller || model.file.controller->type == axis::ControllerType::none) {
@@ -161,12 +162,11 @@ position, velocity estimate). The arrays are read-only float64 views of the resu
         }
         return r;
       },
-      py::arg("model"), py::arg("log") = py::none(), py::kw_only(),
-      py::arg("closed_loop") = false, py::arg("t") = py::none(), py::arg("u") = py::none(),
-      py::arg("reference") = py::none(), py::arg("disturbance") = py::none(),
-      py::arg("integrator") = "exact", py::arg("hold") = "zoh", py::arg("initial_state") = "model",
-      py::arg("rtol") = 1e-8, py::arg("atol") = 1e-10, py::arg("record_events") = false,
-      py::arg("map") = py::none(), py::arg("out") = nullptr,
+      py::arg("model"), py::arg("log") = py::none(), py::kw_only(), py::arg("closed_loop") = false,
+      py::arg("t") = py::none(), py::arg("u") = py::none(), py::arg("reference") = py::none(),
+      py::arg("disturbance") = py::none(), py::arg("integrator") = "exact", py::arg("hold") = "zoh",
+      py::arg("initial_state") = "model", py::arg("rtol") = 1e-8, py::arg("atol") = 1e-10,
+      py::arg("record_events") = false, py::arg("map") = py::none(), py::arg("out") = nullptr,
       R"doc(Simulates a model, as `axisid simulate`.
 
 model: a Model or a model-file path. log: a Log or a log path (read with map), or instead the

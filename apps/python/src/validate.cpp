@@ -78,20 +78,20 @@ void init_validate(py::module_& m) {
                                 "One compared channel: metrics, signals, residual tests")
       .def_readonly("metrics", &ChannelValidation::metrics)
       .def_property_readonly(
-          "measured", [](py::object self) {
+          "measured",
+          [](py::object self) {
             return view_array(self.cast<const ChannelValidation&>().measured, self);
           },
           "The measured signal, all N samples (derived velocity if so)")
       .def_property_readonly(
-          "simulated", [](py::object self) {
+          "simulated",
+          [](py::object self) {
             return view_array(self.cast<const ChannelValidation&>().simulated, self);
           },
           "The model's signal, all N samples")
       .def_property_readonly(
           "residual",
-          [](const ChannelValidation& c) {
-            return copy_array(c.measured - c.simulated);
-          },
+          [](const ChannelValidation& c) { return copy_array(c.measured - c.simulated); },
           "measured - simulated, all N samples (the tests use samples skip..N-1)")
       .def_readonly("measured_from", &ChannelValidation::measured_from)
       .def_readonly("simulated_from", &ChannelValidation::simulated_from)
@@ -112,11 +112,14 @@ void init_validate(py::module_& m) {
       .def_readonly("skip", &ValidationResult::skip)
       .def_readonly("Ts", &ValidationResult::Ts, "Sample time [s]")
       .def_property_readonly(
-          "t", [](py::object self) { return view_array(self.cast<const ValidationResult&>().t, self); },
+          "t",
+          [](py::object self) { return view_array(self.cast<const ValidationResult&>().t, self); },
           "Time instants [s]")
       .def_property_readonly(
           "input",
-          [](py::object self) { return view_array(self.cast<const ValidationResult&>().input, self); },
+          [](py::object self) {
+            return view_array(self.cast<const ValidationResult&>().input, self);
+          },
           "The logged simulation input (u, w_ref or q_ref)")
       .def_property_readonly(
           "simulation",
@@ -255,45 +258,60 @@ integrator: 'exact' | 'cvode' | 'odeint'. Runs without the GIL. Returns a Valida
       "returns the path of index.html");
 
   auto vec = [](py::handle a, const char* what) { return to_vector(a, what); };
-  m.def("fit_percent", [vec](py::handle y, py::handle s) {
+  m.def(
+      "fit_percent",
+      [vec](py::handle y, py::handle s) {
         return ident::fit_percent(vec(y, "y"), vec(s, "y_sim"));
-      }, py::arg("y"), py::arg("y_sim"),
+      },
+      py::arg("y"), py::arg("y_sim"),
       "100 (1 - ||y - y_sim|| / ||y - mean(y)||) [%] (MATLAB compare); NaN when y is constant");
-  m.def("relerr_percent", [vec](py::handle y, py::handle s) {
+  m.def(
+      "relerr_percent",
+      [vec](py::handle y, py::handle s) {
         return ident::relerr_percent(vec(y, "y"), vec(s, "y_sim"));
-      }, py::arg("y"), py::arg("y_sim"), "100 ||y - y_sim|| / ||y|| [%]");
-  m.def("rmse", [vec](py::handle y, py::handle s) {
-        return ident::rmse(vec(y, "y"), vec(s, "y_sim"));
-      }, py::arg("y"), py::arg("y_sim"), "||y - y_sim|| / sqrt(N), in the unit of y");
-  m.def("max_abs_error", [vec](py::handle y, py::handle s) {
+      },
+      py::arg("y"), py::arg("y_sim"), "100 ||y - y_sim|| / ||y|| [%]");
+  m.def(
+      "rmse",
+      [vec](py::handle y, py::handle s) { return ident::rmse(vec(y, "y"), vec(s, "y_sim")); },
+      py::arg("y"), py::arg("y_sim"), "||y - y_sim|| / sqrt(N), in the unit of y");
+  m.def(
+      "max_abs_error",
+      [vec](py::handle y, py::handle s) {
         return ident::max_abs_error(vec(y, "y"), vec(s, "y_sim"));
-      }, py::arg("y"), py::arg("y_sim"), "max |y - y_sim|, in the unit of y");
-  m.def("emps_velocity", [vec](py::handle q, double Ts, double cutoff) {
+      },
+      py::arg("y"), py::arg("y_sim"), "max |y - y_sim|, in the unit of y");
+  m.def(
+      "emps_velocity",
+      [vec](py::handle q, double Ts, double cutoff) {
         return copy_array(ident::emps_velocity(vec(q, "q"), Ts, cutoff));
-      }, py::arg("q"), py::arg("Ts"), py::arg("cutoff_hz") = 100.0,
+      },
+      py::arg("q"), py::arg("Ts"), py::arg("cutoff_hz") = 100.0,
       "Velocity from position (EMPS convention): zero-phase 4th-order Butterworth at cutoff_hz "
       "[Hz], then central differences; Ts [s]");
-  m.def("residual_autocorrelation",
-        [vec](py::handle e, int max_lag, double z, double frac, double strong, bool sub) {
-          return ident::residual_autocorrelation(vec(e, "e"),
-                                                 correlation_options(max_lag, z, frac, strong, sub));
-        },
-        py::arg("e"), py::kw_only(), py::arg("max_lag") = 25, py::arg("z") = 2.58,
-        py::arg("max_fraction_outside") = 0.05, py::arg("strong_factor") = 2.0,
-        py::arg("subtract_mean") = true,
-        "Whiteness test of a residual: normalised autocorrelation at lags 0..max_lag, verdict "
-        "over 1..max_lag against z / sqrt(N)");
-  m.def("input_residual_crosscorrelation",
-        [vec](py::handle u, py::handle e, int max_lag, double z, double frac, double strong,
-              bool sub) {
-          return ident::input_residual_crosscorrelation(
-              vec(u, "u"), vec(e, "e"), correlation_options(max_lag, z, frac, strong, sub));
-        },
-        py::arg("u"), py::arg("e"), py::kw_only(), py::arg("max_lag") = 25, py::arg("z") = 2.58,
-        py::arg("max_fraction_outside") = 0.05, py::arg("strong_factor") = 2.0,
-        py::arg("subtract_mean") = true,
-        "Independence test of a residual from an input: normalised cross-correlation at lags "
-        "-max_lag..max_lag");
+  m.def(
+      "residual_autocorrelation",
+      [vec](py::handle e, int max_lag, double z, double frac, double strong, bool sub) {
+        return ident::residual_autocorrelation(vec(e, "e"),
+                                               correlation_options(max_lag, z, frac, strong, sub));
+      },
+      py::arg("e"), py::kw_only(), py::arg("max_lag") = 25, py::arg("z") = 2.58,
+      py::arg("max_fraction_outside") = 0.05, py::arg("strong_factor") = 2.0,
+      py::arg("subtract_mean") = true,
+      "Whiteness test of a residual: normalised autocorrelation at lags 0..max_lag, verdict "
+      "over 1..max_lag against z / sqrt(N)");
+  m.def(
+      "input_residual_crosscorrelation",
+      [vec](py::handle u, py::handle e, int max_lag, double z, double frac, double strong,
+            bool sub) {
+        return ident::input_residual_crosscorrelation(
+            vec(u, "u"), vec(e, "e"), correlation_options(max_lag, z, frac, strong, sub));
+      },
+      py::arg("u"), py::arg("e"), py::kw_only(), py::arg("max_lag") = 25, py::arg("z") = 2.58,
+      py::arg("max_fraction_outside") = 0.05, py::arg("strong_factor") = 2.0,
+      py::arg("subtract_mean") = true,
+      "Independence test of a residual from an input: normalised cross-correlation at lags "
+      "-max_lag..max_lag");
 }
 
 }  // namespace axisid::python

@@ -214,8 +214,9 @@ in degrees, as the CLI's --geometry).)doc")
             return d;
           },
           "dict joint -> (lower, upper) [rad]");
-  m.def("load_geometry", [](const std::filesystem::path& p) { return wrist::load_geometry(p); },
-        py::arg("path"), "Reads a geometry file. InputError naming the file and key.");
+  m.def(
+      "load_geometry", [](const std::filesystem::path& p) { return wrist::load_geometry(p); },
+      py::arg("path"), "Reads a geometry file. InputError naming the file and key.");
 
   using GeomArg = std::optional<WristGeometry>;
 
@@ -263,10 +264,12 @@ axis), tip and effector [mm] in the flag frame, each (3,) or (N, 3) float64, and
       "Inverse kinematics of the drill axis, as `axisid wrist ik` (docs/wrist.md).\n\n"
       "axis: unit drill axis in the flag frame (normalised when within 1e-3 of unit length).\n"
       "theta4 [rad]: solve for this theta4; otherwise it is chosen from current (theta4, theta5,\n"
-      "theta6) [rad] by strategy " + quoted_names<wrist::Theta4Strategy>() +
+      "theta6) [rad] by strategy " +
+      quoted_names<wrist::Theta4Strategy>() +
       " ('paper': 1-degree steps as in the paper). Returns a dict: solutions (within the limits)\n"
       "and outside_limits, lists of (3,) arrays [rad]; chosen ((3,) [rad], the solution within\n"
-      "the limits nearest to current, or None); status (" + quoted_names<wrist::IkStatus>() +
+      "the limits nearest to current, or None); status (" +
+      quoted_names<wrist::IkStatus>() +
       ",\n'outside_limits', 'unreachable_within_limits'); theta4 [rad]; feasible_theta4: (lower,\n"
       "upper, branch) intervals [rad]; strategy.";
   m.def(
@@ -293,7 +296,8 @@ axis), tip and effector [mm] in the flag frame, each (3,) or (N, 3) float64, and
         const std::optional<Joints> chosen = wrist::nearest_within_limits(r, current);
         py::list sols, outside;
         for (int k = 0; k < r.count; ++k) {
-          (r.solutions[k].within_limits ? sols : outside).append(joints_array(r.solutions[k].joints));
+          (r.solutions[k].within_limits ? sols : outside)
+              .append(joints_array(r.solutions[k].joints));
         }
         if (status.empty()) {
           status = r.count == 0 ? "unreachable"
@@ -319,11 +323,12 @@ axis), tip and effector [mm] in the flag frame, each (3,) or (N, 3) float64, and
       py::arg("axis"), py::kw_only(), py::arg("theta4") = py::none(),
       py::arg("current") = std::array<double, 3>{0, 0, 0},
       py::arg("strategy") = std::string(to_string(wrist::Theta4Strategy::least_motion)),
-      py::arg("geometry") = py::none(),
-      ik_doc.c_str());
+      py::arg("geometry") = py::none(), ik_doc.c_str());
 
   // ---- tolerance --------------------------------------------------------------------------
-  m.def("error_names", [] {
+  m.def(
+      "error_names",
+      [] {
         std::vector<std::string> n;
         for (auto s : wrist::error_names()) n.emplace_back(s);
         return n;
@@ -476,8 +481,8 @@ azimuth_count, reachable_fraction (area-weighted).)doc");
       },
       py::arg("joints"), py::arg("tip"), py::arg("axis"), py::kw_only(),
       py::arg("noise_tip_mm") = 0.1, py::arg("noise_axis_rad") = 0.05 * kDeg,
-      py::arg("rank_tolerance") = 1e-6, py::arg("max_iterations") = 20,
-      py::arg("normalize") = true, py::arg("geometry") = py::none(),
+      py::arg("rank_tolerance") = 1e-6, py::arg("max_iterations") = 20, py::arg("normalize") = true,
+      py::arg("geometry") = py::none(),
       R"doc(Calibrates the 15 geometric errors from measured poses, as `axisid wrist calibrate`.
 
 joints (N, 3) [rad], tip (N, 3) [mm], axis (N, 3) unit vectors (within 1e-3 of unit length;
@@ -486,59 +491,65 @@ unit vectors of simulate_measurements), N >= 3. noise_tip_mm [mm], noise_axis_ra
 Returns a dict: estimate and standard_error ((15,), error_names() order, mm and rad; 0 where
 not identified), identified and not_identifiable (names), rank, iterations, converged,
 rms_tip_mm, rms_axis_rad, pivots.)doc");
-  m.def("random_errors",
-        [](std::uint64_t seed, double tol_mm, double tol_rad) {
-          return error_array(wrist::random_errors(box_of(tol_mm, tol_rad), seed));
-        },
-        py::arg("seed"), py::kw_only(), py::arg("tolerance_mm") = 0.1,
-        py::arg("tolerance_rad") = 0.1 * kDeg,
-        "15 errors uniform inside the tolerance box [mm, rad], seeded");
-  m.def("random_configurations",
-        [](int count, std::uint64_t seed, const GeomArg& geometry) {
-          return joints_rows(wrist::random_configurations(geometry_or_default(geometry), count, seed));
-        },
-        py::arg("count"), py::arg("seed"), py::kw_only(), py::arg("geometry") = py::none(),
-        "(count, 3) joint configurations [rad] uniform within the limits, seeded");
-  m.def("informative_configurations",
-        [](int count, std::uint64_t seed, int candidates, const GeomArg& geometry) {
-          const WristGeometry& g = geometry_or_default(geometry);
-          std::vector<Joints> qs;
-          {
-            py::gil_scoped_release release;
-            qs = wrist::informative_configurations(g, count, seed, candidates);
-          }
-          return joints_rows(qs);
-        },
-        py::arg("count"), py::arg("seed"), py::kw_only(), py::arg("candidates") = 2000,
-        py::arg("geometry") = py::none(),
-        "(count, 3) configurations [rad] chosen D-optimally among random candidates, seeded");
-  m.def("simulate_measurements",
-        [](py::handle errors, py::handle joints, double noise_mm, double noise_rad,
-           std::uint64_t seed, const GeomArg& geometry) {
-          wrist::MeasurementNoise n;
-          n.tip_mm = noise_mm;
-          n.axis_rad = noise_rad;
-          const auto ms = wrist::simulate_measurements(geometry_or_default(geometry),
-                                                       error_vector(errors),
-                                                       joint_list(joints, "joints"), n, seed);
-          py::dict d;
-          d["tip"] = rows3(ms.size(), [&](std::size_t k) { return ms[k].tip; });
-          d["axis"] = rows3(ms.size(), [&](std::size_t k) { return ms[k].axis; });
-          return d;
-        },
-        py::arg("errors"), py::arg("joints"), py::kw_only(), py::arg("noise_tip_mm") = 0.1,
-        py::arg("noise_axis_rad") = 0.05 * kDeg, py::arg("seed") = 1,
-        py::arg("geometry") = py::none(),
-        "Simulated navigation measurements of a wrist with these errors (15,) at joints (N, 3) "
-        "[rad]: dict tip (N, 3) [mm], axis (N, 3)");
-  m.def("max_tip_discrepancy",
-        [](py::handle actual, py::handle model, py::handle joints, const GeomArg& geometry) {
-          return wrist::max_tip_discrepancy(geometry_or_default(geometry), error_vector(actual),
-                                            error_vector(model), joint_list(joints, "joints"));
-        },
-        py::arg("actual"), py::arg("model"), py::arg("joints"), py::kw_only(),
-        py::arg("geometry") = py::none(),
-        "Largest |tip(q, actual) - tip(q, model)| [mm] over the configurations (N, 3) [rad]");
+  m.def(
+      "random_errors",
+      [](std::uint64_t seed, double tol_mm, double tol_rad) {
+        return error_array(wrist::random_errors(box_of(tol_mm, tol_rad), seed));
+      },
+      py::arg("seed"), py::kw_only(), py::arg("tolerance_mm") = 0.1,
+      py::arg("tolerance_rad") = 0.1 * kDeg,
+      "15 errors uniform inside the tolerance box [mm, rad], seeded");
+  m.def(
+      "random_configurations",
+      [](int count, std::uint64_t seed, const GeomArg& geometry) {
+        return joints_rows(
+            wrist::random_configurations(geometry_or_default(geometry), count, seed));
+      },
+      py::arg("count"), py::arg("seed"), py::kw_only(), py::arg("geometry") = py::none(),
+      "(count, 3) joint configurations [rad] uniform within the limits, seeded");
+  m.def(
+      "informative_configurations",
+      [](int count, std::uint64_t seed, int candidates, const GeomArg& geometry) {
+        const WristGeometry& g = geometry_or_default(geometry);
+        std::vector<Joints> qs;
+        {
+          py::gil_scoped_release release;
+          qs = wrist::informative_configurations(g, count, seed, candidates);
+        }
+        return joints_rows(qs);
+      },
+      py::arg("count"), py::arg("seed"), py::kw_only(), py::arg("candidates") = 2000,
+      py::arg("geometry") = py::none(),
+      "(count, 3) configurations [rad] chosen D-optimally among random candidates, seeded");
+  m.def(
+      "simulate_measurements",
+      [](py::handle errors, py::handle joints, double noise_mm, double noise_rad,
+         std::uint64_t seed, const GeomArg& geometry) {
+        wrist::MeasurementNoise n;
+        n.tip_mm = noise_mm;
+        n.axis_rad = noise_rad;
+        const auto ms =
+            wrist::simulate_measurements(geometry_or_default(geometry), error_vector(errors),
+                                         joint_list(joints, "joints"), n, seed);
+        py::dict d;
+        d["tip"] = rows3(ms.size(), [&](std::size_t k) { return ms[k].tip; });
+        d["axis"] = rows3(ms.size(), [&](std::size_t k) { return ms[k].axis; });
+        return d;
+      },
+      py::arg("errors"), py::arg("joints"), py::kw_only(), py::arg("noise_tip_mm") = 0.1,
+      py::arg("noise_axis_rad") = 0.05 * kDeg, py::arg("seed") = 1,
+      py::arg("geometry") = py::none(),
+      "Simulated navigation measurements of a wrist with these errors (15,) at joints (N, 3) "
+      "[rad]: dict tip (N, 3) [mm], axis (N, 3)");
+  m.def(
+      "max_tip_discrepancy",
+      [](py::handle actual, py::handle model, py::handle joints, const GeomArg& geometry) {
+        return wrist::max_tip_discrepancy(geometry_or_default(geometry), error_vector(actual),
+                                          error_vector(model), joint_list(joints, "joints"));
+      },
+      py::arg("actual"), py::arg("model"), py::arg("joints"), py::kw_only(),
+      py::arg("geometry") = py::none(),
+      "Largest |tip(q, actual) - tip(q, model)| [mm] over the configurations (N, 3) [rad]");
 
   // ---- closed loop ------------------------------------------------------------------------
   py::class_<wrist::Scenario>(m, "Scenario",
@@ -551,11 +562,12 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
           "controller_hz", [](const wrist::Scenario& s) { return s.controller.rate_hz; }, "Hz")
       .def_readonly("axis_hz", &wrist::Scenario::axis_hz, "Hz")
       .def_readonly("settle_threshold", &wrist::Scenario::settle_threshold, "rad");
-  m.def("load_scenario", [](const std::filesystem::path& p) { return wrist::load_scenario(p); },
-        py::arg("path"), "Reads a scenario file. InputError naming the file and key.");
+  m.def(
+      "load_scenario", [](const std::filesystem::path& p) { return wrist::load_scenario(p); },
+      py::arg("path"), "Reads a scenario file. InputError naming the file and key.");
 
   py::class_<WristRun, std::shared_ptr<WristRun>>(m, "WristSimulation",
-                                                 "A closed-loop run (simulate_wrist())")
+                                                  "A closed-loop run (simulate_wrist())")
       .def_property_readonly(
           "log",
           [](const WristRun& r) {
@@ -581,11 +593,11 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
           "The time log, one row per axis sample: t [s], error (drill-axis angle) [rad], state "
           "(uint8), flags (uint32), and (N, 3) arrays per joint theta4..6: setpoint, reference, "
           "q, q_m [rad], w [rad/s], i [current unit], u [command unit]")
-      .def_property_readonly("metrics",
-                             [](const WristRun& r) { return metrics_dict(r.result.metrics); },
-                             "dict: rms_error, max_error, final_error [rad], disturbances, "
-                             "peak_speed [rad/s], peak_current, peak_command, joint_min/max "
-                             "[rad] (3,), the limits respected, counts, final_state, events")
+      .def_property_readonly(
+          "metrics", [](const WristRun& r) { return metrics_dict(r.result.metrics); },
+          "dict: rms_error, max_error, final_error [rad], disturbances, "
+          "peak_speed [rad/s], peak_current, peak_command, joint_min/max "
+          "[rad] (3,), the limits respected, counts, final_state, events")
       .def_property_readonly(
           "initial_joints", [](const WristRun& r) { return joints_array(r.result.initial_joints); },
           "Joints at t = 0 [rad]")
@@ -610,16 +622,18 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
             return l;
           },
           "The three servos' settings (gains, limits, compensation)")
-      .def("to_csv", [](const WristRun& r) { return wrist::format_log_csv(r.result, r.scenario); },
-           "The time log as the CLI's --out CSV (angles in degrees)");
+      .def(
+          "to_csv", [](const WristRun& r) { return wrist::format_log_csv(r.result, r.scenario); },
+          "The time log as the CLI's --out CSV (angles in degrees)");
 
   static const std::string simulate_doc =
       "The closed loop (docs/closed_loop.md), as `axisid wrist simulate`: the orientation\n"
       "controller driving the three axis models through a scenario.\n\n"
       "scenario: a Scenario or a scenario path. axes: three Models or model paths (theta4,\n"
       "theta5, theta6). strategy: override the scenario's theta4 choice (" +
-      quoted_names<wrist::Theta4Strategy>() + "). integrator: " +
-      quoted_names<axis::IntegratorKind>() + ". log_every: log every k-th axis\n"
+      quoted_names<wrist::Theta4Strategy>() +
+      "). integrator: " + quoted_names<axis::IntegratorKind>() +
+      ". log_every: log every k-th axis\n"
       "sample (0: metrics only). Runs without the GIL. Returns a WristSimulation (log, metrics).";
   m.def(
       "simulate_wrist",
@@ -655,9 +669,7 @@ rms_tip_mm, rms_axis_rad, pivots.)doc");
       },
       py::arg("scenario"), py::arg("axes"), py::kw_only(), py::arg("geometry") = py::none(),
       py::arg("integrator") = std::string(to_string(axis::IntegratorKind::exact)),
-      py::arg("strategy") = py::none(),
-      py::arg("log_every") = 1,
-      simulate_doc.c_str());
+      py::arg("strategy") = py::none(), py::arg("log_every") = 1, simulate_doc.c_str());
 }
 
 }  // namespace axisid::python

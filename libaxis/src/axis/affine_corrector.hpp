@@ -12,7 +12,7 @@ namespace axisid::axis::detail {
 
 class AffineCorrector {
  public:
-  static constexpr int kN = 5;  // x1, x2, p, w, q
+  static constexpr int kN = 5;                 // x1, x2, p, w, q
   using Matrix = std::array<double, kN * kN>;  // row-major
 
   // The cascade structure of the axis models (electronics -> play -> mechanics -> position):

@@ -17,10 +17,8 @@ std::pair<double, double> parameter_valid_range(Param p) noexcept {
   switch (p) {
     case Param::K:
     case Param::k:
-    case Param::offset:
-      return {-inf, inf};
-    default:
-      return {0.0, inf};
+    case Param::offset: return {-inf, inf};
+    default: return {0.0, inf};
   }
 }
 
@@ -112,9 +110,10 @@ std::string AxisModel::check() const {
       return fmt::format("parameter '{}' must be a finite number (got {})", name, v);
     }
     if (v > parameter_upper_limit(p)) {
-      return fmt::format("parameter '{}' must be <= {} (got {}; larger values make the "
-                         "integration's work grow without bound)",
-                         name, parameter_upper_limit(p), v);
+      return fmt::format(
+          "parameter '{}' must be <= {} (got {}; larger values make the "
+          "integration's work grow without bound)",
+          name, parameter_upper_limit(p), v);
     }
     switch (p) {
       case Param::w0:

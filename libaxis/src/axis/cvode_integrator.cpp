@@ -79,14 +79,14 @@ struct SparseRow {
 struct Interval {
   const ModeData* mode = nullptr;
   double t0 = 0, u0 = 0, slope = 0;
-  double rtol = 0, atol = 0;        // scalar tolerances, for the weight function
+  double rtol = 0, atol = 0;  // scalar tolerances, for the weight function
   std::array<double, kN * kN> A{};
   std::array<SparseRow, kN> a_rows;  // A by rows, for the right-hand side
   std::array<double, kN> b{}, c{};
-  int ng = 0;                       // guards given to the root finder
-  std::vector<SparseRow> gr;       // ng guard rows
-  std::vector<double> ge, gf;      // ng, ng
-  std::vector<int> guard;          // their indices in mode->guards
+  int ng = 0;                  // guards given to the root finder
+  std::vector<SparseRow> gr;   // ng guard rows
+  std::vector<double> ge, gf;  // ng, ng
+  std::vector<int> guard;      // their indices in mode->guards
 };
 
 int rhs(realtype t, N_Vector y, N_Vector ydot, void* user) {
@@ -400,9 +400,9 @@ class CvodeIntegrator final : public Integrator {
       realtype tret = t;
       const int flag = CVode(mem_, t_end, y_, &tret, CV_NORMAL);
       if (flag < 0) {
-        throw NumericalError(fmt::format(
-            "CVODE failed at t = {} s with flag {} ({}); tried rtol {}, atol {}", tret, flag,
-            CVodeGetReturnFlagName(flag), opt_.rtol, opt_.atol));
+        throw NumericalError(
+            fmt::format("CVODE failed at t = {} s with flag {} ({}); tried rtol {}, atol {}", tret,
+                        flag, CVodeGetReturnFlagName(flag), opt_.rtol, opt_.atol));
       }
       const double* x = N_VGetArrayPointer(y_);
       for (int k = 0; k < kN; ++k) z(k) = x[k];

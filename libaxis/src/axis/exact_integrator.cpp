@@ -11,8 +11,7 @@
 namespace axisid::axis::detail {
 
 void handle_event(const HybridPlant& plant, Vec& z, Mode& m, const Guard& g, double t,
-                  long* n_events, std::vector<SwitchEvent>* events,
-                  TrajectoryObserver* observer) {
+                  long* n_events, std::vector<SwitchEvent>* events, TrajectoryObserver* observer) {
   ++*n_events;
   if (events) events->push_back({t, g.kind});
   if (observer) {
@@ -55,7 +54,8 @@ inline bool near_step(double cached, double norm, double dt) noexcept {
 
 const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
   auto& slot = cache_[m.key()];
-  if (slot && same_step(slot->dt, dt)) [[likely]] return slot->ok ? slot.get() : nullptr;
+  if (slot && same_step(slot->dt, dt)) [[likely]]
+    return slot->ok ? slot.get() : nullptr;
   if (slot && slot->ok && near_step(slot->dt, slot->mode->norm, dt)) return slot.get();
   if (!slot) slot = std::make_unique<Fast>();
   Fast& f = *slot;

@@ -11,8 +11,8 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <cstdint>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -100,9 +100,8 @@ double input_idle_timeout_seconds() {
   char* end = nullptr;
   const double v = std::strtod(env, &end);
   if (end == env || *end != '\0' || !(v >= 0.01 && v <= 86400.0)) {
-    throw std::invalid_argument(
-        "AXISID_INPUT_TIMEOUT: '" + std::string(env).substr(0, 40) +
-        "' is not a number of seconds in [0.01, 86400]");
+    throw std::invalid_argument("AXISID_INPUT_TIMEOUT: '" + std::string(env).substr(0, 40) +
+                                "' is not a number of seconds in [0.01, 86400]");
   }
   return v;
 }
@@ -119,8 +118,9 @@ std::string read_input(const fs::path& path, std::uint64_t max_bytes) {
   if (S_ISDIR(st.st_mode)) throw InputError(src, "", "is a folder, not a file");
   if (S_ISREG(st.st_mode)) {
     if (static_cast<std::uint64_t>(st.st_size) > max_bytes) {
-      throw InputError(src, "", "file of " + std::to_string(st.st_size) + " bytes is too large (" +
-                                    limit_text + ")");
+      throw InputError(
+          src, "",
+          "file of " + std::to_string(st.st_size) + " bytes is too large (" + limit_text + ")");
     }
     // The size and a page more: the read that finds the end needs no new buffer.
     out.reserve(static_cast<std::size_t>(st.st_size) + 4097);
@@ -141,8 +141,9 @@ std::string read_input(const fs::path& path, std::uint64_t max_bytes) {
       if (r == 0) {
         char t[32];
         std::snprintf(t, sizeof t, "%g", timeout);
-        throw InputError(src, "", std::string("pipe or FIFO delivered nothing for ") + t +
-                                      " s (no writer?); AXISID_INPUT_TIMEOUT sets the wait");
+        throw InputError(src, "",
+                         std::string("pipe or FIFO delivered nothing for ") + t +
+                             " s (no writer?); AXISID_INPUT_TIMEOUT sets the wait");
       }
     }
     const std::size_t old = out.size();
@@ -160,8 +161,9 @@ std::string read_input(const fs::path& path, std::uint64_t max_bytes) {
     out.resize(old + static_cast<std::size_t>(n));
     if (n == 0) break;
     if (out.size() > max_bytes) {
-      throw InputError(src, "", "input larger than " + std::to_string(max_bytes) + " bytes (" +
-                                    limit_text + ")");
+      throw InputError(
+          src, "",
+          "input larger than " + std::to_string(max_bytes) + " bytes (" + limit_text + ")");
     }
   }
   return out;
@@ -203,8 +205,9 @@ void OutputSet::check_file(const fs::path& target) const {
   const auto st = fs::status(target, ec);
   if (!fs::exists(st)) return;
   if (!fs::is_regular_file(st)) {
-    throw InputError(t, "", "exists and is not a regular file (a device, folder, pipe or "
-                            "socket): outputs are regular files; choose another name");
+    throw InputError(t, "",
+                     "exists and is not a regular file (a device, folder, pipe or "
+                     "socket): outputs are regular files; choose another name");
   }
   if (!overwrite_) throw InputError(t, "", "output exists; pass --force to overwrite it");
 }
@@ -221,8 +224,9 @@ void OutputSet::check_folder(const fs::path& target) const {
   if (!fs::exists(st) || is_empty_folder(target)) return;
   if (!fs::is_directory(st)) throw InputError(t, "", "exists and is not a folder");
   if (!fs::exists(target / "index.html", ec)) {
-    throw InputError(t, "", "folder exists and is not an axisid report (no index.html): not "
-                            "replaced; choose another name");
+    throw InputError(t, "",
+                     "folder exists and is not an axisid report (no index.html): not "
+                     "replaced; choose another name");
   }
   if (!overwrite_) {
     throw InputError((target / "index.html").string(), "",
@@ -232,9 +236,8 @@ void OutputSet::check_folder(const fs::path& target) const {
 
 fs::path OutputSet::add_file_path(const fs::path& target) {
   check_file(target);
-  const std::string ext = target.extension().string().size() <= 16
-                              ? target.extension().string()
-                              : std::string();
+  const std::string ext =
+      target.extension().string().size() <= 16 ? target.extension().string() : std::string();
   std::string tmpl = hidden_template(target, ext);
   const int fd = ::mkstemps(tmpl.data(), static_cast<int>(ext.size()));
   if (fd < 0) {
@@ -309,8 +312,7 @@ void OutputSet::commit() {
       std::error_code ec;
       if (fs::exists(it.target, ec) && !is_empty_folder(it.target)) {
         // An old report: swap it out atomically, then remove it.
-        rc = ::renameat2(AT_FDCWD, it.staged.c_str(), AT_FDCWD, it.target.c_str(),
-                         RENAME_EXCHANGE);
+        rc = ::renameat2(AT_FDCWD, it.staged.c_str(), AT_FDCWD, it.target.c_str(), RENAME_EXCHANGE);
         if (rc == 0) {
           remove_path(it.staged);  // now the old report
         }
@@ -325,8 +327,9 @@ void OutputSet::commit() {
       if (rc == 0) {
         ::unlink(it.staged.c_str());
       } else if (errno == EEXIST) {
-        throw InputError(t, "", "output exists (created by another run meanwhile); pass "
-                                "--force to overwrite it");
+        throw InputError(t, "",
+                         "output exists (created by another run meanwhile); pass "
+                         "--force to overwrite it");
       }
     }
     if (rc != 0) throw InputError(t, "", "cannot write: " + errno_text(errno));

@@ -153,8 +153,12 @@ ModeData HybridPlant::build(const Mode& m) const {
         add(const_row(imax_) - row_iraw, tol_i_, kSatToHi, SwitchKind::saturation);
         add(row_iraw + const_row(imax_), tol_i_, kSatToLo, SwitchKind::saturation);
         break;
-      case Sat::hi: add(row_iraw - const_row(imax_), tol_i_, kSatToNone, SwitchKind::saturation); break;
-      case Sat::lo: add(-row_iraw - const_row(imax_), tol_i_, kSatToNone, SwitchKind::saturation); break;
+      case Sat::hi:
+        add(row_iraw - const_row(imax_), tol_i_, kSatToNone, SwitchKind::saturation);
+        break;
+      case Sat::lo:
+        add(-row_iraw - const_row(imax_), tol_i_, kSatToNone, SwitchKind::saturation);
+        break;
     }
   }
   if (has_play_) {
@@ -178,12 +182,16 @@ ModeData HybridPlant::build(const Mode& m) const {
   if (has_zone_ && m.play != Play::hold) {
     const Row p = unit_row(P);
     switch (m.zone) {
-      case Zone::above: add(p - const_row(dpos_), tol_i_, kZoneToInside, SwitchKind::deadzone_edge); break;
+      case Zone::above:
+        add(p - const_row(dpos_), tol_i_, kZoneToInside, SwitchKind::deadzone_edge);
+        break;
       case Zone::inside:
         add(const_row(dpos_) - p, tol_i_, kZoneToAbove, SwitchKind::deadzone_edge);
         add(p + const_row(dneg_), tol_i_, kZoneToBelow, SwitchKind::deadzone_edge);
         break;
-      case Zone::below: add(-p - const_row(dneg_), tol_i_, kZoneToInside, SwitchKind::deadzone_edge); break;
+      case Zone::below:
+        add(-p - const_row(dneg_), tol_i_, kZoneToInside, SwitchKind::deadzone_edge);
+        break;
       case Zone::off: break;
     }
   }
@@ -245,8 +253,14 @@ Mode HybridPlant::apply_transition(Vec& z, const Mode& m, std::uint8_t tr) const
     case kSatToHi: n.sat = Sat::hi; break;
     case kSatToLo: n.sat = Sat::lo; break;
     case kSatToNone: n.sat = Sat::none; break;
-    case kPlayToUp: n.play = Play::up; z(P) = current(z, m) - h_ / 2; break;
-    case kPlayToDown: n.play = Play::down; z(P) = current(z, m) + h_ / 2; break;
+    case kPlayToUp:
+      n.play = Play::up;
+      z(P) = current(z, m) - h_ / 2;
+      break;
+    case kPlayToDown:
+      n.play = Play::down;
+      z(P) = current(z, m) + h_ / 2;
+      break;
     case kPlayToHold: n.play = Play::hold; break;
     case kZoneToAbove: n.zone = Zone::above; break;
     case kZoneToInside: n.zone = Zone::inside; break;

@@ -21,8 +21,8 @@ namespace axisid::axis::detail {
 // State layout. X2 is the scaled derivative of the electronic state, x2 = x1'/w0, so that the
 // entries of the mode matrices are of order w0 rather than w0^2 (Taylor series stay accurate).
 enum StateIndex : int { X1 = 0, X2 = 1, P = 2, W = 3, Q = 4, U = 5, S = 6, ONE = 7 };
-inline constexpr int kStates = 7;   // continuous states (U and S are the held input and slope)
-inline constexpr int kAug = 8;      // augmented with the constant 1
+inline constexpr int kStates = 7;  // continuous states (U and S are the held input and slope)
+inline constexpr int kAug = 8;     // augmented with the constant 1
 using Vec = Eigen::Matrix<double, kAug, 1>;
 using Mat = Eigen::Matrix<double, kAug, kAug>;
 using Row = Eigen::Matrix<double, 1, kAug>;
@@ -38,8 +38,8 @@ struct Mode {
   Zone zone = Zone::off;
   Fric fric = Fric::none;
   int key() const noexcept {
-    return ((static_cast<int>(sat) * 4 + static_cast<int>(play)) * 4 + static_cast<int>(zone)) *
-               4 + static_cast<int>(fric);
+    return ((static_cast<int>(sat) * 4 + static_cast<int>(play)) * 4 + static_cast<int>(zone)) * 4 +
+           static_cast<int>(fric);
   }
   bool operator==(const Mode&) const = default;
 };
@@ -59,8 +59,8 @@ enum Transition : std::uint8_t {
 // a crossing to G < 0 fires `transition`.
 struct Guard {
   Row row;
-  Row row_d;    // d G / dt  = row . M z
-  Row row_dd;   // d2 G / dt2 = row . M^2 z
+  Row row_d;                // d G / dt  = row . M z
+  Row row_dd;               // d2 G / dt2 = row . M^2 z
   std::uint8_t transition;  // index into HybridPlant's transition handler
   SwitchKind kind;
   // True for a guard the mode's own flow keeps at its tolerance (i - p = h/2 while the play
@@ -71,11 +71,11 @@ struct Guard {
 };
 
 struct ModeData {
-  Mat M;                      // z' = M z  (last row zero)
-  Row row_i;                  // current after saturation, i = row_i . z
-  Row row_force;              // force into the mechanics
+  Mat M;          // z' = M z  (last row zero)
+  Row row_i;      // current after saturation, i = row_i . z
+  Row row_force;  // force into the mechanics
   std::vector<Guard> guards;
-  double norm = 0;            // ||M||_inf
+  double norm = 0;  // ||M||_inf
   // Cached exact propagator for the nominal sample time.
   double phi_dt = -1.0;
   Mat phi;
@@ -111,7 +111,8 @@ class HybridPlant {
   double play_width() const noexcept { return h_; }
   const ModeData& data(const Mode& m) const {
     const auto& slot = cache_[m.key()];
-    if (slot) [[likely]] return *slot;
+    if (slot) [[likely]]
+      return *slot;
     return build_slot(m);
   }
 

@@ -6,8 +6,8 @@
 #include <memory>
 #include <vector>
 
-#include "axisid/axis/simulator.hpp"
 #include "axisid/axis/errors.hpp"
+#include "axisid/axis/simulator.hpp"
 #include "hybrid_plant.hpp"
 
 namespace axisid::axis::detail {
@@ -51,9 +51,9 @@ class ExactFastStep {
     bool ok = false;
     int ng = 0;
     int ncol_phi = 0, ncol_g = 0;
-    std::array<int, kAug> col_phi{}, col_g{};    // columns with a non-zero entry
-    alignas(64) double phi[kAug][6];             // column-major, rows X1..Q (+ padding)
-    alignas(64) double g[kAug][kRows];  // column-major: guard values, slopes, curvatures
+    std::array<int, kAug> col_phi{}, col_g{};  // columns with a non-zero entry
+    alignas(64) double phi[kAug][6];           // column-major, rows X1..Q (+ padding)
+    alignas(64) double g[kAug][kRows];         // column-major: guard values, slopes, curvatures
     double row_i[kAug];
     const ModeData* mode = nullptr;  // for the correction of a jittering step (M)
   };

@@ -27,8 +27,7 @@ struct Ctx {
   // Keys and names quoted from the file are escaped (a key with a line break would otherwise
   // make the refusal span lines) and keys cut at 60 characters, as the other JSON readers do.
   [[noreturn]] void fail(const std::string& key, const std::string& problem) const {
-    throw InputError(source,
-                     key.empty() ? "" : fmt::format("key '{}'", json_input::printable(key)),
+    throw InputError(source, key.empty() ? "" : fmt::format("key '{}'", json_input::printable(key)),
                      json_input::printable(problem, 2000));
   }
   double number(const json& j, const std::string& key) const {
@@ -48,7 +47,8 @@ struct Ctx {
   std::array<double, 2> pair(const json& j, const std::string& key) const {
     if (!j.is_array() || j.size() != 2) fail(key, "must be an array of two numbers [lo, hi]");
     std::array<double, 2> r{number(j[0], key + "[0]"), number(j[1], key + "[1]")};
-    if (!(r[0] <= r[1])) fail(key, fmt::format("lower bound {} exceeds upper bound {}", r[0], r[1]));
+    if (!(r[0] <= r[1]))
+      fail(key, fmt::format("lower bound {} exceeds upper bound {}", r[0], r[1]));
     return r;
   }
 };
@@ -71,13 +71,14 @@ auto wrap(const Ctx& c, const std::string& key, F&& f) {
 Param param_key(const Ctx& c, const std::string& name, const std::string& key,
                 const AxisStructure& s) {
   const auto p = parse_parameter(name);
-  if (!p) c.fail(key, fmt::format("unknown parameter '{}' (valid: {})", name, parameter_names_list()));
+  if (!p)
+    c.fail(key, fmt::format("unknown parameter '{}' (valid: {})", name, parameter_names_list()));
   const auto used = structure_parameters(s);
   if (*p != Param::i_max && std::find(used.begin(), used.end(), *p) == used.end()) {
     std::string names;
     for (Param q : used) names += (names.empty() ? "" : ", ") + std::string(parameter_name(q));
-    c.fail(key, fmt::format("parameter '{}' is not used by this structure (it uses: {})", name,
-                            names));
+    c.fail(key,
+           fmt::format("parameter '{}' is not used by this structure (it uses: {})", name, names));
   }
   return *p;
 }
@@ -85,19 +86,30 @@ Param param_key(const Ctx& c, const std::string& name, const std::string& key,
 ControllerConfig parse_controller(const Ctx& c, const json& j) {
   c.object(j, "controller");
   ControllerConfig cfg;
-  static const char* kKnown[] = {"type", "Ts", "kp", "ki", "kpos", "kv", "u_max", "w_max",
-                                 "encoder_counts_per_rev", "encoder_resolution",
-                                 "velocity_estimate", "velocity_filter_hz"};
+  static const char* kKnown[] = {"type",
+                                 "Ts",
+                                 "kp",
+                                 "ki",
+                                 "kpos",
+                                 "kv",
+                                 "u_max",
+                                 "w_max",
+                                 "encoder_counts_per_rev",
+                                 "encoder_resolution",
+                                 "velocity_estimate",
+                                 "velocity_filter_hz"};
   for (const auto& [k, v] : j.items()) {
     if (std::find(std::begin(kKnown), std::end(kKnown), k) == std::end(kKnown)) {
-      c.fail("controller." + k, "unknown controller key (valid: type, Ts, kp, ki, kpos, kv, "
-                                "u_max, w_max, encoder_counts_per_rev, encoder_resolution, "
-                                "velocity_estimate, velocity_filter_hz)");
+      c.fail("controller." + k,
+             "unknown controller key (valid: type, Ts, kp, ki, kpos, kv, "
+             "u_max, w_max, encoder_counts_per_rev, encoder_resolution, "
+             "velocity_estimate, velocity_filter_hz)");
     }
   }
   if (!j.contains("type")) c.fail("controller.type", "missing");
-  cfg.type = wrap(c, "controller.type",
-                  [&] { return parse_enum<ControllerType>(c.string(j["type"], "controller.type")); });
+  cfg.type = wrap(c, "controller.type", [&] {
+    return parse_enum<ControllerType>(c.string(j["type"], "controller.type"));
+  });
   const auto required = [&]() -> std::vector<const char*> {
     switch (cfg.type) {
       case ControllerType::none: return {};
@@ -133,7 +145,8 @@ ControllerConfig parse_controller(const Ctx& c, const json& j) {
   }
   if (j.contains("velocity_estimate")) {
     cfg.sensor.velocity = wrap(c, "controller.velocity_estimate", [&] {
-      return parse_enum<VelocityEstimate>(c.string(j["velocity_estimate"], "controller.velocity_estimate"));
+      return parse_enum<VelocityEstimate>(
+          c.string(j["velocity_estimate"], "controller.velocity_estimate"));
     });
   }
   if (auto msg = cfg.check(); !msg.empty()) c.fail("controller", msg);
@@ -171,8 +184,8 @@ bool boolean(const Ctx& c, const json& j, const std::string& key) {
 
 /// A count: a whole number in [0, INT_MAX].
 int count(const Ctx& c, const json& j, const std::string& key) {
-  if (!j.is_number_integer() || (j.is_number_unsigned() && j.get<std::uint64_t>() >
-                                                               std::numeric_limits<int>::max()) ||
+  if (!j.is_number_integer() ||
+      (j.is_number_unsigned() && j.get<std::uint64_t>() > std::numeric_limits<int>::max()) ||
       (!j.is_number_unsigned() && j.get<std::int64_t>() < 0)) {
     c.fail(key, fmt::format("must be a whole number in [0, {}] (got {})",
                             std::numeric_limits<int>::max(), json_input::describe(j)));
@@ -190,9 +203,11 @@ double number_or_null(const Ctx& c, const json& j, const std::string& key) {
 }
 
 std::vector<std::string> strings(const Ctx& c, const json& j, const std::string& key) {
-  if (!j.is_array()) c.fail(key, fmt::format("must be an array of strings (got {})", j.type_name()));
+  if (!j.is_array())
+    c.fail(key, fmt::format("must be an array of strings (got {})", j.type_name()));
   std::vector<std::string> out;
-  for (std::size_t n = 0; n < j.size(); ++n) out.push_back(c.string(j[n], fmt::format("{}[{}]", key, n)));
+  for (std::size_t n = 0; n < j.size(); ++n)
+    out.push_back(c.string(j[n], fmt::format("{}[{}]", key, n)));
   return out;
 }
 
@@ -202,12 +217,11 @@ InputFileRecord input_file(const Ctx& c, const json& j, const std::string& key) 
   InputFileRecord r;
   r.path = c.string(member(c, j, key, "path"), key + ".path");
   r.sha256 = c.string(member(c, j, key, "sha256"), key + ".sha256");
-  if (r.sha256.size() != 64 ||
-      !std::all_of(r.sha256.begin(), r.sha256.end(),
-                   [](unsigned char ch) { return std::isxdigit(ch) != 0; })) {
-    c.fail(key + ".sha256",
-           fmt::format("must be a SHA-256: 64 hexadecimal digits (got {})",
-                       json_input::describe(j["sha256"])));
+  if (r.sha256.size() != 64 || !std::all_of(r.sha256.begin(), r.sha256.end(), [](unsigned char ch) {
+        return std::isxdigit(ch) != 0;
+      })) {
+    c.fail(key + ".sha256", fmt::format("must be a SHA-256: 64 hexadecimal digits (got {})",
+                                        json_input::describe(j["sha256"])));
   }
   return r;
 }
@@ -216,8 +230,11 @@ InputFileRecord input_file(const Ctx& c, const json& j, const std::string& key) 
 bool utc_date(const std::string& d) {
   if (d.size() != 20) return false;
   for (std::size_t k = 0; k < d.size(); ++k) {
-    const char want = k == 4 || k == 7 ? '-' : k == 10 ? 'T' : k == 13 || k == 16 ? ':'
-                      : k == 19        ? 'Z' : '0';
+    const char want = k == 4 || k == 7     ? '-'
+                      : k == 10            ? 'T'
+                      : k == 13 || k == 16 ? ':'
+                      : k == 19            ? 'Z'
+                                           : '0';
     if (want == '0' ? !std::isdigit(static_cast<unsigned char>(d[k])) : d[k] != want) return false;
   }
   return true;
@@ -281,7 +298,8 @@ Provenance parse_provenance(const Ctx& c, const json& j) {
     } else if (k == "command") p.command = c.string(v, kk);
     else if (k == "template") p.template_file = input_file(c, v, kk);
     else if (k == "logs") {
-      if (!v.is_array()) c.fail(kk, fmt::format("must be an array of {{path, sha256}} (got {})", v.type_name()));
+      if (!v.is_array())
+        c.fail(kk, fmt::format("must be an array of {{path, sha256}} (got {})", v.type_name()));
       p.logs.emplace();
       for (std::size_t n = 0; n < v.size(); ++n) {
         p.logs->push_back(input_file(c, v[n], fmt::format("{}[{}]", kk, n)));
@@ -307,7 +325,8 @@ FitRecord parse_fit_record(const Ctx& c, const json& j, const AxisStructure& s) 
     else if (k == "termination") f.termination = c.string(v, kk);
     else if (k == "warnings") f.warnings = strings(c, v, kk);
     else if (k == "free_parameters") {
-      if (!v.is_array()) c.fail(kk, fmt::format("must be an array of parameter names (got {})", v.type_name()));
+      if (!v.is_array())
+        c.fail(kk, fmt::format("must be an array of parameter names (got {})", v.type_name()));
       f.free_parameters.emplace();
       for (std::size_t n = 0; n < v.size(); ++n) {
         const std::string kn = fmt::format("{}[{}]", kk, n);
@@ -319,7 +338,8 @@ FitRecord parse_fit_record(const Ctx& c, const json& j, const AxisStructure& s) 
         f.free_parameters->push_back(p);
       }
     } else if (k == "initial_states") {
-      if (!v.is_array()) c.fail(kk, fmt::format("must be an array of {{log, q, w}} (got {})", v.type_name()));
+      if (!v.is_array())
+        c.fail(kk, fmt::format("must be an array of {{log, q, w}} (got {})", v.type_name()));
       f.initial_states.emplace();
       for (std::size_t n = 0; n < v.size(); ++n) {
         const std::string kn = fmt::format("{}[{}]", kk, n);
@@ -332,7 +352,8 @@ FitRecord parse_fit_record(const Ctx& c, const json& j, const AxisStructure& s) 
         f.initial_states->push_back(e);
       }
     } else if (k == "correlation") {
-      if (!v.is_array()) c.fail(kk, fmt::format("must be an array of rows (got {})", v.type_name()));
+      if (!v.is_array())
+        c.fail(kk, fmt::format("must be an array of rows (got {})", v.type_name()));
       f.correlation.emplace();
       for (std::size_t a = 0; a < v.size(); ++a) {
         const std::string ka = fmt::format("{}[{}]", kk, a);
@@ -347,11 +368,9 @@ FitRecord parse_fit_record(const Ctx& c, const json& j, const AxisStructure& s) 
       }
     } else f.other[k] = v.dump();
   }
-  if (f.free_parameters && f.correlation &&
-      f.correlation->size() != f.free_parameters->size()) {
-    c.fail("fit.correlation",
-           fmt::format("has {} rows but fit.free_parameters lists {} parameters",
-                       f.correlation->size(), f.free_parameters->size()));
+  if (f.free_parameters && f.correlation && f.correlation->size() != f.free_parameters->size()) {
+    c.fail("fit.correlation", fmt::format("has {} rows but fit.free_parameters lists {} parameters",
+                                          f.correlation->size(), f.free_parameters->size()));
   }
   return f;
 }
@@ -385,8 +404,8 @@ json to_json(const FitOptionsRecord& o) {
   if (o.integrator) j["integrator"] = std::string(to_string(*o.integrator));
   if (o.seed) j["seed"] = *o.seed;
   if (o.weights) {
-    j["weights"] = {{"u", o.weights->u}, {"i", o.weights->i}, {"w", o.weights->w},
-                    {"q", o.weights->q}};
+    j["weights"] = {
+        {"u", o.weights->u}, {"i", o.weights->i}, {"w", o.weights->w}, {"q", o.weights->q}};
   }
   if (o.map) j["map"] = *o.map;
   if (o.fix) j["fix"] = *o.fix;
@@ -421,7 +440,8 @@ json to_json(const FitRecord& f) {
   if (f.warnings) j["warnings"] = *f.warnings;
   if (f.free_parameters) {
     j["free_parameters"] = json::array();
-    for (Param p : *f.free_parameters) j["free_parameters"].push_back(std::string(parameter_name(p)));
+    for (Param p : *f.free_parameters)
+      j["free_parameters"].push_back(std::string(parameter_name(p)));
   }
   if (f.initial_states) {
     j["initial_states"] = json::array();
@@ -439,12 +459,14 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
   const Ctx c{source};
   const json j = parse_json(text, source);
   c.object(j, "");
-  static const char* kTop[] = {"structure", "parameters", "std", "ci95", "fixed", "bounds",
-                               "controller", "units", "initial_state", "provenance", "fit"};
+  static const char* kTop[] = {"structure",     "parameters", "std",        "ci95",
+                               "fixed",         "bounds",     "controller", "units",
+                               "initial_state", "provenance", "fit"};
   for (const auto& [k, v] : j.items()) {
     if (std::find(std::begin(kTop), std::end(kTop), k) == std::end(kTop)) {
-      c.fail(k, "unknown top-level key (valid: structure, parameters, std, ci95, fixed, bounds, "
-                "controller, units, initial_state, provenance, fit)");
+      c.fail(k,
+             "unknown top-level key (valid: structure, parameters, std, ci95, fixed, bounds, "
+             "controller, units, initial_state, provenance, fit)");
     }
   }
   if (!j.contains("structure")) c.fail("structure", "missing");
@@ -524,7 +546,8 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
       }
       if ((p == Param::K || p == Param::k) && b[0] < 0 && b[1] > 0) {
         c.fail("bounds." + k, fmt::format("[{}, {}] includes 0, where '{}' is invalid (it must be "
-                                          "nonzero)", b[0], b[1], k));
+                                          "nonzero)",
+                                          b[0], b[1], k));
       }
       f.record(p).bounds = b;
     }
@@ -537,7 +560,8 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
       const Param p = param_key(c, c.string(jf[n], key), key, s);
       if (!f.record(p).given) {
         c.fail(key, fmt::format("'{}' is fixed but has no value in \"parameters\" (a fixed "
-                                "parameter needs its value)", parameter_name(p)));
+                                "parameter needs its value)",
+                                parameter_name(p)));
       }
       f.record(p).fixed = true;
     }
@@ -548,8 +572,11 @@ ModelFile parse_model_file(std::string_view text, const std::string& source, boo
   if (j.contains("units")) {
     const json& ju = c.object(j["units"], "units");
     for (const auto& [k, v] : ju.items()) {
-      std::string* dst = k == "u" ? &f.units.u : k == "i" ? &f.units.i : k == "w" ? &f.units.w
-                         : k == "q" ? &f.units.q : nullptr;
+      std::string* dst = k == "u"   ? &f.units.u
+                         : k == "i" ? &f.units.i
+                         : k == "w" ? &f.units.w
+                         : k == "q" ? &f.units.q
+                                    : nullptr;
       if (!dst) c.fail("units." + k, "unknown signal (valid: u, i, w, q)");
       *dst = c.string(v, "units." + k);
       if (dst->find_first_of(",\r\n") != std::string::npos) {
@@ -582,8 +609,8 @@ std::string format_model_file(const ModelFile& f) {
   j["structure"] = {{"electronic", std::string(to_string(s.electronic))},
                     {"nonlinearity", std::string(to_string(s.nonlinearity))},
                     {"mechanics", std::string(to_string(s.mechanics))}};
-  json params = json::object(), stds = json::object(), ci = json::object(),
-       bounds = json::object(), fixed = json::array();
+  json params = json::object(), stds = json::object(), ci = json::object(), bounds = json::object(),
+       fixed = json::array();
   auto list = structure_parameters(s);
   if (std::isfinite(f.model[Param::i_max])) list.push_back(Param::i_max);
   for (Param p : list) {
@@ -605,12 +632,20 @@ std::string format_model_file(const ModelFile& f) {
     json jc = {{"type", std::string(to_string(c.type))}, {"Ts", c.Ts}};
     switch (c.type) {
       case ControllerType::none: break;
-      case ControllerType::velocity_pi: jc["kp"] = c.kp; jc["ki"] = c.ki; break;
+      case ControllerType::velocity_pi:
+        jc["kp"] = c.kp;
+        jc["ki"] = c.ki;
+        break;
       case ControllerType::position_p_velocity_pi:
-        jc["kpos"] = c.kpos; jc["kp"] = c.kp; jc["ki"] = c.ki;
+        jc["kpos"] = c.kpos;
+        jc["kp"] = c.kp;
+        jc["ki"] = c.ki;
         if (std::isfinite(c.w_max)) jc["w_max"] = c.w_max;
         break;
-      case ControllerType::cascade_p_pd: jc["kp"] = c.kp; jc["kv"] = c.kv; break;
+      case ControllerType::cascade_p_pd:
+        jc["kp"] = c.kp;
+        jc["kv"] = c.kv;
+        break;
     }
     if (std::isfinite(c.u_max)) jc["u_max"] = c.u_max;
     if (c.sensor.resolution > 0) jc["encoder_resolution"] = c.sensor.resolution;

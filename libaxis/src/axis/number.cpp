@@ -11,8 +11,8 @@ namespace axisid {
 NumberStatus parse_number(std::string_view text, double& value) {
   if (text.empty()) return NumberStatus::not_a_number;
   const auto r = std::from_chars(text.data(), text.data() + text.size(), value);
-  if (r.ptr != text.data() + text.size() || (r.ec != std::errc() &&
-                                             r.ec != std::errc::result_out_of_range)) {
+  if (r.ptr != text.data() + text.size() ||
+      (r.ec != std::errc() && r.ec != std::errc::result_out_of_range)) {
     return NumberStatus::not_a_number;
   }
   if (r.ec == std::errc()) return NumberStatus::ok;

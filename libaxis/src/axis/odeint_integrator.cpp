@@ -17,8 +17,9 @@ using State = std::array<double, kStates>;
 class OdeintIntegrator final : public Integrator {
  public:
   OdeintIntegrator(const HybridPlant& plant, const SimulationOptions& opt)
-      : plant_(plant), stepper_(odeint::make_dense_output(opt.atol, opt.rtol,
-                                                          odeint::runge_kutta_dopri5<State>())) {}
+      : plant_(plant),
+        stepper_(
+            odeint::make_dense_output(opt.atol, opt.rtol, odeint::runge_kutta_dopri5<State>())) {}
 
   void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
                  std::vector<SwitchEvent>* events, TrajectoryObserver*) override {

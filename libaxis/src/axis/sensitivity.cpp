@@ -49,8 +49,12 @@ using RowX = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxCo
 // Parameters that are > 0 (or != 0) in every valid model: their difference step is relative.
 bool relative_step(Param p) {
   switch (p) {
-    case Param::K: case Param::w0: case Param::xi: case Param::k: case Param::T: case Param::M:
-      return true;
+    case Param::K:
+    case Param::w0:
+    case Param::xi:
+    case Param::k:
+    case Param::T:
+    case Param::M: return true;
     default: return false;
   }
 }
@@ -75,9 +79,9 @@ class SensitivityTracker final : public TrajectoryObserver {
       minus.set(p, v - h);
       const bool ok_plus = plus.check().empty(), ok_minus = minus.check().empty();
       if (!ok_plus && !ok_minus) {
-        throw std::invalid_argument(fmt::format(
-            "cannot differentiate with respect to '{}' at {} (no valid neighbour)",
-            parameter_name(p), v));
+        throw std::invalid_argument(
+            fmt::format("cannot differentiate with respect to '{}' at {} (no valid neighbour)",
+                        parameter_name(p), v));
       }
       plus_.push_back(std::make_unique<HybridPlant>(ok_plus ? plus : base));
       minus_.push_back(std::make_unique<HybridPlant>(ok_minus ? minus : base));
@@ -158,7 +162,7 @@ class SensitivityTracker final : public TrajectoryObserver {
     // A grazing event (slope ~ 0) has no finite time derivative: it is left without correction.
     const double scale = g.row.cwiseAbs().dot(z.cwiseAbs()) + 1e-300;
     dtau_ = std::abs(slope) > 1e-12 * scale / std::max(nominal_dt_, 1e-12) ? RowX(-numer / slope)
-                                                                          : RowX::Zero(nc_);
+                                                                           : RowX::Zero(nc_);
     const Vec f_minus = md.M.lazyProduct(z);
     S.noalias() += f_minus * dtau_;
   }
@@ -238,7 +242,8 @@ class SensitivityTracker final : public TrajectoryObserver {
 
   Deriv& deriv(const Mode& m) {
     auto& slot = cache_[m.key()];
-    if (slot) [[likely]] return *slot;
+    if (slot) [[likely]]
+      return *slot;
     slot = std::make_unique<Deriv>();
     Deriv& d = *slot;
     const ModeData& md = plant_.data(m);
@@ -360,8 +365,12 @@ class SensitivityTracker final : public TrajectoryObserver {
 class ControllerTangent {
  public:
   ControllerTangent(const ControllerConfig& cfg, const RowX& dq_m0)
-      : cfg_(cfg), dq_prev_(dq_m0), dqf_prev_(dq_m0), dw_m_(RowX::Zero(dq_m0.size())),
-        dw_filt_(dw_m_), dintegral_(dw_m_) {}
+      : cfg_(cfg),
+        dq_prev_(dq_m0),
+        dqf_prev_(dq_m0),
+        dw_m_(RowX::Zero(dq_m0.size())),
+        dw_filt_(dw_m_),
+        dintegral_(dw_m_) {}
 
   RowX step(const Controller::Branches& b, const RowX& dq_m) {
     const double Ts = cfg_.Ts;
@@ -410,15 +419,15 @@ class ControllerTangent {
 // `command(k, q_m, dq_m)` returns {u, slope, du}; `measured(k, q_m, dq_m)` {w_m, dw_m};
 // `step(k)` the length of sample k.
 template <typename Command, typename Measured, typename Step>
-void run_with_sensitivities(SensitivityResult& r, const AxisModel& model,
-                            const Eigen::VectorXd& t, const SensorConfig& sensor,
-                            const SimulationOptions& opt, const InitialState& x0,
-                            const SensitivityRequest& req, double nominal_dt, Command&& command,
-                            Measured&& measured, Step&& step) {
+void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const Eigen::VectorXd& t,
+                            const SensorConfig& sensor, const SimulationOptions& opt,
+                            const InitialState& x0, const SensitivityRequest& req,
+                            double nominal_dt, Command&& command, Measured&& measured,
+                            Step&& step) {
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (opt.integrator != IntegratorKind::exact) {
-    throw std::invalid_argument(fmt::format(
-        "sensitivities need the exact integrator (got '{}')", to_string(opt.integrator)));
+    throw std::invalid_argument(fmt::format("sensitivities need the exact integrator (got '{}')",
+                                            to_string(opt.integrator)));
   }
   if (auto msg = req.check(model); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
@@ -504,9 +513,8 @@ void check_columns(const SensitivityRequest& req) {
 
 void simulate_open_loop_sensitivities(SensitivityResult& r, const AxisModel& model,
                                       const Eigen::VectorXd& t, const Eigen::VectorXd& u,
-                                      const SensitivityRequest& req,
-                                      const SimulationOptions& opt, const InitialState& x0,
-                                      const SensorConfig& sensor) {
+                                      const SensitivityRequest& req, const SimulationOptions& opt,
+                                      const InitialState& x0, const SensorConfig& sensor) {
   detail::check_sample_times(t);
   check_columns(req);
   if (u.size() != t.size()) {
@@ -543,8 +551,8 @@ void simulate_closed_loop_sensitivities(SensitivityResult& r, const AxisModel& m
                                         const ControllerConfig& cfg, const Eigen::VectorXd& t,
                                         const Eigen::VectorXd& reference,
                                         const Eigen::VectorXd& disturbance,
-                                        const SensitivityRequest& req,
-                                        const SimulationOptions& opt, const InitialState& x0) {
+                                        const SensitivityRequest& req, const SimulationOptions& opt,
+                                        const InitialState& x0) {
   detail::check_sample_times(t);
   check_columns(req);
   if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);

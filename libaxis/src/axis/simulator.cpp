@@ -70,12 +70,11 @@ void AxisSimulator::advance(double dt) {
                           s.opt.record_events ? &s.log : nullptr);
   s.t += dt;
   if (!(std::abs(s.z(detail::W)) < s.opt.blowup) ||
-      !(std::abs(s.plant.current(s.z, s.mode)) < s.opt.blowup) ||
-      !std::isfinite(s.z(detail::Q))) {
-    throw NumericalError(fmt::format(
-        "simulation diverged at t = {} s (|w| = {}, |i| = {}; limit {}); integrator {}", s.t,
-        std::abs(s.z(detail::W)), std::abs(s.plant.current(s.z, s.mode)), s.opt.blowup,
-        to_string(s.opt.integrator)));
+      !(std::abs(s.plant.current(s.z, s.mode)) < s.opt.blowup) || !std::isfinite(s.z(detail::Q))) {
+    throw NumericalError(
+        fmt::format("simulation diverged at t = {} s (|w| = {}, |i| = {}; limit {}); integrator {}",
+                    s.t, std::abs(s.z(detail::W)), std::abs(s.plant.current(s.z, s.mode)),
+                    s.opt.blowup, to_string(s.opt.integrator)));
   }
 }
 
@@ -168,8 +167,7 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
         !std::isfinite(z(Q))) {
       throw NumericalError(fmt::format(
           "simulation diverged at t = {} s (|w| = {}, |i| = {}; limit {}); integrator {}", time,
-          std::abs(z(W)), std::abs(plant.current(z, mode)), opt.blowup,
-          to_string(opt.integrator)));
+          std::abs(z(W)), std::abs(plant.current(z, mode)), opt.blowup, to_string(opt.integrator)));
     }
   }
   r.n_events = n_events;
@@ -196,8 +194,8 @@ void closed_loop_exact(SimulationResult& r, const AxisModel& model, const Contro
 }
 
 void open_loop_exact(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
-                     const Eigen::VectorXd& u, const SimulationOptions& opt,
-                     const InitialState& x0, const SensorConfig& sensor) {
+                     const Eigen::VectorXd& u, const SimulationOptions& opt, const InitialState& x0,
+                     const SensorConfig& sensor) {
   const Eigen::Index n = t.size();
   const bool foh = opt.hold == InputHold::foh;
   double qm_prev = sensor.quantize(x0.q);
@@ -238,8 +236,7 @@ void simulate_open_loop(SimulationResult& r, const AxisModel& model, const Eigen
   detail::check_sample_times(t);
   check_time_not_an_output(r, t);
   if (u.size() != t.size()) {
-    throw std::invalid_argument(
-        fmt::format("u has {} samples but t has {}", u.size(), t.size()));
+    throw std::invalid_argument(fmt::format("u has {} samples but t has {}", u.size(), t.size()));
   }
   if (opt.integrator == IntegratorKind::exact) {
     open_loop_exact(r, model, t, u, opt, x0, sensor);
@@ -278,10 +275,10 @@ SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorX
   return r;
 }
 
-void simulate_closed_loop(SimulationResult& r, const AxisModel& model,
-                          const ControllerConfig& cfg, const Eigen::VectorXd& t,
-                          const Eigen::VectorXd& reference, const Eigen::VectorXd& disturbance,
-                          const SimulationOptions& opt, const InitialState& x0) {
+void simulate_closed_loop(SimulationResult& r, const AxisModel& model, const ControllerConfig& cfg,
+                          const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
+                          const Eigen::VectorXd& disturbance, const SimulationOptions& opt,
+                          const InitialState& x0) {
   detail::check_sample_times(t);
   check_time_not_an_output(r, t);
   if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
@@ -289,12 +286,12 @@ void simulate_closed_loop(SimulationResult& r, const AxisModel& model,
     throw std::invalid_argument("closed-loop simulation needs a controller (type is 'none')");
   }
   if (reference.size() != t.size()) {
-    throw std::invalid_argument(fmt::format("reference has {} samples but t has {}",
-                                            reference.size(), t.size()));
+    throw std::invalid_argument(
+        fmt::format("reference has {} samples but t has {}", reference.size(), t.size()));
   }
   if (disturbance.size() != 0 && disturbance.size() != t.size()) {
-    throw std::invalid_argument(fmt::format("disturbance has {} samples but t has {}",
-                                            disturbance.size(), t.size()));
+    throw std::invalid_argument(
+        fmt::format("disturbance has {} samples but t has {}", disturbance.size(), t.size()));
   }
   if (opt.integrator == IntegratorKind::exact) {
     closed_loop_exact(r, model, cfg, t, reference, disturbance, opt, x0);

@@ -30,8 +30,7 @@ Joints draw_joints(const JointLimits& L, std::mt19937_64& rng) {
 
 /// Rows (6 per configuration) of the weighted, tolerance-scaled Jacobian at zero error.
 Eigen::Matrix<double, 6, kErrorCount> scaled_rows(const WristGeometry& g, const Joints& q,
-                                                  const ErrorVector& h,
-                                                  const MeasurementNoise& n) {
+                                                  const ErrorVector& h, const MeasurementNoise& n) {
   Eigen::Matrix<double, 6, kErrorCount> J;
   J.topRows<3>() = tip_error_jacobian(g, q) / n.tip_mm;
   J.bottomRows<3>() = axis_error_jacobian(g, q) / n.axis_rad;
@@ -69,7 +68,8 @@ std::string CalibrationOptions::check() const {
   if (!(rank_tolerance > 0 && rank_tolerance < 1)) {
     return fmt::format("rank_tolerance must lie in (0, 1) (got {})", rank_tolerance);
   }
-  if (max_iterations < 1) return fmt::format("max_iterations must be >= 1 (got {})", max_iterations);
+  if (max_iterations < 1)
+    return fmt::format("max_iterations must be >= 1 (got {})", max_iterations);
   return {};
 }
 
@@ -135,8 +135,7 @@ std::vector<Joints> informative_configurations(const WristGeometry& g, int count
       if (used[i]) continue;
       // det(M + A^T A) / det(M) = det(I + A M^-1 A^T)
       const Eigen::Matrix<double, kErrorCount, 6> X = llt.solve(rows[i].transpose());
-      const Eigen::Matrix<double, 6, 6> S =
-          Eigen::Matrix<double, 6, 6>::Identity() + rows[i] * X;
+      const Eigen::Matrix<double, 6, 6> S = Eigen::Matrix<double, 6, 6>::Identity() + rows[i] * X;
       const double gain = S.determinant();
       if (gain > best) {
         best = gain;
@@ -196,7 +195,8 @@ std::vector<Measurement> parse_measurements(std::string_view text, const std::st
         if (it == f.end()) {
           throw InputError(source, fmt::format("line {}", lineno),
                            fmt::format("header lacks column '{}' (needs t4_deg,t5_deg,t6_deg,"
-                                       "tip_x,tip_y,tip_z,axis_x,axis_y,axis_z)", name));
+                                       "tip_x,tip_y,tip_z,axis_x,axis_y,axis_z)",
+                                       name));
         }
         col.push_back(static_cast<int>(it - f.begin()));
       }
@@ -214,8 +214,9 @@ std::vector<Measurement> parse_measurements(std::string_view text, const std::st
       // Joints in degrees, the tip in mm (the geometry's lengths are within 10 m), unit axes.
       const double bound = k < 3 ? 360.0 : k < 6 ? 10000.0 : 2.0;
       if (std::abs(v[k]) > bound) {
-        throw InputError(source, where,
-                         fmt::format("value {} is outside [-{}, {}]", shown(f[col[k]]), bound, bound));
+        throw InputError(
+            source, where,
+            fmt::format("value {} is outside [-{}, {}]", shown(f[col[k]]), bound, bound));
       }
     }
     Measurement m;
@@ -244,8 +245,7 @@ CalibrationResult calibrate(const WristGeometry& g, const std::vector<Measuremen
   for (std::size_t i = 0; i < ms.size(); ++i) {
     if (!ms[i].tip.allFinite() || !ms[i].axis.allFinite() ||
         !std::isfinite(ms[i].joints.theta4 + ms[i].joints.theta5 + ms[i].joints.theta6)) {
-      throw NumericalError("calibration: measurement " + std::to_string(i + 1) +
-                           " is not finite");
+      throw NumericalError("calibration: measurement " + std::to_string(i + 1) + " is not finite");
     }
   }
   const ErrorVector h = o.scale.half_widths();
@@ -285,8 +285,8 @@ CalibrationResult calibrate(const WristGeometry& g, const std::vector<Measuremen
   require_finite(J0, "Jacobian at zero error");
   require_finite(residual(ErrorVector::Zero()), "residual at zero error");
   const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(J0);
-  const Eigen::MatrixXd R = qr.matrixR().topLeftCorner(kErrorCount, kErrorCount)
-                                .template triangularView<Eigen::Upper>();
+  const Eigen::MatrixXd R =
+      qr.matrixR().topLeftCorner(kErrorCount, kErrorCount).template triangularView<Eigen::Upper>();
   res.pivots.resize(kErrorCount);
   const double r00 = std::abs(R(0, 0));
   for (int i = 0; i < kErrorCount; ++i) res.pivots[i] = r00 > 0 ? std::abs(R(i, i)) / r00 : 0.0;
@@ -312,7 +312,8 @@ CalibrationResult calibrate(const WristGeometry& g, const std::vector<Measuremen
     bool improved = false;
     for (int h2 = 0; h2 < 8 && !improved; ++h2, lambda *= 0.5) {
       ErrorVector dn = d;
-      for (int c = 0; c < res.rank; ++c) dn[res.identified[c]] += lambda * step[c] * h[res.identified[c]];
+      for (int c = 0; c < res.rank; ++c)
+        dn[res.identified[c]] += lambda * step[c] * h[res.identified[c]];
       const Eigen::VectorXd rn = residual(dn);
       if (rn.squaredNorm() <= cost) {
         improved = true;
@@ -335,7 +336,8 @@ CalibrationResult calibrate(const WristGeometry& g, const std::vector<Measuremen
   const Eigen::MatrixXd cov =
       (Js.transpose() * Js).ldlt().solve(Eigen::MatrixXd::Identity(res.rank, res.rank));
   for (int c = 0; c < res.rank; ++c) {
-    res.standard_error[res.identified[c]] = std::sqrt(std::max(0.0, cov(c, c))) * h[res.identified[c]];
+    res.standard_error[res.identified[c]] =
+        std::sqrt(std::max(0.0, cov(c, c))) * h[res.identified[c]];
   }
   double st = 0, sa = 0;
   for (std::size_t i = 0; i < ms.size(); ++i) {

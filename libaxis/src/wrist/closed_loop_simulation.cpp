@@ -23,9 +23,7 @@ constexpr double kPi = std::numbers::pi;
 constexpr double kDeg = kPi / 180.0;
 constexpr const char* kJointNames[3] = {"theta4", "theta5", "theta6"};
 
-double joint_of(const Joints& q, int j) {
-  return j == 0 ? q.theta4 : j == 1 ? q.theta5 : q.theta6;
-}
+double joint_of(const Joints& q, int j) { return j == 0 ? q.theta4 : j == 1 ? q.theta5 : q.theta6; }
 const JointRange& range_of(const JointLimits& l, int j) {
   return j == 0 ? l.theta4 : j == 1 ? l.theta5 : l.theta6;
 }
@@ -59,10 +57,12 @@ struct Disturbance {
 std::vector<Disturbance> disturbances_of(const Scenario& sc) {
   std::vector<Disturbance> d;
   for (std::size_t i = 0; i < sc.arm.segments.size(); ++i) {
-    d.push_back({DisturbanceKind::arm_motion, int(i), sc.arm.segments[i].start, sc.arm.segments[i].end()});
+    d.push_back(
+        {DisturbanceKind::arm_motion, int(i), sc.arm.segments[i].start, sc.arm.segments[i].end()});
   }
   for (std::size_t i = 0; i < sc.jaw.segments.size(); ++i) {
-    d.push_back({DisturbanceKind::jaw_motion, int(i), sc.jaw.segments[i].start, sc.jaw.segments[i].end()});
+    d.push_back(
+        {DisturbanceKind::jaw_motion, int(i), sc.jaw.segments[i].start, sc.jaw.segments[i].end()});
   }
   for (std::size_t i = 0; i < sc.navigation.dropouts.size(); ++i) {
     const Dropout& x = sc.navigation.dropouts[i];
@@ -167,7 +167,8 @@ JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTun
     if (!(k > 0)) {
       throw std::invalid_argument(fmt::format(
           "joint servo design: the axis gain k = {} must be > 0 (a reversed axis is not "
-          "supported)", k));
+          "supported)",
+          k));
     }
     M = T / k;
     Fv = 1.0 / k;
@@ -178,8 +179,10 @@ JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTun
              : m[axis::Param::Fv];
   }
   if (!(K > 0)) {
-    throw std::invalid_argument(fmt::format("joint servo design: the electronic gain K = {} must "
-                                            "be > 0", K));
+    throw std::invalid_argument(
+        fmt::format("joint servo design: the electronic gain K = {} must "
+                    "be > 0",
+                    K));
   }
   axis::ControllerConfig c;
   c.type = axis::ControllerType::position_p_velocity_pi;
@@ -192,7 +195,8 @@ JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTun
   if (!(c.kp > 0)) {
     throw std::invalid_argument(fmt::format(
         "joint servo design: velocity_bandwidth {} rad/s is below what the axis' own damping "
-        "gives (kp would be {:.4g}); raise it or give servo.kp", wv, c.kp));
+        "gives (kp would be {:.4g}); raise it or give servo.kp",
+        wv, c.kp));
   }
   c.kpos = tuning.position_gain;
   c.w_max = speed_margin * speed_limit;
@@ -243,8 +247,8 @@ JointServoOptions design_joint_servo(const axis::ModelFile& file, const ServoTun
   if (!(c.u_max > 0.05 * so.command_limit)) {
     throw std::invalid_argument(fmt::format(
         "joint servo design: the current limit {} leaves a command of {:.4g} after the {:.4g} "
-        "the play and dead-zone compensation needs; raise the current limit", current_limit,
-        so.command_limit, reserve));
+        "the play and dead-zone compensation needs; raise the current limit",
+        current_limit, so.command_limit, reserve));
   }
   if (auto msg = c.check(); !msg.empty()) throw std::invalid_argument("joint servo: " + msg);
   so.loop = c;
@@ -346,9 +350,10 @@ std::string describe(const SafetyEvent& e, const Scenario& sc, const WristGeomet
       const double period =
           static_cast<int>(std::lround(sc.axis_hz / sc.controller.rate_hz)) * (1.0 / sc.axis_hz);
       return fmt::format("{} unseen for more than {} periods ({:.0f} ms); holding the joints",
-                         jaw && flag ? "both markers" : jaw ? "the jaw marker" : "the flag marker",
-                         sc.controller.stale_periods,
-                         sc.controller.stale_periods * period * 1e3);
+                         jaw && flag ? "both markers"
+                         : jaw       ? "the jaw marker"
+                                     : "the flag marker",
+                         sc.controller.stale_periods, sc.controller.stale_periods * period * 1e3);
     }
     case SafetyEventKind::navigation_restored:
       return "navigation fresh again; " + std::string(to_string(e.state));
@@ -359,13 +364,13 @@ std::string describe(const SafetyEvent& e, const Scenario& sc, const WristGeomet
       out.blocking_joints = e.blocking_joints;
       return explain(out, safe);
     }
-    case SafetyEventKind::target_reachable:
-      return "the planned axis is reachable again; tracking";
+    case SafetyEventKind::target_reachable: return "the planned axis is reachable again; tracking";
     case SafetyEventKind::encoder_jump:
       if (e.seen_by_servo) {
-        return fmt::format("servo: {} encoder changed by {:.4f} deg in one axis sample ({:.4f} "
-                           "deg allowed)", kJointNames[std::max(e.joint, 0)], e.value / kDeg,
-                           e.bound / kDeg);
+        return fmt::format(
+            "servo: {} encoder changed by {:.4f} deg in one axis sample ({:.4f} "
+            "deg allowed)",
+            kJointNames[std::max(e.joint, 0)], e.value / kDeg, e.bound / kDeg);
       }
       return fmt::format("controller: {} encoder changed by {:.4f} deg in one period",
                          kJointNames[std::max(e.joint, 0)], e.value / kDeg);
@@ -377,8 +382,10 @@ std::string describe(const SafetyEvent& e, const Scenario& sc, const WristGeomet
       return explain(out, safe);
     }
     case SafetyEventKind::current_ripple:
-      return fmt::format("{} current swings {:.1f} peak to peak at steady hold (bound {:g}): the "
-                         "axis hunts", kJointNames[std::max(e.joint, 0)], e.value, e.bound);
+      return fmt::format(
+          "{} current swings {:.1f} peak to peak at steady hold (bound {:g}): the "
+          "axis hunts",
+          kJointNames[std::max(e.joint, 0)], e.value, e.bound);
   }
   return {};
 }
@@ -649,8 +656,8 @@ ClosedLoopMetrics ClosedLoopMetricsRecorder::finish(const JointLimits& limits,
   const Scenario& sc = scenario_;
   const long n = samples_;
   if (static_cast<long>(error_.size()) != n) {
-    throw std::logic_error(fmt::format("ClosedLoopMetricsRecorder::finish: {} of {} samples added",
-                                       error_.size(), n));
+    throw std::logic_error(
+        fmt::format("ClosedLoopMetricsRecorder::finish: {} of {} samples added", error_.size(), n));
   }
   const double Ts = 1.0 / sc.axis_hz;
   ClosedLoopMetrics M = m_;
@@ -743,8 +750,8 @@ ClosedLoopResult run_closed_loop(const Scenario& sc, const WristGeometry& g,
     metrics.add(s);
     if (opt.log_every > 0 && s.index % opt.log_every == 0) append_log(res.log, s);
   }
-  res.metrics = metrics.finish(g.limits(), loop.controller().last().state,
-                               loop.switching_events(), loop.event_recorder().events());
+  res.metrics = metrics.finish(g.limits(), loop.controller().last().state, loop.switching_events(),
+                               loop.event_recorder().events());
   for (SafetyEvent& e : res.metrics.events) e.detail = describe(e, sc, loop.safe_geometry());
   return res;
 }
@@ -754,8 +761,7 @@ std::string format_log_csv(const ClosedLoopResult& r, const Scenario& sc) {
   std::string s;
   s += fmt::format("# scenario: {}\n", sc.name);
   s += "# units: t s, error_deg deg, sp/ref/q/qm deg, w rad/s, i and u axis current units\n";
-  s += fmt::format("# rates: controller {} Hz, axis {} Hz\n", sc.controller.rate_hz,
-                   sc.axis_hz);
+  s += fmt::format("# rates: controller {} Hz, axis {} Hz\n", sc.controller.rate_hz, sc.axis_hz);
   s += "# state: 0 waiting_for_navigation, 1 tracking, 2 holding_stale_navigation, "
        "3 holding_unreachable, 4 stopped\n";
   s += "# flags: 1 nav_stale, 2 target_unreachable, 4 encoder_jump, 8 stopped, "
@@ -768,8 +774,8 @@ std::string format_log_csv(const ClosedLoopResult& r, const Scenario& sc) {
   s.reserve(s.size() + L.size() * 300);
   for (std::size_t k = 0; k < L.size(); ++k) {
     const std::uint32_t f = L.flags[k];
-    s += fmt::format("{:.6f},{:.6f},{},{},{},{},{}", L.t[k], L.error[k] / kDeg, int(L.state[k]),
-                     f, (f & controller_flag::nav_stale) ? 1 : 0,
+    s += fmt::format("{:.6f},{:.6f},{},{},{},{},{}", L.t[k], L.error[k] / kDeg, int(L.state[k]), f,
+                     (f & controller_flag::nav_stale) ? 1 : 0,
                      (f & controller_flag::target_unreachable) ? 1 : 0,
                      (f & controller_flag::stopped) ? 1 : 0);
     for (const auto* col : {&L.setpoint, &L.reference, &L.q, &L.q_m}) {

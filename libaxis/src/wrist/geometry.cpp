@@ -21,7 +21,8 @@ constexpr double kPi = std::numbers::pi;
 constexpr double kDeg = kPi / 180.0;
 
 std::string range_problem(const JointRange& r, const char* name) {
-  if (!std::isfinite(r.lower) || !std::isfinite(r.upper)) return std::string(name) + " is not finite";
+  if (!std::isfinite(r.lower) || !std::isfinite(r.upper))
+    return std::string(name) + " is not finite";
   const double tol = 1e-12;
   if (!(r.lower < r.upper) || r.lower < -kPi - tol || r.upper > kPi + tol) {
     return std::string("limits of ") + name + " must satisfy -180 deg <= lower < upper <= 180 deg";
@@ -69,9 +70,9 @@ std::string WristDimensions::check() const {
   if (!std::isfinite(alpha)) return "alpha is not finite";
   if (!(alpha > 0.0 && alpha < kPi / 2)) return "alpha must lie in (0, 90) deg";
   if (Lztool < 0.0) return "Lztool must be >= 0";
-  for (const auto& [r, name] : {std::pair{&limits.theta4, "theta4"},
-                                std::pair{&limits.theta5, "theta5"},
-                                std::pair{&limits.theta6, "theta6"}}) {
+  for (const auto& [r, name] :
+       {std::pair{&limits.theta4, "theta4"}, std::pair{&limits.theta5, "theta5"},
+        std::pair{&limits.theta6, "theta6"}}) {
     if (auto m = range_problem(*r, name); !m.empty()) return m;
   }
   return {};
@@ -108,7 +109,8 @@ WristGeometry parse_geometry(std::string_view json_text, const std::string& sour
     }
   }
   for (const auto& k : kLengthKeys) {
-    if (!j.contains(k.key)) throw InputError(source, std::string("key '") + k.key + "'", "missing (mm)");
+    if (!j.contains(k.key))
+      throw InputError(source, std::string("key '") + k.key + "'", "missing (mm)");
     d.*k.field = number_at(j[k.key], source, k.key);
     if (!(std::abs(d.*k.field) <= kMaxLength)) {
       throw InputError(source, std::string("key '") + k.key + "'",
@@ -140,17 +142,19 @@ WristGeometry parse_geometry(std::string_view json_text, const std::string& sour
                       : key == "theta6" ? &d.limits.theta6
                                         : nullptr;
       const std::string where = "key 'limits." + json_input::printable(key) + "'";
-      if (r == nullptr) throw InputError(source, where, "unknown joint (valid: theta4, theta5, theta6)");
+      if (r == nullptr)
+        throw InputError(source, where, "unknown joint (valid: theta4, theta5, theta6)");
       if (!value.is_array() || value.size() != 2) {
-        throw InputError(source, where, "must be [lower, upper] in degrees, got " +
-                                            json_input::describe(value));
+        throw InputError(source, where,
+                         "must be [lower, upper] in degrees, got " + json_input::describe(value));
       }
       const double lo = number_at(value[0], source, "limits." + key + "[0]");
       const double hi = number_at(value[1], source, "limits." + key + "[1]");
       if (!(lo < hi) || lo < -180.0 || hi > 180.0) {
         throw InputError(source, where,
                          fmt::format("must satisfy -180 <= lower < upper <= 180 (deg), got "
-                                     "[{}, {}]", lo, hi));
+                                     "[{}, {}]",
+                                     lo, hi));
       }
       r->lower = lo * kDeg;
       r->upper = hi * kDeg;

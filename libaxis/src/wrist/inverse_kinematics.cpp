@@ -91,9 +91,7 @@ inline void feasible_branches(double sa, double ca, const Rotated& w, const Join
   }
 }
 
-inline bool full_circle(const JointRange& r) {
-  return r.lower <= -kPi && r.upper >= kPi;
-}
+inline bool full_circle(const JointRange& r) { return r.lower <= -kPi && r.upper >= kPi; }
 
 inline bool branch_feasible(const JointLimits& L, const BranchValue& b) {
   return b.exists && L.theta5.contains(b.t5) && L.theta6.contains(b.t6);
@@ -259,8 +257,8 @@ FeasibleTheta4 feasible_theta4(const WristGeometry& g, const Eigen::Vector3d& v)
 }
 
 std::string JointWeights::check() const {
-  for (const auto& [name, w] : {std::pair{"theta4", theta4}, std::pair{"theta5", theta5},
-                                std::pair{"theta6", theta6}}) {
+  for (const auto& [name, w] :
+       {std::pair{"theta4", theta4}, std::pair{"theta5", theta5}, std::pair{"theta6", theta6}}) {
     if (!(w >= 0) || !std::isfinite(w)) {
       return fmt::format("weights.{} must be finite and >= 0 (got {})", name, w);
     }
@@ -404,9 +402,17 @@ Theta4Choice choose_theta4(const WristGeometry& g, const Eigen::Vector3d& v, con
       double f1 = margin_at(x1), f2 = margin_at(x2);
       for (int it = 0; it < 40 && c - a > 1e-10; ++it) {
         if (f1 < f2) {
-          a = x1; x1 = x2; f1 = f2; x2 = a + gr * (c - a); f2 = margin_at(x2);
+          a = x1;
+          x1 = x2;
+          f1 = f2;
+          x2 = a + gr * (c - a);
+          f2 = margin_at(x2);
         } else {
-          c = x2; x2 = x1; f2 = f1; x1 = c - gr * (c - a); f1 = margin_at(x1);
+          c = x2;
+          x2 = x1;
+          f2 = f1;
+          x1 = c - gr * (c - a);
+          f1 = margin_at(x1);
         }
       }
       if (std::max(f1, f2) > bm) bt = f1 > f2 ? x1 : x2;

@@ -45,8 +45,8 @@ Eigen::Matrix3d drill_axis_jacobian(const WristGeometry& g, const Joints& q) noe
   const Eigen::Vector3d a = drill_axis(g, q);
   const double s4 = std::sin(q.theta4), c4 = std::cos(q.theta4);
   const double s5 = std::sin(q.theta5), c5 = std::cos(q.theta5);
-  const Eigen::Vector3d z4(0, 1, 0);         // theta4 turns about the flag y axis
-  const Eigen::Vector3d z5(c4, 0, -s4);      // Ry(t4) e_x
+  const Eigen::Vector3d z4(0, 1, 0);                // theta4 turns about the flag y axis
+  const Eigen::Vector3d z5(c4, 0, -s4);             // Ry(t4) e_x
   const Eigen::Vector3d z6(s4 * c5, -s5, c4 * c5);  // Ry(t4) Rx(t5) e_z
   Eigen::Matrix3d j;
   j.col(0) = z4.cross(a);

@@ -24,7 +24,8 @@ JointRange shrink(const JointRange& r, double margin, const char* name) {
   if (!(r.upper - r.lower > 2.0 * margin)) {
     throw std::invalid_argument(fmt::format(
         "orientation controller: the {} range [{:.3f}, {:.3f}] deg is not wider than twice the "
-        "joint margin ({:.3f} deg)", name, r.lower / kDeg, r.upper / kDeg, margin / kDeg));
+        "joint margin ({:.3f} deg)",
+        name, r.lower / kDeg, r.upper / kDeg, margin / kDeg));
   }
   return {r.lower + margin, r.upper - margin};
 }
@@ -42,9 +43,7 @@ const JointRange& range_of(const JointLimits& l, int j) {
   return j == 0 ? l.theta4 : j == 1 ? l.theta5 : l.theta6;
 }
 double& joint_of(Joints& q, int j) { return j == 0 ? q.theta4 : j == 1 ? q.theta5 : q.theta6; }
-double joint_of(const Joints& q, int j) {
-  return j == 0 ? q.theta4 : j == 1 ? q.theta5 : q.theta6;
-}
+double joint_of(const Joints& q, int j) { return j == 0 ? q.theta4 : j == 1 ? q.theta5 : q.theta6; }
 
 bool finite(const Joints& q) {
   return std::isfinite(q.theta4) && std::isfinite(q.theta5) && std::isfinite(q.theta6);
@@ -110,12 +109,15 @@ std::string OrientationControllerOptions::check() const {
 
 OrientationController::OrientationController(const WristGeometry& geometry,
                                              const OrientationControllerOptions& options)
-    : geometry_(geometry), opt_(options), flag_filter_([&] {
+    : geometry_(geometry),
+      opt_(options),
+      flag_filter_([&] {
         if (auto msg = options.check(); !msg.empty()) {
           throw std::invalid_argument("orientation controller: " + msg);
         }
         return options.prediction.filter;
-      }()), jaw_filter_(options.prediction.filter) {
+      }()),
+      jaw_filter_(options.prediction.filter) {
   JointLimits safe;
   for (int j = 0; j < 3; ++j) {
     range_of(safe, j) = shrink(range_of(geometry.limits(), j), opt_.joint_margin, kJointNames[j]);
@@ -312,9 +314,10 @@ std::string explain(const ControllerOutput& out, const WristGeometry& safe) {
   }
   if (out.state == ControllerState::stopped) {
     if (out.jump_joint < 0) return "stopped";
-    return fmt::format("stopped: the {} encoder changed by {:.4f} deg between two samples, more "
-                       "than the joint can move; drives disabled",
-                       kJointNames[out.jump_joint], out.jump_size / kDeg);
+    return fmt::format(
+        "stopped: the {} encoder changed by {:.4f} deg between two samples, more "
+        "than the joint can move; drives disabled",
+        kJointNames[out.jump_joint], out.jump_size / kDeg);
   }
   if (out.state == ControllerState::holding_stale_navigation) {
     return "navigation stale (a marker unseen for more than the allowed periods); holding";

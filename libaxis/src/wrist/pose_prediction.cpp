@@ -35,7 +35,8 @@ std::string PosePredictorOptions::check() const {
   if (!(initial_rate_std > 0) || !std::isfinite(initial_rate_std)) {
     return "prediction initial_rate_std must be > 0";
   }
-  if (!(max_horizon > 0) || !std::isfinite(max_horizon)) return "prediction max_horizon must be > 0";
+  if (!(max_horizon > 0) || !std::isfinite(max_horizon))
+    return "prediction max_horizon must be > 0";
   if (!(maneuver_threshold > 0) || !std::isfinite(maneuver_threshold)) {
     return "prediction maneuver_threshold must be > 0";
   }

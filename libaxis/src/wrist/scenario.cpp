@@ -74,8 +74,7 @@ class Reader {
   }
   /// A number in (0, max], or `fallback` when absent.
   double positive_or(const std::string& key, double fallback,
-                     double max = std::numeric_limits<double>::infinity(),
-                     const char* unit = "") {
+                     double max = std::numeric_limits<double>::infinity(), const char* unit = "") {
     const double v = number_or(key, fallback);
     if (!(v > 0)) fail(key, fmt::format("must be > 0, got {}", v));
     if (!(v <= max)) fail(key, fmt::format("must be <= {}{}, got {}", max, unit, v));
@@ -296,8 +295,10 @@ std::string Scenario::check() const {
   const double ratio = axis_hz / c.rate_hz;
   if (std::abs(ratio - std::round(ratio)) > 1e-9 || std::round(ratio) < 1 ||
       !(ratio <= kMaxRatio)) {
-    return fmt::format("rates.axis_hz ({}) must be an integer multiple of rates.controller_hz "
-                       "({})", axis_hz, c.rate_hz);
+    return fmt::format(
+        "rates.axis_hz ({}) must be an integer multiple of rates.controller_hz "
+        "({})",
+        axis_hz, c.rate_hz);
   }
   if (!(navigation.rate_hz > 0) || !(navigation.rate_hz <= kMaxCameraHz)) {
     return fmt::format("navigation.rate_hz must lie in (0, {}]", kMaxCameraHz);
@@ -313,9 +314,10 @@ std::string Scenario::check() const {
     return "limits.speed_margin must lie in (0, 1]";
   }
   if (c.prediction.speed_fraction != limits.speed_margin) {
-    return fmt::format("limits.speed_margin ({}) and controller.prediction.speed_fraction ({}) "
-                       "must be equal (the file's limits.speed_margin sets both)",
-                       limits.speed_margin, c.prediction.speed_fraction);
+    return fmt::format(
+        "limits.speed_margin ({}) and controller.prediction.speed_fraction ({}) "
+        "must be equal (the file's limits.speed_margin sets both)",
+        limits.speed_margin, c.prediction.speed_fraction);
   }
   if (!(c.encoder_jump_factor > 1)) return "limits.encoder_jump_factor must be > 1";
   if (c.stale_periods < 1 || c.stale_periods > kMaxStalePeriods) {
@@ -422,9 +424,8 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
     nav.position_noise_mm = n.nonnegative_or("position_noise_mm", 0.0, 1000.0, " mm");
     nav.frame_loss_probability = n.nonnegative_or("frame_loss_probability", 0.0);
     if (!(nav.frame_loss_probability < 1)) {
-      n.fail("frame_loss_probability",
-             fmt::format("must be < 1 (a probability in [0, 1)), got {}",
-                         nav.frame_loss_probability));
+      n.fail("frame_loss_probability", fmt::format("must be < 1 (a probability in [0, 1)), got {}",
+                                                   nav.frame_loss_probability));
     }
     if (n.has("dropouts")) {
       const json& a = n.array("dropouts");

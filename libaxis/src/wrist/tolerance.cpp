@@ -59,7 +59,7 @@ Frames nominal_frames(const WristGeometry& g, const Joints& q) {
 
 /// Rotation axes (base frame) and rotation points of the 8 angle errors at zero error.
 void angle_axes(const Frames& f, std::array<Vector3d, 8>& w, std::array<Vector3d, 8>& o) {
-  w = {Vector3d::UnitX(), f.R4.col(2), f.R45.col(1), f.R45.col(2),
+  w = {Vector3d::UnitX(), f.R4.col(2),  f.R45.col(1), f.R45.col(2),
        f.R45.col(0),      f.R45.col(1), f.R.col(1),   f.R.col(2)};
   o = {f.p0, f.p0, f.p1, f.p1, f.p1, f.p1, f.p2, f.p2};
 }
@@ -239,8 +239,10 @@ std::string ErrorMapOptions::check() const {
   const double lo2 = std::isnan(second_lower) ? lower : second_lower;
   const double hi2 = std::isnan(second_upper) ? upper : second_upper;
   if (!(hi2 > lo2) || !std::isfinite(lo2) || !std::isfinite(hi2)) {
-    return fmt::format("range must satisfy second_lower < second_upper, both finite (got "
-                       "second_lower {}, second_upper {})", lo2, hi2);
+    return fmt::format(
+        "range must satisfy second_lower < second_upper, both finite (got "
+        "second_lower {}, second_upper {})",
+        lo2, hi2);
   }
   const auto grid = [&](double lo, double hi) { return std::floor((hi - lo) / step + 1e-9) + 1.0; };
   // The step and the ranges together: named as the grid (what `wrist errormap` has printed).
@@ -356,7 +358,9 @@ ErrorMap worst_case_error_map(const WristGeometry& g, const ToleranceBox& box,
   }
   const double lo2 = std::isnan(o.second_lower) ? o.lower : o.second_lower;
   const double hi2 = std::isnan(o.second_upper) ? o.upper : o.second_upper;
-  const auto grid = [&](double lo, double hi) { return std::floor((hi - lo) / o.step + 1e-9) + 1.0; };
+  const auto grid = [&](double lo, double hi) {
+    return std::floor((hi - lo) / o.step + 1e-9) + 1.0;
+  };
   const double n1 = grid(o.lower, o.upper), n2 = grid(lo2, hi2);
   const int n = static_cast<int>(n1), m2 = static_cast<int>(n2);
   ErrorMap map;

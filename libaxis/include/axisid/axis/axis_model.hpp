@@ -10,8 +10,8 @@
 #include <optional>
 #include <span>
 #include <string>
-#include <utility>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "axisid/axis/enum_names.hpp"
@@ -33,11 +33,11 @@ constexpr const auto& enum_names(Electronic) noexcept { return kElectronicNames;
 
 /// Drive nonlinearity between the current i and the mechanics.
 enum class Nonlinearity {
-  none,                             ///< force = i
-  deadzone_hysteresis,              ///< play of total width h, then dead zone of total width d
-  deadzone_hysteresis_asymmetric,   ///< play h, dead-zone edges at +d_pos and -d_neg
-  coulomb_viscous,                  ///< force = i - offset - Fc sign(w), Karnopp stiction
-  coulomb_viscous_asymmetric,       ///< Fc_pos/Fc_neg and (inertia) Fv_pos/Fv_neg
+  none,                            ///< force = i
+  deadzone_hysteresis,             ///< play of total width h, then dead zone of total width d
+  deadzone_hysteresis_asymmetric,  ///< play h, dead-zone edges at +d_pos and -d_neg
+  coulomb_viscous,                 ///< force = i - offset - Fc sign(w), Karnopp stiction
+  coulomb_viscous_asymmetric,      ///< Fc_pos/Fc_neg and (inertia) Fv_pos/Fv_neg
 };
 inline constexpr EnumNames<Nonlinearity, 5> kNonlinearityNames{
     "nonlinearity structure",
@@ -126,7 +126,6 @@ std::string parameter_unit(Param p, std::string_view u_unit, std::string_view i_
 /// for the parameters that are > 0 or >= 0, (-inf, inf) for K, k and offset (K and k != 0 is
 /// not a range). Used to clip confidence intervals.
 std::pair<double, double> parameter_valid_range(Param p) noexcept;
-
 
 /// The parameters a structure uses, in a fixed documented order (the order of `Param`).
 /// i_max is not listed (optional saturation, never estimated by default).

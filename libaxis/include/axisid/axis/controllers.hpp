@@ -58,11 +58,11 @@ struct SensorConfig {
 /// Controller parameters. Fields not used by a type are ignored.
 struct ControllerConfig {
   ControllerType type = ControllerType::none;
-  double Ts = 1e-3;      ///< sample time [s], > 0
-  double kp = 0.0;       ///< velocity_pi: proportional gain [u/w]; cascade_p_pd: position gain [1/s]
-  double ki = 0.0;       ///< velocity_pi: integral gain [u/(w s)]
-  double kpos = 0.0;     ///< position_p_velocity_pi: position gain [1/s]
-  double kv = 0.0;       ///< cascade_p_pd: velocity gain [u/w]
+  double Ts = 1e-3;   ///< sample time [s], > 0
+  double kp = 0.0;    ///< velocity_pi: proportional gain [u/w]; cascade_p_pd: position gain [1/s]
+  double ki = 0.0;    ///< velocity_pi: integral gain [u/(w s)]
+  double kpos = 0.0;  ///< position_p_velocity_pi: position gain [1/s]
+  double kv = 0.0;    ///< cascade_p_pd: velocity gain [u/w]
   double u_max = std::numeric_limits<double>::infinity();  ///< |u| <= u_max, > 0
   double w_max = std::numeric_limits<double>::infinity();  ///< position loop: |w_ref| <= w_max
   SensorConfig sensor{};
@@ -83,9 +83,9 @@ class Controller {
   /// The branches the last step() took: what its derivative with respect to the measured
   /// positions depends on (the forward sensitivities, axisid/axis/sensitivity.hpp).
   struct Branches {
-    bool saturated = false;           ///< the command was clamped to +-u_max
-    bool integrated = false;          ///< velocity_pi's integral was updated (anti-windup)
-    bool reference_clamped = false;   ///< position loop: w_ref was clamped to +-w_max
+    bool saturated = false;          ///< the command was clamped to +-u_max
+    bool integrated = false;         ///< velocity_pi's integral was updated (anti-windup)
+    bool reference_clamped = false;  ///< position loop: w_ref was clamped to +-w_max
   };
   const Branches& branches() const noexcept { return branches_; }
   const ControllerConfig& config() const noexcept { return cfg_; }

@@ -63,7 +63,9 @@ struct EnumNames {
 
 /// An enum with a name table: `enum_names(E{})` (found by argument-dependent lookup) returns it.
 template <typename E>
-concept NamedEnum = std::is_enum_v<E> && requires(E e) { enum_names(e).entries; };
+concept NamedEnum = std::is_enum_v<E> && requires(E e) {
+  enum_names(e).entries;
+};
 
 /// The table of E.
 template <NamedEnum E>

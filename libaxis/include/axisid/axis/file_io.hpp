@@ -25,9 +25,9 @@ namespace axisid {
 
 /// Size limits of the inputs, in bytes (docs/reliability.md, "Budgets").
 namespace limits {
-inline constexpr std::uint64_t log_bytes = 256ull << 20;    ///< a CSV or .mat log
-inline constexpr std::uint64_t json_bytes = 16ull << 20;    ///< a model, geometry or scenario file
-inline constexpr std::uint64_t table_bytes = 64ull << 20;   ///< a calibration measurement table
+inline constexpr std::uint64_t log_bytes = 256ull << 20;   ///< a CSV or .mat log
+inline constexpr std::uint64_t json_bytes = 16ull << 20;   ///< a model, geometry or scenario file
+inline constexpr std::uint64_t table_bytes = 64ull << 20;  ///< a calibration measurement table
 /// Memory budget of one computed output or buffer (sample counts times their size), checked
 /// before allocating.
 inline constexpr std::uint64_t output_bytes = 2ull << 30;
@@ -89,8 +89,7 @@ class OutputSet {
 };
 
 /// Writes one output (an OutputSet of one file).
-void write_file_atomic(const std::filesystem::path& path, std::string_view content,
-                       bool overwrite);
+void write_file_atomic(const std::filesystem::path& path, std::string_view content, bool overwrite);
 
 /// Registers a temporary path (file or folder) to remove when the process is interrupted by
 /// SIGINT, SIGTERM or SIGHUP; `unregister_temporary` forgets it.

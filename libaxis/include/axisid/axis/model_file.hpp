@@ -27,11 +27,11 @@ struct Units {
 
 /// What a model file says about one parameter beyond its value.
 struct ParameterRecord {
-  bool given = false;                          ///< the file gave a value
-  bool fixed = false;                          ///< listed in "fixed"
-  std::optional<double> std;                   ///< standard error (after a fit)
-  std::optional<std::array<double, 2>> ci95;   ///< 95 % interval (after a fit)
-  std::optional<std::array<double, 2>> bounds; ///< search bounds (templates)
+  bool given = false;                           ///< the file gave a value
+  bool fixed = false;                           ///< listed in "fixed"
+  std::optional<double> std;                    ///< standard error (after a fit)
+  std::optional<std::array<double, 2>> ci95;    ///< 95 % interval (after a fit)
+  std::optional<std::array<double, 2>> bounds;  ///< search bounds (templates)
 };
 
 /// An input file a fit read: its path as given and the SHA-256 (64 lower-case hexadecimal digits)
@@ -78,11 +78,11 @@ struct FitOptionsRecord {
 /// fit` fills every field; older files lack `command`, and hand-written files (e.g.
 /// datasets/emps/idim_ls_reference.json) hold only keys of their own, kept in `other`.
 struct Provenance {
-  std::optional<std::string> tool;     ///< "axisid"
-  std::optional<std::string> version;  ///< the toolkit's version, e.g. "0.1.0"
-  std::optional<std::string> date;     ///< UTC, "YYYY-MM-DDTHH:MM:SSZ"
-  std::optional<std::string> command;  ///< the command line, quoted for a POSIX shell
-  std::optional<InputFileRecord> template_file;    ///< key `template`
+  std::optional<std::string> tool;                   ///< "axisid"
+  std::optional<std::string> version;                ///< the toolkit's version, e.g. "0.1.0"
+  std::optional<std::string> date;                   ///< UTC, "YYYY-MM-DDTHH:MM:SSZ"
+  std::optional<std::string> command;                ///< the command line, quoted for a POSIX shell
+  std::optional<InputFileRecord> template_file;      ///< key `template`
   std::optional<std::vector<InputFileRecord>> logs;  ///< in the order given
   std::optional<FitOptionsRecord> options;
   /// Other keys (e.g. `source`, `note`), each with its value's compact JSON text.
@@ -114,7 +114,7 @@ struct FitRecord {
   /// first version hold NLopt's words, e.g. "success").
   std::optional<std::string> termination;
   std::optional<std::vector<std::string>> warnings;
-  std::optional<std::vector<Param>> free_parameters;  ///< the order of `correlation`
+  std::optional<std::vector<Param>> free_parameters;           ///< the order of `correlation`
   std::optional<std::vector<LogInitialState>> initial_states;  ///< one per log, in order
   /// Correlation of the free parameters, one row per parameter (square).
   std::optional<std::vector<std::vector<double>>> correlation;

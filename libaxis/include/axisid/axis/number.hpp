@@ -11,9 +11,9 @@
 namespace axisid {
 
 enum class NumberStatus {
-  ok,           ///< a finite number (or inf/nan spelled out: the caller decides)
-  not_a_number, ///< not a number, or trailing characters
-  overflow,     ///< beyond the range of a double
+  ok,            ///< a finite number (or inf/nan spelled out: the caller decides)
+  not_a_number,  ///< not a number, or trailing characters
+  overflow,      ///< beyond the range of a double
 };
 
 /// Parses the whole of `text` (no blanks) into `value` by the rule above.

@@ -24,8 +24,9 @@
 /// entries, which are polynomial or rational of low degree in the parameters (exact to about
 /// 1e-10 relative). A play or dead zone of width exactly 0 is absent from the trajectory (no
 /// play or dead-zone modes), so the derivative with respect to that width is 0 there; a fit
-/// keeps these widths off 0 (docs/identification.md). At most 32 columns. Only the exact integrator has sensitivities; a fit on CVODE or Odeint falls
-/// back to finite differences of whole simulations.
+/// keeps these widths off 0 (docs/identification.md). At most 32 columns. Only the exact integrator
+/// has sensitivities; a fit on CVODE or Odeint falls back to finite differences of whole
+/// simulations.
 #pragma once
 
 #include <Eigen/Core>
@@ -74,15 +75,13 @@ void simulate_open_loop_sensitivities(SensitivityResult& out, const AxisModel& m
                                       const Eigen::VectorXd& t, const Eigen::VectorXd& u,
                                       const SensitivityRequest& request,
                                       const SimulationOptions& opt = {},
-                                      const InitialState& x0 = {},
-                                      const SensorConfig& sensor = {});
+                                      const InitialState& x0 = {}, const SensorConfig& sensor = {});
 
 /// simulate_closed_loop with sensitivities (the command u depends on the parameters through
 /// the controller).
 void simulate_closed_loop_sensitivities(SensitivityResult& out, const AxisModel& model,
                                         const ControllerConfig& controller,
-                                        const Eigen::VectorXd& t,
-                                        const Eigen::VectorXd& reference,
+                                        const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
                                         const Eigen::VectorXd& disturbance,
                                         const SensitivityRequest& request,
                                         const SimulationOptions& opt = {},

@@ -30,7 +30,8 @@ namespace axisid::axis {
 enum class IntegratorKind { cvode, odeint, exact };
 inline constexpr EnumNames<IntegratorKind, 3> kIntegratorKindNames{
     "integrator",
-    {{{IntegratorKind::cvode, "cvode"}, {IntegratorKind::odeint, "odeint"},
+    {{{IntegratorKind::cvode, "cvode"},
+      {IntegratorKind::odeint, "odeint"},
       {IntegratorKind::exact, "exact"}}}};
 static_assert(kIntegratorKindNames.well_formed());
 constexpr const auto& enum_names(IntegratorKind) noexcept { return kIntegratorKindNames; }
@@ -48,8 +49,8 @@ constexpr const auto& enum_names(InputHold) noexcept { return kInputHoldNames; }
 struct SimulationOptions {
   IntegratorKind integrator = IntegratorKind::exact;
   InputHold hold = InputHold::zoh;
-  double rtol = 1e-8;    ///< cvode/odeint relative tolerance, in (0, 1e-2]
-  double atol = 1e-10;   ///< cvode/odeint absolute tolerance (state units), > 0
+  double rtol = 1e-8;          ///< cvode/odeint relative tolerance, in (0, 1e-2]
+  double atol = 1e-10;         ///< cvode/odeint absolute tolerance (state units), > 0
   bool record_events = false;  ///< fill SimulationResult::events
   /// Abort (NumericalError) when |w| or |i| exceed this; catches diverging trial models.
   double blowup = 1e12;

@@ -67,8 +67,8 @@ std::vector<Joints> random_configurations(const WristGeometry& geometry, int cou
                                           std::uint64_t seed);
 
 struct CalibrationOptions {
-  MeasurementNoise noise;  ///< weights: residuals are divided by these
-  ToleranceBox scale;      ///< parameters are scaled by the tolerances for rank decisions
+  MeasurementNoise noise;        ///< weights: residuals are divided by these
+  ToleranceBox scale;            ///< parameters are scaled by the tolerances for rank decisions
   double rank_tolerance = 1e-6;  ///< |R_ii| / |R_00| below this: not identifiable, in (0, 1)
   int max_iterations = 20;       ///< Gauss-Newton iterations, >= 1
   /// Empty when valid, else the problem naming the field: the noise levels finite and > 0
@@ -78,9 +78,9 @@ struct CalibrationOptions {
 };
 
 struct CalibrationResult {
-  ErrorVector estimate = ErrorVector::Zero();  ///< mm and rad; 0 where not identified
+  ErrorVector estimate = ErrorVector::Zero();        ///< mm and rad; 0 where not identified
   ErrorVector standard_error = ErrorVector::Zero();  ///< from the weighted Jacobian; 0 if left out
-  std::vector<int> identified;        ///< indices estimated
+  std::vector<int> identified;                       ///< indices estimated
   std::vector<int> not_identifiable;  ///< indices the data cannot separate (left out)
   int rank = 0;
   int iterations = 0;

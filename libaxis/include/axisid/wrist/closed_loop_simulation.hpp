@@ -97,7 +97,7 @@ constexpr const auto& enum_names(SafetyEventKind) noexcept { return kSafetyEvent
 struct SafetyEvent {
   double time = 0.0;  ///< s
   SafetyEventKind kind = SafetyEventKind::stopped;
-  int joint = -1;       ///< 0..2 when one joint is concerned
+  int joint = -1;  ///< 0..2 when one joint is concerned
   /// navigation_stale: the controller_flag bits of the step (which markers went unseen).
   std::uint32_t flags = 0;
   /// navigation_restored: the state the controller resumed in.
@@ -138,9 +138,9 @@ constexpr const auto& enum_names(DisturbanceKind) noexcept { return kDisturbance
 
 struct DisturbanceMetric {
   DisturbanceKind kind = DisturbanceKind::arm_motion;
-  int index = 0;      ///< position in its list in the scenario file
-  double start = 0.0; ///< s
-  double end = 0.0;   ///< s, when the disturbance stops
+  int index = 0;       ///< position in its list in the scenario file
+  double start = 0.0;  ///< s
+  double end = 0.0;    ///< s, when the disturbance stops
   /// Time from `end` until the error is within the threshold and stays there until the next
   /// disturbance starts (or the run ends); empty when it never is. 0 if it never left.
   std::optional<double> time_to_within;
@@ -152,19 +152,19 @@ struct ClosedLoopMetrics {
   double max_error = 0.0;    ///< rad
   double final_error = 0.0;  ///< rad, at the last sample
   std::vector<DisturbanceMetric> disturbances;
-  std::array<double, 3> peak_speed{};    ///< rad/s, max |w| per joint
-  std::array<double, 3> peak_current{};  ///< max |i| per joint (axis current units)
-  std::array<double, 3> peak_command{};  ///< max |u| per joint
+  std::array<double, 3> peak_speed{};              ///< rad/s, max |w| per joint
+  std::array<double, 3> peak_current{};            ///< max |i| per joint (axis current units)
+  std::array<double, 3> peak_command{};            ///< max |u| per joint
   std::array<double, 3> joint_min{}, joint_max{};  ///< rad, true joint angles' range
   bool joint_limits_respected = true;
   bool speed_limits_respected = true;
   bool current_limits_respected = true;
   long controller_steps = 0;
-  long stale_steps = 0;        ///< controller steps holding for stale navigation
-  long unreachable_steps = 0;  ///< controller steps refusing an unreachable target
-  long rate_limited_steps = 0; ///< controller steps where a servo ramp was speed-limited
-  long saturated_samples = 0;  ///< axis samples where a command was saturated
-  long switching_events = 0;   ///< located by the integrators, all axes
+  long stale_steps = 0;         ///< controller steps holding for stale navigation
+  long unreachable_steps = 0;   ///< controller steps refusing an unreachable target
+  long rate_limited_steps = 0;  ///< controller steps where a servo ramp was speed-limited
+  long saturated_samples = 0;   ///< axis samples where a command was saturated
+  long switching_events = 0;    ///< located by the integrators, all axes
   /// Steady hold (docs/closed_loop.md, "The hunting at steady hold, its cause and the fix"): per
   /// joint, the largest peak-to-peak current over the quiet windows (Scenario::quiet_after after
   /// t = 0 and after each disturbance's end, until the next disturbance); 0 when the scenario
@@ -172,16 +172,16 @@ struct ClosedLoopMetrics {
   std::array<double, 3> current_ripple{};
   /// Largest drill-axis error over the quiet windows, rad.
   double quiet_max_error = 0.0;
-  double quiet_seconds = 0.0;      ///< total length of the quiet windows, s
-  bool ripple_within_limit = true; ///< every current_ripple <= Scenario::ripple_limit
+  double quiet_seconds = 0.0;       ///< total length of the quiet windows, s
+  bool ripple_within_limit = true;  ///< every current_ripple <= Scenario::ripple_limit
   ControllerState final_state = ControllerState::waiting_for_navigation;
   std::vector<SafetyEvent> events;
 };
 
 /// The time log, one row per logged axis sample (every `log_every`-th).
 struct ClosedLoopLog {
-  std::vector<double> t;      ///< s
-  std::vector<double> error;  ///< rad, true drill-axis angular error
+  std::vector<double> t;             ///< s
+  std::vector<double> error;         ///< rad, true drill-axis angular error
   std::vector<std::uint8_t> state;   ///< ControllerState
   std::vector<std::uint32_t> flags;  ///< controller_flag bits (controller and servos)
   std::array<std::vector<double>, 3> setpoint, reference, q, q_m, w, i, u;
@@ -234,9 +234,9 @@ class SafetyEventRecorder {
 
 /// One camera frame as the controller will receive it.
 struct NavigationFrame {
-  double arrival = 0.0;  ///< s, capture time + latency
+  double arrival = 0.0;                      ///< s, capture time + latency
   bool flag_seen = false, jaw_seen = false;  ///< not lost, not in a dropout
-  MarkerMeasurement flag, jaw;  ///< the measured poses (noise added), camera frame
+  MarkerMeasurement flag, jaw;               ///< the measured poses (noise added), camera frame
 };
 
 /// The navigation stream of a scenario: a frame every 1 / navigation.rate_hz from t = 0 to the
@@ -248,8 +248,8 @@ std::vector<NavigationFrame> navigation_frames(const Scenario& scenario);
 /// What one axis sample of the closed loop produced (ClosedLoop::step): the values the time log
 /// and the metrics are made of, read before the plant advances.
 struct ClosedLoopSample {
-  long index = 0;   ///< k, from 0
-  double t = 0.0;   ///< s, k / axis_hz
+  long index = 0;                ///< k, from 0
+  double t = 0.0;                ///< s, k / axis_hz
   bool controller_step = false;  ///< the controller ran at this sample (every axis_hz / rate_hz)
   /// When controller_step: the state the controller output at this step (before a servo's
   /// stop in the same sample), and whether a servo ramp was speed-limited for its set-point.
@@ -308,7 +308,7 @@ class ClosedLoop {
   }
   const std::array<JointServoOptions, 3>& servo_options() const noexcept { return servo_options_; }
   const Joints& initial_joints() const noexcept { return initial_joints_; }
-  long switching_events() const;  ///< located by the integrators so far, all axes
+  long switching_events() const;                  ///< located by the integrators so far, all axes
   double period() const noexcept { return Ts_; }  ///< s, the axis sample period
 
  private:

@@ -45,9 +45,9 @@ struct WristDimensions {
   double Lzca = 75.0;    ///< mm, joint 6 to the effector, along z
   double Lztool = 20.0;  ///< mm, drill length, effector to drill tip, >= 0
   double alpha = 0.3490658503988659;  ///< rad, contra angle, 0 < alpha < pi/2 (default 20 deg)
-  JointLimits limits = {{-2.0943951023931953, 2.0943951023931953},   // theta4 +-120 deg
-                        {-1.0471975511965976, 1.0471975511965976},   // theta5 +-60 deg
-                        {-3.141592653589793, 3.141592653589793}};    // theta6 full turn
+  JointLimits limits = {{-2.0943951023931953, 2.0943951023931953},  // theta4 +-120 deg
+                        {-1.0471975511965976, 1.0471975511965976},  // theta5 +-60 deg
+                        {-3.141592653589793, 3.141592653589793}};   // theta6 full turn
   /// Empty when valid, else the problem naming the field: every value finite, alpha in
   /// (0, pi/2), Lztool >= 0, each joint range -pi <= lower < upper <= pi.
   std::string check() const;

@@ -105,7 +105,7 @@ struct JointWeights {
 struct Theta4ChoiceOptions {
   Theta4Strategy strategy = Theta4Strategy::least_motion;
   double paper_step = 3.14159265358979323846 / 180.0;  ///< rad, > 0 (paper: 1 deg)
-  JointWeights weights;    ///< least_motion: cost sum w_j (q_j - current_j)^2
+  JointWeights weights;     ///< least_motion: cost sum w_j (q_j - current_j)^2
   int max_iterations = 10;  ///< least_motion: Gauss-Newton iterations per interval, >= 1
   int margin_samples = 16;  ///< largest_margin: samples per interval before refinement, >= 2
   /// Empty when valid, else the problem naming the field: the weights always (every strategy
@@ -115,9 +115,9 @@ struct Theta4ChoiceOptions {
 };
 
 struct Theta4Choice {
-  bool found = false;  ///< false: no theta4 within the limits reaches the axis
-  Joints joints;       ///< rad, within the limits when found
-  int evaluations = 0; ///< branch evaluations spent (IK work)
+  bool found = false;   ///< false: no theta4 within the limits reaches the axis
+  Joints joints;        ///< rad, within the limits when found
+  int evaluations = 0;  ///< branch evaluations spent (IK work)
 };
 
 /// Chooses theta4 and the solution for `axis`, starting from the current joints.
@@ -133,6 +133,5 @@ double joint_distance2(const Joints& a, const Joints& b, const JointWeights& w =
 /// joint_distance2 with weights `w`; the first on a tie), or std::nullopt when none is.
 std::optional<Joints> nearest_within_limits(const IkResult& result, const Joints& current,
                                             const JointWeights& w = {});
-
 
 }  // namespace axisid::wrist

@@ -35,7 +35,7 @@ namespace axisid::wrist {
 
 /// One marker pose measured by the navigation system, in the camera frame.
 struct MarkerMeasurement {
-  double capture_time = 0.0;  ///< s, when the camera saw it
+  double capture_time = 0.0;                               ///< s, when the camera saw it
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  ///< R_C<marker>
   Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();   ///< mm
 };
@@ -48,11 +48,11 @@ struct NavigationInput {
 };
 
 enum class ControllerState : std::uint8_t {
-  waiting_for_navigation,  ///< no pose of both markers yet: holding
-  tracking,                ///< set-points follow the planned axis
-  holding_stale_navigation,///< a marker unseen for more than stale_periods periods: holding
-  holding_unreachable,     ///< the planned axis has no solution within the limits: holding
-  stopped,                 ///< encoder jump: drives disabled, latched until reset()
+  waiting_for_navigation,    ///< no pose of both markers yet: holding
+  tracking,                  ///< set-points follow the planned axis
+  holding_stale_navigation,  ///< a marker unseen for more than stale_periods periods: holding
+  holding_unreachable,       ///< the planned axis has no solution within the limits: holding
+  stopped,                   ///< encoder jump: drives disabled, latched until reset()
 };
 inline constexpr EnumNames<ControllerState, 5> kControllerStateNames{
     "controller state",
@@ -84,8 +84,8 @@ inline constexpr std::uint32_t saturated = 1u << 8;           ///< (servos) comm
 /// joint velocities that keep the drill on it (drill-axis Jacobian; docs/closed_loop.md,
 /// "Feed-forward").
 struct PredictionOptions {
-  bool enabled = false;          ///< false: the newest poses as measured, no velocity
-  PosePredictorOptions filter;   ///< one filter per marker
+  bool enabled = false;         ///< false: the newest poses as measured, no velocity
+  PosePredictorOptions filter;  ///< one filter per marker
   /// s, >= 0: aim this far beyond the controller step (the servos' tracking delay).
   double lead = 0.0;
   /// Joint velocities are scaled down together so that none exceeds this fraction of its
@@ -134,9 +134,9 @@ struct ControllerOutput {
   Eigen::Vector3d target_axis = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   /// Holding unreachable: bit j set when relaxing joint j's limits alone would reach the axis.
   std::uint8_t blocking_joints = 0;
-  int jump_joint = -1;           ///< stopped by an encoder jump of this joint (0..2)
-  double jump_size = 0.0;        ///< rad, the implausible change
-  int ik_evaluations = 0;        ///< IK branch evaluations of this step
+  int jump_joint = -1;     ///< stopped by an encoder jump of this joint (0..2)
+  double jump_size = 0.0;  ///< rad, the implausible change
+  int ik_evaluations = 0;  ///< IK branch evaluations of this step
 };
 
 class OrientationController {
@@ -184,13 +184,15 @@ std::string explain(const ControllerOutput& out, const WristGeometry& safe_geome
 /// play operator and dead zone (an inverse with an internal play-state estimate). Fractions
 /// below 1 under-compensate, which cannot cause the limit cycles over-compensation does.
 struct NonlinearityCompensation {
-  double gain = 1.0;         ///< electronic DC gain K (current per command unit), > 0
-  double play_half = 0.0;    ///< compensated play half-width, current units, >= 0
-  double dead_pos = 0.0;     ///< compensated upper dead-zone edge (or Coulomb + offset), >= 0
-  double dead_neg = 0.0;     ///< compensated lower dead-zone edge magnitude, >= 0
-  double offset = 0.0;       ///< force offset added to every command (coulomb: the model's)
-  double smoothing = 5.0;    ///< current units: the dead-zone inverse is linear below this
-  bool enabled() const noexcept { return play_half > 0 || dead_pos > 0 || dead_neg > 0 || offset != 0; }
+  double gain = 1.0;       ///< electronic DC gain K (current per command unit), > 0
+  double play_half = 0.0;  ///< compensated play half-width, current units, >= 0
+  double dead_pos = 0.0;   ///< compensated upper dead-zone edge (or Coulomb + offset), >= 0
+  double dead_neg = 0.0;   ///< compensated lower dead-zone edge magnitude, >= 0
+  double offset = 0.0;     ///< force offset added to every command (coulomb: the model's)
+  double smoothing = 5.0;  ///< current units: the dead-zone inverse is linear below this
+  bool enabled() const noexcept {
+    return play_half > 0 || dead_pos > 0 || dead_neg > 0 || offset != 0;
+  }
   /// Empty when valid, else the problem naming the fields.
   std::string check() const;
 };
@@ -200,10 +202,10 @@ struct JointServoOptions {
   /// position_p_velocity_pi at the axis period Ts: kpos, kp, ki, u_max (the command limit),
   /// w_max (velocity-reference clamp), encoder sensor.
   axis::ControllerConfig loop;
-  JointRange limits;          ///< set-points are clamped into this range, rad
-  double max_setpoint_speed = 0.8;  ///< rad/s, > 0: slope limit of the reference ramp
-  double jump_threshold = 0.01;     ///< rad per axis sample, > 0: larger encoder changes stop
-  bool velocity_feedforward = true; ///< add the ramp slope to the velocity reference
+  JointRange limits;                      ///< set-points are clamped into this range, rad
+  double max_setpoint_speed = 0.8;        ///< rad/s, > 0: slope limit of the reference ramp
+  double jump_threshold = 0.01;           ///< rad per axis sample, > 0: larger encoder changes stop
+  bool velocity_feedforward = true;       ///< add the ramp slope to the velocity reference
   NonlinearityCompensation compensation;  ///< none by default
   /// Final command limit after compensation, command units, > 0 (>= loop.u_max).
   double command_limit = 1000.0;
@@ -253,11 +255,11 @@ class JointServo {
   double ref_ = 0.0, target_ = 0.0, slope_ = 0.0, q_prev_ = 0.0;
   bool stopped_ = false, jumped_ = false, rate_limited_ = false, clamped_ = false;
   double jump_size_ = 0.0;
-  double play_state_ = 0.0;  ///< estimate of the plant's play output p
-  double current_cmd_ = 0.0; ///< the compensated current command
-  int direction_ = 0;        ///< +1 / -1: direction the play is engaged in, 0: not yet
-  bool holding_ = false;     ///< in-position hold
-  int still_ = 0;            ///< samples the encoder has not changed
+  double play_state_ = 0.0;   ///< estimate of the plant's play output p
+  double current_cmd_ = 0.0;  ///< the compensated current command
+  int direction_ = 0;         ///< +1 / -1: direction the play is engaged in, 0: not yet
+  bool holding_ = false;      ///< in-position hold
+  int still_ = 0;             ///< samples the encoder has not changed
   double compensate(double u);
   double neutral_command();
 };

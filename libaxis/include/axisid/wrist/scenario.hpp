@@ -31,17 +31,18 @@ enum class MotionProfile {
 };
 inline constexpr EnumNames<MotionProfile, 3> kMotionProfileNames{
     "profile",
-    {{{MotionProfile::ramp, "ramp"}, {MotionProfile::smooth, "smooth"},
+    {{{MotionProfile::ramp, "ramp"},
+      {MotionProfile::smooth, "smooth"},
       {MotionProfile::sine, "sine"}}}};
 static_assert(kMotionProfileNames.well_formed());
 constexpr const auto& enum_names(MotionProfile) noexcept { return kMotionProfileNames; }
 
 /// A rotation about a fixed axis of the camera frame, applied about the marker's origin.
 struct RotationSegment {
-  double start = 0.0;     ///< s, >= 0
-  double duration = 1.0;  ///< s, > 0
+  double start = 0.0;                               ///< s, >= 0
+  double duration = 1.0;                            ///< s, > 0
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  ///< unit axis, camera frame
-  double angle = 0.0;     ///< rad (sine: amplitude)
+  double angle = 0.0;                               ///< rad (sine: amplitude)
   MotionProfile profile = MotionProfile::ramp;
   double frequency_hz = 1.0;  ///< sine only, > 0
   /// Rotation angle at time t, rad.
@@ -71,11 +72,11 @@ struct Dropout {
 /// Gaussian noise (rotation: a random rotation vector with `rotation_noise` std per component;
 /// position: `position_noise_mm` per component), random frame losses and dropouts.
 struct NavigationQuality {
-  double rate_hz = 20.0;               ///< camera frames per second, > 0
-  double latency = 0.03;               ///< s, >= 0
-  double rotation_noise = 0.0;         ///< rad, std per rotation-vector component, >= 0
-  double position_noise_mm = 0.0;      ///< mm, std per component, >= 0
-  double frame_loss_probability = 0.0; ///< probability a frame (both markers) is lost, [0, 1)
+  double rate_hz = 20.0;                ///< camera frames per second, > 0
+  double latency = 0.03;                ///< s, >= 0
+  double rotation_noise = 0.0;          ///< rad, std per rotation-vector component, >= 0
+  double position_noise_mm = 0.0;       ///< mm, std per component, >= 0
+  double frame_loss_probability = 0.0;  ///< probability a frame (both markers) is lost, [0, 1)
   std::vector<Dropout> dropouts;
 };
 
@@ -106,11 +107,11 @@ struct SafetyLimits {
 /// Explicit gains replace the designed ones for every axis.
 struct ServoTuning {
   double velocity_bandwidth = 100.0;  ///< wv, rad/s, > 0
-  double damping = 0.8;              ///< zeta, > 0
-  double position_gain = 15.0;       ///< kpos, 1/s, > 0
-  std::optional<double> kp;          ///< mA/(rad/s) (command units per velocity unit), > 0
-  std::optional<double> ki;          ///< mA/rad, >= 0
-  bool velocity_feedforward = true;  ///< feed the set-point ramp's slope forward
+  double damping = 0.8;               ///< zeta, > 0
+  double position_gain = 15.0;        ///< kpos, 1/s, > 0
+  std::optional<double> kp;           ///< mA/(rad/s) (command units per velocity unit), > 0
+  std::optional<double> ki;           ///< mA/rad, >= 0
+  bool velocity_feedforward = true;   ///< feed the set-point ramp's slope forward
   /// Fraction of the identified play and dead zone (or Coulomb friction) compensated, [0, 1];
   /// 0 disables the compensation.
   double compensation = 0.9;
@@ -132,9 +133,9 @@ struct Scenario {
   std::string name;         ///< file stem, for reports
   std::string source;       ///< the file it was read from, for messages (parse_scenario's source)
   std::string description;  ///< free text
-  double duration = 5.0;        ///< s, > 0
-  double axis_hz = 1000.0;      ///< axis loops' rate; an integer multiple of controller.rate_hz
-  std::uint64_t seed = 1;       ///< navigation noise and frame losses
+  double duration = 5.0;    ///< s, > 0
+  double axis_hz = 1000.0;  ///< axis loops' rate; an integer multiple of controller.rate_hz
+  std::uint64_t seed = 1;   ///< navigation noise and frame losses
   /// The orientation controller exactly as the run builds it. The file's keys fill it:
   /// rates.controller_hz (rate_hz, paper: 20 Hz); planned_axis.direction and
   /// planned_axis.image_to_jaw_rpy_deg (planned_axis in the jaw's image frame, image_to_jaw:

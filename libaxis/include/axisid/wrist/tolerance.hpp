@@ -37,7 +37,7 @@ constexpr bool is_length_error(int index) noexcept { return index < 7; }
 
 /// The tolerance box: |length error| <= length_mm, |angle error| <= angle_rad.
 struct ToleranceBox {
-  double length_mm = 0.1;                   ///< mm, >= 0 (paper: 0.1 mm)
+  double length_mm = 0.1;                                   ///< mm, >= 0 (paper: 0.1 mm)
   double angle_rad = 0.1 * 3.14159265358979323846 / 180.0;  ///< rad, >= 0 (paper: 0.1 deg)
   /// Half-width of the box along each error parameter (mm or rad).
   ErrorVector half_widths() const noexcept;
@@ -101,8 +101,8 @@ constexpr const auto& enum_names(ToleranceDistribution) noexcept {
 
 struct MonteCarloOptions {
   ToleranceDistribution distribution = ToleranceDistribution::uniform;
-  int samples = 100000;       ///< number of draws, >= 1
-  std::uint64_t seed = 1;     ///< seed of the std::mt19937_64 generator
+  int samples = 100000;    ///< number of draws, >= 1
+  std::uint64_t seed = 1;  ///< seed of the std::mt19937_64 generator
   /// Empty when valid, else the problem naming the field.
   std::string check() const;
 };
@@ -143,13 +143,13 @@ struct ErrorMapOptions {
 
 /// Worst-case tip error (WorstCaseTipError::attained_mm) over a grid of two joints.
 struct ErrorMap {
-  Eigen::VectorXd first;   ///< rad, values of the first joint of the pair (rows)
-  Eigen::VectorXd second;  ///< rad, values of the second joint of the pair (columns)
+  Eigen::VectorXd first;           ///< rad, values of the first joint of the pair (rows)
+  Eigen::VectorXd second;          ///< rad, values of the second joint of the pair (columns)
   Eigen::MatrixXd worst_mm;        ///< attained worst case, mm, rows x columns
   Eigen::MatrixXd upper_bound_mm;  ///< proven upper bound, mm
-  double min_mm = 0.0;  ///< min of worst_mm
-  double max_mm = 0.0;  ///< max of worst_mm
-  double max_gap_mm = 0.0;  ///< largest upper_bound_mm - worst_mm
+  double min_mm = 0.0;             ///< min of worst_mm
+  double max_mm = 0.0;             ///< max of worst_mm
+  double max_gap_mm = 0.0;         ///< largest upper_bound_mm - worst_mm
 };
 
 /// @throws std::invalid_argument when options.check() or box.check() fails (a non-positive

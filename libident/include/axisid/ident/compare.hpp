@@ -35,15 +35,15 @@ struct ComparedModel {
 /// logs a model was fitted on they rank model structures (lower is better); a zero residual
 /// gives -infinity.
 struct InformationCriteria {
-  Eigen::Index samples = 0;  ///< N, residuals over all blocks
-  int parameters = 0;        ///< d
+  Eigen::Index samples = 0;          ///< N, residuals over all blocks
+  int parameters = 0;                ///< d
   double neg2_log_likelihood = 0.0;  ///< L
   double aic = 0.0, bic = 0.0, fpe = 0.0;
 };
 
 /// The comparison: results[m][l] is model m validated on log l.
 struct ModelComparison {
-  std::vector<std::string> labels;  ///< one per model, in the given order
+  std::vector<std::string> labels;    ///< one per model, in the given order
   std::vector<int> parameter_counts;  ///< estimated parameters of each model (see below)
   std::vector<std::vector<ValidationResult>> results;
   std::vector<InformationCriteria> criteria;  ///< one per model

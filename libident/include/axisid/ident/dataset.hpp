@@ -8,8 +8,8 @@
 
 #include <string>
 #include <string_view>
-#include <utility>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 namespace axisid::ident {
@@ -17,10 +17,10 @@ namespace axisid::ident {
 /// Canonical channel names (docs/data-formats.md, "Experiments and channels"; the signals of
 /// docs/model.md, "Signals"). A log may carry any other channel under its own name.
 namespace channel_names {
-inline constexpr std::string_view command = "u";        ///< command to the drive (desired current, V)
-inline constexpr std::string_view current = "i";        ///< actual current or drive force
-inline constexpr std::string_view velocity = "w";       ///< velocity
-inline constexpr std::string_view position = "q";       ///< position
+inline constexpr std::string_view command = "u";   ///< command to the drive (desired current, V)
+inline constexpr std::string_view current = "i";   ///< actual current or drive force
+inline constexpr std::string_view velocity = "w";  ///< velocity
+inline constexpr std::string_view position = "q";  ///< position
 inline constexpr std::string_view position_ref = "q_ref";  ///< position reference (closed loop)
 inline constexpr std::string_view velocity_ref = "w_ref";  ///< velocity reference (closed loop)
 /// command disturbance, added after saturation

@@ -9,8 +9,8 @@
 /// state, and parameter uncertainty from the Jacobian at the optimum. See docs/identification.md.
 #pragma once
 
-#include <cstdint>
 #include <Eigen/Core>
+#include <cstdint>
 
 #include <array>
 #include <functional>
@@ -40,7 +40,9 @@ inline constexpr EnumNames<FitInitialStatePolicy, 4> kFitInitialStatePolicyNames
       {FitInitialStatePolicy::log, "log"},
       {FitInitialStatePolicy::estimate, "estimate"}}}};
 static_assert(kFitInitialStatePolicyNames.well_formed());
-constexpr const auto& enum_names(FitInitialStatePolicy) noexcept { return kFitInitialStatePolicyNames; }
+constexpr const auto& enum_names(FitInitialStatePolicy) noexcept {
+  return kFitInitialStatePolicyNames;
+}
 
 /// When the global search runs.
 enum class GlobalPolicy {
@@ -127,8 +129,8 @@ struct FitOptions {
   /// part of the standard errors (for rough costs: a quantising encoder with the derivative-free
   /// solvers), >= 0. 0 by default: the exact Jacobian's end point is reproducible.
   int dispersion_starts = 0;
-  double xtol_rel = 1e-8;            ///< local stopping tolerance on the (scaled) parameters, > 0
-  double ftol_rel = 1e-10;           ///< local stopping tolerance on the cost, > 0
+  double xtol_rel = 1e-8;   ///< local stopping tolerance on the (scaled) parameters, > 0
+  double ftol_rel = 1e-10;  ///< local stopping tolerance on the cost, > 0
   /// Levenberg-Marquardt also ends when an accepted step lowers the cost by less than
   /// step_tolerance_se^2 / N relative (N residuals). Near the optimum a displacement of a
   /// standard errors (Mahalanobis) raises the cost by about a^2 cost / N, so the step just
@@ -159,10 +161,10 @@ struct ParameterEstimate {
   bool fixed = false;
   /// Standard error, sqrt(std_statistical^2 + std_numerical^2) (0 for fixed).
   double std_error = 0.0;
-  double std_statistical = 0.0;  ///< sandwich covariance from the Jacobian at the optimum
-  double std_numerical = 0.0;    ///< spread of the dispersion starts' ends (0 without them)
+  double std_statistical = 0.0;        ///< sandwich covariance from the Jacobian at the optimum
+  double std_numerical = 0.0;          ///< spread of the dispersion starts' ends (0 without them)
   double ci_low = 0.0, ci_high = 0.0;  ///< 95 % interval (value -+ 1.96 std, clipped to bounds)
-  bool at_bound = false;            ///< the optimum lies on a bound
+  bool at_bound = false;               ///< the optimum lies on a bound
 };
 
 /// Whether a stage's global search ran, and if not, why.
@@ -206,7 +208,7 @@ struct StageSummary {
   std::string solver_message;  ///< the solver's own words (Ceres's or NLopt's)
   bool global_search = false;  ///< the global search ran (search == GlobalSearchState::ran)
   GlobalSearchState search = GlobalSearchState::not_run;  ///< ran, not needed, or not run
-  std::string decision;        ///< why the global search ran or did not
+  std::string decision;                                   ///< why the global search ran or did not
 };
 
 /// Result summary, like Ceres's Summary: a non-converged fit is a status here, not an exception.
@@ -214,8 +216,8 @@ struct FitSummary {
   bool converged = false;
   Termination termination = Termination::failure;  ///< of the last stage
   double initial_cost = 0.0, final_cost = 0.0;
-  int evaluations = 0;      ///< cost evaluations, all stages
-  int iterations = 0;       ///< local-solver iterations of the final stage
+  int evaluations = 0;  ///< cost evaluations, all stages
+  int iterations = 0;   ///< local-solver iterations of the final stage
   double seconds = 0.0;
   std::vector<StageSummary> stages;
   std::vector<std::string> warnings;  ///< identifiability and bound warnings
@@ -229,9 +231,9 @@ struct FitSummary {
 };
 
 struct FitResult {
-  axis::ModelFile model;                 ///< the template with estimated values, std, ci95
+  axis::ModelFile model;                      ///< the template with estimated values, std, ci95
   std::vector<ParameterEstimate> parameters;  ///< in structure order
-  Eigen::MatrixXd correlation;           ///< of the free parameters (order of `free_names`)
+  Eigen::MatrixXd correlation;                ///< of the free parameters (order of `free_names`)
   std::vector<std::string> free_names;
   /// Per experiment: initial state used (q0, w0) and the channels compared.
   std::vector<axis::InitialState> initial_states;

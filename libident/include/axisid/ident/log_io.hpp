@@ -65,8 +65,7 @@ Experiment parse_log(std::string_view bytes, const std::filesystem::path& path,
 /// Reads several logs into one data set (each with its own name: the file stem); `sha256`, when
 /// given, receives one hash per log (of the bytes parsed).
 DataSet read_logs(const std::vector<std::filesystem::path>& paths,
-                  const LogReadOptions& options = {},
-                  std::vector<std::string>* sha256 = nullptr);
+                  const LogReadOptions& options = {}, std::vector<std::string>* sha256 = nullptr);
 
 /// Parses CSV log text; `source` names it in error messages (and in Experiment::source()).
 Experiment parse_log_csv(std::string_view text, const std::string& source,
@@ -105,13 +104,11 @@ std::string format_log_csv(const Experiment& experiment);
 
 /// Writes format_log_csv() atomically. @throws axisid::InputError when the file exists and
 /// `overwrite` is false, or cannot be written.
-void write_log_csv(const std::filesystem::path& path, const Experiment& experiment,
-                   bool overwrite);
+void write_log_csv(const std::filesystem::path& path, const Experiment& experiment, bool overwrite);
 
 /// Writes a MATLAB level-5 .mat log (t, one N x 1 double per channel, metadata that parse as
 /// numbers as scalars and the others as char rows, `units` and `sample_time`), atomically.
-void write_log_mat(const std::filesystem::path& path, const Experiment& experiment,
-                   bool overwrite);
+void write_log_mat(const std::filesystem::path& path, const Experiment& experiment, bool overwrite);
 
 /// libmatio reports the problems of a file by printing them (to stderr, by default) through a
 /// log function that is process-wide state. libident leaves it alone unless the host asks: every

@@ -21,7 +21,7 @@ struct CorrelationOptions {
   /// even when it is a small fraction of the lags; for white residuals a value beyond 2 bounds,
   /// 5.2 sigma, has a probability of 2e-7 per lag). Default 2; must be >= 1.
   double strong_factor = 2.0;
-  bool subtract_mean = true;           ///< remove the sample means before correlating
+  bool subtract_mean = true;  ///< remove the sample means before correlating
 
   /// Empty when usable, else what is wrong.
   std::string check() const;
@@ -29,12 +29,12 @@ struct CorrelationOptions {
 
 /// A correlation sequence with its bound and verdict.
 struct CorrelationResult {
-  Eigen::VectorXi lags;     ///< the lags, ascending
+  Eigen::VectorXi lags;  ///< the lags, ascending
   /// normalised correlation at each lag (1 at lag 0 of an autocorrelation)
   Eigen::VectorXd values;
-  double bound = 0.0;       ///< z / sqrt(N)
-  int lags_tested = 0;      ///< lags counted in the verdict (auto: 1..M; cross: -M..M)
-  int lags_outside = 0;     ///< of them, |value| > bound
+  double bound = 0.0;             ///< z / sqrt(N)
+  int lags_tested = 0;            ///< lags counted in the verdict (auto: 1..M; cross: -M..M)
+  int lags_outside = 0;           ///< of them, |value| > bound
   double fraction_outside = 0.0;  ///< lags_outside / lags_tested
   /// fraction_outside <= max_fraction_outside, no lag beyond strong_factor * bound
   bool passed = false;
@@ -52,7 +52,8 @@ CorrelationResult residual_autocorrelation(const Eigen::VectorXd& e,
 /// k = -M..M: a peak at k > 0 means the residual follows the input k samples later.
 /// Independence verdict over all lags. @throws std::invalid_argument on different lengths, a zero
 /// signal, invalid options or too few samples.
-CorrelationResult input_residual_crosscorrelation(const Eigen::VectorXd& u, const Eigen::VectorXd& e,
+CorrelationResult input_residual_crosscorrelation(const Eigen::VectorXd& u,
+                                                  const Eigen::VectorXd& e,
                                                   const CorrelationOptions& options = {});
 
 }  // namespace axisid::ident

@@ -33,17 +33,17 @@ constexpr const auto& enum_names(Excitation) noexcept { return kExcitationNames;
 
 struct GenerateOptions {
   Excitation kind = Excitation::velocity_steps;
-  double duration = 8.0;     ///< s, > 0
+  double duration = 8.0;  ///< s, > 0
   /// Sample rate in Hz; 0 = default (10 kHz for current_steps, else 1/Ts of the controller).
   double rate_hz = 0.0;
   /// Amplitude of the reference (w units for velocity references, q units for position ones,
   /// u units for open-loop commands); 0 = a default suited to the model (documented in
   /// docs/datasets.md).
   double amplitude = 0.0;
-  double step_period = 0.0;  ///< s, length of each step or PRBS hold; 0 = default
+  double step_period = 0.0;               ///< s, length of each step or PRBS hold; 0 = default
   double chirp_f0 = 0.2, chirp_f1 = 5.0;  ///< Hz
-  double noise_i = 0.0;      ///< standard deviation of the current noise (i units), >= 0
-  double noise_w = 0.0;      ///< standard deviation added to the logged velocity, >= 0
+  double noise_i = 0.0;  ///< standard deviation of the current noise (i units), >= 0
+  double noise_w = 0.0;  ///< standard deviation added to the logged velocity, >= 0
   std::uint64_t seed = 1;
   axis::SimulationOptions simulation{};
   std::string check() const;

@@ -32,8 +32,7 @@ enum class ValidationCriterion {
   simulation,  ///< free-run simulation over the whole log ("simulation" in reports)
 };
 inline constexpr EnumNames<ValidationCriterion, 1> kValidationCriterionNames{
-    "validation criterion",
-    {{{ValidationCriterion::simulation, "simulation"}}}};
+    "validation criterion", {{{ValidationCriterion::simulation, "simulation"}}}};
 static_assert(kValidationCriterionNames.well_formed());
 constexpr const auto& enum_names(ValidationCriterion) noexcept { return kValidationCriterionNames; }
 
@@ -66,9 +65,7 @@ enum class ModelOutputs {
   state,
 };
 inline constexpr EnumNames<ModelOutputs, 2> kModelOutputsNames{
-    "model outputs",
-    {{{ModelOutputs::sensor, "sensor"},
-      {ModelOutputs::state, "state"}}}};
+    "model outputs", {{{ModelOutputs::sensor, "sensor"}, {ModelOutputs::state, "state"}}}};
 static_assert(kModelOutputsNames.well_formed());
 constexpr const auto& enum_names(ModelOutputs) noexcept { return kModelOutputsNames; }
 
@@ -83,10 +80,11 @@ enum class DerivedVelocityModel {
 };
 inline constexpr EnumNames<DerivedVelocityModel, 2> kDerivedVelocityModelNames{
     "derived-velocity model",
-    {{{DerivedVelocityModel::state, "state"},
-      {DerivedVelocityModel::filtered, "filtered"}}}};
+    {{{DerivedVelocityModel::state, "state"}, {DerivedVelocityModel::filtered, "filtered"}}}};
 static_assert(kDerivedVelocityModelNames.well_formed());
-constexpr const auto& enum_names(DerivedVelocityModel) noexcept { return kDerivedVelocityModelNames; }
+constexpr const auto& enum_names(DerivedVelocityModel) noexcept {
+  return kDerivedVelocityModelNames;
+}
 
 /// Options of validate_model(). Every field has a usable default (open loop, model initial state,
 /// nothing skipped, EMPS velocity convention when the log has no w, 25 lags, exact integrator).
@@ -148,16 +146,16 @@ struct ValidationResult {
   std::string source;      ///< the log's file
   ValidationCriterion criterion = ValidationCriterion::simulation;
   InitialStatePolicy initial_policy = InitialStatePolicy::model;  ///< the policy used
-  axis::InitialState initial_state{};  ///< the initial state it gave
+  axis::InitialState initial_state{};                             ///< the initial state it gave
   ModelOutputs outputs = ModelOutputs::sensor;
   bool closed_loop = false;
   /// The simulation input: "u" in open loop, "w_ref" or "q_ref" in closed loop.
   std::string input_name;
-  Eigen::VectorXd input;   ///< its logged values
-  bool disturbance = false;  ///< closed loop: the log's `d` was added after saturation
-  Eigen::Index skip = 0;     ///< samples left out at the start
-  double Ts = 0.0;           ///< the log's nominal sample time, s
-  Eigen::VectorXd t;         ///< the log's time instants, s
+  Eigen::VectorXd input;              ///< its logged values
+  bool disturbance = false;           ///< closed loop: the log's `d` was added after saturation
+  Eigen::Index skip = 0;              ///< samples left out at the start
+  double Ts = 0.0;                    ///< the log's nominal sample time, s
+  Eigen::VectorXd t;                  ///< the log's time instants, s
   axis::SimulationResult simulation;  ///< all simulated trajectories
   /// Compared channels, in the order w, q, u, i (those present; u in closed loop only).
   std::vector<ChannelValidation> channels;

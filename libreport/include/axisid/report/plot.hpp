@@ -23,9 +23,9 @@ class PlotError : public std::runtime_error {
 
 /// One curve of a figure.
 struct Curve {
-  std::string title;  ///< legend entry
-  Eigen::VectorXd x;  ///< abscissa (time in s, or a signal for an XY plot)
-  Eigen::VectorXd y;  ///< ordinate, same length as x
+  std::string title;    ///< legend entry
+  Eigen::VectorXd x;    ///< abscissa (time in s, or a signal for an XY plot)
+  Eigen::VectorXd y;    ///< ordinate, same length as x
   bool points = false;  ///< draw points instead of lines
   /// Line or point colour "#rrggbb"; empty: gnuplot's next colour.
   std::string colour{};
@@ -43,8 +43,8 @@ inline constexpr double kMeasuredWidth = 6.0;
 /// bluish green, reddish purple, orange, blue. Each differs from the others in hue or lightness
 /// (the first two, drawn by every comparison of two models, in both) and from the light-blue
 /// measured trace; a 7th model reuses the colours dashed.
-inline constexpr const char* kModelColours[] = {"#d55e00", "#000000", "#009e73", "#cc79a7",
-                                                "#e69f00", "#0072b2"};
+inline constexpr const char* kModelColours[] = {"#d55e00", "#000000", "#009e73",
+                                                "#cc79a7", "#e69f00", "#0072b2"};
 inline constexpr double kModelWidth = 1.2;
 
 /// Which files a figure writes.
@@ -59,8 +59,8 @@ struct FigureOptions {
   std::string title;
   std::string xlabel;
   std::string ylabel;
-  int width_px = 960;   ///< 100..10000
-  int height_px = 540;  ///< 100..10000
+  int width_px = 960;     ///< 100..10000
+  int height_px = 540;    ///< 100..10000
   bool overwrite = true;  ///< replace existing STEM.svg / STEM.png
   FigureFormats formats = FigureFormats::svg_and_png;
   /// Empty when valid, else the problem naming the field.

@@ -23,7 +23,7 @@ struct ParameterRow {
   double std = std::numeric_limits<double>::quiet_NaN();      ///< standard error
   double ci_low = std::numeric_limits<double>::quiet_NaN();   ///< 95 % interval, low end
   double ci_high = std::numeric_limits<double>::quiet_NaN();  ///< 95 % interval, high end
-  bool fixed = false;  ///< held fixed in the fit
+  bool fixed = false;                                         ///< held fixed in the fit
 };
 
 /// Builder of a self-contained HTML page. Text is escaped; nothing is printed.
