@@ -35,15 +35,15 @@ struct ComparedModel {
 /// logs a model was fitted on they rank model structures (lower is better); a zero residual
 /// gives -infinity.
 struct InformationCriteria {
-  Eigen::Index samples = 0;  ///< N, residuals over all blocks
-  int parameters = 0;        ///< d
+  Eigen::Index samples = 0;          ///< N, residuals over all blocks
+  int parameters = 0;                ///< d
   double neg2_log_likelihood = 0.0;  ///< L
   double aic = 0.0, bic = 0.0, fpe = 0.0;
 };
 
 /// The comparison: results[m][l] is model m validated on log l.
 struct ModelComparison {
-  std::vector<std::string> labels;  ///< one per model, in the given order
+  std::vector<std::string> labels;    ///< one per model, in the given order
   std::vector<int> parameter_counts;  ///< estimated parameters of each model (see below)
   std::vector<std::vector<ValidationResult>> results;
   std::vector<InformationCriteria> criteria;  ///< one per model
@@ -63,8 +63,9 @@ ModelComparison compare_models(const std::vector<ComparedModel>& models, const D
                                const ValidationOptions& options = {});
 
 /// Per-sample output of one log: the time, the log's inputs as logged (u in open loop; the
-/// reference and d in closed loop, where u is a compared channel), and for each compared channel `ch` the measured values (`ch`), each model's
-/// (`ch_model`, or `ch_model<k>` for model k = 1, 2, ... when there are several) and its
+/// reference and d in closed loop, where u is a compared channel), and for each compared channel
+/// `ch` the measured values (`ch`), each model's (`ch_model`, or `ch_model<k>` for model k = 1,
+/// 2, ... when there are several) and its
 /// residual measured - model (`ch_residual`, `ch_residual<k>`), with the channel's unit;
 /// metadata `model` (or `model<k>`) names the models, `mode`, `criterion` and `skip` say how
 /// they were obtained. `results` holds one result per model, all validate_model() on `log`.
