@@ -396,7 +396,8 @@ TEST(Sensitivities, JitterFoldedAtFirstOrderOnFirstOrderMechanics) {
     c.t(i) += 2e-8 * (k <= half ? k : 2 * half - k);
   }
   c.input.resize(n);
-  for (Eigen::Index i = 0; i < n; ++i) c.input(i) = 2.0 + 1.5 * std::sin(2 * std::numbers::pi * 0.3 * c.t(i));
+  for (Eigen::Index i = 0; i < n; ++i)
+    c.input(i) = 2.0 + 1.5 * std::sin(2 * std::numbers::pi * 0.3 * c.t(i));
   c.request.parameters = {Param::K, Param::M, Param::Fv, Param::Fc, Param::offset};
   c.request.initial_q = c.request.initial_w = true;
   c.x0 = {0.0, 0.2};

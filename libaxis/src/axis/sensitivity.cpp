@@ -193,9 +193,9 @@ class SensitivityTracker final : public TrajectoryObserver {
     std::vector<Row> drow_i;
     std::vector<std::vector<Row>> dguard;  // [guard][parameter], empty when guards differ
     double dt = -1.0;
-    Mat phi, phim;                // Phi = exp(M dt) and Phi M
-    std::vector<Mat> psi, psim;   // Psi_j = dPhi/dtheta_j and Psi_j M + Phi dM_j
-    double norm_held = 0;         // the norm of M (ModeData::norm) without the slope's column
+    Mat phi, phim;               // Phi = exp(M dt) and Phi M
+    std::vector<Mat> psi, psim;  // Psi_j = dPhi/dtheta_j and Psi_j M + Phi dM_j
+    double norm_held = 0;        // the norm of M (ModeData::norm) without the slope's column
     // Rows among X1..Q that move over a sample; the columns (< S) of Phi and of the Psi (all)
     // that are non-zero in them.
     int nrows = 0, ncols = 0, npsi = 0;
@@ -330,7 +330,8 @@ class SensitivityTracker final : public TrajectoryObserver {
       bool moves = false;
       for (int c = 0; c < kAug; ++c) {
         moves = moves || d.phi(r, c) != (r == c ? 1.0 : 0.0) || d.phim(r, c) != 0.0;
-        for (int j = 0; j < np_; ++j) moves = moves || d.psi[j](r, c) != 0.0 || d.psim[j](r, c) != 0.0;
+        for (int j = 0; j < np_; ++j)
+          moves = moves || d.psi[j](r, c) != 0.0 || d.psim[j](r, c) != 0.0;
       }
       if (moves) d.rows[d.nrows++] = r;
     }
