@@ -24,33 +24,18 @@
 #include "axisid/wrist/scenario.hpp"
 #include "axisid/wrist/tolerance.hpp"
 #include "axisid/wrist/workspace.hpp"
+#include "options_check.hpp"
 
 namespace {
+
+using axisid::testing::expect_refused;
+using axisid::testing::expect_throws;
 
 using namespace axisid;
 using namespace axisid::wrist;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-/// The check's message is one line that names `field`.
-void expect_refused(const std::string& message, const std::string& field) {
-  EXPECT_FALSE(message.empty()) << "accepted; expected a message naming " << field;
-  EXPECT_NE(message.find(field), std::string::npos) << message;
-  EXPECT_EQ(message.find('\n'), std::string::npos) << message;
-}
-
-/// `call` throws std::invalid_argument whose message holds every piece of `pieces`.
-template <class F>
-void expect_throws(F call, const std::vector<std::string>& pieces) {
-  try {
-    call();
-    ADD_FAILURE() << "no exception; expected one naming " << pieces.front();
-  } catch (const std::invalid_argument& e) {
-    const std::string m = e.what();
-    for (const auto& p : pieces) EXPECT_NE(m.find(p), std::string::npos) << m;
-  }
-}
 
 TEST(AxisOptionsCheck, EveryDefaultPasses) {
   EXPECT_EQ(axis::SimulationOptions{}.check(), "");

@@ -17,21 +17,18 @@
 #include "axisid/ident/residual_analysis.hpp"
 #include "axisid/ident/synthetic.hpp"
 #include "axisid/ident/validation.hpp"
+#include "options_check.hpp"
 #include "test_support.hpp"
 
 namespace {
+
+using axisid::testing::expect_refused;
 
 using namespace axisid;
 using namespace axisid::ident;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-void expect_refused(const std::string& message, const std::string& field) {
-  EXPECT_FALSE(message.empty()) << "accepted; expected a message naming " << field;
-  EXPECT_NE(message.find(field), std::string::npos) << message;
-  EXPECT_EQ(message.find('\n'), std::string::npos) << message;
-}
 
 axis::ModelFile theta4() {
   return axis::load_model_file(axisid::testing::source_dir() / "datasets/models/theta4.json");

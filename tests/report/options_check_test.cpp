@@ -17,30 +17,17 @@
 #include "axisid/report/compare_report.hpp"
 #include "axisid/report/plot.hpp"
 #include "axisid/report/validation_report.hpp"
+#include "options_check.hpp"
 #include "test_support.hpp"
 
 namespace {
 
+using axisid::testing::expect_refused;
+using axisid::testing::expect_throws;
+
 using namespace axisid;
 using namespace axisid::report;
 namespace fs = std::filesystem;
-
-void expect_refused(const std::string& message, const std::string& field) {
-  EXPECT_FALSE(message.empty()) << "accepted; expected a message naming " << field;
-  EXPECT_NE(message.find(field), std::string::npos) << message;
-  EXPECT_EQ(message.find('\n'), std::string::npos) << message;
-}
-
-template <class F>
-void expect_throws(F call, const std::vector<std::string>& pieces) {
-  try {
-    call();
-    ADD_FAILURE() << "no exception; expected one naming " << pieces.front();
-  } catch (const std::invalid_argument& e) {
-    const std::string m = e.what();
-    for (const auto& p : pieces) EXPECT_NE(m.find(p), std::string::npos) << m;
-  }
-}
 
 TEST(ReportOptionsCheck, EveryDefaultPasses) {
   EXPECT_EQ(FigureOptions{}.check(), "");
