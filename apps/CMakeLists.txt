@@ -1,6 +1,7 @@
 add_executable(axisid
-  axisid/app_support.cpp axisid/compare_command.cpp axisid/fit_command.cpp axisid/fit_report.cpp axisid/generate_command.cpp
-  axisid/main.cpp axisid/simulate_command.cpp axisid/validate_command.cpp
+  axisid/app_support.cpp axisid/compare_command.cpp axisid/fit_command.cpp axisid/fit_report.cpp
+  axisid/generate_command.cpp axisid/main.cpp axisid/replay_options.cpp
+  axisid/simulate_command.cpp axisid/validate_command.cpp
   axisid/wrist_calibrate_command.cpp axisid/wrist_command.cpp axisid/wrist_errormap_command.cpp
   axisid/wrist_simulate_command.cpp axisid/wrist_workspace_command.cpp)
 target_link_libraries(axisid PRIVATE axisid::report axisid::ident axisid::axis axisid_warnings CLI11::CLI11

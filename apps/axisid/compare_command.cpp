@@ -15,25 +15,17 @@
 #include "axisid/ident/compare.hpp"
 #include "axisid/ident/log_io.hpp"
 #include "axisid/report/compare_report.hpp"
+#include "replay_options.hpp"
 
 namespace axisid::app {
 namespace {
 
 struct CompareOptions {
-  axis::IntegratorKind integrator = axis::IntegratorKind::exact;
-  ident::InitialStatePolicy initial = ident::InitialStatePolicy::model;
-  ident::ModelOutputs outputs = ident::ModelOutputs::sensor;
-  ident::DerivedVelocityModel derived = ident::DerivedVelocityModel::state;
   std::string report;
-  std::vector<std::string> models, logs, map, out;
-  bool closed_loop = false, force = false, json = false, no_derived_velocity = false;
-  long skip = 0;
-  double velocity_cutoff = 100.0;
+  std::vector<std::string> models, out;
+  ReplayOptions replay;
+  bool force = false, json = false;
 };
-
-nlohmann::json number_or_null(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-}
 
 // Ranks (1 = lowest) of the AIC values, ties sharing the better rank.
 std::vector<int> ranks(const std::vector<ident::InformationCriteria>& c) {
@@ -49,42 +41,27 @@ std::vector<int> ranks(const std::vector<ident::InformationCriteria>& c) {
 int run_compare(const CompareOptions& o) {
   using namespace axisid::axis;
   const auto t_start = std::chrono::steady_clock::now();
-  ident::ValidationOptions vo;
-  vo.simulation.integrator = o.integrator;
-  vo.initial_state = o.initial;
-  vo.outputs = o.outputs;
-  vo.derived_velocity_model = o.derived;
-  vo.closed_loop = o.closed_loop;
-  vo.skip = o.skip;
-  vo.derive_velocity = !o.no_derived_velocity;
-  vo.velocity_cutoff_hz = o.velocity_cutoff;
+  const ReplayOptions& rp = o.replay;
+  const ident::ValidationOptions vo = validation_options(rp);
   if (const std::string why = vo.check(); !why.empty()) throw UsageError(why);
   if (o.models.size() < 2) throw UsageError("--model: compare needs at least two models");
-  ident::LogReadOptions ro;
-  try {
-    ro.column_map = ident::parse_column_map(o.map);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(fmt::format("--map: {}", e.what()));
-  }
+  const ident::LogReadOptions ro = log_read_options(rp);
   // The outputs (report, per-sample files) are checked before any work and committed together
   // at the end (docs/reliability.md, "Outputs").
   OutputSet outputs(o.force);
-  check_outputs(outputs, o.out, o.logs.size(), o.report);
+  check_outputs(outputs, o.out, rp.logs.size(), o.report);
 
   std::vector<ident::ComparedModel> models;
   for (const auto& path : o.models) {
     const ModelFile mf = load_model_file(path);
-    if (o.closed_loop && (!mf.controller || mf.controller->type == ControllerType::none)) {
-      throw InputError(path, "key 'controller'",
-                       "--closed-loop needs a controller in the model file");
-    }
+    check_replay_controller(mf, path, rp.closed_loop);
     for (const auto& m : models) {
       if (m.label == path) throw UsageError(fmt::format("--model '{}' is given twice", path));
     }
     models.push_back({path, mf});
   }
   ident::DataSet data;
-  for (const auto& path : o.logs) data.experiments.push_back(ident::read_log(path, ro));
+  for (const auto& path : rp.logs) data.experiments.push_back(ident::read_log(path, ro));
   const ident::ModelComparison cmp = ident::compare_models(models, data, vo);
 
   std::string index;
@@ -109,7 +86,7 @@ int run_compare(const CompareOptions& o) {
     for (std::size_t m = 0; m < models.size(); ++m) {
       const auto& ic = cmp.criteria[m];
       nlohmann::json per_log = nlohmann::json::array();
-      for (std::size_t l = 0; l < o.logs.size(); ++l) {
+      for (std::size_t l = 0; l < rp.logs.size(); ++l) {
         nlohmann::json fit = nlohmann::json::object(), rel = fit, rms = fit;
         for (const auto& ch : cmp.channels[l]) {
           const auto& mt = cmp.results[m][l].find(ch)->metrics;
@@ -118,7 +95,7 @@ int run_compare(const CompareOptions& o) {
           rms[ch] = number_or_null(mt.rmse);
         }
         per_log.push_back(
-            {{"log", o.logs[l]}, {"fit_percent", fit}, {"relerr_percent", rel}, {"rmse", rms}});
+            {{"log", rp.logs[l]}, {"fit_percent", fit}, {"relerr_percent", rel}, {"rmse", rms}});
       }
       jm.push_back({{"model", o.models[m]},
                     {"parameters", cmp.parameter_counts[m]},
@@ -130,13 +107,13 @@ int run_compare(const CompareOptions& o) {
                     {"logs", per_log}});
     }
     nlohmann::json j = {{"models", jm},
-                        {"closed_loop", o.closed_loop},
-                        {"skip", o.skip},
+                        {"closed_loop", rp.closed_loop},
+                        {"skip", rp.skip},
                         {"criterion", "simulation"},
                         {"integrator", std::string(to_string(vo.simulation.integrator))},
                         {"seconds", secs}};
     nlohmann::json units = nlohmann::json::array();
-    for (std::size_t l = 0; l < o.logs.size(); ++l) {
+    for (std::size_t l = 0; l < rp.logs.size(); ++l) {
       nlohmann::json u = nlohmann::json::object();
       for (const auto& ch : cmp.channels[l]) u[ch] = cmp.results[0][l].find(ch)->metrics.unit;
       units.push_back(u);
@@ -148,11 +125,11 @@ int run_compare(const CompareOptions& o) {
   } else {
     const auto& r0 = cmp.results.front().front();
     fmt::print("{} models on {} log(s), {}, criterion simulation, skip {}\n", models.size(),
-               o.logs.size(),
+               rp.logs.size(),
                r0.closed_loop
                    ? fmt::format("closed loop on {}{}", r0.input_name, r0.disturbance ? " + d" : "")
                    : std::string("open loop on u"),
-               o.skip);
+               rp.skip);
     std::size_t wl = 5;
     for (const auto& m : o.models) wl = std::max(wl, m.size());
     fmt::print("  {:<2} {:<{}} {:>6} {:>10} {:>14} {:>14} {:>11}  {}\n", "#", "model", wl, "params",
@@ -163,8 +140,8 @@ int run_compare(const CompareOptions& o) {
                  o.models[m], wl, cmp.parameter_counts[m], ic.samples, ic.aic, ic.bic, ic.fpe,
                  rank[m]);
     }
-    for (std::size_t l = 0; l < o.logs.size(); ++l) {
-      fmt::print("{}: {} samples\n", o.logs[l], data.experiments[l].size());
+    for (std::size_t l = 0; l < rp.logs.size(); ++l) {
+      fmt::print("{}: {} samples\n", rp.logs[l], data.experiments[l].size());
       fmt::print("  {:<3} {:<2} {:>10} {:>12} {:>12}  {}\n", "ch", "#", "fit %", "relerr %", "RMSE",
                  "unit");
       for (const auto& ch : cmp.channels[l]) {
@@ -178,7 +155,7 @@ int run_compare(const CompareOptions& o) {
     if (!index.empty()) fmt::print("report: {}\n", index);
     for (const auto& p : o.out) fmt::print("per-sample output: {}\n", p);
     fmt::print(stderr, "axisid compare: {} models, {} log(s), {:.3f} s\n", models.size(),
-               o.logs.size(), secs);
+               rp.logs.size(), secs);
   }
   return 0;
 }
@@ -192,29 +169,9 @@ void add_compare(CLI::App& app) {
       "Compare several models on the same logs (open loop on u, or --closed-loop): fit %, "
       "relerr %, RMSE per channel, parameter count, AIC, BIC, FPE; --report draws every model "
       "over the measured traces, --out writes model, measured and residual columns per sample");
-  // Input files are not checked by the parser: a missing one is bad data, refused by its reader
-  // with exit 1 like every other input option (docs/reliability.md).
   c->add_option("--model", o->models, "Model file (JSON); repeat: --model A.json --model B.json")
       ->required();
-  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several logs")->required();
-  c->add_option("--map", o->map,
-                "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg,d=pulses_N)");
-  c->add_flag("--closed-loop", o->closed_loop,
-              "Run each model's controller on the logged reference, adding a logged disturbance "
-              "d after saturation; compares u too");
-  add_enum_option(c, "--initial-state", o->initial, "Where each simulation starts");
-  c->add_option("--skip", o->skip, "Samples left out of the metrics at the start (EMPS: 50)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  add_enum_option(c, "--integrator", o->integrator, "Integrator of the simulations");
-  add_enum_option(c, "--outputs", o->outputs, "Model signals compared with q and w");
-  add_enum_option(c, "--derived-velocity-model", o->derived,
-                  "Model velocity against a velocity derived from q");
-  c->add_option("--velocity-cutoff", o->velocity_cutoff,
-                "Cut-off (Hz) of the filter deriving w from q when the log has no w")
-      ->capture_default_str();
-  c->add_flag("--no-derived-velocity", o->no_derived_velocity,
-              "Do not derive w from q when the log has no w");
+  add_replay_options(c, o->replay, "each model's");
   c->add_option("--report", o->report, "Folder for index.html and the figures (SVG and PNG)");
   c->add_option("--out", o->out,
                 "Per-sample CSV, one per --log in order: t, inputs, ch, ch_model<k>, "

@@ -16,26 +16,18 @@
 #include "axisid/ident/log_io.hpp"
 #include "axisid/ident/validation.hpp"
 #include "axisid/report/validation_report.hpp"
+#include "replay_options.hpp"
 
 namespace axisid::app {
 namespace {
 
 struct ValidateOptions {
   std::string model, report;
-  axis::IntegratorKind integrator = axis::IntegratorKind::exact;
-  ident::InitialStatePolicy initial = ident::InitialStatePolicy::model;
-  ident::ModelOutputs outputs = ident::ModelOutputs::sensor;
-  ident::DerivedVelocityModel derived = ident::DerivedVelocityModel::state;
-  std::vector<std::string> logs, map, out;
-  bool closed_loop = false, force = false, json = false, no_derived_velocity = false;
-  long skip = 0;
+  ReplayOptions replay;
+  std::vector<std::string> out;
+  bool force = false, json = false;
   int max_lag = 25;
-  double velocity_cutoff = 100.0;
 };
-
-nlohmann::json number_or_null(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-}
 
 nlohmann::json correlation_json(const std::optional<ident::CorrelationResult>& c,
                                 const std::string& note) {
@@ -121,36 +113,21 @@ void print_table(const ident::ValidationResult& r, const std::string& path) {
 int run_validate(const ValidateOptions& o) {
   using namespace axisid::axis;
   const auto t_start = std::chrono::steady_clock::now();
-  ident::ValidationOptions vo;
-  vo.simulation.integrator = o.integrator;
-  vo.initial_state = o.initial;
-  vo.outputs = o.outputs;
-  vo.derived_velocity_model = o.derived;
-  vo.closed_loop = o.closed_loop;
-  vo.skip = o.skip;
-  vo.derive_velocity = !o.no_derived_velocity;
-  vo.velocity_cutoff_hz = o.velocity_cutoff;
+  const ReplayOptions& rp = o.replay;
+  ident::ValidationOptions vo = validation_options(rp);
   vo.correlation.max_lag = o.max_lag;
   if (const std::string why = vo.check(); !why.empty()) throw UsageError(why);
-  ident::LogReadOptions ro;
-  try {
-    ro.column_map = ident::parse_column_map(o.map);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(fmt::format("--map: {}", e.what()));
-  }
+  const ident::LogReadOptions ro = log_read_options(rp);
   // The outputs (report, per-sample files) are checked before any work and committed together
   // at the end (docs/reliability.md, "Outputs").
   OutputSet outputs(o.force);
-  check_outputs(outputs, o.out, o.logs.size(), o.report);
+  check_outputs(outputs, o.out, rp.logs.size(), o.report);
 
   const ModelFile mf = load_model_file(o.model);
-  if (o.closed_loop && (!mf.controller || mf.controller->type == ControllerType::none)) {
-    throw InputError(o.model, "key 'controller'",
-                     "--closed-loop needs a controller in the model file");
-  }
+  check_replay_controller(mf, o.model, rp.closed_loop);
   std::vector<ident::ValidationResult> results;
   std::vector<ident::Experiment> per_sample;  // with --out: model, measured, residual columns
-  for (const auto& path : o.logs) {
+  for (const auto& path : rp.logs) {
     const ident::Experiment log = ident::read_log(path, ro);
     results.push_back(ident::validate_model(mf, log, vo));
     if (!o.out.empty())
@@ -171,10 +148,10 @@ int run_validate(const ValidateOptions& o) {
   const double secs = seconds_since(t_start);
   if (o.json) {
     // Top-level metrics are those of the first log; "logs" lists every log's.
-    nlohmann::json j = result_json(results.front(), o.logs.front());
+    nlohmann::json j = result_json(results.front(), rp.logs.front());
     nlohmann::json all = nlohmann::json::array();
     for (std::size_t k = 0; k < results.size(); ++k)
-      all.push_back(result_json(results[k], o.logs[k]));
+      all.push_back(result_json(results[k], rp.logs[k]));
     j["logs"] = std::move(all);
     j["model"] = o.model;
     j["integrator"] = std::string(to_string(vo.simulation.integrator));
@@ -183,7 +160,7 @@ int run_validate(const ValidateOptions& o) {
     if (!o.out.empty()) j["out"] = o.out;
     print_json(j);
   } else {
-    for (std::size_t k = 0; k < results.size(); ++k) print_table(results[k], o.logs[k]);
+    for (std::size_t k = 0; k < results.size(); ++k) print_table(results[k], rp.logs[k]);
     if (!index.empty()) fmt::print("report: {}\n", index);
     for (const auto& p : o.out) fmt::print("per-sample output: {}\n", p);
     fmt::print(stderr, "axisid validate: {} log(s), {} integrator, {:.3f} s\n", results.size(),
@@ -202,31 +179,7 @@ void add_validate(CLI::App& app) {
       "controller on the logged reference), fit %, relerr %, RMSE, max |error| per channel, "
       "residual whiteness and cross-correlation; --report writes an HTML page with figures");
   c->add_option("--model", o->model, "Model file (JSON)")->required();
-  c->add_option("--log", o->logs, "Log (CSV or .mat); repeat for several logs")->required();
-  c->add_option("--map", o->map,
-                "Column mapping name=column (e.g. u=vir,q=qm,q_ref=qg,d=pulses_N)");
-  c->add_flag("--closed-loop", o->closed_loop,
-              "Run the model's controller on the logged reference (w_ref for velocity_pi, else "
-              "q_ref), adding a logged disturbance d after saturation; compares u too");
-  add_enum_option(c, "--initial-state", o->initial,
-                  "Start of the simulation: the model file's initial_state, else rest (model), "
-                  "the first sample of q and w (log), or rest (zero)");
-  c->add_option("--skip", o->skip,
-                "Samples left out of the metrics at the start (default 0; EMPS: 50)")
-      ->check(CLI::NonNegativeNumber);
-  add_enum_option(c, "--integrator", o->integrator, "Integrator of the simulation");
-  add_enum_option(c, "--outputs", o->outputs,
-                  "Model signals compared with the logged q and w: the encoder q_m and velocity "
-                  "estimate w_m (sensor) or the plant's q and w (state)");
-  add_enum_option(c, "--derived-velocity-model", o->derived,
-                  "Model velocity against a velocity derived from q: the simulated velocity "
-                  "(state, the EMPS benchmark's) or the model's q through the same filter "
-                  "(filtered)");
-  c->add_option("--velocity-cutoff", o->velocity_cutoff,
-                "Cut-off (Hz) of the zero-phase Butterworth that derives w from q when the log "
-                "has no w (default 100, EMPS)");
-  c->add_flag("--no-derived-velocity", o->no_derived_velocity,
-              "Do not derive w from q when the log has no w");
+  add_replay_options(c, o->replay, "the model's");
   c->add_option("--max-lag", o->max_lag, "Lags of the residual tests (default 25)");
   c->add_option("--report", o->report, "Folder for index.html and the figures (SVG and PNG)");
   c->add_option("--out", o->out,
