@@ -369,14 +369,15 @@ INSTANTIATE_TEST_SUITE_P(EveryStructureAndController, Sensitivities,
                                            jittering_clock_open_loop()),
                          [](const auto& info) { return info.param.name; });
 
-// A log's clock jitters by ~1.6e-8 s (DATA_EMPS): on first-order mechanics |M eps| ~ 5e-8, and
+// A log's clock jitters by ~1.6e-8 s (DATA_EMPS): on the EMPS structure (static electronics,
+// Coulomb and viscous friction, inertia) |M eps| ~ 5e-8, and
 // the jitter is folded into the sample's propagator at first order (sensitivity.cpp, flow()).
 // The fold is checked where it matters and the oracle is sharp: a clock fast by 2e-8 s per
 // sample for the first half of the run and slow by as much after (the mean step stays 1 ms), so
 // the jitter shifts the run by 1e-4 s at its middle; no event (the axis keeps moving forward), so
 // the oracle below is accurate to about 1e-8 relative. Leaving the fold out puts dq/dtheta off
 // by 1e-5 to 5e-5 relative, and with it they agree to 3e-8 or better; the bound is 1e-6.
-TEST(Sensitivities, JitterFoldedAtFirstOrderOnFirstOrderMechanics) {
+TEST(Sensitivities, JitterFoldedAtFirstOrderOnTheEmpsStructure) {
   Case c;
   c.name = "first_order_jitter_fold";
   AxisStructure s;

@@ -123,8 +123,8 @@ class SensitivityTracker final : public TrajectoryObserver {
     const double eps = tau - nominal_dt_;
     if (nominal_dt_ > 0 && std::abs(eps) <= 1e-3 * nominal_dt_ &&
         std::abs(eps) * plant_.data(m).norm <= 1e-3) {
-      // A whole sample. A jittering clock's step shares the cached blocks: (z, S) are first
-      // carried over eps by the Taylor series, then over the nominal step.
+      // A whole sample. A jittering clock's step shares the cached blocks of the nominal step:
+      // a small jitter is folded into them (below), a larger one carried by the series first.
       if (d.dt != nominal_dt_) build_propagator(d, m, nominal_dt_);
       // Only rows X1..Q move (U holds, S and the constant have zero derivative), and rows S
       // and ONE of the sensitivities are zero: per column, the rows of Phi that are not the
@@ -132,8 +132,8 @@ class SensitivityTracker final : public TrajectoryObserver {
       // A clock's jitter eps with |M eps| <= 1e-7 (a log's clock: DATA_EMPS's 1.6e-8 s, |M eps|
       // ~ 5e-8) is folded in at first order, exp(Mbig (dt + eps)) = exp(Mbig dt) (I + eps Mbig)
       // with Mbig = [[M, 0], [dM, M]]: Phi + eps Phi M on S and Psi + eps (Psi M + Phi dM) on
-      // z0 (the second-order term, below 5e-15 relative, is left out). A larger jitter is carried
-      // by the series first (jitter()).
+      // z0 (the second-order term, below 5e-15 of the sample's step per sample, is left out). A
+      // larger jitter is carried by the series first (jitter()).
       Vec z_eps = z0;
       double e1 = eps;
       // |M| without the slope's column when the input is held (rows S of z and S are zero).
@@ -244,9 +244,10 @@ class SensitivityTracker final : public TrajectoryObserver {
     for (const auto& e : a) y[e.r] += e.v * x[e.c];
   }
 
-  // (z, S) carried over a clock's jitter eps (of either sign): a sample time read from a log is
-  // off the nominal step on almost every sample (DATA_EMPS's t by about 1.6e-8 s, |M| eps ~
-  // 1e-5). Two terms of the series, exact to (|M| eps)^3 / 6 (<= 2e-10 below the threshold),
+  // (z, S) carried over a clock's jitter eps (of either sign) too large to be folded into the
+  // sample's propagator (|M eps| > 1e-7: a log's clock on a fast current loop, |M| ~ w0^2, or
+  // a step of a first-order hold). Two terms of the series, exact to (|M| eps)^3 / 6 (<= 2e-10
+  // below the threshold),
   // on the non-zero entries of M and dM (a handful of the 64): the general series cost ten
   // times the sample's propagation.
   Vec jitter(const Deriv& d, const Mode& m, const Vec& z0, double eps) {
