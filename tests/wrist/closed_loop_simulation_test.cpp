@@ -680,7 +680,8 @@ TEST(ClosedLoopStep, FirstSampleReadsTheInitialStateAndAdvancesThePlantOneSample
   const ClosedLoopSample& k0 = loop.step();
   EXPECT_EQ(k0.index, 0);
   EXPECT_EQ(k0.t, 0.0);
-  EXPECT_TRUE(k0.controller_step);
+  // Frame-arrival timing: the first step comes with the first frame, 30 ms in.
+  EXPECT_FALSE(k0.controller_step);
   for (int j = 0; j < 3; ++j) {
     EXPECT_EQ(joint(k0.q, j), joint(q0, j)) << j;  // nothing has moved yet
     EXPECT_EQ(k0.w[j], 0.0) << j;
@@ -710,19 +711,54 @@ TEST(ClosedLoopStep, FirstSampleReadsTheInitialStateAndAdvancesThePlantOneSample
 TEST(ClosedLoopStep, TheControllerRunsEveryRatioSamplesAndTheRunEnds) {
   Scenario s = scenario("steady_hold");
   s.duration = 0.2;
+  ASSERT_EQ(s.controller_timing, ControllerTiming::frame_arrival);  // the default
   ClosedLoop loop(s, WristGeometry{}, dataset_axes());
   const long ratio = std::lround(s.axis_hz / s.controller.rate_hz);
+  // The navigation latency (30 ms) modulo the period (50 ms), in axis samples.
+  const long phase =
+      std::lround(std::fmod(s.navigation.latency, 1 / s.controller.rate_hz) * s.axis_hz);
+  ASSERT_EQ(phase, 30);
   long controller_steps = 0;
   while (!loop.done()) {
     const ClosedLoopSample& k = loop.step();
-    EXPECT_EQ(k.controller_step, k.index % ratio == 0) << k.index;
+    EXPECT_EQ(k.controller_step, k.index % ratio == phase) << k.index;
     controller_steps += k.controller_step;
   }
   EXPECT_EQ(loop.last_sample().index, loop.samples() - 1);
-  EXPECT_EQ(controller_steps, (loop.samples() - 1) / ratio + 1);
+  EXPECT_EQ(controller_steps, (loop.samples() - 1 - phase) / ratio + 1);
   // The plant is not advanced past the last sample.
   EXPECT_NEAR(loop.plant(0).time(), s.duration, 1e-12);
   EXPECT_THROW(loop.step(), std::logic_error);
+}
+
+// The two timings (docs/closed_loop.md, "When the controller steps"): clock steps at
+// t = k / controller_hz, so each frame (captured at k / 20 s, delivered 30 ms later) waits 20 ms
+// for the next step; frame-arrival steps as each frame arrives. The same motion is then seen
+// 20 ms earlier, and the drill axis is held closer (surgeon_repositioning: 1.054 deg at worst
+// on the clock, 0.837 deg on arrival).
+TEST(ClosedLoopStep, FrameArrivalTimingStepsAsEachFrameArrivesAndHoldsTheAxisCloser) {
+  Scenario s = scenario("surgeon_repositioning");
+  const long ratio = std::lround(s.axis_hz / s.controller.rate_hz);
+  auto run = [&](ControllerTiming timing, long* first_step) {
+    s.controller_timing = timing;
+    ClosedLoop loop(s, WristGeometry{}, dataset_axes());
+    double worst = 0;
+    *first_step = -1;
+    while (!loop.done()) {
+      const ClosedLoopSample& k = loop.step();
+      if (k.controller_step && *first_step < 0) *first_step = k.index;
+      worst = std::max(worst, k.error);
+    }
+    return worst;
+  };
+  long first_clock = 0, first_arrival = 0;
+  const double clock = run(ControllerTiming::clock, &first_clock);
+  const double arrival = run(ControllerTiming::frame_arrival, &first_arrival);
+  EXPECT_EQ(first_clock, 0);
+  // The first frame is captured at 0 and delivered at the latency: the first step is then.
+  EXPECT_EQ(first_arrival, std::lround(s.navigation.latency * s.axis_hz) % ratio);
+  EXPECT_LT(arrival, clock - 0.1 * kDeg) << arrival / kDeg << " against " << clock / kDeg;
+  EXPECT_LT(arrival, 1.0 * kDeg) << arrival / kDeg << " deg";
 }
 
 TEST(ClosedLoopStep, AnEncoderFaultReachesTheEncoderReadingFromItsTimeOn) {

@@ -55,7 +55,7 @@ json full() {
                                 {"start": 2.0, "duration": 0.1, "marker": "flag"},
                                 {"start": 3.0, "duration": 0.2, "marker": "both"}]},
     "initial_joints_deg": [10, -20, 30],
-    "controller": {"theta4_strategy": "paper"},
+    "controller": {"theta4_strategy": "paper", "timing": "clock"},
     "limits": {"speed_deg_s": [50, 55, 80], "current": [900, 800, 700], "joint_margin_deg": 2,
                "speed_margin": 0.5, "encoder_jump_factor": 4, "stale_periods": 3},
     "servo": {"velocity_bandwidth": 120, "damping": 0.7, "position_gain": 12, "kp": 2.5,
@@ -211,6 +211,8 @@ std::vector<BadCase> bad_cases() {
        "key 'controller'", {"must be a JSON object"}},
       {"strategy_number", with(full(), "/controller/theta4_strategy", 1),
        "key 'controller.theta4_strategy'", {"must be a string"}},
+      {"timing_number", with(full(), "/controller/timing", 1), "key 'controller.timing'",
+       {"must be a string"}},
       {"speed_string", with(full(), "/limits/speed_deg_s", "60"), "key 'limits.speed_deg_s'",
        {"must be a number or an array of 3 numbers", "\"60\""}},
       {"speed_two_numbers", with(full(), "/limits/speed_deg_s", json::array({10, 10})),
@@ -276,6 +278,9 @@ std::vector<BadCase> bad_cases() {
       {"unknown_strategy", with(full(), "/controller/theta4_strategy", "random"),
        "key 'controller.theta4_strategy'",
        {"unknown strategy 'random'", "(valid: paper, least-motion, largest-margin)"}},
+      {"unknown_timing", with(full(), "/controller/timing", "sometimes"),
+       "key 'controller.timing'",
+       {"unknown controller timing 'sometimes'", "(valid: frame-arrival, clock)"}},
       {"unknown_joint", with(full(), "/faults/0/joint", "theta7"), "key 'faults[0].joint'",
        {"unknown joint 'theta7'", "theta4, theta5, theta6"}},
       {"joint_wrong_case", with(full(), "/faults/1/joint", "Theta6"), "key 'faults[1].joint'",
@@ -550,6 +555,7 @@ TEST(GoodScenarioFile, EveryKeyOfTheFormatIsReadInItsUnits) {
   EXPECT_EQ(s.duration, 3.5);
   EXPECT_EQ(s.seed, 7u);
   EXPECT_EQ(s.controller.rate_hz, 25.0);
+  EXPECT_EQ(s.controller_timing, ControllerTiming::clock);
   EXPECT_EQ(s.axis_hz, 2000.0);
   EXPECT_NEAR((s.controller.planned_axis - Eigen::Vector3d(0, 0.6, 0.8)).norm(), 0.0, 1e-15);
   EXPECT_TRUE(
@@ -626,6 +632,8 @@ TEST(GoodScenarioFile, OnlyThePlannedAxisIsRequiredAndEverythingElseHasItsDefaul
   EXPECT_FALSE(s.initial_joints.has_value());
   EXPECT_TRUE(s.arm.segments.empty() && s.faults.empty() && s.navigation.dropouts.empty());
   EXPECT_EQ(s.controller.theta4.strategy, Theta4Strategy::least_motion);
+  EXPECT_EQ(s.controller_timing, ControllerTiming::frame_arrival);
+  EXPECT_EQ(s.controller_timing, d.controller_timing);
 }
 
 /// `j` written with its keys in reverse order at every level (nlohmann sorts them otherwise).

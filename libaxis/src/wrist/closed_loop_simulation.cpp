@@ -399,6 +399,16 @@ const Scenario& checked(const Scenario& sc) {
   return sc;
 }
 
+// The axis sample of each controller period at which the controller steps: with frame-arrival
+// timing the navigation latency modulo the period, rounded to samples (30 ms at 20 Hz: sample
+// 30 of 50); with clock timing 0.
+int controller_phase(const Scenario& sc, int ratio) {
+  if (sc.controller_timing == ControllerTiming::clock) return 0;
+  const double period = 1.0 / sc.controller.rate_hz;
+  const double offset = std::fmod(sc.navigation.latency, period);
+  return static_cast<int>(std::lround(offset * sc.axis_hz)) % ratio;
+}
+
 }  // namespace
 
 ClosedLoop::ClosedLoop(const Scenario& scenario, const WristGeometry& g,
@@ -407,6 +417,7 @@ ClosedLoop::ClosedLoop(const Scenario& scenario, const WristGeometry& g,
       geometry_(g),
       Ts_(1.0 / scenario.axis_hz),
       ratio_(static_cast<int>(std::lround(scenario.axis_hz / scenario.controller.rate_hz))),
+      phase_(controller_phase(scenario, ratio_)),
       samples_(static_cast<long>(std::floor(scenario.duration * scenario.axis_hz + 1e-9)) + 1),
       controller_(g, scenario.controller),
       planned_jaw_(scenario.controller.image_to_jaw * scenario.controller.planned_axis) {
@@ -475,8 +486,9 @@ const ClosedLoopSample& ClosedLoop::step() {
   for (int j = 0; j < 3; ++j) s.q_m[j] = encoder(j, t);
   const auto& qm = s.q_m;
 
-  // The controller, every ratio_ samples, on the frames that have arrived.
-  s.controller_step = k % ratio_ == 0;
+  // The controller, every ratio_ samples (at phase_ in each period), on the frames that have
+  // arrived.
+  s.controller_step = k % ratio_ == phase_;
   s.rate_limited = false;
   if (s.controller_step) {
     NavigationInput in;

@@ -462,6 +462,13 @@ Scenario parse_scenario(std::string_view json_text, const std::string& source) {
   if (r.has("controller")) {
     Reader c = r.object("controller");
     s.controller.theta4.strategy = parse_strategy(c, "theta4_strategy");
+    if (c.has("timing")) {
+      const std::string t = c.string("timing");
+      const auto timing = find_enum<ControllerTiming>(t);
+      if (!timing)
+        c.fail("timing", unknown_enum_message<ControllerTiming>(json_input::printable(t)));
+      s.controller_timing = *timing;
+    }
     c.finish();
   }
   if (r.has("limits")) {

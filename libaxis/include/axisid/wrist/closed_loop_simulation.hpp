@@ -318,6 +318,7 @@ class ClosedLoop {
   WristGeometry geometry_;
   double Ts_;
   int ratio_;  ///< axis samples per controller period
+  int phase_;  ///< the sample of each period at which the controller steps (controller_timing)
   long samples_;
   OrientationController controller_;
   Eigen::Vector3d planned_jaw_;  ///< R_JI a_I

@@ -37,6 +37,21 @@ inline constexpr EnumNames<MotionProfile, 3> kMotionProfileNames{
 static_assert(kMotionProfileNames.well_formed());
 constexpr const auto& enum_names(MotionProfile) noexcept { return kMotionProfileNames; }
 
+/// When the orientation controller steps, against the navigation's frames (docs/closed_loop.md,
+/// "When the controller steps").
+enum class ControllerTiming {
+  /// Each step offset from t = 0 by the navigation latency modulo the controller period (rounded
+  /// to axis samples): with the camera and the controller at one rate, each step comes as a
+  /// frame arrives, as a controller triggered by the camera's data runs.
+  frame_arrival,
+  clock,  ///< at t = k / rates.controller_hz, a frame waiting for the next step
+};
+inline constexpr EnumNames<ControllerTiming, 2> kControllerTimingNames{
+    "controller timing",
+    {{{ControllerTiming::frame_arrival, "frame-arrival"}, {ControllerTiming::clock, "clock"}}}};
+static_assert(kControllerTimingNames.well_formed());
+constexpr const auto& enum_names(ControllerTiming) noexcept { return kControllerTimingNames; }
+
 /// A rotation about a fixed axis of the camera frame, applied about the marker's origin.
 struct RotationSegment {
   double start = 0.0;                               ///< s, >= 0
@@ -147,6 +162,8 @@ struct Scenario {
   /// rotation noise, at least 0.002 deg, resolved by the reader). Defaults:
   /// scenario_controller_defaults().
   OrientationControllerOptions controller = scenario_controller_defaults();
+  /// controller.timing: when the controller steps against the frames' arrivals.
+  ControllerTiming controller_timing = ControllerTiming::frame_arrival;
   MarkerMotion arm;  ///< the robot's flag frame in the camera frame
   MarkerMotion jaw;  ///< the jaw marker in the camera frame
   NavigationQuality navigation;
