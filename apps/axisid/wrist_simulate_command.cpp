@@ -43,6 +43,7 @@ struct SimulateCliOptions {
   std::string out;
   axis::IntegratorKind integrator = axis::IntegratorKind::exact;
   std::optional<wrist::Theta4Strategy> strategy;  ///< the scenario's unless given
+  std::optional<wrist::ControllerTiming> timing;  ///< the scenario's unless given
   bool force = false;
   bool json = false;
   bool no_prediction = false;
@@ -274,6 +275,7 @@ void run_wrist_simulate(const SimulateCliOptions& o) {
   if (!o.report.empty()) outputs.check_folder(o.report);
   wrist::Scenario sc = wrist::load_scenario(o.scenario);
   if (o.strategy) sc.controller.theta4.strategy = *o.strategy;
+  if (o.timing) sc.controller_timing = *o.timing;
   if (o.no_prediction) sc.controller.prediction.enabled = false;
   const wrist::WristGeometry g = wrist_cli::load_geometry_option(o.geometry);
   std::array<axis::ModelFile, 3> axes;
@@ -343,6 +345,9 @@ void add_wrist_simulate(CLI::App& wrist) {
   c->add_option("--out", o->out, "Write the time log (CSV, 1 row per axis sample)");
   add_enum_option(c, "--integrator", o->integrator, "Integrator of the axes");
   add_enum_option(c, "--strategy", o->strategy, "Override the scenario's theta4 choice");
+  add_enum_option(c, "--timing", o->timing,
+                  "Override the scenario's controller timing: a step as each navigation frame "
+                  "arrives (frame-arrival) or at k / controller_hz (clock)");
   c->add_flag("--no-prediction", o->no_prediction,
               "Use the newest poses as measured, without prediction or velocity feed-forward");
   c->add_flag("--force", o->force, "Overwrite existing output files");

@@ -79,6 +79,33 @@ TEST(WristSimulateCommand, WritesTheLogAndTheReportAndRefusesToOverwriteWithoutF
   fs::remove_all(dir);
 }
 
+// --timing overrides the scenario's controller.timing (docs/closed_loop.md, "When the controller
+// steps"): the default steps as frames arrive; clock is the old schedule, which acts on a new
+// motion 20 ms later and so lets the drill axis stray further on the ramp.
+TEST(WristSimulateCommand, TimingOverridesTheScenarioAndClockStraysFurther) {
+  const std::string args =
+      "wrist simulate --scenario " + src("datasets/scenarios/surgeon_repositioning.json") +
+      " --axes " + src("datasets/fitted/theta4.json") + "," + src("datasets/fitted/theta5.json") +
+      "," + src("datasets/fitted/theta6.json") + " --json";
+  const auto def = run_axisid(args);
+  const auto arrival = run_axisid(args + " --timing frame-arrival");
+  const auto clock = run_axisid(args + " --timing clock");
+  ASSERT_EQ(def.exit_code, 0) << def.err;
+  ASSERT_EQ(arrival.exit_code, 0) << arrival.err;
+  ASSERT_EQ(clock.exit_code, 0) << clock.err;
+  const double d = json::parse(def.out)["error_deg"]["max"].get<double>();
+  const double a = json::parse(arrival.out)["error_deg"]["max"].get<double>();
+  const double c = json::parse(clock.out)["error_deg"]["max"].get<double>();
+  EXPECT_EQ(d, a);  // frame-arrival is the default
+  EXPECT_GT(c, a + 0.1) << "clock " << c << " deg, frame-arrival " << a << " deg";
+  const auto bad = run_axisid(args + " --timing sometimes");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("--timing: unknown controller timing 'sometimes' (valid: frame-arrival, "
+                         "clock)"),
+            std::string::npos)
+      << bad.err;
+}
+
 TEST(WristSimulateCommand, BadUsageExitsTwoAndBadInputExitsOneNamingTheFile) {
   auto r = run_axisid("wrist simulate --scenario " + src("datasets/scenarios/steady_hold.json") +
                       " --axes a.json,b.json");
