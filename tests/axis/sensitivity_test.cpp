@@ -380,16 +380,7 @@ INSTANTIATE_TEST_SUITE_P(EveryStructureAndController, Sensitivities,
 TEST(Sensitivities, JitterFoldedAtFirstOrderOnTheEmpsStructure) {
   Case c;
   c.name = "first_order_jitter_fold";
-  AxisStructure s;
-  s.electronic = Electronic::static_gain;
-  s.nonlinearity = Nonlinearity::coulomb_viscous;
-  s.mechanics = Mechanics::inertia;
-  c.model = AxisModel(s);
-  c.model.set(Param::K, 35.15);
-  c.model.set(Param::M, 90.7);
-  c.model.set(Param::Fv, 189.9);
-  c.model.set(Param::Fc, 22.2);
-  c.model.set(Param::offset, -3.37);
+  c.model = emps_cascade().model;  // the EMPS axis, here in open loop
   c.t = grid(10.0, 1e-3);
   const Eigen::Index n = c.t.size();
   for (Eigen::Index i = 1; i + 1 < n; ++i) {
