@@ -91,14 +91,6 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
     if (nz) f.col_g[f.ncol_g++] = c;
     f.row_i[c] = d.row_i(c);
   }
-  f.n_m = 0;
-  for (int c = 0; c < kAug; ++c)
-    for (int r = 0; r < kAug; ++r)
-      if (d.M(r, c) != 0.0) {
-        f.m_row[f.n_m] = r;
-        f.m_col[f.n_m] = c;
-        f.m_val[f.n_m++] = d.M(r, c);
-      }
   return &f;
 }
 
@@ -136,7 +128,7 @@ int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
       bound *= a / k;
       if (bound <= 1e-17) break;
       for (int c = 0; c < kAug; ++c) next[c] = 0.0;
-      for (int e = 0; e < f.n_m; ++e) next[f.m_row[e]] += f.m_val[e] * term[f.m_col[e]];
+      for (const MatEntry& e : f.mode->m_nz) next[e.r] += e.v * term[e.c];
       for (int c = 0; c < kAug; ++c) {
         term[c] = next[c] * (eps / k);
         zc[c] += term[c];

@@ -70,12 +70,27 @@ struct Guard {
   bool flow_invariant = false;
 };
 
+// One non-zero entry of an augmented matrix: the short series over a clock's jitter run on these
+// (a handful of the 64) instead of dense products.
+struct MatEntry {
+  int r, c;
+  double v;
+};
+inline std::vector<MatEntry> nonzero_entries(const Mat& a) {
+  std::vector<MatEntry> out;
+  for (int c = 0; c < kAug; ++c)
+    for (int r = 0; r < kAug; ++r)
+      if (a(r, c) != 0.0) out.push_back({r, c, a(r, c)});
+  return out;
+}
+
 struct ModeData {
   Mat M;          // z' = M z  (last row zero)
   Row row_i;      // current after saturation, i = row_i . z
   Row row_force;  // force into the mechanics
   std::vector<Guard> guards;
-  double norm = 0;  // ||M||_inf
+  double norm = 0;             // ||M||_inf
+  std::vector<MatEntry> m_nz;  // the non-zero entries of M
   // Cached exact propagator for the nominal sample time.
   double phi_dt = -1.0;
   Mat phi;

@@ -56,10 +56,6 @@ class ExactFastStep {
     alignas(64) double g[kAug][kRows];         // column-major: guard values, slopes, curvatures
     double row_i[kAug];
     const ModeData* mode = nullptr;  // for the correction of a jittering step (M)
-    // The non-zero entries of M (a handful of the 64), for the series over a clock's jitter.
-    int n_m = 0;
-    std::array<int, kAug * kAug> m_row{}, m_col{};
-    std::array<double, kAug * kAug> m_val{};
   };
   const Fast* fast(const Mode& m, double dt);
   template <bool kCheckStart>

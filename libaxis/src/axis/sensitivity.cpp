@@ -202,13 +202,9 @@ class SensitivityTracker final : public TrajectoryObserver {
     std::array<int, 5> rows{};
     std::array<int, 6> cols{};
     std::array<int, kAug> psi_cols{};
-    // The non-zero entries of M and of each dM_j, for the short series over a clock's jitter.
-    struct Entry {
-      int r, c;
-      double v;
-    };
-    std::vector<Entry> m_nz;
-    std::vector<std::vector<Entry>> dm_nz;
+    // The non-zero entries of each dM_j (those of M are ModeData::m_nz), for the short series
+    // over a clock's jitter.
+    std::vector<std::vector<MatEntry>> dm_nz;
   };
 
   // S over a whole sample on the moving rows: Phi S + Psi z, plus e1 (Phi M S + (Psi M + Phi dM)
@@ -240,7 +236,7 @@ class SensitivityTracker final : public TrajectoryObserver {
     }
   }
 
-  static void sparse_add(const std::vector<typename Deriv::Entry>& a, const double* x, double* y) {
+  static void sparse_add(const std::vector<MatEntry>& a, const double* x, double* y) {
     for (const auto& e : a) y[e.r] += e.v * x[e.c];
   }
 
@@ -252,15 +248,16 @@ class SensitivityTracker final : public TrajectoryObserver {
   // times the sample's propagation.
   Vec jitter(const Deriv& d, const Mode& m, const Vec& z0, double eps) {
     if (std::abs(eps) * plant_.data(m).norm > 1e-3) return taylor(d, m, z0, eps);
+    const std::vector<MatEntry>& m_nz = plant_.data(m).m_nz;
     Vec z1 = Vec::Zero(), z2 = Vec::Zero();
-    sparse_add(d.m_nz, z0.data(), z1.data());
-    sparse_add(d.m_nz, z1.data(), z2.data());
+    sparse_add(m_nz, z0.data(), z1.data());
+    sparse_add(m_nz, z1.data(), z2.data());
     const double h2 = 0.5 * eps * eps;
     for (int j = 0; j < nc_; ++j) {
       Vec s1 = Vec::Zero(), s2 = Vec::Zero();
-      sparse_add(d.m_nz, S.col(j).data(), s1.data());
+      sparse_add(m_nz, S.col(j).data(), s1.data());
       if (j < np_) sparse_add(d.dm_nz[j], z0.data(), s1.data());
-      sparse_add(d.m_nz, s1.data(), s2.data());
+      sparse_add(m_nz, s1.data(), s2.data());
       if (j < np_) sparse_add(d.dm_nz[j], z1.data(), s2.data());
       S.col(j) += eps * s1 + h2 * s2;
     }
@@ -294,15 +291,7 @@ class SensitivityTracker final : public TrajectoryObserver {
         d.dguard[g][j] = (a.guards[g].row - b.guards[g].row) * inv_span_[j];
       }
     }
-    auto entries = [](const Mat& a) {
-      std::vector<typename Deriv::Entry> out;
-      for (int c = 0; c < kAug; ++c)
-        for (int r = 0; r < kAug; ++r)
-          if (a(r, c) != 0.0) out.push_back({r, c, a(r, c)});
-      return out;
-    };
-    d.m_nz = entries(md.M);
-    for (int j = 0; j < np_; ++j) d.dm_nz.push_back(entries(d.dM[j]));
+    for (int j = 0; j < np_; ++j) d.dm_nz.push_back(nonzero_entries(d.dM[j]));
     return d;
   }
 
