@@ -173,11 +173,15 @@ void write_report(const std::filesystem::path& dir, const wrist::ClosedLoopResul
   rep.add_section("Scenario");
   rep.add_paragraph(sc.description);
   rep.add_paragraph(fmt::format(
-      "Duration {} s; orientation controller {} Hz; axis loops {} Hz; navigation {} Hz, latency "
-      "{} ms, rotation noise {} deg, position noise {} mm, frame loss {} %.",
-      sc.duration, sc.controller.rate_hz, sc.axis_hz, sc.navigation.rate_hz,
-      sc.navigation.latency * 1e3, sc.navigation.rotation_noise / kDeg,
-      sc.navigation.position_noise_mm, 100 * sc.navigation.frame_loss_probability));
+      "Duration {} s; orientation controller {} Hz, stepping {}; axis loops {} Hz; navigation "
+      "{} Hz, latency {} ms, rotation noise {} deg, position noise {} mm, frame loss {} %.",
+      sc.duration, sc.controller.rate_hz,
+      sc.controller_timing == wrist::ControllerTiming::frame_arrival
+          ? "as each frame arrives (timing frame-arrival)"
+          : "at k / rate (timing clock)",
+      sc.axis_hz, sc.navigation.rate_hz, sc.navigation.latency * 1e3,
+      sc.navigation.rotation_noise / kDeg, sc.navigation.position_noise_mm,
+      100 * sc.navigation.frame_loss_probability));
 
   report::FigureOptions fo;
   fo.overwrite = force;
