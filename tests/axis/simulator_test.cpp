@@ -440,36 +440,42 @@ TEST(Simulator, ADivergingModelIsReportedNotAborted) {
 }  // namespace
 
 // A log's clock whose steps differ from sample to sample by far more than rounding (DATA_EMPS:
-// 0.99998396 and 1.00002406 ms) shares the cached propagator, corrected by exp(M eps): the
-// result must still be the exact zero-order-hold solution for each sample's own step.
+// 0.99998396 and 1.00002406 ms) shares the cached propagator of the mean step: the result must
+// still be the exact zero-order-hold solution for each sample's own step. Both corrections:
+// with T = 0.05 s (|M eps| ~ 5e-7) by the series of exp(M eps), with T = 1 s (|M eps| ~ 5e-8)
+// folded into the propagator at first order, exp(M dt)(I + eps M) (a sign or a factor wrong
+// in either is an error of order eps |M z| per sample, 1e-8 here).
 TEST(ExactPath, AJitteringClockGivesTheExactSolutionOfEachStep) {
-  AxisStructure s;
-  s.electronic = Electronic::static_gain;
-  s.nonlinearity = Nonlinearity::none;
-  AxisModel m(s);
-  m.set(Param::K, 1.2);
-  m.set(Param::k, 0.8);
-  m.set(Param::T, 0.05);
-  const int n = 2000;
-  Eigen::VectorXd t(n), u(n);
-  t(0) = 0;
-  for (int k = 1; k < n; ++k) t(k) = t(k - 1) + 1e-3 * (1.0 + ((k % 5) < 3 ? -1.6e-5 : 2.4e-5));
-  for (int k = 0; k < n; ++k) u(k) = std::sin(7.0 * t(k)) + (k % 300 < 150 ? 0.5 : -0.5);
-  SimulationOptions o;
-  o.integrator = IntegratorKind::exact;
-  const auto r = simulate_open_loop(m, t, u, o);
-  double w = 0, q = 0, err_w = 0, err_q = 0;
-  const double T = 0.05, g = 0.8 * 1.2;
-  for (int k = 0; k < n; ++k) {
-    err_w = std::max(err_w, std::abs(r.w(k) - w));
-    err_q = std::max(err_q, std::abs(r.q(k) - q));
-    if (k + 1 == n) break;
-    const double dt = t(k + 1) - t(k), e = std::exp(-dt / T), ws = g * u(k);
-    q += ws * dt + (w - ws) * T * (1 - e);
-    w = ws + (w - ws) * e;
+  for (const double T : {0.05, 1.0}) {
+    SCOPED_TRACE(T);
+    AxisStructure s;
+    s.electronic = Electronic::static_gain;
+    s.nonlinearity = Nonlinearity::none;
+    AxisModel m(s);
+    m.set(Param::K, 1.2);
+    m.set(Param::k, 0.8);
+    m.set(Param::T, T);
+    const int n = 2000;
+    Eigen::VectorXd t(n), u(n);
+    t(0) = 0;
+    for (int k = 1; k < n; ++k) t(k) = t(k - 1) + 1e-3 * (1.0 + ((k % 5) < 3 ? -1.6e-5 : 2.4e-5));
+    for (int k = 0; k < n; ++k) u(k) = std::sin(7.0 * t(k)) + (k % 300 < 150 ? 0.5 : -0.5);
+    SimulationOptions o;
+    o.integrator = IntegratorKind::exact;
+    const auto r = simulate_open_loop(m, t, u, o);
+    double w = 0, q = 0, err_w = 0, err_q = 0;
+    const double g = 0.8 * 1.2;
+    for (int k = 0; k < n; ++k) {
+      err_w = std::max(err_w, std::abs(r.w(k) - w));
+      err_q = std::max(err_q, std::abs(r.q(k) - q));
+      if (k + 1 == n) break;
+      const double dt = t(k + 1) - t(k), e = std::exp(-dt / T), ws = g * u(k);
+      q += ws * dt + (w - ws) * T * (1 - e);
+      w = ws + (w - ws) * e;
+    }
+    EXPECT_LT(err_w, 1e-12);
+    EXPECT_LT(err_q, 1e-12);
   }
-  EXPECT_LT(err_w, 1e-12);
-  EXPECT_LT(err_q, 1e-12);
 }
 
 // ==== Closed forms the model must reproduce with every integrator (docs/behaviours.md, "The axis

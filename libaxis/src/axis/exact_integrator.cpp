@@ -44,7 +44,8 @@ bool guard_suspect(double g0, double s0, double c0, double g1, double s1, double
   return guard_suspect_inline(g0, s0, c0, g1, s1, c1, h);
 }
 
-ExactFastStep::ExactFastStep(const HybridPlant& plant) : plant_(plant) {}
+ExactFastStep::ExactFastStep(const HybridPlant& plant, double nominal_dt)
+    : plant_(plant), nominal_dt_(nominal_dt) {}
 
 // A step within 1e-3 relative of the cached one, short against the mode (|M eps| <= 1e-3).
 inline bool near_step(double cached, double norm, double dt) noexcept {
@@ -59,8 +60,11 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
   if (slot && slot->ok && near_step(slot->dt, slot->mode->norm, dt)) return slot.get();
   if (!slot) slot = std::make_unique<Fast>();
   Fast& f = *slot;
-  f.dt = dt;
   const ModeData& d = plant_.data(m);
+  // The propagator of the log's nominal step when dt is a jittering sample of it, so that the
+  // jitter of every sample is measured from the same step (else from the first one seen).
+  if (nominal_dt_ > 0 && near_step(nominal_dt_, d.norm, dt)) dt = nominal_dt_;
+  f.dt = dt;
   f.ok = d.norm * dt <= 2.5 && d.guards.size() <= static_cast<std::size_t>(kMaxGuards);
   if (!f.ok) return nullptr;
   const Mat& phi = plant_.phi(m, dt);
@@ -68,7 +72,9 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
     f.ok = false;
     return nullptr;
   }
+  const Mat phim = phi * d.M;
   std::memset(f.phi, 0, sizeof f.phi);
+  std::memset(f.phim, 0, sizeof f.phim);
   std::memset(f.g, 0, sizeof f.g);
   f.ncol_phi = f.ncol_g = 0;
   f.ng = static_cast<int>(d.guards.size());
@@ -77,7 +83,8 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
     bool nz = false;
     for (int r = 0; r < 5; ++r) {
       f.phi[c][r] = phi(r, c);
-      nz = nz || phi(r, c) != 0;
+      f.phim[c][r] = phim(r, c);
+      nz = nz || phi(r, c) != 0 || phim(r, c) != 0;
     }
     if (nz) f.col_phi[f.ncol_phi++] = c;
     nz = false;
@@ -113,28 +120,38 @@ int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
   static_assert(kNG <= kMaxGuards);
   constexpr int kVS = 2 * kMaxGuards;
   const double* x = z.data();
-  // A jittering step: the cached propagator of f.dt applied to exp(M eps) z, by its series on
-  // the non-zero entries of M, to the first term below 1e-17 relative (|M eps| <= 1e-3 here,
-  // so at most four terms; a log's clock off by 1.6e-8 s needs two).
+  // A jittering step, eps = dt - f.dt. When |M eps| <= 1e-7 (a log's clock: DATA_EMPS's is off
+  // its grid by about 1.6e-8 s, |M eps| ~ 5e-8) it is folded into the propagator at first order,
+  // exp(M (dt + eps)) = exp(M dt) (I + eps M), from the cached Phi M (the second-order term,
+  // below 5e-15 of the sample's step, is left out; the sensitivity run folds it the same way).
+  // A larger jitter applies the cached propagator to exp(M eps) z, by its series on the
+  // non-zero entries of M to the first term below 1e-17 relative (|M eps| <= 1e-3 here, so at
+  // most four terms).
   const double* xp = x;
+  double fold = 0.0;
   alignas(64) double zc[kAug];
   if (f.dt != dt && !same_step(f.dt, dt)) {
     const double eps = dt - f.dt;
-    const double a = f.mode->norm * std::abs(eps);
-    double term[kAug], next[kAug];
-    for (int c = 0; c < kAug; ++c) zc[c] = term[c] = x[c];
-    double bound = 1.0;
-    for (int k = 1; k <= 4; ++k) {
-      bound *= a / k;
-      if (bound <= 1e-17) break;
-      for (int c = 0; c < kAug; ++c) next[c] = 0.0;
-      for (const MatEntry& e : f.mode->m_nz) next[e.r] += e.v * term[e.c];
-      for (int c = 0; c < kAug; ++c) {
-        term[c] = next[c] * (eps / k);
-        zc[c] += term[c];
+    const double norm = x[S] == 0.0 ? f.mode->norm_held : f.mode->norm;
+    const double a = norm * std::abs(eps);
+    if (a <= 1e-7) {
+      fold = eps;
+    } else {
+      double term[kAug], next[kAug];
+      for (int c = 0; c < kAug; ++c) zc[c] = term[c] = x[c];
+      double bound = 1.0;
+      for (int k = 1; k <= 4; ++k) {
+        bound *= a / k;
+        if (bound <= 1e-17) break;
+        for (int c = 0; c < kAug; ++c) next[c] = 0.0;
+        for (const MatEntry& e : f.mode->m_nz) next[e.r] += e.v * term[e.c];
+        for (int c = 0; c < kAug; ++c) {
+          term[c] = next[c] * (eps / k);
+          zc[c] += term[c];
+        }
       }
+      xp = zc;
     }
-    xp = zc;
   }
   alignas(64) double a0[kVS] = {}, a1[kVS] = {};
   for (int k = 0; k < f.ncol_g; ++k) {
@@ -155,10 +172,18 @@ int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
   alignas(64) double x1[kAug];
   {
     double v[6] = {};
-    for (int k = 0; k < f.ncol_phi; ++k) {
-      const int c = f.col_phi[k];
-      const double xc = xp[c];
-      for (int r = 0; r < 6; ++r) v[r] += f.phi[c][r] * xc;
+    if (fold == 0.0) {
+      for (int k = 0; k < f.ncol_phi; ++k) {
+        const int c = f.col_phi[k];
+        const double xc = xp[c];
+        for (int r = 0; r < 6; ++r) v[r] += f.phi[c][r] * xc;
+      }
+    } else {
+      for (int k = 0; k < f.ncol_phi; ++k) {
+        const int c = f.col_phi[k];
+        const double xc = x[c];
+        for (int r = 0; r < 6; ++r) v[r] += (f.phi[c][r] + fold * f.phim[c][r]) * xc;
+      }
     }
     for (int r = 0; r < 5; ++r) x1[r] = v[r];
   }
@@ -212,7 +237,8 @@ constexpr int kSamplesPerPiece = 8;
 
 class ExactIntegrator final : public Integrator {
  public:
-  explicit ExactIntegrator(const HybridPlant& plant) : plant_(plant), fast_(plant) {}
+  ExactIntegrator(const HybridPlant& plant, double nominal_dt)
+      : plant_(plant), fast_(plant, nominal_dt) {}
 
   void integrate(Vec& z, Mode& m, double t0, double dt, long* n_events,
                  std::vector<SwitchEvent>* events, TrajectoryObserver* observer) override {
@@ -402,8 +428,8 @@ class ExactIntegrator final : public Integrator {
 }  // namespace
 
 std::unique_ptr<Integrator> make_exact_integrator(const HybridPlant& plant,
-                                                  const SimulationOptions&) {
-  return std::make_unique<ExactIntegrator>(plant);
+                                                  const SimulationOptions&, double nominal_dt) {
+  return std::make_unique<ExactIntegrator>(plant, nominal_dt);
 }
 
 }  // namespace axisid::axis::detail

@@ -212,6 +212,9 @@ ModeData HybridPlant::build(const Mode& m) const {
     g.row_dd = g.row_d * d.M;
   }
   d.norm = d.M.cwiseAbs().rowwise().sum().maxCoeff();
+  Mat held = d.M;
+  held.col(S).setZero();
+  d.norm_held = held.cwiseAbs().rowwise().sum().maxCoeff();
   d.m_nz = nonzero_entries(d.M);
   return d;
 }

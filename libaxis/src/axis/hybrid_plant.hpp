@@ -90,6 +90,7 @@ struct ModeData {
   Row row_force;  // force into the mechanics
   std::vector<Guard> guards;
   double norm = 0;             // ||M||_inf
+  double norm_held = 0;        // ||M||_inf without the slope's column (a held input, z(S) = 0)
   std::vector<MatEntry> m_nz;  // the non-zero entries of M
   // Cached exact propagator for the nominal sample time.
   double phi_dt = -1.0;

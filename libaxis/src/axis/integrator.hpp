@@ -31,11 +31,14 @@ class Integrator {
 // may cross zero, the step is long against the mode's dynamics, or dt is not the cached one.
 class ExactFastStep {
  public:
-  explicit ExactFastStep(const HybridPlant& plant);
+  // nominal_dt > 0: a log's mean sample step, whose propagator serves every sample within 1e-3
+  // of it (else the first step seen in each mode is cached).
+  explicit ExactFastStep(const HybridPlant& plant, double nominal_dt = -1.0);
   // One step of dt from a consistent state. Returns false, leaving z untouched, when the step
   // needs the general path. A dt within 1e-3 relative of the cached one (a log's clock, whose
   // sample times are rounded) shares its propagator: exp(M dt) = exp(M dt_c) exp(M eps), the
-  // second factor by its Taylor series (|M eps| <= 1e-3, four terms: exact to rounding).
+  // second factor at first order (I + eps M, from a cached Phi M) when |M eps| <= 1e-7, else by
+  // its Taylor series (|M eps| <= 1e-3, at most four terms: exact to rounding).
   bool step(Vec& z, const Mode& m, double dt);
   // A closed-loop sample after the held input was set (and restart_fixup applied):
   // 0 = done (z advanced, *i0 the current at the start); 1 = a guard is negative at the start
@@ -53,6 +56,7 @@ class ExactFastStep {
     int ncol_phi = 0, ncol_g = 0;
     std::array<int, kAug> col_phi{}, col_g{};  // columns with a non-zero entry
     alignas(64) double phi[kAug][6];           // column-major, rows X1..Q (+ padding)
+    alignas(64) double phim[kAug][6];          // Phi M, the same rows (a jittering clock)
     alignas(64) double g[kAug][kRows];         // column-major: guard values, slopes, curvatures
     double row_i[kAug];
     const ModeData* mode = nullptr;  // for the correction of a jittering step (M)
@@ -63,14 +67,17 @@ class ExactFastStep {
   template <bool kCheckStart, int kNG>  // kNG = f.ng, so the guard loops have fixed lengths
   int run_ng(Vec& z, const Fast& f, double dt, double* i0);
   const HybridPlant& plant_;
+  double nominal_dt_;
   std::array<std::unique_ptr<Fast>, kModeKeys> cache_;
 };
 
 // Event test of one guard over a step h from g, g', g'' at both ends (see exact_integrator.cpp).
 bool guard_suspect(double g0, double s0, double c0, double g1, double s1, double c1, double h);
 
+// nominal_dt: see ExactFastStep.
 std::unique_ptr<Integrator> make_exact_integrator(const HybridPlant& plant,
-                                                  const SimulationOptions& opt);
+                                                  const SimulationOptions& opt,
+                                                  double nominal_dt = -1.0);
 std::unique_ptr<Integrator> make_cvode_integrator(const HybridPlant& plant,
                                                   const SimulationOptions& opt);
 std::unique_ptr<Integrator> make_odeint_integrator(const HybridPlant& plant,

@@ -43,7 +43,9 @@ namespace {
 // allocates (a heap allocation per sample cost more than the arithmetic).
 constexpr int kMaxColumns = 32;
 constexpr int S_ = S;  // the slope row: it and the constant row of S are zero
-using Sens = Eigen::Matrix<double, kAug, Eigen::Dynamic, 0, kAug, kMaxColumns>;
+// Row-major: a sample's propagation sweeps the columns of a row at once (sensitivity.cpp,
+// propagate()), and the outputs copy rows.
+using Sens = Eigen::Matrix<double, kAug, Eigen::Dynamic, Eigen::RowMajor, kAug, kMaxColumns>;
 using RowX = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxColumns>;
 
 // Parameters that are > 0 (or != 0) in every valid model: their difference step is relative.
@@ -137,15 +139,16 @@ class SensitivityTracker final : public TrajectoryObserver {
       Vec z_eps = z0;
       double e1 = eps;
       // |M| without the slope's column when the input is held (rows S of z and S are zero).
-      const double norm = z0(S_) == 0.0 ? d.norm_held : plant_.data(m).norm;
+      const double norm = z0(S_) == 0.0 ? plant_.data(m).norm_held : plant_.data(m).norm;
       if (eps != 0 && std::abs(eps) * norm > 1e-7) {
         z_eps = jitter(d, m, z0, eps);
         e1 = 0;
       }
+      const Pack& pack = z_eps(S_) == 0.0 ? d.held : d.full;
       if (e1 == 0.0) {
-        propagate<false>(d, z_eps, 0.0);
+        propagate<false>(pack, z_eps, 0.0);
       } else {
-        propagate<true>(d, z_eps, e1);
+        propagate<true>(pack, z_eps, e1);
       }
       return;
     }
@@ -188,6 +191,21 @@ class SensitivityTracker final : public TrajectoryObserver {
   Sens S;
 
  private:
+  // Rows among X1..Q that move over a sample; the columns (< S) of Phi and Phi M, and those of
+  // the Psi_j and Psi_j M + Phi dM_j, that are non-zero on them (the slope's left out for a
+  // held input). On the moving rows: Phi and Phi M dense (row k, column c), and the Psi blocks
+  // transposed, [row k][column c][parameter j], so that a column's terms of every parameter
+  // are contiguous.
+  struct Pack {
+    int nrows = 0, ncols = 0, npsi = 0;
+    std::array<int, 5> rows{};
+    std::array<int, 6> cols{};
+    std::array<int, kAug> psi_cols{};
+    double phi_p[5][kAug] = {}, phim_p[5][kAug] = {};
+    int stride = 0;  // of the parameter index: np rounded up to a multiple of 4
+    std::vector<double> psi_t, psim_t;
+  };
+
   struct Deriv {
     std::vector<Mat> dM;
     std::vector<Row> drow_i;
@@ -195,45 +213,57 @@ class SensitivityTracker final : public TrajectoryObserver {
     double dt = -1.0;
     Mat phi, phim;               // Phi = exp(M dt) and Phi M
     std::vector<Mat> psi, psim;  // Psi_j = dPhi/dtheta_j and Psi_j M + Phi dM_j
-    double norm_held = 0;        // the norm of M (ModeData::norm) without the slope's column
-    // Rows among X1..Q that move over a sample; the columns (< S) of Phi and of the Psi (all)
-    // that are non-zero in them.
-    int nrows = 0, ncols = 0, npsi = 0;
-    std::array<int, 5> rows{};
-    std::array<int, 6> cols{};
-    std::array<int, kAug> psi_cols{};
+    // The blocks that propagate() reads, packed: `full` for any input, `held` for a held one
+    // (z(S) = 0), where the slope's column is left out and a row that moves only through it
+    // (the current of static electronics follows the input's slope) does not move.
+    Pack full, held;
     // The non-zero entries of each dM_j (those of M are ModeData::m_nz), for the short series
     // over a clock's jitter.
     std::vector<std::vector<MatEntry>> dm_nz;
   };
 
   // S over a whole sample on the moving rows: Phi S + Psi z, plus e1 (Phi M S + (Psi M + Phi dM)
-  // z) with kJitter (see flow()).
+  // z) with kJitter (see flow()). From the packed blocks of build_propagator: the jitter is
+  // folded into the Phi block once per sample, and the Psi z terms of every parameter are
+  // formed before the columns are swept.
   template <bool kJitter>
-  void propagate(const Deriv& d, const Vec& z, double e1) {
-    for (int j = 0; j < nc_; ++j) {
-      double y[5];
-      for (int k = 0; k < d.nrows; ++k) {
-        const int r = d.rows[k];
-        double a = 0, b = 0;
-        for (int q = 0; q < d.ncols; ++q) {
-          const double sc = S(d.cols[q], j);
-          a += d.phi(r, d.cols[q]) * sc;
-          if constexpr (kJitter) b += d.phim(r, d.cols[q]) * sc;
-        }
-        if (j < np_) {
-          const Mat& psi = d.psi[j];
-          const Mat& psim = d.psim[j];
-          for (int q = 0; q < d.npsi; ++q) {
-            const double zc = z(d.psi_cols[q]);
-            a += psi(r, d.psi_cols[q]) * zc;
-            if constexpr (kJitter) b += psim(r, d.psi_cols[q]) * zc;
-          }
-        }
-        y[k] = kJitter ? a + e1 * b : a;
-      }
-      for (int k = 0; k < d.nrows; ++k) S(d.rows[k], j) = y[k];
+  void propagate(const Pack& d, const Vec& z, double e1) {
+    alignas(16) double y[5][kMaxColumns];
+    for (int k = 0; k < d.nrows; ++k) {
+      int j0 = 0;
+      for (; j0 + 4 <= nc_; j0 += 4) propagate_columns<kJitter, 4>(d, z, e1, k, j0, y[k]);
+      for (; j0 < nc_; ++j0) propagate_columns<kJitter, 1>(d, z, e1, k, j0, y[k]);
     }
+    for (int k = 0; k < d.nrows; ++k) {
+      double* row = S.row(d.rows[k]).data();
+      for (int j = 0; j < nc_; ++j) row[j] = y[k][j];
+    }
+  }
+
+  // Row k of the moving rows on the columns [j0, j0 + kW): the accumulators stay in registers.
+  template <bool kJitter, int kW>
+  void propagate_columns(const Pack& d, const Vec& z, double e1, int k, int j0, double* yk) const {
+    double acc[kW] = {};
+    for (int q = 0; q < d.ncols; ++q) {
+      const int c = d.cols[q];
+      const double a = kJitter ? d.phi_p[k][c] + e1 * d.phim_p[k][c] : d.phi_p[k][c];
+      const double* sc = S.row(c).data() + j0;
+      for (int t = 0; t < kW; ++t) acc[t] += a * sc[t];
+    }
+    if (j0 < np_) {  // the parameters' Psi z terms (zero-padded past np_ to a multiple of 4)
+      for (int q = 0; q < d.npsi; ++q) {
+        const int c = d.psi_cols[q];
+        const double zc = z(c), ze = e1 * zc;
+        const auto at = (static_cast<std::size_t>(k) * kAug + c) * d.stride + j0;
+        const double* pq = d.psi_t.data() + at;
+        const double* mq = d.psim_t.data() + at;
+        for (int t = 0; t < kW; ++t) {
+          acc[t] += pq[t] * zc;
+          if constexpr (kJitter) acc[t] += mq[t] * ze;
+        }
+      }
+    }
+    for (int t = 0; t < kW; ++t) yk[j0 + t] = acc[t];
   }
 
   static void sparse_add(const std::vector<MatEntry>& a, const double* x, double* y) {
@@ -255,7 +285,8 @@ class SensitivityTracker final : public TrajectoryObserver {
     const double h2 = 0.5 * eps * eps;
     for (int j = 0; j < nc_; ++j) {
       Vec s1 = Vec::Zero(), s2 = Vec::Zero();
-      sparse_add(m_nz, S.col(j).data(), s1.data());
+      const Vec sj = S.col(j);
+      sparse_add(m_nz, sj.data(), s1.data());
       if (j < np_) sparse_add(d.dm_nz[j], z0.data(), s1.data());
       sparse_add(m_nz, s1.data(), s2.data());
       if (j < np_) sparse_add(d.dm_nz[j], z1.data(), s2.data());
@@ -309,33 +340,53 @@ class SensitivityTracker final : public TrajectoryObserver {
       const Eigen::Matrix<double, 2 * kAug, 2 * kAug> e = big.exp();
       d.psi[j] = e.bottomLeftCorner<kAug, kAug>();
     }
-    Mat held = M;
-    held.col(S_).setZero();
-    d.norm_held = held.cwiseAbs().rowwise().sum().maxCoeff();
     d.phim = d.phi * M;
     d.psim.resize(np_);
     for (int j = 0; j < np_; ++j) d.psim[j] = d.psi[j] * M + d.phi * d.dM[j];
-    d.nrows = d.ncols = d.npsi = 0;
+    pack(d, false, d.full);
+    pack(d, true, d.held);
+    d.dt = dt;
+  }
+
+  void pack(const Deriv& d, bool held, Pack& p) const {
+    auto column = [&](int c) { return !held || c != S_; };
+    p.nrows = p.ncols = p.npsi = 0;
     for (int r = 0; r < 5; ++r) {
       bool moves = false;
       for (int c = 0; c < kAug; ++c) {
+        if (!column(c)) continue;
         moves = moves || d.phi(r, c) != (r == c ? 1.0 : 0.0) || d.phim(r, c) != 0.0;
         for (int j = 0; j < np_; ++j)
           moves = moves || d.psi[j](r, c) != 0.0 || d.psim[j](r, c) != 0.0;
       }
-      if (moves) d.rows[d.nrows++] = r;
+      if (moves) p.rows[p.nrows++] = r;
     }
     for (int c = 0; c < kAug; ++c) {
+      if (!column(c)) continue;
       bool phi_nz = false, psi_nz = false;
-      for (int k = 0; k < d.nrows; ++k) {
-        phi_nz = phi_nz || d.phi(d.rows[k], c) != 0.0 || d.phim(d.rows[k], c) != 0.0;
+      for (int k = 0; k < p.nrows; ++k) {
+        phi_nz = phi_nz || d.phi(p.rows[k], c) != 0.0 || d.phim(p.rows[k], c) != 0.0;
         for (int j = 0; j < np_; ++j)
-          psi_nz = psi_nz || d.psi[j](d.rows[k], c) != 0.0 || d.psim[j](d.rows[k], c) != 0.0;
+          psi_nz = psi_nz || d.psi[j](p.rows[k], c) != 0.0 || d.psim[j](p.rows[k], c) != 0.0;
       }
-      if (phi_nz && c < S_) d.cols[d.ncols++] = c;
-      if (psi_nz) d.psi_cols[d.npsi++] = c;
+      if (phi_nz && c < S_) p.cols[p.ncols++] = c;
+      if (psi_nz) p.psi_cols[p.npsi++] = c;
     }
-    d.dt = dt;
+    p.stride = (np_ + 3) / 4 * 4;
+    p.psi_t.assign(static_cast<std::size_t>(5) * kAug * p.stride, 0.0);
+    p.psim_t.assign(p.psi_t.size(), 0.0);
+    for (int k = 0; k < p.nrows; ++k) {
+      const int r = p.rows[k];
+      for (int c = 0; c < kAug; ++c) {
+        p.phi_p[k][c] = d.phi(r, c);
+        p.phim_p[k][c] = d.phim(r, c);
+        for (int j = 0; j < np_; ++j) {
+          const auto at = (static_cast<std::size_t>(k) * kAug + c) * p.stride + j;
+          p.psi_t[at] = d.psi[j](r, c);
+          p.psim_t[at] = d.psim[j](r, c);
+        }
+      }
+    }
   }
 
   // Taylor series of (z, S) over tau (of either sign): z' = M z, S_j' = M S_j + dM_j z.
@@ -461,7 +512,7 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
   }
   if (auto msg = req.check(model); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
-  auto integrator = make_exact_integrator(plant, opt);
+  auto integrator = make_exact_integrator(plant, opt, nominal_dt);
   SensitivityTracker tr(plant, req);
   tr.set_nominal_step(nominal_dt);
   std::vector<SwitchEvent> log;

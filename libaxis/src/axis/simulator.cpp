@@ -118,8 +118,10 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
   using namespace detail;
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
-  auto general = make_exact_integrator(plant, opt);
-  ExactFastStep fast(plant);
+  const Eigen::Index n = t.size();
+  const double nominal = (t(n - 1) - t(0)) / static_cast<double>(n - 1);
+  auto general = make_exact_integrator(plant, opt, nominal);
+  ExactFastStep fast(plant, nominal);
   std::vector<SwitchEvent> log;
   std::vector<SwitchEvent>* ev = opt.record_events ? &log : nullptr;
   long n_events = 0;
@@ -127,7 +129,6 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
   Mode mode = plant.initial_mode(z);
   plant.make_consistent(z, mode, 0.0, ev);
 
-  const Eigen::Index n = t.size();
   resize(r, n);
   double time = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
