@@ -496,9 +496,13 @@ class ControllerTangent {
   RowX dq_prev_, dqf_prev_, dw_m_, dw_filt_, dintegral_;
 };
 
-// The sample loop of AxisSimulator (set_input, then advance) with the tracker attached.
-// `command(k, q_m, dq_m)` returns {u, slope, du}; `measured(k, q_m, dq_m)` {w_m, dw_m};
-// `step(k)` the length of sample k.
+// The sample loop of AxisSimulator (set_input, then advance) with the tracker attached, fused
+// as the plain exact path is (simulator.cpp, fused_exact): a sample whose guards are positive at
+// its start and stay so over the step is one fast step and one flow of the tracker; any other
+// takes the general route (make_consistent, then the integrator, both observed).
+// `command(k, q_m, dq_m, du)` returns {u, slope} and sets du (left as it is when the input does
+// not depend on the columns); `measured(k, q_m, dq_m, dw_m)` returns w_m and sets *dw_m when
+// dw_m is not null; `step(k)` the length of sample k.
 template <typename Command, typename Measured, typename Step>
 void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const Eigen::VectorXd& t,
                             const SensorConfig& sensor, const SimulationOptions& opt,
@@ -513,6 +517,7 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
   if (auto msg = req.check(model); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
   auto integrator = make_exact_integrator(plant, opt, nominal_dt);
+  ExactFastStep fast(plant, nominal_dt);
   SensitivityTracker tr(plant, req);
   tr.set_nominal_step(nominal_dt);
   std::vector<SwitchEvent> log;
@@ -534,11 +539,12 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
   r.dw.resize(want.w ? n : 0, nc);
   r.dq.resize(want.q ? n : 0, nc);
   r.dw_m.resize(want.w_m ? n : 0, nc);
+  RowX dqm = RowX::Zero(nc), du = RowX::Zero(nc), dwm = RowX::Zero(nc);
   double time = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
     const double qm = sensor.quantize(z(Q));
-    const RowX dqm = tr.S.row(Q);
-    const auto [u, slope, du] = command(k, qm, dqm);
+    dqm = tr.S.row(Q);
+    const auto [u, slope] = command(k, qm, dqm, du);
     if (!std::isfinite(u) || !std::isfinite(slope)) {
       throw NumericalError(fmt::format("input is not finite at t = {} s (u = {})", time, u));
     }
@@ -548,25 +554,39 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
     tr.S.row(S).setZero();
     tr.restart_fixup(z, mode);
     plant.restart_fixup(z, mode);
-    const auto before = log.size();
-    plant.make_consistent(z, mode, time, ev, &tr);
-    n_events += static_cast<long>(log.size() - before);
-    const auto [wm, dwm] = measured(k, qm, dqm);
+    const bool last = k + 1 == n;
+    const double dt = last ? 0.0 : step(k);
+    const Vec z0 = z;  // the sample's start (a fast sample advances z at once)
+    double i0 = 0;
+    int state = (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
+    const Vec* at = &z0;
+    if (state == 1) {
+      const auto before = log.size();
+      plant.make_consistent(z, mode, time, ev, &tr);
+      n_events += static_cast<long>(log.size() - before);
+      i0 = plant.current(z, mode);
+      at = &z;
+      state = last ? 0 : 2;
+    }
+    const double wm = measured(k, qm, dqm, want.w_m ? &dwm : nullptr);
     s.t(k) = t(k);
     s.u(k) = u;
-    s.i(k) = plant.current(z, mode);
-    s.w(k) = z(W);
-    s.q(k) = z(Q);
+    s.i(k) = i0;
+    s.w(k) = (*at)(W);
+    s.q(k) = (*at)(Q);
     s.q_m(k) = qm;
     s.w_m(k) = wm;
     if (want.u) r.du.row(k) = du;
-    if (want.i) r.di.row(k) = tr.d_current(z, mode);
+    if (want.i) r.di.row(k) = tr.d_current(*at, mode);
     if (want.w) r.dw.row(k) = tr.S.row(W);
     if (want.q) r.dq.row(k) = tr.S.row(Q);
     if (want.w_m) r.dw_m.row(k) = dwm;
-    if (k + 1 == n) break;
-    const double dt = step(k);
-    integrator->integrate(z, mode, time, dt, &n_events, ev, &tr);
+    if (last) break;
+    if (state == 0) {
+      tr.flow(mode, z0, dt);  // z is already at the end of the step
+    } else {
+      integrator->integrate(z, mode, time, dt, &n_events, ev, &tr);
+    }
     time += dt;
     if (!(std::abs(z(W)) < opt.blowup) || !(std::abs(plant.current(z, mode)) < opt.blowup) ||
         !std::isfinite(z(Q)) || !tr.S.allFinite()) {
@@ -604,26 +624,29 @@ void simulate_open_loop_sensitivities(SensitivityResult& r, const AxisModel& mod
   const Eigen::Index n = t.size();
   const bool foh = opt.hold == InputHold::foh;
   const int nc = req.columns();
-  const detail::RowX zero = detail::RowX::Zero(nc);
   double qm_prev = sensor.quantize(x0.q);
-  detail::RowX dqm_prev = zero;
+  detail::RowX dqm_prev = detail::RowX::Zero(nc);
   if (req.initial_q) dqm_prev(static_cast<int>(req.parameters.size())) = 1.0;
   const double nominal = (t(n - 1) - t(0)) / static_cast<double>(n - 1);
   detail::run_with_sensitivities(
       r, model, t, sensor, opt, x0, req, nominal,
-      [&](Eigen::Index k, double, const detail::RowX&) {
+      [&](Eigen::Index k, double, const detail::RowX&, detail::RowX&) {
         const double slope = (foh && k + 1 < n) ? (u(k + 1) - u(k)) / (t(k + 1) - t(k)) : 0.0;
-        return std::tuple<double, double, detail::RowX>(u(k), slope, zero);
+        return std::pair<double, double>(u(k), slope);  // du stays zero: u is the log's
       },
-      [&](Eigen::Index k, double qm, const detail::RowX& dqm) {
-        std::pair<double, detail::RowX> out(0.0, zero);
-        if (k > 0) {
-          const double dt = t(k) - t(k - 1);
-          out = {(qm - qm_prev) / dt, (dqm - dqm_prev) / dt};
-        }
+      [&](Eigen::Index k, double qm, const detail::RowX& dqm, detail::RowX* dwm) {
+        const double dt = k > 0 ? t(k) - t(k - 1) : 1.0;
+        const double w = k > 0 ? (qm - qm_prev) / dt : 0.0;
         qm_prev = qm;
-        dqm_prev = dqm;
-        return out;
+        if (dwm) {
+          if (k > 0) {
+            *dwm = (dqm - dqm_prev) / dt;
+          } else {
+            dwm->setZero();
+          }
+          dqm_prev = dqm;
+        }
+        return w;
       },
       [&](Eigen::Index k) { return t(k + 1) - t(k); });
 }
@@ -656,14 +679,15 @@ void simulate_closed_loop_sensitivities(SensitivityResult& r, const AxisModel& m
   const bool has_d = disturbance.size() != 0;
   detail::run_with_sensitivities(
       r, model, t, cfg.sensor, opt, x0, req, cfg.Ts,
-      [&](Eigen::Index k, double qm, const detail::RowX& dqm) {
+      [&](Eigen::Index k, double qm, const detail::RowX& dqm, detail::RowX& du) {
         double u = ctl.step(reference(k), qm);
         if (has_d) u += disturbance(k);
-        return std::tuple<double, double, detail::RowX>(u, 0.0, tangent.step(ctl.branches(), dqm));
+        du = tangent.step(ctl.branches(), dqm);
+        return std::pair<double, double>(u, 0.0);
       },
-      [&](Eigen::Index, double, const detail::RowX&) {
-        return std::pair<double, detail::RowX>(ctl.measured_velocity(),
-                                               tangent.measured_velocity());
+      [&](Eigen::Index, double, const detail::RowX&, detail::RowX* dwm) {
+        if (dwm) *dwm = tangent.measured_velocity();
+        return ctl.measured_velocity();
       },
       [&](Eigen::Index) { return cfg.Ts; });
 }
