@@ -228,42 +228,44 @@ class SensitivityTracker final : public TrajectoryObserver {
   // formed before the columns are swept.
   template <bool kJitter>
   void propagate(const Pack& d, const Vec& z, double e1) {
-    alignas(16) double y[5][kMaxColumns];
-    for (int k = 0; k < d.nrows; ++k) {
-      int j0 = 0;
-      for (; j0 + 4 <= nc_; j0 += 4) propagate_columns<kJitter, 4>(d, z, e1, k, j0, y[k]);
-      for (; j0 < nc_; ++j0) propagate_columns<kJitter, 1>(d, z, e1, k, j0, y[k]);
-    }
-    for (int k = 0; k < d.nrows; ++k) {
-      double* row = S.row(d.rows[k]).data();
-      for (int j = 0; j < nc_; ++j) row[j] = y[k][j];
-    }
+    int j0 = 0;
+    for (; j0 + 4 <= nc_; j0 += 4) propagate_columns<kJitter, 4>(d, z, e1, j0);
+    for (; j0 < nc_; ++j0) propagate_columns<kJitter, 1>(d, z, e1, j0);
   }
 
-  // Row k of the moving rows on the columns [j0, j0 + kW): the accumulators stay in registers.
+  // The moving rows on the columns [j0, j0 + kW), which no other call reads: every row's new
+  // values are formed (in registers, row by row) before any is written, as the rows feed each
+  // other.
   template <bool kJitter, int kW>
-  void propagate_columns(const Pack& d, const Vec& z, double e1, int k, int j0, double* yk) const {
-    double acc[kW] = {};
-    for (int q = 0; q < d.ncols; ++q) {
-      const int c = d.cols[q];
-      const double a = kJitter ? d.phi_p[k][c] + e1 * d.phim_p[k][c] : d.phi_p[k][c];
-      const double* sc = S.row(c).data() + j0;
-      for (int t = 0; t < kW; ++t) acc[t] += a * sc[t];
-    }
-    if (j0 < np_) {  // the parameters' Psi z terms (zero-padded past np_ to a multiple of 4)
-      for (int q = 0; q < d.npsi; ++q) {
-        const int c = d.psi_cols[q];
-        const double zc = z(c), ze = e1 * zc;
-        const auto at = (static_cast<std::size_t>(k) * kAug + c) * d.stride + j0;
-        const double* pq = d.psi_t.data() + at;
-        const double* mq = d.psim_t.data() + at;
-        for (int t = 0; t < kW; ++t) {
-          acc[t] += pq[t] * zc;
-          if constexpr (kJitter) acc[t] += mq[t] * ze;
+  void propagate_columns(const Pack& d, const Vec& z, double e1, int j0) {
+    double y[5][kW];
+    for (int k = 0; k < d.nrows; ++k) {
+      double acc[kW] = {};
+      for (int q = 0; q < d.ncols; ++q) {
+        const int c = d.cols[q];
+        const double a = kJitter ? d.phi_p[k][c] + e1 * d.phim_p[k][c] : d.phi_p[k][c];
+        const double* sc = S.row(c).data() + j0;
+        for (int t = 0; t < kW; ++t) acc[t] += a * sc[t];
+      }
+      if (j0 < np_) {  // the parameters' Psi z terms (zero-padded past np_ to a multiple of 4)
+        for (int q = 0; q < d.npsi; ++q) {
+          const int c = d.psi_cols[q];
+          const double zc = z(c), ze = e1 * zc;
+          const auto at = (static_cast<std::size_t>(k) * kAug + c) * d.stride + j0;
+          const double* pq = d.psi_t.data() + at;
+          const double* mq = d.psim_t.data() + at;
+          for (int t = 0; t < kW; ++t) {
+            acc[t] += pq[t] * zc;
+            if constexpr (kJitter) acc[t] += mq[t] * ze;
+          }
         }
       }
+      for (int t = 0; t < kW; ++t) y[k][t] = acc[t];
     }
-    for (int t = 0; t < kW; ++t) yk[j0 + t] = acc[t];
+    for (int k = 0; k < d.nrows; ++k) {
+      double* row = S.row(d.rows[k]).data() + j0;
+      for (int t = 0; t < kW; ++t) row[t] = y[k][t];
+    }
   }
 
   static void sparse_add(const std::vector<MatEntry>& a, const double* x, double* y) {
