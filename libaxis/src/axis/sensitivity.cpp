@@ -498,6 +498,15 @@ class ControllerTangent {
   RowX dq_prev_, dqf_prev_, dw_m_, dw_filt_, dintegral_;
 };
 
+// The n values of a row, four at a time: the per-sample copies of the loop below, which GCC
+// would otherwise turn into calls of memcpy (a tenth of a sensitivity run on DATA_EMPS).
+inline void copy_columns(const double* from, double* to, int n) {
+  int j = 0;
+  for (; j + 4 <= n; j += 4)
+    Eigen::Map<Eigen::Array4d>(to + j) = Eigen::Map<const Eigen::Array4d>(from + j);
+  for (; j < n; ++j) to[j] = from[j];
+}
+
 // The sample loop of AxisSimulator (set_input, then advance) with the tracker attached, fused
 // as the plain exact path is (simulator.cpp, fused_exact): a sample whose guards are positive at
 // its start and stay so over the step is one fast step and one flow of the tracker; any other
@@ -545,15 +554,14 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
   double time = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
     const double qm = sensor.quantize(z(Q));
-    dqm = tr.S.row(Q);
+    copy_columns(tr.S.row(Q).data(), dqm.data(), nc);
     const auto [u, slope] = command(k, qm, dqm, du);
     if (!std::isfinite(u) || !std::isfinite(slope)) {
       throw NumericalError(fmt::format("input is not finite at t = {} s (u = {})", time, u));
     }
     z(U) = u;
     z(S) = slope;
-    tr.S.row(U) = du;
-    tr.S.row(S).setZero();
+    copy_columns(du.data(), tr.S.row(U).data(), nc);  // row S stays zero: the slope is data
     tr.restart_fixup(z, mode);
     plant.restart_fixup(z, mode);
     const bool last = k + 1 == n;
