@@ -669,11 +669,10 @@ class Problem {
     pool_.push_back(std::move(w));
   }
 
-  // The sensitivities of one experiment for some of the columns: which unknowns, which
-  // simulation, which column of it.
+  // The sensitivities of one experiment: which unknowns, which column of the simulation's.
   struct Part {
     axis::SensitivityRequest request;
-    std::vector<int> column;  // per unknown, -1 when not in this part
+    std::vector<int> column;  // per unknown, -1 when this experiment does not depend on it
   };
 
   // count_only: the blocks' sizes and weights without simulating (they do not depend on the
@@ -690,38 +689,27 @@ class Problem {
       else if (x.is_q0) x0[x.experiment].q = p(k);
       else x0[x.experiment].w = p(k);
     }
-    // A Jacobian's columns are split between two simulations run on two threads when a thread
-    // is free (a multi-start already running on every thread keeps each evaluation on one).
+    // One simulation per experiment, with all the Jacobian's columns. (They were once split
+    // between two simulations on two threads when a thread was free; since each sample's own
+    // step came to cost more than its columns, both halves cost about what the whole did, and
+    // the split cost the open-loop EMPS fit a quarter more CPU and 10 % more time.)
     const int nu = static_cast<int>(unknowns_.size());
-    const bool split = J && nu >= 2 && opt_.threads >= 2 && busy_.fetch_add(1) + 1 < opt_.threads;
-    struct Busy {
-      const Problem* p;
-      bool on;
-      ~Busy() {
-        if (on) p->busy_.fetch_sub(1);
-      }
-    } busy_guard{this, J && nu >= 2 && opt_.threads >= 2};
-    std::unique_ptr<Workspace> ws[2] = {acquire(), split ? acquire() : nullptr};
+    std::unique_ptr<Workspace> ws = acquire();
     struct Release {
       const Problem* p;
       std::unique_ptr<Workspace>* ws;
-      ~Release() {
-        for (int h = 0; h < 2; ++h)
-          if (ws[h]) p->release(std::move(ws[h]));
-      }
-    } release_guard{this, ws};
-    for (auto& w : ws)
-      if (w && w->sims.size() < setups_.size()) w->sims.resize(setups_.size());
+      ~Release() { p->release(std::move(*ws)); }
+    } release_guard{this, &ws};
+    if (ws->sims.size() < setups_.size()) ws->sims.resize(setups_.size());
 
     std::vector<Residual> blocks;
-    // Per block: the simulated channel's sensitivities (one matrix per part) and the unknowns'
-    // columns in them.
+    // Per block: the simulated channel's sensitivities and the unknowns' columns in them.
     struct Derivative {
-      const Eigen::MatrixXd* d[2] = {nullptr, nullptr};
-      const std::vector<int>* column[2] = {nullptr, nullptr};
+      const Eigen::MatrixXd* d = nullptr;
+      const std::vector<int>* column = nullptr;
     };
     std::vector<Derivative> dblocks;
-    std::vector<std::array<Part, 2>> parts(setups_.size());
+    std::vector<Part> parts(setups_.size());
     axis::SimulationOptions so;
     so.integrator = opt_.integrator;
     so.blowup = 1e9;
@@ -746,91 +734,56 @@ class Problem {
       const bool closed = !em_stage && s.kind == Kind::closed_loop;
       const Eigen::VectorXd& input = em_stage ? *s.i : (closed ? s.ref : *s.u);
       const bool measured_w = sensor.resolution > 0 || closed;
-      // Columns of the sensitivities: the free parameters, then this experiment's q0 and w0,
-      // the first half in part 0 and the rest in part 1 when split.
+      // Columns of the sensitivities: the free parameters, then this experiment's q0 and w0.
       std::vector<int> mine;  // unknowns this experiment depends on, in order
       for (int k = 0; k < nu; ++k) {
         const auto& x = unknowns_[k];
         if (x.param || x.experiment == static_cast<int>(e)) mine.push_back(k);
       }
-      const int cut =
-          split ? (static_cast<int>(mine.size()) + 1) / 2 : static_cast<int>(mine.size());
-      for (int h = 0; h < 2; ++h) {
-        Part& part = parts[e][h];
-        part.column.assign(nu, -1);
-        const int from = h == 0 ? 0 : cut, to = h == 0 ? cut : static_cast<int>(mine.size());
-        for (int c = from; c < to; ++c) {
-          const auto& x = unknowns_[mine[c]];
-          if (x.param) part.request.parameters.push_back(*x.param);
+      Part& part = parts[e];
+      part.column.assign(nu, -1);
+      for (const int k : mine)
+        if (unknowns_[k].param) part.request.parameters.push_back(*unknowns_[k].param);
+      int col = static_cast<int>(part.request.parameters.size()), pc = 0;
+      for (const int k : mine)
+        if (unknowns_[k].param) part.column[k] = pc++;
+      for (const int k : mine) {
+        if (!unknowns_[k].param && unknowns_[k].is_q0) {
+          part.request.initial_q = true;
+          part.column[k] = col++;
         }
-        int col = static_cast<int>(part.request.parameters.size()), pc = 0;
-        for (int c = from; c < to; ++c) {
-          const auto& x = unknowns_[mine[c]];
-          if (x.param) part.column[mine[c]] = pc++;
-        }
-        for (int c = from; c < to; ++c) {
-          const auto& x = unknowns_[mine[c]];
-          if (!x.param && x.is_q0) {
-            part.request.initial_q = true;
-            part.column[mine[c]] = col++;
-          }
-        }
-        for (int c = from; c < to; ++c) {
-          const auto& x = unknowns_[mine[c]];
-          if (!x.param && !x.is_q0) {
-            part.request.initial_w = true;
-            part.column[mine[c]] = col++;
-          }
-        }
-        // only the derivatives of the channels compared
-        const bool only_i = stage_ == Stage::electronic || s.kind == Kind::current_loop;
-        auto& want = part.request.outputs;
-        want.u = !only_i && closed && s.u && opt_.weight_u > 0;
-        want.i = only_i || (s.i && !em_stage && opt_.weight_i > 0);
-        want.w = !only_i && s.w && !measured_w && opt_.weight_w > 0;
-        want.w_m = !only_i && s.w && measured_w && opt_.weight_w > 0;
-        want.q = !only_i && s.q && opt_.weight_q > 0;
       }
-      auto simulate = [&](int h) {
-        axis::SensitivityResult& sr = ws[h]->sims[e];
-        const axis::SensitivityRequest& req = parts[e][h].request;
-        if (J) {
-          if (closed) {
-            axis::simulate_closed_loop_sensitivities(sr, model, *mf.controller, t, s.ref, s.dist,
-                                                     req, so, x0[e]);
-          } else {
-            axis::simulate_open_loop_sensitivities(sr, model, t, input, req, so, x0[e], sensor);
-          }
-        } else if (closed) {
-          axis::simulate_closed_loop(sr.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
-        } else {
-          axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor);
+      for (const int k : mine) {
+        if (!unknowns_[k].param && !unknowns_[k].is_q0) {
+          part.request.initial_w = true;
+          part.column[k] = col++;
         }
-      };
+      }
+      // only the derivatives of the channels compared
+      const bool only_i = stage_ == Stage::electronic || s.kind == Kind::current_loop;
+      auto& want = part.request.outputs;
+      want.u = !only_i && closed && s.u && opt_.weight_u > 0;
+      want.i = only_i || (s.i && !em_stage && opt_.weight_i > 0);
+      want.w = !only_i && s.w && !measured_w && opt_.weight_w > 0;
+      want.w_m = !only_i && s.w && measured_w && opt_.weight_w > 0;
+      want.q = !only_i && s.q && opt_.weight_q > 0;
+      axis::SensitivityResult& sim = ws->sims[e];
       if (count_only) {
         // no simulation
-      } else if (split && parts[e][1].request.columns() > 0) {
-        std::exception_ptr error;
-        std::thread other([&] {
-          try {
-            simulate(1);
-          } catch (...) {
-            error = std::current_exception();
-          }
-        });
-        try {
-          simulate(0);
-        } catch (...) {
-          other.join();
-          throw;
+      } else if (J) {
+        if (closed) {
+          axis::simulate_closed_loop_sensitivities(sim, model, *mf.controller, t, s.ref, s.dist,
+                                                   part.request, so, x0[e]);
+        } else {
+          axis::simulate_open_loop_sensitivities(sim, model, t, input, part.request, so, x0[e],
+                                                 sensor);
         }
-        other.join();
-        if (error) std::rethrow_exception(error);
+      } else if (closed) {
+        axis::simulate_closed_loop(sim.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
       } else {
-        simulate(0);
+        axis::simulate_open_loop(sim.sim, model, t, input, so, x0[e], sensor);
       }
-      const axis::SensitivityResult& sr = ws[0]->sims[e];
-      const bool two = split && parts[e][1].request.columns() > 0;
+      const axis::SensitivityResult& sr = sim;
       const auto& r = sr.sim;
       auto add = [&](std::string_view name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
                      Eigen::MatrixXd axis::SensitivityResult::*dys, double weight) {
@@ -838,14 +791,7 @@ class Problem {
         blocks.push_back(Residual{e, std::string(name),
                                   count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys),
                                   spread(y), weight});
-        Derivative d;
-        d.d[0] = &(sr.*dys);
-        d.column[0] = &parts[e][0].column;
-        if (two) {
-          d.d[1] = &(ws[1]->sims[e].*dys);
-          d.column[1] = &parts[e][1].column;
-        }
-        dblocks.push_back(d);
+        dblocks.push_back(Derivative{&(sr.*dys), &parts[e].column});
       };
       using SR = axis::SensitivityResult;
       if (stage_ == Stage::electronic || s.kind == Kind::current_loop) {
@@ -875,12 +821,8 @@ class Problem {
       if (J) {
         const Derivative& d = dblocks[b];
         for (int k = 0; k < nu; ++k) {
-          int h = 0, c = (*d.column[0])[k];
-          if (c < 0 && d.column[1]) {
-            h = 1;
-            c = (*d.column[1])[k];
-          }
-          if (c >= 0) J->col(k).segment(at, len) = d.d[h]->col(c) * (-f);
+          const int c = (*d.column)[k];
+          if (c >= 0) J->col(k).segment(at, len) = d.d->col(c) * (-f);
           else J->col(k).segment(at, len).setZero();
         }
       }
@@ -895,7 +837,7 @@ class Problem {
   const FitOptions& opt_;
   Stage stage_ = Stage::joint;
   std::vector<Unknown> unknowns_;
-  mutable std::atomic<int> evaluations_{0}, jacobians_{0}, failures_{0}, busy_{0};
+  mutable std::atomic<int> evaluations_{0}, jacobians_{0}, failures_{0};
   mutable std::mutex pool_mutex_;
   mutable std::vector<std::unique_ptr<Workspace>> pool_;
   mutable int residual_count_ = -1;
@@ -921,10 +863,12 @@ struct LocalEnd {
   Termination termination = Termination::failure;
   std::string message;
   bool stalled = false;  // stalled, or most steps rejected: a cost with kinks (lm_backend.hpp)
+  double radius = 0;     // Levenberg-Marquardt's trust region at the end (to resume the run)
 };
 
 // Levenberg-Marquardt (Ceres) from p0, on parameters scaled by their box.
-LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o) {
+LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o,
+                  double initial_radius = 0.0) {
   const Eigen::VectorXd lo = prob.lower(), hi = prob.upper();
   Eigen::VectorXd scale = (hi - lo).cwiseAbs();
   for (Eigen::Index k = 0; k < scale.size(); ++k)
@@ -951,14 +895,21 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
   const auto res = detail::minimize_least_squares(
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
       hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel,
-      std::max(o.ftol_rel, o.step_tolerance_se * o.step_tolerance_se / prob.residual_count()));
+      std::max(o.ftol_rel, o.step_tolerance_se * o.step_tolerance_se / prob.residual_count()),
+      initial_radius);
   if (error) std::rethrow_exception(error);
   std::string message = res.message;
   if (res.rough && !res.stalled) {
     message +=
         fmt::format(" ({} of {} steps rejected: a cost with kinks)", res.rejected, res.iterations);
   }
-  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, message, res.rough};
+  return {res.x.cwiseProduct(scale),
+          res.cost,
+          res.iterations,
+          res.termination,
+          message,
+          res.rough,
+          res.radius};
 }
 
 // An NLopt derivative-free local run (bobyqa, sbplx, neldermead) on the unit box.
@@ -973,16 +924,18 @@ LocalEnd local_nlopt(const Problem& prob, const Eigen::VectorXd& p0, const FitOp
   return {prob.to_phys(r.x), r.f, r.evaluations, t, r.termination, false};
 }
 
-LocalEnd local_solve(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o) {
-  return o.local == LocalAlgorithm::levenberg_marquardt ? local_lm(prob, p0, o)
+LocalEnd local_solve(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o,
+                     double initial_radius = 0.0) {
+  return o.local == LocalAlgorithm::levenberg_marquardt ? local_lm(prob, p0, o, initial_radius)
                                                         : local_nlopt(prob, p0, o);
 }
 
 // Local runs from several starts on o.threads threads (each run has its own solver; the problem
 // is read-only).
+// radii: each start's initial trust region (resumed runs), or empty.
 std::vector<LocalEnd> local_solve_all(const Problem& prob,
                                       const std::vector<Eigen::VectorXd>& starts,
-                                      const FitOptions& o) {
+                                      const FitOptions& o, const std::vector<double>& radii = {}) {
   std::vector<LocalEnd> ends(starts.size());
   std::atomic<std::size_t> next{0};
   std::exception_ptr error;
@@ -990,7 +943,7 @@ std::vector<LocalEnd> local_solve_all(const Problem& prob,
   auto worker = [&] {
     for (std::size_t k = next++; k < starts.size(); k = next++) {
       try {
-        ends[k] = local_solve(prob, starts[k], o);
+        ends[k] = local_solve(prob, starts[k], o, radii.empty() ? 0.0 : radii[k]);
       } catch (...) {
         std::lock_guard lock(error_mutex);
         if (!error) error = std::current_exception();
@@ -1003,6 +956,52 @@ std::vector<LocalEnd> local_solve_all(const Problem& prob,
   worker();
   for (auto& th : pool) th.join();
   if (error) std::rethrow_exception(error);
+  return ends;
+}
+
+// The starts of a stall round, raced (Levenberg-Marquardt only): every start runs
+// kRaceIterations iterations; those still running whose cost is within kRaceMargin of the best
+// of all then resume from their end with their trust region, the others stop there (a start
+// that far behind after that many iterations has been measured to end behind: on the open-loop
+// EMPS fit the start that stopped was 6 % behind at iteration 10 and ended 4 % behind, 28
+// iterations later). The race is by iteration counts, not by time, so the fit is the same on
+// any number of threads. *stopped counts the starts stopped.
+constexpr int kRaceIterations = 10;
+constexpr double kRaceMargin = 0.05;
+std::vector<LocalEnd> race_local_starts(const Problem& prob,
+                                        const std::vector<Eigen::VectorXd>& starts,
+                                        const FitOptions& o, int* stopped) {
+  *stopped = 0;
+  if (o.local != LocalAlgorithm::levenberg_marquardt || o.max_iterations <= kRaceIterations ||
+      starts.size() < 2)
+    return local_solve_all(prob, starts, o);
+  FitOptions first = o;
+  first.max_iterations = kRaceIterations;
+  std::vector<LocalEnd> ends = local_solve_all(prob, starts, first);
+  double lead = std::numeric_limits<double>::infinity();
+  for (const auto& e : ends) lead = std::min(lead, e.cost);
+  std::vector<Eigen::VectorXd> resume;
+  std::vector<double> radii;
+  std::vector<std::size_t> which;
+  for (std::size_t k = 0; k < ends.size(); ++k) {
+    if (ends[k].termination != Termination::max_iterations) continue;  // ended on its own
+    if (ends[k].cost > (1.0 + kRaceMargin) * lead) {
+      ++*stopped;
+      continue;
+    }
+    resume.push_back(ends[k].p);
+    radii.push_back(ends[k].radius);
+    which.push_back(k);
+  }
+  FitOptions rest = o;
+  rest.max_iterations = o.max_iterations - kRaceIterations;
+  const std::vector<LocalEnd> more = local_solve_all(prob, resume, rest, radii);
+  for (std::size_t k = 0; k < more.size(); ++k) {
+    LocalEnd e = more[k];
+    e.iterations += ends[which[k]].iterations;
+    e.stalled = e.stalled || ends[which[k]].stalled;
+    ends[which[k]] = e;
+  }
   return ends;
 }
 
@@ -1079,21 +1078,30 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
                       (centre + 0.2 * (u.array() - 0.5).matrix()).cwiseMax(0.0).cwiseMin(1.0))));
       }
       const double before = best.cost;
-      for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
+      int stopped = 0;
+      if (best.cost > good) {
+        for (const auto& e : local_solve_all(prob, starts, o)) consider(e);
+      } else {
+        for (const auto& e : race_local_starts(prob, starts, o, &stopped)) consider(e);
+      }
       const std::string why =
           best.cost > good ? fmt::format("cost {:.6g} above {:.4g}", before, good)
           : best.stalled
               ? std::string(
                     "the local solver stalled or had most steps rejected (a cost with kinks, shallow minima)")
               : fmt::format("the local solver ended by {}", to_string(best.termination));
-      report(o, fmt::format("{}: {}: {} more local starts over the box: best {:.6g}", name, why,
-                            starts.size(), best.cost));
+      const std::string raced =
+          stopped > 0 ? fmt::format(" ({} stopped after {} iterations, more than {:g} % behind)",
+                                    stopped, kRaceIterations, 100 * kRaceMargin)
+                      : std::string();
+      report(o, fmt::format("{}: {}: {} more local starts over the box{}: best {:.6g}", name, why,
+                            starts.size(), raced, best.cost));
       if (best.cost <= good) {
         st.search = GlobalSearchState::not_needed;
         st.decision = fmt::format(
-            "not needed: {}, so {} more local starts over the box ran; "
+            "not needed: {}, so {} more local starts over the box ran{}; "
             "best cost {:.4g} (the data-derived start ended at {:.4g})",
-            why, starts.size(), best.cost, before);
+            why, starts.size(), raced, best.cost, before);
       } else {
         need_global = true;
       }

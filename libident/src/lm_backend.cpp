@@ -45,6 +45,7 @@ class Crawl final : public ceres::IterationCallback {
   Crawl(const Eigen::VectorXd& x, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi)
       : x_(x), lo_(lo), hi_(hi) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    radius = s.trust_region_radius;
     best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
     ok_.push_back(s.step_is_successful && s.iteration > 0);
     if (s.iteration == 0) return ceres::SOLVER_CONTINUE;
@@ -78,6 +79,7 @@ class Crawl final : public ceres::IterationCallback {
   }
   std::vector<int> held;  // parameters held constant (a zero-width box, the active set)
   bool stopped = false, stalled = false;
+  double radius = 0;  // after the last iteration
   void reset() {
     stopped = false;
     poor_ = 0;
@@ -98,7 +100,7 @@ class Crawl final : public ceres::IterationCallback {
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
-                                          double xtol_rel, double ftol_rel) {
+                                          double xtol_rel, double ftol_rel, double initial_radius) {
   const int n = static_cast<int>(x0.size());
   Eigen::VectorXd x = x0.cwiseMax(lower).cwiseMin(upper);
   ceres::Problem::Options po;
@@ -130,6 +132,10 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;  // J is tall and thin: J'J is p x p
   so.max_num_iterations = max_iterations;
+  if (initial_radius > 0) {
+    so.initial_trust_region_radius = initial_radius;
+    so.max_trust_region_radius = std::max(so.max_trust_region_radius, initial_radius);
+  }
   so.function_tolerance = ftol_rel;
   so.parameter_tolerance = xtol_rel;
   so.gradient_tolerance = 1e-4 * ftol_rel;
@@ -179,6 +185,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   // cost with kinks (the same signal as a stall, whatever criterion ended the run).
   r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);
   r.rejected = rejected;
+  r.radius = crawl.radius;
   switch (summary.termination_type) {
     case ceres::CONVERGENCE:
     case ceres::USER_SUCCESS: r.termination = Termination::converged; break;

@@ -35,16 +35,19 @@ struct LeastSquaresResult {
   /// Stalled, or at least half of six or more steps rejected: the local quadratic model keeps
   /// missing the cost (kinks), so the end may be one of several shallow minima.
   bool rough = false;
-  int rejected = 0;  ///< steps the trust region rejected
+  int rejected = 0;   ///< steps the trust region rejected
+  double radius = 0;  ///< the trust region's radius after the last iteration (to resume a run)
 };
 
 /// Minimises |r(x)|^2 over lower <= x <= upper from x0 (clamped into the box), at most
 /// `max_iterations` iterations; stops when the relative cost decrease falls below ftol_rel or
 /// the step below xtol_rel (relative to |x|). The problem should be scaled so that the
-/// entries of x are of order one.
+/// entries of x are of order one. initial_radius > 0 starts the trust region at that radius
+/// (a run resumed from another's end and radius), else at Ceres's default.
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
-                                          double xtol_rel, double ftol_rel);
+                                          double xtol_rel, double ftol_rel,
+                                          double initial_radius = 0.0);
 
 }  // namespace axisid::ident::detail

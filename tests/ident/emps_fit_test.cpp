@@ -126,3 +126,25 @@ TEST(EmpsFit, OpenLoopFitIsTheSameOnOneAndTwoThreads) {
   }
   EXPECT_NEAR(r[0].summary.final_cost, r[1].summary.final_cost, 1e-9 * r[1].summary.final_cost);
 }
+
+// The round of local starts after the stall is raced: both starts run 10 iterations, and the
+// one more than 5 % behind the best then stops (on DATA_EMPS it was 6 % behind there and ended
+// 4 % behind after 38 iterations) while the other resumes with its trust region. The race must
+// save the loser's iterations (104 evaluations without it) and lose nothing: an end at least as
+// good as the unraced round's 1.8959e-4.
+TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
+  AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
+  const auto tmpl = axis::load_model_file(
+      axisid::testing::source_dir() / "datasets/emps/fit_template.json", true);
+  ident::LogReadOptions ro;
+  ro.column_map = ident::parse_column_map({"u=vir,q=qm"});
+  const auto logs = ident::read_logs({est}, ro);
+  ident::FitOptions o;
+  o.initial_state = ident::FitInitialStatePolicy::log;
+  const auto r = ident::fit(tmpl, logs, o);
+  ASSERT_EQ(r.summary.stages.size(), 1u);
+  const auto& st = r.summary.stages[0];
+  EXPECT_NE(st.decision.find("1 stopped after 10 iterations"), std::string::npos) << st.decision;
+  EXPECT_LT(st.evaluations, 90) << "the losing start ran to its end";
+  EXPECT_LE(r.summary.final_cost, 1.8959e-4 * (1 + 1e-6));
+}
