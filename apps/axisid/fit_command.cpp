@@ -217,8 +217,9 @@ int run_fit(FitCmd& o) {
 void add_fit(CLI::App& app) {
   auto o = std::make_shared<FitCmd>();
   auto* c = app.add_subcommand("fit",
-                               "Estimate a model's parameters from logs (global + local "
-                               "NLopt, staged as in the paper, with uncertainty)");
+                               "Estimate a model's parameters from logs (least squares on exact "
+                               "sensitivities, NLopt's global search when the data call for it, "
+                               "staged as in the paper, with uncertainty)");
   c->add_option("--template", o->tmpl,
                 "Model file whose parameters may be partial (starting values), with optional "
                 "\"fixed\" and \"bounds\"")

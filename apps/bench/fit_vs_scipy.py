@@ -383,17 +383,17 @@ def print_tables(r):
           f"{' '.join(f'{x:.2f}' for x in m.get('load_average_end', ()))}")
     print(f"axisid: {m['axisid']['path']} (built {m['axisid']['modified']})")
     print()
-    print(f"{'job':<12} {'program':<7} {'seconds':>8} {'(all runs)':<22} {'simulations':>11} "
+    print(f"{'job':<12} {'program':<7} {'seconds':>8} {'(all runs)':<36} {'simulations':>11} "
           f"{'cost':>12}  {'peer/axisid time':>16} {'peer/axisid sims':>16}")
     for j, e in r["jobs"].items():
         for p in ("axisid", "scipy"):
             x = e[p]
             sims = f"{x['simulations']}" + ("*" if p == "axisid" else "")
-            allr = ", ".join(f"{s:.2f}" for s in x["seconds_all"])
+            allr = ", ".join(f"{s:.3f}" for s in x["seconds_all"])
             ratio = (f"{e['ratio_time_scipy_over_axisid']:.3f}" if p == "scipy" else "")
             sratio = (f"{e['ratio_simulations_scipy_over_axisid']:.3f}" if p == "scipy" else "")
             print(f"{j + ' loop' if p == 'axisid' else '':<12} {p:<7} "
-                  f"{x['seconds_median']:>8.2f} {allr:<22} {sims:>11} {x['cost']:>12.6g}  "
+                  f"{x['seconds_median']:>8.3f} {allr:<36} {sims:>11} {x['cost']:>12.6g}  "
                   f"{ratio:>16} {sratio:>16}")
     print("  * axisid: the \"evaluations\" it reports (the BOBYQA/NLopt fit of commit a676523 "
           "counts cost evaluations only, not the 1 + 2 x 4 simulations of its uncertainty "
