@@ -692,7 +692,7 @@ class Problem {
     // One simulation per experiment, with all the Jacobian's columns. (They were once split
     // between two simulations on two threads when a thread was free; since each sample's own
     // step came to cost more than its columns, both halves cost about what the whole did, and
-    // the split cost the open-loop EMPS fit a quarter more CPU and 10 % more time.)
+    // the split cost the open-loop EMPS fit 27 % more CPU and 11 % more time.)
     const int nu = static_cast<int>(unknowns_.size());
     std::unique_ptr<Workspace> ws = acquire();
     struct Release {

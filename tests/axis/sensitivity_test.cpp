@@ -446,6 +446,26 @@ TEST(SensitivityRequest, BadRequestsAreRefusedNamingTheParameter) {
   }
 }
 
+// In closed loop the controller's period is the step and t only labels the samples: labels a
+// hair off the period (a mean step within 1e-9 of Ts, not equal) must change nothing, and the
+// sensitivity run must follow the plain run's trajectory, since the fit mixes them (residuals
+// from plain runs, Jacobians from sensitivity runs). The plain path once took its cached step
+// from the labels' mean: q moved by 1.5e-8 and i by 6.2e-7 (found in review).
+TEST(Sensitivities, ClosedLoopTimeLabelsDoNotChangeTheTrajectory) {
+  for (const double rel : {5e-10, 2e-6}) {
+    SCOPED_TRACE(rel);
+    Case c = paper_velocity_pi();
+    const auto a = run(c, c.model, c.x0);
+    c.t *= 1.0 + rel;
+    const auto b = run(c, c.model, c.x0);
+    const auto sb = run_sens(c);
+    EXPECT_EQ((a.q - b.q).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_EQ((a.i - b.i).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_EQ((sb.sim.q - b.q).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_EQ((sb.sim.i - b.i).cwiseAbs().maxCoeff(), 0.0);
+  }
+}
+
 }  // namespace
 
 namespace {

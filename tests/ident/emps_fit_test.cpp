@@ -119,12 +119,12 @@ TEST(EmpsFit, OpenLoopFitIsTheSameOnOneAndTwoThreads) {
     o.threads = k + 1;
     r[k] = ident::fit(tmpl, logs, o);
   }
+  // Bit for bit: every simulation and solve is the same computation on either count (the race
+  // of the stall round goes by iterations, not by time; a Jacobian is one simulation).
   using axis::Param;
-  for (const Param p : {Param::M, Param::Fv, Param::Fc, Param::offset}) {
-    const double a = r[0].model.model[p], b = r[1].model.model[p];
-    EXPECT_NEAR(a, b, 1e-6 * std::max(std::abs(a), 1.0)) << axis::parameter_name(p);
-  }
-  EXPECT_NEAR(r[0].summary.final_cost, r[1].summary.final_cost, 1e-9 * r[1].summary.final_cost);
+  for (const Param p : {Param::M, Param::Fv, Param::Fc, Param::offset})
+    EXPECT_EQ(r[0].model.model[p], r[1].model.model[p]) << axis::parameter_name(p);
+  EXPECT_EQ(r[0].summary.final_cost, r[1].summary.final_cost);
 }
 
 // The round of local starts after the stall is raced: both starts run 10 iterations, and the

@@ -110,18 +110,20 @@ void resize(SimulationResult& r, Eigen::Index n) {
 // guard after the input jump, a possible event within the step) takes the same general route
 // as AxisSimulator::set_input / advance. Same results as stepping an AxisSimulator, without its
 // per-sample bookkeeping. `command(k, q_m)` returns the held input of sample k and its slope;
-// `measured_w(k, q_m)` the velocity the sensors report; `step(k)` the length of sample k.
+// `measured_w(k, q_m)` the velocity the sensors report; `step(k)` the length of sample k;
+// nominal_dt the step whose propagator serves every sample near it (ExactFastStep): the
+// controller's period in closed loop (t only labels the samples there), the mean step of t in
+// open loop, as the sensitivity runs take them, so that both follow the same trajectory.
 template <typename Command, typename MeasuredW, typename Step>
 void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
                  const SensorConfig& sensor, const SimulationOptions& opt, const InitialState& x0,
-                 Command&& command, MeasuredW&& measured_w, Step&& step) {
+                 double nominal_dt, Command&& command, MeasuredW&& measured_w, Step&& step) {
   using namespace detail;
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
   const Eigen::Index n = t.size();
-  const double nominal = (t(n - 1) - t(0)) / static_cast<double>(n - 1);
-  auto general = make_exact_integrator(plant, opt, nominal);
-  ExactFastStep fast(plant, nominal);
+  auto general = make_exact_integrator(plant, opt, nominal_dt);
+  ExactFastStep fast(plant, nominal_dt);
   std::vector<SwitchEvent> log;
   std::vector<SwitchEvent>* ev = opt.record_events ? &log : nullptr;
   long n_events = 0;
@@ -184,7 +186,7 @@ void closed_loop_exact(SimulationResult& r, const AxisModel& model, const Contro
   ctl.reset(cfg.sensor.quantize(x0.q));
   const bool has_d = disturbance.size() != 0;
   fused_exact(
-      r, model, t, cfg.sensor, opt, x0,
+      r, model, t, cfg.sensor, opt, x0, cfg.Ts,
       [&](Eigen::Index k, double qm) {
         double u = ctl.step(reference(k), qm);
         if (has_d) u += disturbance(k);
@@ -200,8 +202,9 @@ void open_loop_exact(SimulationResult& r, const AxisModel& model, const Eigen::V
   const Eigen::Index n = t.size();
   const bool foh = opt.hold == InputHold::foh;
   double qm_prev = sensor.quantize(x0.q);
+  const double nominal = (t(n - 1) - t(0)) / static_cast<double>(n - 1);
   fused_exact(
-      r, model, t, sensor, opt, x0,
+      r, model, t, sensor, opt, x0, nominal,
       [&](Eigen::Index k, double) {
         const double slope = (foh && k + 1 < n) ? (u(k + 1) - u(k)) / (t(k + 1) - t(k)) : 0.0;
         return std::pair<double, double>(u(k), slope);
