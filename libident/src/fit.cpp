@@ -767,23 +767,22 @@ class Problem {
       want.w = !only_i && s.w && !measured_w && opt_.weight_w > 0;
       want.w_m = !only_i && s.w && measured_w && opt_.weight_w > 0;
       want.q = !only_i && s.q && opt_.weight_q > 0;
-      axis::SensitivityResult& sim = ws->sims[e];
+      axis::SensitivityResult& sr = ws->sims[e];
       if (count_only) {
         // no simulation
       } else if (J) {
         if (closed) {
-          axis::simulate_closed_loop_sensitivities(sim, model, *mf.controller, t, s.ref, s.dist,
+          axis::simulate_closed_loop_sensitivities(sr, model, *mf.controller, t, s.ref, s.dist,
                                                    part.request, so, x0[e]);
         } else {
-          axis::simulate_open_loop_sensitivities(sim, model, t, input, part.request, so, x0[e],
+          axis::simulate_open_loop_sensitivities(sr, model, t, input, part.request, so, x0[e],
                                                  sensor);
         }
       } else if (closed) {
-        axis::simulate_closed_loop(sim.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
+        axis::simulate_closed_loop(sr.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
       } else {
-        axis::simulate_open_loop(sim.sim, model, t, input, so, x0[e], sensor);
+        axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor);
       }
-      const axis::SensitivityResult& sr = sim;
       const auto& r = sr.sim;
       auto add = [&](std::string_view name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
                      Eigen::MatrixXd axis::SensitivityResult::*dys, double weight) {

@@ -38,6 +38,18 @@ ident::FitResult fit_emps(const std::string& tmpl_name, const std::filesystem::p
   return ident::fit(tmpl, ident::read_logs({mat}, ro), ident::FitOptions{});
 }
 
+// The nonlinear_benchmarks protocol's training fit: open loop on vir, from the log's state.
+ident::FitResult fit_emps_open_loop(const std::filesystem::path& mat, int threads) {
+  const auto tmpl = axis::load_model_file(
+      axisid::testing::source_dir() / "datasets/emps/fit_template.json", true);
+  ident::LogReadOptions ro;
+  ro.column_map = ident::parse_column_map({"u=vir,q=qm"});
+  ident::FitOptions o;
+  o.initial_state = ident::FitInitialStatePolicy::log;
+  o.threads = threads;
+  return ident::fit(tmpl, ident::read_logs({mat}, ro), o);
+}
+
 TEST(EmpsFit, SymmetricFrictionFitBeatsIdimLsOnTheCrossTest) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
   AXISID_SHARED_FILE_OR_SKIP(val, "datasets/emps/DATA_EMPS_PULSES.mat");
@@ -107,18 +119,7 @@ TEST(EmpsFit, AsymmetricFrictionFitMatchesTheAsymmetricIdimLsAndImprovesTheCross
 // PULSES test RMSE of 6.96 mm against 5.55). The fit must not depend on the machine.
 TEST(EmpsFit, OpenLoopFitIsTheSameOnOneAndTwoThreads) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
-  const auto tmpl = axis::load_model_file(
-      axisid::testing::source_dir() / "datasets/emps/fit_template.json", true);
-  ident::LogReadOptions ro;
-  ro.column_map = ident::parse_column_map({"u=vir,q=qm"});
-  const auto logs = ident::read_logs({est}, ro);
-  ident::FitResult r[2];
-  for (int k = 0; k < 2; ++k) {
-    ident::FitOptions o;
-    o.initial_state = ident::FitInitialStatePolicy::log;
-    o.threads = k + 1;
-    r[k] = ident::fit(tmpl, logs, o);
-  }
+  const ident::FitResult r[2] = {fit_emps_open_loop(est, 1), fit_emps_open_loop(est, 2)};
   // Bit for bit: every simulation and solve is the same computation on either count (the race
   // of the stall round goes by iterations, not by time; a Jacobian is one simulation).
   using axis::Param;
@@ -134,14 +135,7 @@ TEST(EmpsFit, OpenLoopFitIsTheSameOnOneAndTwoThreads) {
 // good as the unraced round's 1.8959e-4.
 TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
-  const auto tmpl = axis::load_model_file(
-      axisid::testing::source_dir() / "datasets/emps/fit_template.json", true);
-  ident::LogReadOptions ro;
-  ro.column_map = ident::parse_column_map({"u=vir,q=qm"});
-  const auto logs = ident::read_logs({est}, ro);
-  ident::FitOptions o;
-  o.initial_state = ident::FitInitialStatePolicy::log;
-  const auto r = ident::fit(tmpl, logs, o);
+  const auto r = fit_emps_open_loop(est, ident::FitOptions{}.threads);
   ASSERT_EQ(r.summary.stages.size(), 1u);
   const auto& st = r.summary.stages[0];
   EXPECT_NE(st.decision.find("1 stopped after 10 iterations"), std::string::npos) << st.decision;

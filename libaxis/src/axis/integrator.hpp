@@ -86,6 +86,12 @@ std::unique_ptr<Integrator> make_odeint_integrator(const HybridPlant& plant,
 // Refuses fewer than 2 sample times or times that do not increase (std::invalid_argument).
 void check_sample_times(const Eigen::VectorXd& t);
 
+// The mean step of an open-loop log's clock (at least 2 samples): the nominal step of the plain
+// and the sensitivity runs, which must take the same one to follow the same trajectory.
+inline double mean_step(const Eigen::VectorXd& t) {
+  return (t(t.size() - 1) - t(0)) / static_cast<double>(t.size() - 1);
+}
+
 // Shared by the back-ends that localise roots themselves: after an event at time t with guard
 // `g`, apply its transition and restore consistency.
 void handle_event(const HybridPlant& plant, Vec& z, Mode& m, const Guard& g, double t,

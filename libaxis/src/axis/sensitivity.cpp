@@ -223,9 +223,8 @@ class SensitivityTracker final : public TrajectoryObserver {
   };
 
   // S over a whole sample on the moving rows: Phi S + Psi z, plus e1 (Phi M S + (Psi M + Phi dM)
-  // z) with kJitter (see flow()). From the packed blocks of build_propagator: the jitter is
-  // folded into the Phi block once per sample, and the Psi z terms of every parameter are
-  // formed before the columns are swept.
+  // z) with kJitter (see flow()), from the packed blocks of build_propagator, in blocks of four
+  // columns.
   template <bool kJitter>
   void propagate(const Pack& d, const Vec& z, double e1) {
     int j0 = 0;
@@ -637,9 +636,8 @@ void simulate_open_loop_sensitivities(SensitivityResult& r, const AxisModel& mod
   double qm_prev = sensor.quantize(x0.q);
   detail::RowX dqm_prev = detail::RowX::Zero(nc);
   if (req.initial_q) dqm_prev(static_cast<int>(req.parameters.size())) = 1.0;
-  const double nominal = (t(n - 1) - t(0)) / static_cast<double>(n - 1);
   detail::run_with_sensitivities(
-      r, model, t, sensor, opt, x0, req, nominal,
+      r, model, t, sensor, opt, x0, req, detail::mean_step(t),
       [&](Eigen::Index k, double, const detail::RowX&, detail::RowX&) {
         const double slope = (foh && k + 1 < n) ? (u(k + 1) - u(k)) / (t(k + 1) - t(k)) : 0.0;
         return std::pair<double, double>(u(k), slope);  // du stays zero: u is the log's

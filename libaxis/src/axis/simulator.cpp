@@ -121,7 +121,6 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
   using namespace detail;
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
-  const Eigen::Index n = t.size();
   auto general = make_exact_integrator(plant, opt, nominal_dt);
   ExactFastStep fast(plant, nominal_dt);
   std::vector<SwitchEvent> log;
@@ -131,6 +130,7 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
   Mode mode = plant.initial_mode(z);
   plant.make_consistent(z, mode, 0.0, ev);
 
+  const Eigen::Index n = t.size();
   resize(r, n);
   double time = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -202,9 +202,8 @@ void open_loop_exact(SimulationResult& r, const AxisModel& model, const Eigen::V
   const Eigen::Index n = t.size();
   const bool foh = opt.hold == InputHold::foh;
   double qm_prev = sensor.quantize(x0.q);
-  const double nominal = (t(n - 1) - t(0)) / static_cast<double>(n - 1);
   fused_exact(
-      r, model, t, sensor, opt, x0, nominal,
+      r, model, t, sensor, opt, x0, detail::mean_step(t),
       [&](Eigen::Index k, double) {
         const double slope = (foh && k + 1 < n) ? (u(k + 1) - u(k)) / (t(k + 1) - t(k)) : 0.0;
         return std::pair<double, double>(u(k), slope);
