@@ -79,11 +79,19 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
   f.ncol_phi = f.ncol_g = 0;
   f.ng = static_cast<int>(d.guards.size());
   f.mode = &d;
+  f.nrow = 0;
+  for (int r = 0; r < 5; ++r) {
+    bool moves = false;
+    for (int c = 0; c < kAug; ++c)
+      moves = moves || phi(r, c) != (r == c ? 1.0 : 0.0) || phim(r, c) != 0.0;
+    if (moves) f.rows[f.nrow++] = r;
+  }
   for (int c = 0; c < kAug; ++c) {
     bool nz = false;
-    for (int r = 0; r < 5; ++r) {
-      f.phi[c][r] = phi(r, c);
-      f.phim[c][r] = phim(r, c);
+    for (int k = 0; k < f.nrow; ++k) {
+      const int r = f.rows[k];
+      f.phi[c][k] = phi(r, c);
+      f.phim[c][k] = phim(r, c);
       nz = nz || phi(r, c) != 0 || phim(r, c) != 0;
     }
     if (nz) f.col_phi[f.ncol_phi++] = c;
@@ -114,6 +122,12 @@ int ExactFastStep::run(Vec& z, const Fast& f, double dt, double* i0) {
 
 template <bool kCheckStart, int kNG>
 int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
+  return f.nrow <= 4 ? run_rows<kCheckStart, kNG, 4>(z, f, dt, i0)
+                     : run_rows<kCheckStart, kNG, 6>(z, f, dt, i0);
+}
+
+template <bool kCheckStart, int kNG, int kR>
+int ExactFastStep::run_rows(Vec& z, const Fast& f, double dt, double* i0) {
   // Rows of f.g: values of the guards in [0, kMaxGuards), slopes in [kMaxGuards, 2 kMaxGuards),
   // curvatures after; the curvatures are only needed for a guard with an interior minimum.
   // Only the first kNG rows of each block are the mode's guards.
@@ -171,21 +185,22 @@ int ExactFastStep::run_ng(Vec& z, const Fast& f, double dt, double* i0) {
   }
   alignas(64) double x1[kAug];
   {
-    double v[6] = {};
+    double v[kR] = {};
     if (fold == 0.0) {
       for (int k = 0; k < f.ncol_phi; ++k) {
         const int c = f.col_phi[k];
         const double xc = xp[c];
-        for (int r = 0; r < 6; ++r) v[r] += f.phi[c][r] * xc;
+        for (int r = 0; r < kR; ++r) v[r] += f.phi[c][r] * xc;
       }
     } else {
       for (int k = 0; k < f.ncol_phi; ++k) {
         const int c = f.col_phi[k];
         const double xc = x[c];
-        for (int r = 0; r < 6; ++r) v[r] += (f.phi[c][r] + fold * f.phim[c][r]) * xc;
+        for (int r = 0; r < kR; ++r) v[r] += (f.phi[c][r] + fold * f.phim[c][r]) * xc;
       }
     }
-    for (int r = 0; r < 5; ++r) x1[r] = v[r];
+    for (int r = 0; r < 5; ++r) x1[r] = x[r];  // the rows that do not move (M's row is zero)
+    for (int k = 0; k < f.nrow; ++k) x1[f.rows[k]] = v[k];
   }
   x1[U] = x[U] + x[S] * dt;  // rows U, S and the constant of exp(M dt) are trivial
   x1[S] = x[S];

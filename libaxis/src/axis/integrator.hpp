@@ -53,9 +53,15 @@ class ExactFastStep {
     double dt = -1;
     bool ok = false;
     int ng = 0;
+    // The rows among X1..Q that move over a step (a row of Phi that is not the identity's, or a
+    // non-zero row of Phi M): the others keep their value (their row of M is zero). Static
+    // electronics move two or three of the five (W, Q; the play state with a ramping input),
+    // and the products run on those only.
+    int nrow = 0;
+    std::array<int, 5> rows{};
     int ncol_phi = 0, ncol_g = 0;
-    std::array<int, kAug> col_phi{}, col_g{};  // columns with a non-zero entry
-    alignas(64) double phi[kAug][6];           // column-major, rows X1..Q (+ padding)
+    std::array<int, kAug> col_phi{}, col_g{};  // columns with a non-zero entry on those rows
+    alignas(64) double phi[kAug][6];           // column-major, the moving rows packed (+ zeros)
     alignas(64) double phim[kAug][6];          // Phi M, the same rows (a jittering clock)
     alignas(64) double g[kAug][kRows];         // column-major: guard values, slopes, curvatures
     double row_i[kAug];
@@ -64,8 +70,12 @@ class ExactFastStep {
   const Fast* fast(const Mode& m, double dt);
   template <bool kCheckStart>
   int run(Vec& z, const Fast& f, double dt, double* i0);
-  template <bool kCheckStart, int kNG>  // kNG = f.ng, so the guard loops have fixed lengths
+  // kNG = f.ng, so the guard loops have fixed lengths; kR = 4 when at most four rows move (the
+  // products on two vectors of two), else 6.
+  template <bool kCheckStart, int kNG>
   int run_ng(Vec& z, const Fast& f, double dt, double* i0);
+  template <bool kCheckStart, int kNG, int kR>
+  int run_rows(Vec& z, const Fast& f, double dt, double* i0);
   const HybridPlant& plant_;
   double nominal_dt_;
   std::array<std::unique_ptr<Fast>, kModeKeys> cache_;
