@@ -7,8 +7,10 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <mutex>
 #include <numbers>
+#include <semaphore>
 #include <stdexcept>
 #include <thread>
 
@@ -861,13 +863,13 @@ struct LocalEnd {
   int iterations = 0;
   Termination termination = Termination::failure;
   std::string message;
-  bool stalled = false;  // stalled, or most steps rejected: a cost with kinks (lm_backend.hpp)
-  double radius = 0;     // Levenberg-Marquardt's trust region at the end (to resume the run)
+  bool stalled = false;    // stalled, or most steps rejected: a cost with kinks (lm_backend.hpp)
+  bool raced_out = false;  // stopped by the race of a stall round (race_local_starts)
 };
 
 // Levenberg-Marquardt (Ceres) from p0, on parameters scaled by their box.
 LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o,
-                  double initial_radius = 0.0) {
+                  const detail::LeastSquaresCheckpoint* checkpoint = nullptr) {
   const Eigen::VectorXd lo = prob.lower(), hi = prob.upper();
   Eigen::VectorXd scale = (hi - lo).cwiseAbs();
   for (Eigen::Index k = 0; k < scale.size(); ++k)
@@ -895,20 +897,15 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
       hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel,
       std::max(o.ftol_rel, o.step_tolerance_se * o.step_tolerance_se / prob.residual_count()),
-      initial_radius);
+      checkpoint);
   if (error) std::rethrow_exception(error);
   std::string message = res.message;
   if (res.rough && !res.stalled) {
     message +=
         fmt::format(" ({} of {} steps rejected: a cost with kinks)", res.rejected, res.iterations);
   }
-  return {res.x.cwiseProduct(scale),
-          res.cost,
-          res.iterations,
-          res.termination,
-          message,
-          res.rough,
-          res.radius};
+  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, message, res.rough,
+          res.stopped_at_checkpoint};
 }
 
 // An NLopt derivative-free local run (bobyqa, sbplx, neldermead) on the unit box.
@@ -923,18 +920,16 @@ LocalEnd local_nlopt(const Problem& prob, const Eigen::VectorXd& p0, const FitOp
   return {prob.to_phys(r.x), r.f, r.evaluations, t, r.termination, false};
 }
 
-LocalEnd local_solve(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o,
-                     double initial_radius = 0.0) {
-  return o.local == LocalAlgorithm::levenberg_marquardt ? local_lm(prob, p0, o, initial_radius)
+LocalEnd local_solve(const Problem& prob, const Eigen::VectorXd& p0, const FitOptions& o) {
+  return o.local == LocalAlgorithm::levenberg_marquardt ? local_lm(prob, p0, o)
                                                         : local_nlopt(prob, p0, o);
 }
 
 // Local runs from several starts on o.threads threads (each run has its own solver; the problem
 // is read-only).
-// radii: each start's initial trust region (resumed runs), or empty.
 std::vector<LocalEnd> local_solve_all(const Problem& prob,
                                       const std::vector<Eigen::VectorXd>& starts,
-                                      const FitOptions& o, const std::vector<double>& radii = {}) {
+                                      const FitOptions& o) {
   std::vector<LocalEnd> ends(starts.size());
   std::atomic<std::size_t> next{0};
   std::exception_ptr error;
@@ -942,7 +937,7 @@ std::vector<LocalEnd> local_solve_all(const Problem& prob,
   auto worker = [&] {
     for (std::size_t k = next++; k < starts.size(); k = next++) {
       try {
-        ends[k] = local_solve(prob, starts[k], o, radii.empty() ? 0.0 : radii[k]);
+        ends[k] = local_solve(prob, starts[k], o);
       } catch (...) {
         std::lock_guard lock(error_mutex);
         if (!error) error = std::current_exception();
@@ -958,13 +953,15 @@ std::vector<LocalEnd> local_solve_all(const Problem& prob,
   return ends;
 }
 
-// The starts of a stall round, raced (Levenberg-Marquardt only): every start runs
-// kRaceIterations iterations; those still running whose cost is within kRaceMargin of the best
-// of all then resume from their end with their trust region, the others stop there (a start
-// that far behind after that many iterations has been measured to end behind: on the open-loop
-// EMPS fit the start that stopped was 6 % behind at iteration 10 and ended 4 % behind, 28
-// iterations later). The race is by iteration counts, not by time, so the fit is the same on
-// any number of threads. *stopped counts the starts stopped.
+// The starts of a stall round, raced (Levenberg-Marquardt only): every start pauses after
+// kRaceIterations iterations until all have got there (or ended before); those whose cost is
+// then within kRaceMargin of the best of all go on, the others stop there (a start that far
+// behind after that many iterations has been measured to end behind: on the open-loop EMPS fit
+// the start that stopped was 6 % behind at iteration 10 and ended 4 % behind, 28 iterations
+// later). A run that goes on is the same Ceres solve, its trust region and stall window intact.
+// Each start has a thread of its own, at most o.threads of them computing at once (a slot is
+// given up while a start waits at the checkpoint); the decision goes by iteration counts, not
+// by time, so the fit is the same on any number of threads. *stopped counts the starts stopped.
 constexpr int kRaceIterations = 10;
 constexpr double kRaceMargin = 0.05;
 std::vector<LocalEnd> race_local_starts(const Problem& prob,
@@ -974,33 +971,57 @@ std::vector<LocalEnd> race_local_starts(const Problem& prob,
   if (o.local != LocalAlgorithm::levenberg_marquardt || o.max_iterations <= kRaceIterations ||
       starts.size() < 2)
     return local_solve_all(prob, starts, o);
-  FitOptions first = o;
-  first.max_iterations = kRaceIterations;
-  std::vector<LocalEnd> ends = local_solve_all(prob, starts, first);
-  double lead = std::numeric_limits<double>::infinity();
-  for (const auto& e : ends) lead = std::min(lead, e.cost);
-  std::vector<Eigen::VectorXd> resume;
-  std::vector<double> radii;
-  std::vector<std::size_t> which;
-  for (std::size_t k = 0; k < ends.size(); ++k) {
-    if (ends[k].termination != Termination::max_iterations) continue;  // ended on its own
-    if (ends[k].cost > (1.0 + kRaceMargin) * lead) {
-      ++*stopped;
-      continue;
+  const std::size_t n = starts.size();
+  std::vector<LocalEnd> ends(n);
+  std::mutex mutex;
+  std::condition_variable all_there;
+  std::vector<double> costs(n, std::numeric_limits<double>::infinity());
+  std::size_t arrived = 0;
+  std::counting_semaphore<> slots(std::clamp<std::ptrdiff_t>(o.threads, 1, 64));
+  std::exception_ptr error;
+  // At the checkpoint (wait: the start goes on or stops by the others' costs), or at the end
+  // of a start that ended before it (no wait).
+  auto arrive = [&](std::size_t k, double cost, bool wait) {
+    std::unique_lock lock(mutex);
+    costs[k] = cost;
+    ++arrived;
+    all_there.notify_all();
+    if (!wait) return false;
+    all_there.wait(lock, [&] { return arrived == n; });
+    const double lead = *std::min_element(costs.begin(), costs.end());
+    return cost <= (1.0 + kRaceMargin) * lead;
+  };
+  auto run = [&](std::size_t k) {
+    slots.acquire();
+    bool holding = true, at_checkpoint = false;
+    detail::LeastSquaresCheckpoint cp;
+    cp.iteration = kRaceIterations;
+    cp.decide = [&](double cost) {
+      at_checkpoint = true;
+      slots.release();
+      holding = false;
+      const bool go_on = arrive(k, cost, true);
+      if (go_on) {
+        slots.acquire();
+        holding = true;
+      }
+      return go_on;
+    };
+    try {
+      ends[k] = local_lm(prob, starts[k], o, &cp);
+    } catch (...) {
+      std::lock_guard lock(mutex);
+      if (!error) error = std::current_exception();
     }
-    resume.push_back(ends[k].p);
-    radii.push_back(ends[k].radius);
-    which.push_back(k);
-  }
-  FitOptions rest = o;
-  rest.max_iterations = o.max_iterations - kRaceIterations;
-  const std::vector<LocalEnd> more = local_solve_all(prob, resume, rest, radii);
-  for (std::size_t k = 0; k < more.size(); ++k) {
-    LocalEnd e = more[k];
-    e.iterations += ends[which[k]].iterations;
-    e.stalled = e.stalled || ends[which[k]].stalled;
-    ends[which[k]] = e;
-  }
+    if (!at_checkpoint) arrive(k, ends[k].cost, false);
+    if (holding) slots.release();
+  };
+  std::vector<std::thread> pool;
+  for (std::size_t k = 1; k < n; ++k) pool.emplace_back(run, k);
+  run(0);
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+  for (const auto& e : ends) *stopped += e.raced_out ? 1 : 0;
   return ends;
 }
 

@@ -45,10 +45,16 @@ class Crawl final : public ceres::IterationCallback {
   Crawl(const Eigen::VectorXd& x, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi)
       : x_(x), lo_(lo), hi_(hi) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
-    radius = s.trust_region_radius;
     best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
     ok_.push_back(s.step_is_successful && s.iteration > 0);
+    if (s.iteration == 0 || s.step_is_successful) current_ = s.cost;  // the iterate's cost
     if (s.iteration == 0) return ceres::SOLVER_CONTINUE;
+    if (checkpoint != nullptr && done + s.iteration == checkpoint->iteration) {
+      if (!checkpoint->decide(2.0 * current_)) {
+        at_checkpoint = true;
+        return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+      }
+    }
     // Rejected steps count too: on a cost with kinks most trial steps are rejected, and that
     // is the case to stop (measured on the open-loop EMPS fit: requiring accepted steps in the
     // window ran 40 iterations to a worse end). A burst of rejections right after the start
@@ -78,8 +84,9 @@ class Crawl final : public ceres::IterationCallback {
     return out;
   }
   std::vector<int> held;  // parameters held constant (a zero-width box, the active set)
-  bool stopped = false, stalled = false;
-  double radius = 0;  // after the last iteration
+  bool stopped = false, stalled = false, at_checkpoint = false;
+  const LeastSquaresCheckpoint* checkpoint = nullptr;
+  int done = 0;  // iterations of the run's earlier solves (the active set's re-solve)
   void reset() {
     stopped = false;
     poor_ = 0;
@@ -91,6 +98,7 @@ class Crawl final : public ceres::IterationCallback {
   const Eigen::VectorXd& x_;
   const Eigen::VectorXd &lo_, &hi_;
   int poor_ = 0;
+  double current_ = 0;
   std::vector<double> best_;
   std::vector<bool> ok_;
 };
@@ -100,7 +108,8 @@ class Crawl final : public ceres::IterationCallback {
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
-                                          double xtol_rel, double ftol_rel, double initial_radius) {
+                                          double xtol_rel, double ftol_rel,
+                                          const LeastSquaresCheckpoint* checkpoint) {
   const int n = static_cast<int>(x0.size());
   Eigen::VectorXd x = x0.cwiseMax(lower).cwiseMin(upper);
   ceres::Problem::Options po;
@@ -108,6 +117,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   ceres::Problem problem(po);
   problem.AddResidualBlock(new Residuals(f, m, n), nullptr, x.data());
   Crawl crawl(x, lower, upper);
+  crawl.checkpoint = checkpoint;
   for (int k = 0; k < n; ++k) {
     if (lower(k) == upper(k)) {
       crawl.held.push_back(k);  // a zero-width box: the parameter is held
@@ -132,10 +142,6 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;  // J is tall and thin: J'J is p x p
   so.max_num_iterations = max_iterations;
-  if (initial_radius > 0) {
-    so.initial_trust_region_radius = initial_radius;
-    so.max_trust_region_radius = std::max(so.max_trust_region_radius, initial_radius);
-  }
   so.function_tolerance = ftol_rel;
   so.parameter_tolerance = xtol_rel;
   so.gradient_tolerance = 1e-4 * ftol_rel;
@@ -154,7 +160,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   int rejected = summary.num_unsuccessful_steps;
   int residual_evaluations = summary.num_residual_evaluations;
   int jacobian_evaluations = summary.num_jacobian_evaluations;
-  if (crawl.stopped) {
+  if (crawl.stopped && !crawl.at_checkpoint) {
     const std::vector<int> on_bound = crawl.on_bound();
     std::vector<int> fixed = crawl.held;
     fixed.insert(fixed.end(), on_bound.begin(), on_bound.end());
@@ -163,6 +169,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
       problem.SetManifold(x.data(), new ceres::SubsetManifold(n, fixed));
       crawl.held = fixed;
       crawl.reset();
+      crawl.done = iterations;
       so.max_num_iterations = std::max(1, max_iterations - iterations);
       ceres::Solve(so, &problem, &summary);
       iterations += summary.num_successful_steps + summary.num_unsuccessful_steps;
@@ -185,12 +192,16 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   // cost with kinks (the same signal as a stall, whatever criterion ended the run).
   r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);
   r.rejected = rejected;
-  r.radius = crawl.radius;
+  r.stopped_at_checkpoint = crawl.at_checkpoint;
   switch (summary.termination_type) {
     case ceres::CONVERGENCE:
     case ceres::USER_SUCCESS: r.termination = Termination::converged; break;
     case ceres::NO_CONVERGENCE: r.termination = Termination::max_iterations; break;
     default: r.termination = Termination::failure; break;
+  }
+  if (crawl.at_checkpoint) {
+    r.termination = Termination::max_iterations;  // stopped by the caller, not converged
+    r.message = "stopped at its checkpoint after " + std::to_string(iterations) + " iterations";
   }
   if (r.termination == Termination::failure) r.cost = std::numeric_limits<double>::infinity();
   return r;

@@ -35,19 +35,28 @@ struct LeastSquaresResult {
   /// Stalled, or at least half of six or more steps rejected: the local quadratic model keeps
   /// missing the cost (kinks), so the end may be one of several shallow minima.
   bool rough = false;
-  int rejected = 0;   ///< steps the trust region rejected
-  double radius = 0;  ///< the trust region's radius after the last iteration (to resume a run)
+  int rejected = 0;  ///< steps the trust region rejected
+  /// Stopped by its checkpoint's decision (LeastSquaresCheckpoint).
+  bool stopped_at_checkpoint = false;
+};
+
+/// A pause of a run after `iteration` iterations (counted over the whole run): `decide` gets
+/// the cost at the iterate then and returns whether the run goes on. The starts of a stall round
+/// race this way (fit.cpp): each waits there for the others' costs.
+struct LeastSquaresCheckpoint {
+  int iteration = 0;
+  std::function<bool(double cost)> decide;
 };
 
 /// Minimises |r(x)|^2 over lower <= x <= upper from x0 (clamped into the box), at most
 /// `max_iterations` iterations; stops when the relative cost decrease falls below ftol_rel or
 /// the step below xtol_rel (relative to |x|). The problem should be scaled so that the
-/// entries of x are of order one. initial_radius > 0 starts the trust region at that radius
-/// (a run resumed from another's end and radius), else at Ceres's default.
+/// entries of x are of order one. A non-null checkpoint is consulted once, after its number of
+/// iterations (a run that ends before never reaches it).
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
-                                          double initial_radius = 0.0);
+                                          const LeastSquaresCheckpoint* checkpoint = nullptr);
 
 }  // namespace axisid::ident::detail

@@ -128,11 +128,12 @@ TEST(EmpsFit, OpenLoopFitIsTheSameOnOneAndTwoThreads) {
   EXPECT_EQ(r[0].summary.final_cost, r[1].summary.final_cost);
 }
 
-// The round of local starts after the stall is raced: both starts run 10 iterations, and the
-// one more than 5 % behind the best then stops (on DATA_EMPS it was 6 % behind there and ended
-// 4 % behind after 38 iterations) while the other resumes with its trust region. The race must
-// save the loser's iterations (104 evaluations without it) and lose nothing: an end at least as
-// good as the unraced round's 1.8959e-4.
+// The round of local starts after the stall is raced: both starts pause after 10 iterations,
+// and the one more than 5 % behind the best then stops (on DATA_EMPS it was 6 % behind there and
+// ended 4 % behind after 38 iterations) while the other goes on, the same Ceres solve. The race
+// must save the loser's iterations (104 evaluations without it) and lose nothing: the winner's
+// run is the one it would have been unraced, whose end is 1.8959020e-4 (measured with the margin
+// at 1e9).
 TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
   const auto r = fit_emps_open_loop(est, ident::FitOptions{}.threads);
@@ -140,5 +141,5 @@ TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
   const auto& st = r.summary.stages[0];
   EXPECT_NE(st.decision.find("1 stopped after 10 iterations"), std::string::npos) << st.decision;
   EXPECT_LT(st.evaluations, 90) << "the losing start ran to its end";
-  EXPECT_LE(r.summary.final_cost, 1.8959e-4 * (1 + 1e-6));
+  EXPECT_LE(r.summary.final_cost, 1.8959021e-4);
 }
