@@ -2,32 +2,74 @@
 
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
+#include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <cmath>
+#include <vector>
 
 namespace axisid::ident::detail {
 namespace {
 
+// The residual vector as Ceres sees it: compressed to n + 1 entries. Levenberg-Marquardt on
+// |r(x)|^2 only ever uses the cost |r|^2, the Gram matrix J'J and the gradient J'r (the normal
+// equations of DENSE_NORMAL_CHOLESKY, Jacobi scaling from the column norms). So at a point
+// where the Jacobian is asked for, r and J (m rows, m the samples of the logs: 24 841 for
+// DATA_EMPS) are replaced by an n x n factor R with R'R = J'J, a part r1 = R^-T J'r of the
+// residual in the range of J, and the norm of the rest, sqrt(|r|^2 - |r1|^2): the same cost,
+// gradient and Gauss-Newton model, without Ceres's passes over an m x n matrix (its
+// validation, copy, scaling and product; half a millisecond per Jacobian on DATA_EMPS, and
+// fresh pages for its buffers on every run). A point where only the cost is asked for (a
+// trial step) is the vector (|r|, 0, ..., 0). R = Lambda^1/2 V' from the eigen-decomposition
+// of J'J (robust when J is rank-deficient: a direction with no curvature gets none here too).
+// Valid because the problem has no loss function: a robust loss acts on every entry of r.
 class Residuals final : public ceres::CostFunction {
  public:
-  Residuals(const ResidualFunction& f, int m, int n) : f_(f), n_(n) {
-    set_num_residuals(m);
+  Residuals(const ResidualFunction& f, int m, int n) : f_(f), m_(m), n_(n) {
+    set_num_residuals(n + 1);
     mutable_parameter_block_sizes()->push_back(n);
   }
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     const Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(parameters[0], n_);
-    Eigen::Map<Eigen::VectorXd> r(residuals, num_residuals());
-    if (jacobians != nullptr && jacobians[0] != nullptr) {
-      JacobianMap J(jacobians[0], num_residuals(), n_);
-      return f_(x, r, &J) && r.allFinite() && J.allFinite();
+    // The full-size r and J, allocated once per run (Ceres evaluates on one thread).
+    r_full_.resize(m_);
+    Eigen::Map<Eigen::VectorXd> r(r_full_.data(), m_);
+    Eigen::Map<Eigen::VectorXd> out(residuals, n_ + 1);
+    if (jacobians == nullptr || jacobians[0] == nullptr) {
+      if (!f_(x, r, nullptr) || !r.allFinite()) return false;
+      out.setZero();
+      out(0) = r.norm();
+      return true;
     }
-    return f_(x, r, nullptr) && r.allFinite();
+    j_full_.resize(static_cast<std::size_t>(m_) * static_cast<std::size_t>(n_));
+    JacobianMap J(j_full_.data(), m_, n_);
+    if (!f_(x, r, &J) || !r.allFinite() || !J.allFinite()) return false;
+    const Eigen::MatrixXd gram = J.transpose() * J;
+    const Eigen::VectorXd g = J.transpose() * r;
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);
+    if (eig.info() != Eigen::Success) return false;
+    const Eigen::VectorXd lambda = eig.eigenvalues();
+    const double floor = 1e-14 * std::max(lambda.maxCoeff(), 0.0);
+    Eigen::VectorXd r1 = eig.eigenvectors().transpose() * g;
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Jc(
+        jacobians[0], n_ + 1, n_);
+    Jc.setZero();
+    for (int k = 0; k < n_; ++k) {
+      const double l = lambda(k) > floor ? lambda(k) : 0.0;
+      r1(k) = l > 0 ? r1(k) / std::sqrt(l) : 0.0;
+      Jc.row(k) = std::sqrt(l) * eig.eigenvectors().col(k).transpose();
+    }
+    out.head(n_) = r1;
+    out(n_) = std::sqrt(std::max(r.squaredNorm() - r1.squaredNorm(), 0.0));
+    return out.allFinite() && Jc.allFinite();
   }
 
  private:
   const ResidualFunction& f_;
-  int n_;
+  int m_, n_;
+  mutable Eigen::VectorXd r_full_;
+  mutable std::vector<double> j_full_;
 };
 
 // Two ways a bounded Levenberg-Marquardt run wastes iterations, stopped here:
@@ -169,7 +211,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
       problem.SetManifold(x.data(), new ceres::SubsetManifold(n, fixed));
       crawl.held = fixed;
       crawl.reset();
-      crawl.done = iterations;
+      crawl.done = iterations - 1;  // its iteration 0 is the start, not an iteration
       so.max_num_iterations = std::max(1, max_iterations - iterations);
       ceres::Solve(so, &problem, &summary);
       iterations += summary.num_successful_steps + summary.num_unsuccessful_steps;

@@ -2,13 +2,19 @@
 // Levenberg-Marquardt run finds the minimum of a residual with the caller's Jacobian, stays in
 // the box (an active bound is met exactly), starts from x0 clamped into the box, reports the cost
 // as the plain sum of squares, and shrinks its step past points the residual cannot evaluate.
+// Ceres sees a tall residual compressed to n + 1 entries: a tall problem with noise (a non-zero
+// residual at the optimum) still ends at its least-squares solution with its own cost, and a
+// rank-deficient Jacobian does not stop it. A checkpoint stops a run or lets it go on unchanged.
 #include "lm_backend.hpp"
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
 
+#include <Eigen/QR>
+
 #include <cmath>
+#include <random>
 
 namespace {
 
@@ -72,6 +78,107 @@ TEST(LmBackend, ShrinksItsStepPastPointsThatCannotBeEvaluated) {
   EXPECT_GT(refused, 0) << "no trial point below x1 = -2: the test did not test the refusal";
   EXPECT_NEAR(r.x(0), 1.0, 1e-6) << r.message << " (" << refused << " points refused)";
   EXPECT_NEAR(r.x(1), 1.0, 1e-6);
+}
+
+// y = a exp(-b t) + c on 2 000 samples with noise: a residual far from zero at the optimum, whose
+// part outside the Jacobian's range (sqrt(|r|^2 - |r1|^2) in the compressed vector) is most of
+// the cost. The optimum is checked against an independent Gauss-Newton iteration (Householder
+// QR on the full residual), and the cost reported against the sum of squares there.
+struct Decay {
+  Eigen::VectorXd t, y;
+  Decay() : t(2000), y(2000) {
+    std::mt19937 gen(7);
+    std::normal_distribution<double> noise(0.0, 0.05);
+    for (int k = 0; k < t.size(); ++k) {
+      t(k) = 0.005 * k;
+      y(k) = 2.0 * std::exp(-1.3 * t(k)) + 0.4 + noise(gen);
+    }
+  }
+  bool operator()(const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) const {
+    for (int k = 0; k < t.size(); ++k) {
+      const double e = std::exp(-x(1) * t(k));
+      r(k) = x(0) * e + x(2) - y(k);
+      if (J) {
+        (*J)(k, 0) = e;
+        (*J)(k, 1) = -x(0) * t(k) * e;
+        (*J)(k, 2) = 1.0;
+      }
+    }
+    return true;
+  }
+};
+
+TEST(LmBackend, ATallNoisyProblemEndsAtItsLeastSquaresSolutionWithItsCost) {
+  const Decay f;
+  const int m = static_cast<int>(f.t.size());
+  // The reference: Gauss-Newton on the full residual, to convergence.
+  Eigen::VectorXd ref(3);
+  ref << 1.0, 1.0, 0.0;
+  Eigen::VectorXd r(m);
+  Eigen::MatrixXd J(m, 3);
+  for (int it = 0; it < 50; ++it) {
+    Eigen::Map<Eigen::VectorXd> rm(r.data(), m);
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Jr(m, 3);
+    JacobianMap Jm(Jr.data(), m, 3);
+    f(ref, rm, &Jm);
+    J = Jr;
+    ref -= J.householderQr().solve(r);
+  }
+  Eigen::Map<Eigen::VectorXd> rm(r.data(), m);
+  f(ref, rm, nullptr);
+  const double ref_cost = r.squaredNorm();
+  ASSERT_GT(ref_cost, 4.0) << "the noise should leave a residual of about 2000 x 0.05^2 = 5";
+
+  const Eigen::Vector3d lo(0, 0, -5), hi(10, 10, 5);
+  const auto res =
+      minimize_least_squares(f, m, Eigen::Vector3d(1.0, 1.0, 0.0), lo, hi, 200, 1e-14, 1e-15);
+  EXPECT_NE(res.termination, Termination::failure) << res.message;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(res.x(k), ref(k), 1e-7 * (1 + std::abs(ref(k)))) << k;
+  EXPECT_NEAR(res.cost, ref_cost, 1e-10 * ref_cost);
+  f(res.x, rm, nullptr);
+  EXPECT_NEAR(res.cost, r.squaredNorm(), 1e-12 * ref_cost) << "the cost is not |r|^2 at the end";
+}
+
+// r = (x0 + x1 - 3, ...) on 500 samples: J has rank 1 (the two columns are equal). The run must
+// still reach the minimum of the line x0 + x1 = 3, not fail.
+TEST(LmBackend, ARankDeficientJacobianStillReachesTheMinimum) {
+  const auto f = [](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) {
+    for (int k = 0; k < r.size(); ++k) {
+      const double s = 1.0 + 0.01 * k;
+      r(k) = s * (x(0) + x(1) - 3.0);
+      if (J) (*J)(k, 0) = (*J)(k, 1) = s;
+    }
+    return true;
+  };
+  const Eigen::Vector2d lo(-10, -10), hi(10, 10);
+  const auto res =
+      minimize_least_squares(f, 500, Eigen::Vector2d(0.0, 0.0), lo, hi, 100, 1e-14, 1e-15);
+  EXPECT_NE(res.termination, Termination::failure) << res.message;
+  EXPECT_NEAR(res.x(0) + res.x(1), 3.0, 1e-9);
+  EXPECT_LT(res.cost, 1e-16);
+}
+
+// A checkpoint after 3 iterations: told to stop, the run ends there, flagged; told to go on, the
+// run is the one without a checkpoint, bit for bit.
+TEST(LmBackend, ACheckpointStopsTheRunOrLetsItGoOnUnchanged) {
+  const Eigen::Vector2d lo(-5, -5), hi(5, 5), x0(-1.2, 1.0);
+  double seen = -1.0;
+  axisid::ident::detail::LeastSquaresCheckpoint stop{3, [&](double cost) {
+                                                       seen = cost;
+                                                       return false;
+                                                     }};
+  const auto a = minimize_least_squares(rosenbrock, 2, x0, lo, hi, 200, 1e-12, 1e-14, &stop);
+  EXPECT_TRUE(a.stopped_at_checkpoint);
+  EXPECT_EQ(a.iterations, 4);  // Ceres counts the start as one
+  EXPECT_EQ(a.termination, Termination::max_iterations);
+  EXPECT_DOUBLE_EQ(seen, a.cost) << "the checkpoint saw another cost than the run's end";
+  axisid::ident::detail::LeastSquaresCheckpoint go{3, [](double) { return true; }};
+  const auto b = minimize_least_squares(rosenbrock, 2, x0, lo, hi, 200, 1e-12, 1e-14, &go);
+  const auto c = minimize_least_squares(rosenbrock, 2, x0, lo, hi, 200, 1e-12, 1e-14);
+  EXPECT_FALSE(b.stopped_at_checkpoint);
+  EXPECT_EQ(b.iterations, c.iterations);
+  EXPECT_EQ(b.x(0), c.x(0));
+  EXPECT_EQ(b.x(1), c.x(1));
 }
 
 }  // namespace
