@@ -127,13 +127,16 @@ std::optional<FrictionGuess> guess_friction(const std::vector<Eigen::VectorXd>& 
   // constant, so an offset and the two Coulomb levels are not separable (the EMPS authors'
   // asymmetric IDIM-LS has none either): the offset is 0 and Fc_pos, Fc_neg absorb it.
   const int n = asymmetric ? 5 : 4;
-  Eigen::MatrixXd AtA = Eigen::MatrixXd::Zero(n, n);
-  Eigen::VectorXd Atb = Eigen::VectorXd::Zero(n);
+  // Fixed capacity: a row per sample on the heap cost more than the sums (tens of thousands of
+  // allocations on a 25 s log).
+  using Row = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 5, 1>;
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 5, 5> AtA = Eigen::MatrixXd::Zero(n, n);
+  Row Atb = Row::Zero(n);
   for (std::size_t e = 0; e < q.size(); ++e) {
     for (Eigen::Index k = 2; k + 2 < q[e].size(); ++k) {
       const double w = ws[e](k), a = as[e](k);
       if (std::abs(w) < 0.02 * wmax) continue;  // leave out the stiction region
-      Eigen::VectorXd row(n);
+      Row row(n);
       if (asymmetric) {
         const bool pos = w > 0;
         row << a, pos ? w : 0.0, pos ? 0.0 : w, pos ? 1.0 : 0.0, pos ? 0.0 : -1.0;
@@ -144,7 +147,7 @@ std::optional<FrictionGuess> guess_friction(const std::vector<Eigen::VectorXd>& 
       Atb += row * force[e](k);
     }
   }
-  const Eigen::VectorXd th = AtA.colPivHouseholderQr().solve(Atb);
+  const Eigen::VectorXd th = Eigen::MatrixXd(AtA).colPivHouseholderQr().solve(Eigen::VectorXd(Atb));
   if (!th.allFinite()) return std::nullopt;
   FrictionGuess g;
   g.M = th(0);
