@@ -8,6 +8,8 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <cstddef>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -15,6 +17,7 @@
 #include <iostream>
 #include <string>
 #include <string_view>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -37,7 +40,35 @@ namespace {
 //   when /sys/kernel/mm/transparent_hugepage/enabled is "always" or "madvise"): one fault per
 //   2 MB instead of 512. Threads share the one heap (M_ARENA_MAX 1) so that they use it too;
 //   the fit's threads allocate their buffers once and reuse them, so the lock is not contended.
+// - the first 16 MB of that range are touched at start-up by a thread of its own (HeapWarmer),
+//   while the main thread parses the command line and reads its inputs: a fit's buffers then
+//   land on pages already backed. About the working set of an EMPS fit (24 841 samples); each
+//   fresh 2 MB page costs about 2.8 ms of zeroing on this project's VM, which had been paid in
+//   the first evaluations of each thread (docs/benchmarks.md, "2026-12-24").
 // AXISID_HUGE_PAGES=0 keeps glibc's defaults (to compare, or on a machine short of memory).
+class HeapWarmer {
+ public:
+  void start(std::size_t bytes) {
+    thread_ = std::thread([this, bytes] {
+      auto* block = static_cast<volatile char*>(std::malloc(bytes));
+      if (block == nullptr) return;
+      for (std::size_t k = 0; k < bytes && !stop_.load(std::memory_order_relaxed); k += 4096)
+        block[k] = 0;
+      std::free(const_cast<char*>(block));  // back to the heap, for the program's buffers
+    });
+  }
+  // At exit: a short command (--help, a failure) does not wait for the rest of the warming.
+  ~HeapWarmer() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+HeapWarmer heap_warmer;
+
 void tune_heap() {
   const char* env = std::getenv("AXISID_HUGE_PAGES");
   if (env != nullptr && std::string_view(env) == "0") return;
@@ -56,6 +87,7 @@ void tune_heap() {
   if (hi > lo && hi - lo <= (std::uintptr_t{256} << 20)) {
     ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // advice: failure is harmless
   }
+  heap_warmer.start(std::size_t{16} << 20);
 }
 
 }  // namespace
