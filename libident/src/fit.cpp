@@ -979,6 +979,7 @@ std::vector<LocalEnd> race_local_starts(const Problem& prob,
   std::size_t arrived = 0;
   std::counting_semaphore<> slots(std::clamp<std::ptrdiff_t>(o.threads, 1, 64));
   std::exception_ptr error;
+  constexpr double kNoCost = std::numeric_limits<double>::infinity();
   // At the checkpoint (wait: the start goes on or stops by the others' costs), or at the end
   // of a start that ended before it (no wait).
   auto arrive = [&](std::size_t k, double cost, bool wait) {
@@ -1017,7 +1018,13 @@ std::vector<LocalEnd> race_local_starts(const Problem& prob,
     if (holding) slots.release();
   };
   std::vector<std::thread> pool;
-  for (std::size_t k = 1; k < n; ++k) pool.emplace_back(run, k);
+  try {
+    for (std::size_t k = 1; k < n; ++k) pool.emplace_back(run, k);
+  } catch (...) {  // no thread for the rest (std::system_error): they arrive as failed starts
+    std::lock_guard lock(mutex);
+    if (!error) error = std::current_exception();
+  }
+  for (std::size_t k = pool.size() + 1; k < n; ++k) arrive(k, kNoCost, false);
   run(0);
   for (auto& th : pool) th.join();
   if (error) std::rethrow_exception(error);

@@ -12,20 +12,26 @@ namespace axisid::ident::detail {
 namespace {
 
 // The residual vector as Ceres sees it: compressed to n + 1 entries. Levenberg-Marquardt on
-// |r(x)|^2 only ever uses the cost |r|^2, the Gram matrix J'J and the gradient J'r (the normal
-// equations of DENSE_NORMAL_CHOLESKY, Jacobi scaling from the column norms). So at a point
-// where the Jacobian is asked for, r and J (m rows, m the samples of the logs: 24 841 for
-// DATA_EMPS) are replaced by an n x n factor R with R'R = J'J, a part r1 = R^-T J'r of the
-// residual in the range of J, and the norm of the rest, sqrt(|r|^2 - |r1|^2): the same cost,
-// gradient and Gauss-Newton model, without Ceres's passes over an m x n matrix (its
-// validation, copy, scaling and product; half a millisecond per Jacobian on DATA_EMPS, and
-// fresh pages for its buffers on every run). A point where only the cost is asked for (a
-// trial step) is the vector (|r|, 0, ..., 0). R = Lambda^1/2 V' from the eigen-decomposition
-// of J'J (robust when J is rank-deficient: a direction with no curvature gets none here too).
-// Valid because the problem has no loss function: a robust loss acts on every entry of r.
+// |r(x)|^2 only ever uses the cost |r|^2, the Gram matrix J'J and the gradient J'r of the free
+// parameters (the normal equations of DENSE_NORMAL_CHOLESKY, Jacobi scaling from the column
+// norms; held parameters are projected out by their SubsetManifold). So at a point where the
+// Jacobian is asked for, r and J (m rows, m the samples of the logs: 24 841 for DATA_EMPS) are
+// replaced by a factor R of the free columns with R'R = J'J there, a part r1 of the residual
+// with R'r1 = J'r, |r1|^2 = r'J (J'J)^-1 J'r (the part in the range of J), and the norm of the
+// rest, sqrt(|r|^2 - |r1|^2): the same cost, gradient and Gauss-Newton model, without Ceres's
+// passes over an m x n matrix (its validation, copy, scaling and product; half a millisecond
+// per Jacobian on DATA_EMPS, and fresh pages for its buffers on every run). A point where only
+// the cost is asked for (a trial step) is the vector (|r|, 0, ..., 0).
+// R = Lambda^1/2 V' D from the eigen-decomposition V Lambda V' of D^-1 J'J D^-1, the free
+// columns scaled to unit norm by D (as Ceres's Jacobi scaling would: a column far smaller or
+// larger than the others keeps its curvature); a direction with an eigenvalue below 1e-14 of
+// the largest (rank deficiency) gets no curvature, as in Ceres's regularised solve. Held and
+// all-zero columns are left out (zero in R). Valid because the problem has no loss function: a
+// robust loss acts on every entry of r.
 class Residuals final : public ceres::CostFunction {
  public:
-  Residuals(const ResidualFunction& f, int m, int n) : f_(f), m_(m), n_(n) {
+  Residuals(const ResidualFunction& f, int m, int n, const std::vector<int>& held)
+      : f_(f), m_(m), n_(n), held_(held) {
     set_num_residuals(n + 1);
     mutable_parameter_block_sizes()->push_back(n);
   }
@@ -36,9 +42,9 @@ class Residuals final : public ceres::CostFunction {
     r_full_.resize(m_);
     Eigen::Map<Eigen::VectorXd> r(r_full_.data(), m_);
     Eigen::Map<Eigen::VectorXd> out(residuals, n_ + 1);
+    out.setZero();
     if (jacobians == nullptr || jacobians[0] == nullptr) {
       if (!f_(x, r, nullptr) || !r.allFinite()) return false;
-      out.setZero();
       out(0) = r.norm();
       return true;
     }
@@ -47,27 +53,46 @@ class Residuals final : public ceres::CostFunction {
     if (!f_(x, r, &J) || !r.allFinite() || !J.allFinite()) return false;
     const Eigen::MatrixXd gram = J.transpose() * J;
     const Eigen::VectorXd g = J.transpose() * r;
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);
-    if (eig.info() != Eigen::Success) return false;
-    const Eigen::VectorXd lambda = eig.eigenvalues();
-    const double floor = 1e-14 * std::max(lambda.maxCoeff(), 0.0);
-    Eigen::VectorXd r1 = eig.eigenvectors().transpose() * g;
+    std::vector<int> free;
+    for (int k = 0; k < n_; ++k) {
+      if (gram(k, k) > 0 && std::find(held_.begin(), held_.end(), k) == held_.end())
+        free.push_back(k);
+    }
+    const auto nf = static_cast<Eigen::Index>(free.size());
+    Eigen::VectorXd d(nf), gs(nf);
+    Eigen::MatrixXd gs_gram(nf, nf);
+    for (Eigen::Index a = 0; a < nf; ++a) d(a) = std::sqrt(gram(free[a], free[a]));
+    for (Eigen::Index a = 0; a < nf; ++a) {
+      gs(a) = g(free[a]) / d(a);
+      for (Eigen::Index b = 0; b < nf; ++b) gs_gram(a, b) = gram(free[a], free[b]) / (d(a) * d(b));
+    }
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Jc(
         jacobians[0], n_ + 1, n_);
     Jc.setZero();
-    for (int k = 0; k < n_; ++k) {
-      const double l = lambda(k) > floor ? lambda(k) : 0.0;
-      r1(k) = l > 0 ? r1(k) / std::sqrt(l) : 0.0;
-      Jc.row(k) = std::sqrt(l) * eig.eigenvectors().col(k).transpose();
+    double r1_norm2 = 0;
+    if (nf > 0) {
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gs_gram);
+      if (eig.info() != Eigen::Success) return false;
+      const Eigen::VectorXd& lambda = eig.eigenvalues();
+      const Eigen::MatrixXd& V = eig.eigenvectors();
+      const double floor = 1e-14 * std::max(lambda.maxCoeff(), 0.0);
+      const Eigen::VectorXd proj = V.transpose() * gs;
+      for (Eigen::Index k = 0; k < nf; ++k) {
+        if (!(lambda(k) > floor)) continue;
+        const double sl = std::sqrt(lambda(k));
+        out(k) = proj(k) / sl;
+        r1_norm2 += out(k) * out(k);
+        for (Eigen::Index a = 0; a < nf; ++a) Jc(k, free[a]) = sl * V(a, k) * d(a);
+      }
     }
-    out.head(n_) = r1;
-    out(n_) = std::sqrt(std::max(r.squaredNorm() - r1.squaredNorm(), 0.0));
+    out(n_) = std::sqrt(std::max(r.squaredNorm() - r1_norm2, 0.0));
     return out.allFinite() && Jc.allFinite();
   }
 
  private:
   const ResidualFunction& f_;
   int m_, n_;
+  const std::vector<int>& held_;  // the run's held parameters (the active set grows them)
   mutable Eigen::VectorXd r_full_;
   mutable std::vector<double> j_full_;
 };
@@ -157,9 +182,9 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   ceres::Problem::Options po;
   po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(po);
-  problem.AddResidualBlock(new Residuals(f, m, n), nullptr, x.data());
   Crawl crawl(x, lower, upper);
   crawl.checkpoint = checkpoint;
+  problem.AddResidualBlock(new Residuals(f, m, n, crawl.held), nullptr, x.data());
   for (int k = 0; k < n; ++k) {
     if (lower(k) == upper(k)) {
       crawl.held.push_back(k);  // a zero-width box: the parameter is held
@@ -243,7 +268,8 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   }
   if (crawl.at_checkpoint) {
     r.termination = Termination::max_iterations;  // stopped by the caller, not converged
-    r.message = "stopped at its checkpoint after " + std::to_string(iterations) + " iterations";
+    r.message =
+        "stopped at its checkpoint after " + std::to_string(checkpoint->iteration) + " iterations";
   }
   if (r.termination == Termination::failure) r.cost = std::numeric_limits<double>::infinity();
   return r;

@@ -25,7 +25,7 @@ using ResidualFunction =
 struct LeastSquaresResult {
   Eigen::VectorXd x;
   double cost = 0.0;   ///< sum of squared residuals at x (not Ceres's half of it)
-  int iterations = 0;  ///< as Ceres counts them: the start is one
+  int iterations = 0;  ///< as Ceres counts them: its start (and an active-set re-solve's) is one
   int residual_evaluations = 0, jacobian_evaluations = 0;
   Termination termination = Termination::failure;
   std::string message;

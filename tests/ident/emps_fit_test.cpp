@@ -117,15 +117,28 @@ TEST(EmpsFit, AsymmetricFrictionFitMatchesTheAsymmetricIdimLsAndImprovesTheCross
 // kinks and then runs a round of local starts around its end. That round once had one start
 // per thread, so `--threads 1` ended in another shallow minimum (M 90.33 against 90.71, and a
 // PULSES test RMSE of 6.96 mm against 5.55). The fit must not depend on the machine.
-TEST(EmpsFit, OpenLoopFitIsTheSameOnOneAndTwoThreads) {
+TEST(EmpsFit, OpenLoopFitIsTheSameOnOneTwoAndThreeThreads) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
-  const ident::FitResult r[2] = {fit_emps_open_loop(est, 1), fit_emps_open_loop(est, 2)};
-  // Bit for bit: every simulation and solve is the same computation on either count (the race
-  // of the stall round goes by iterations, not by time; a Jacobian is one simulation).
+  const ident::FitResult r[3] = {fit_emps_open_loop(est, 1), fit_emps_open_loop(est, 2),
+                                 fit_emps_open_loop(est, 3)};
+  // Bit for bit: every simulation and solve is the same computation on any count (the race of
+  // the stall round goes by iterations, not by time, and waits for every start; a Jacobian is
+  // one simulation, on whichever thread computes it). Three threads: more than the round's two
+  // starts.
   using axis::Param;
-  for (const Param p : {Param::M, Param::Fv, Param::Fc, Param::offset})
-    EXPECT_EQ(r[0].model.model[p], r[1].model.model[p]) << axis::parameter_name(p);
-  EXPECT_EQ(r[0].summary.final_cost, r[1].summary.final_cost);
+  for (int t = 1; t < 3; ++t) {
+    SCOPED_TRACE(t + 1);
+    for (const Param p : {Param::M, Param::Fv, Param::Fc, Param::offset})
+      EXPECT_EQ(r[0].model.model[p], r[t].model.model[p]) << axis::parameter_name(p);
+    EXPECT_EQ(r[0].summary.final_cost, r[t].summary.final_cost);
+    // The counts too.
+    ASSERT_EQ(r[0].summary.stages.size(), r[t].summary.stages.size());
+    for (std::size_t s = 0; s < r[0].summary.stages.size(); ++s) {
+      EXPECT_EQ(r[0].summary.stages[s].evaluations, r[t].summary.stages[s].evaluations);
+      EXPECT_EQ(r[0].summary.stages[s].jacobian_evaluations,
+                r[t].summary.stages[s].jacobian_evaluations);
+    }
+  }
 }
 
 // The round of local starts after the stall is raced: both starts pause after 10 iterations,
@@ -141,5 +154,5 @@ TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
   const auto& st = r.summary.stages[0];
   EXPECT_NE(st.decision.find("1 stopped after 10 iterations"), std::string::npos) << st.decision;
   EXPECT_LT(st.evaluations, 90) << "the losing start ran to its end";
-  EXPECT_LE(r.summary.final_cost, 1.8959021e-4);
+  EXPECT_NEAR(r.summary.final_cost, 1.8959020e-4, 1e-11);
 }

@@ -4,7 +4,8 @@
 // as the plain sum of squares, and shrinks its step past points the residual cannot evaluate.
 // Ceres sees a tall residual compressed to n + 1 entries: a tall problem with noise (a non-zero
 // residual at the optimum) still ends at its least-squares solution with its own cost, and a
-// rank-deficient Jacobian does not stop it. A checkpoint stops a run or lets it go on unchanged.
+// rank-deficient Jacobian does not stop it, nor do columns of very different sizes (free or
+// held). A checkpoint stops a run or lets it go on unchanged.
 #include "lm_backend.hpp"
 
 #include <gtest/gtest.h>
@@ -179,6 +180,58 @@ TEST(LmBackend, ACheckpointStopsTheRunOrLetsItGoOnUnchanged) {
   EXPECT_EQ(b.iterations, c.iterations);
   EXPECT_EQ(b.x(0), c.x(0));
   EXPECT_EQ(b.x(1), c.x(1));
+}
+
+// Linear residuals r = A (x - x*) + noise on 300 samples, with one column scaled by `big`:
+// the run must end at the least-squares solution (Householder QR of the same matrix). A held
+// column 1e7 times the others must not weigh on the free ones (it is left out of the
+// compressed factor), and a free column 1e-7 times the others must keep its curvature (the
+// factor is formed from unit-norm columns).
+struct Linear {
+  Eigen::MatrixXd A;
+  Eigen::VectorXd noise, x_star;
+  explicit Linear(int scaled_column, double big) : A(300, 3), noise(300), x_star(3) {
+    std::mt19937 gen(3);
+    std::normal_distribution<double> n01(0.0, 1.0);
+    for (int k = 0; k < 300; ++k) {
+      A(k, 0) = 1.0 + 0.01 * k;
+      A(k, 1) = std::sin(0.05 * k);
+      A(k, 2) = std::cos(0.031 * k) + 0.2;
+      noise(k) = 0.01 * n01(gen);
+    }
+    A.col(scaled_column) *= big;
+    x_star << 1.0, 2.0, 3.0;
+  }
+  bool operator()(const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) const {
+    r = A * (x - x_star) + noise;
+    if (J) *J = A;
+    return true;
+  }
+};
+
+TEST(LmBackend, AHeldColumnFarLargerThanTheOthersDoesNotWeighOnThem) {
+  const Linear f(2, 1e7);
+  // x2 held at its x* (a zero-width box): the free ones' optimum is the least-squares solution
+  // of the first two columns.
+  const Eigen::Vector2d ref =
+      Eigen::Vector2d(1.0, 2.0) - f.A.leftCols(2).householderQr().solve(f.noise);
+  const Eigen::Vector3d lo(-10, -10, 3), hi(10, 10, 3);
+  const auto res =
+      minimize_least_squares(f, 300, Eigen::Vector3d(0.0, 0.0, 3.0), lo, hi, 100, 1e-14, 1e-15);
+  EXPECT_NE(res.termination, Termination::failure) << res.message;
+  EXPECT_NEAR(res.x(0), ref(0), 1e-8);
+  EXPECT_NEAR(res.x(1), ref(1), 1e-8);
+  EXPECT_EQ(res.x(2), 3.0);
+}
+
+TEST(LmBackend, AFreeColumnFarSmallerThanTheOthersKeepsItsCurvature) {
+  const Linear f(1, 1e-7);
+  const Eigen::Vector3d ref = f.x_star - f.A.householderQr().solve(f.noise);
+  const Eigen::Vector3d lo(-1e9, -1e9, -1e9), hi(1e9, 1e9, 1e9);
+  const auto res =
+      minimize_least_squares(f, 300, Eigen::Vector3d(0.0, 0.0, 0.0), lo, hi, 100, 1e-15, 1e-16);
+  EXPECT_NE(res.termination, Termination::failure) << res.message;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(res.x(k), ref(k), 1e-6 * (1 + std::abs(ref(k)))) << k;
 }
 
 }  // namespace
