@@ -265,8 +265,43 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
   // A level-5 file is read by libmatio one variable at a time, each only after the layout
   // check (mat5_layout.hpp) passed it; 7.3 files are HDF5 and go to libmatio unchecked.
   const bool level5 = bytes[126] == 'I' ? bytes[125] == 1 : bytes[124] == 1;
-  mat5::Walker layout(bytes);
-  const AnonymousCopy copy(bytes, src, /*named=*/!level5);
+  // Level 5: every element is checked first, in file order, up to the first with a problem
+  // (raised when the loop below gets there, after libmatio read the ones before, as it always
+  // was). libmatio then reads a copy with the checked elements uncompressed: the check
+  // inflated each compressed variable already, and libmatio inflating it again was a quarter
+  // of the read (3 ms of a 12 ms read of DATA_EMPS.mat).
+  // A file without compressed variables is handed over as it is.
+  std::vector<mat5::Variable> checked_all;
+  std::string plain;
+  if (level5) {
+    mat5::Walker layout(bytes);
+    std::vector<std::string> inflated;
+    std::size_t total = 128;
+    bool any = false;
+    mat5::Variable v;
+    for (std::string z; layout.next(&v, &z);) {
+      if (v.problem.empty()) {
+        total += z.empty() ? v.end - v.at : z.size();
+        any = any || !z.empty();
+      }
+      checked_all.push_back(v);
+      inflated.push_back(std::move(z));
+    }
+    if (any) {
+      plain.reserve(total);
+      plain.append(bytes.substr(0, 128));
+      for (std::size_t k = 0; k < checked_all.size() && checked_all[k].problem.empty(); ++k) {
+        const auto& e = checked_all[k];
+        if (inflated[k].empty()) {
+          plain.append(bytes.substr(e.at, e.end - e.at));
+        } else {
+          plain.append(inflated[k]);
+        }
+      }
+    }
+  }
+  const AnonymousCopy copy(plain.empty() ? bytes : std::string_view(plain), src,
+                           /*named=*/!level5);
   const QuietHdf5 quiet_hdf5;  // libhdf5's own stderr lines, for this read only
   if (!level5) check_hdf5_layout(copy.path(), src);
   MatFile mat(Mat_Open(copy.path().c_str(), MAT_ACC_RDONLY));
@@ -283,10 +318,11 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
   };
   std::size_t count = 0;
   std::set<std::string> seen;
-  while (true) {
+  for (std::size_t next = 0;; ++next) {
     mat5::Variable checked;
     if (level5) {
-      if (!layout.next(&checked)) break;  // every element read
+      if (next == checked_all.size()) break;  // every element read
+      checked = checked_all[next];
       if (!checked.problem.empty()) throw InputError(src, checked.where, checked.problem);
     }
     // Level 5: a checked variable is read with its data in one pass (Mat_VarRead by name would

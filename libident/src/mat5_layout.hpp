@@ -43,11 +43,15 @@ namespace axisid::ident::detail::mat5 {
 
 /// All compressed elements of one file together may inflate to at most this many bytes.
 inline constexpr std::size_t kMaxInflated = std::size_t{1} << 30;
+/// Walker::next hands out at most this many inflated bytes in all (a reader's uncompressed copy
+/// for libmatio); later compressed elements stay compressed (libmatio inflates them).
+inline constexpr std::size_t kMaxPlainCopy = std::size_t{64} << 20;
 
 /// One top-level element of a level-5 file, as the Walker found it: the n-th one is what
 /// libmatio's n-th call of Mat_VarReadNextInfo reads.
 struct Variable {
   std::size_t at = 0;   ///< byte offset of its tag in the file
+  std::size_t end = 0;  ///< byte offset past its element (its tag's size)
   std::string name;     ///< as libmatio will read it (empty when unknown)
   std::string where;    ///< location for an InputError ("variable 'x'", "variable 3" or "")
   std::string problem;  ///< why libmatio must not read it; empty when it may
@@ -143,9 +147,14 @@ class PlainSource final : public Source {
 /// nothing is kept but a 32 KiB window.
 class InflateSource final : public Source {
  public:
+  /// keep: when non-null, the inflated bytes are appended to it while it holds at most
+  /// keep_limit of them (past that it is emptied and left alone: a stream inflating far beyond
+  /// its matrix, a bomb, is never held in memory).
   InflateSource(std::string_view b, std::size_t at, std::size_t n, std::size_t limit, bool swap,
-                std::size_t tag_at)
+                std::size_t tag_at, std::string* keep = nullptr, std::size_t keep_limit = 0)
       : Source(swap, 0),
+        keep_(keep),
+        keep_limit_(keep_limit),
         limit_(limit),
         what_("compressed element at byte " + std::to_string(tag_at)) {
     zs_.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(b.data() + at));
@@ -176,6 +185,8 @@ class InflateSource final : public Source {
   }
   /// Bytes inflated so far.
   std::size_t inflated() const { return total_; }
+  /// Lowers the limit of the bytes kept (once the matrix's declared size is known).
+  void limit_keep(std::size_t n) { keep_limit_ = std::min(keep_limit_, n); }
 
  private:
   bool refill() {
@@ -201,11 +212,18 @@ class InflateSource final : public Source {
         have_ = 0;
       }
       total_ += have_;
+      if (keep_ != nullptr && keep_->size() + have_ > keep_limit_) {
+        keep_->clear();
+        keep_ = nullptr;
+      }
+      if (keep_ != nullptr) keep_->append(buf_, have_);
     }
     return have_ > 0;
   }
 
   z_stream zs_{};
+  std::string* keep_;
+  std::size_t keep_limit_;
   char buf_[1 << 15];
   std::size_t have_ = 0, used_ = 0, total_ = 0, limit_;
   bool done_ = false, started_ = false;
@@ -399,12 +417,17 @@ class Walker {
       : bytes_(bytes), swap_(bytes.size() >= 128 && bytes[126] == 'M' && bytes[127] == 'I') {}
 
   /// The next top-level element into *out; false at the end of the file (or after an element
-  /// with a problem, which must be the last one read).
-  bool next(Variable* out) {
+  /// with a problem, which must be the last one read). With `inflated` non-null, a compressed
+  /// element without a problem leaves there its matrix inflated, as an uncompressed element
+  /// libmatio may read instead (its stream was inflated for the check anyway); empty for any
+  /// other element, for a matrix whose size is not a multiple of 8, and past kMaxPlainCopy
+  /// inflated bytes in all.
+  bool next(Variable* out, std::string* inflated = nullptr) {
     using namespace impl;
     if (stopped_ || pos_ + 8 > bytes_.size()) return false;
     *out = Variable{};
     out->at = pos_;
+    if (inflated != nullptr) inflated->clear();
     const std::size_t index = ++index_;
     PlainSource file(bytes_, pos_, bytes_.size(), swap_);
     std::uint32_t type = 0, n32 = 0;
@@ -421,7 +444,9 @@ class Walker {
       PlainSource s(bytes_, pos_ + 8, pos_ + 8 + n, swap_);
       check_variable(s, pos_, pos_ + 8 + n, "", index, out);
     } else {
-      InflateSource z(bytes_, pos_ + 8, n, kMaxInflated - inflated_, swap_, pos_);
+      // Kept: the matrix and at most one buffer's worth past it, within the copy's budget.
+      InflateSource z(bytes_, pos_ + 8, n, kMaxInflated - inflated_, swap_, pos_, inflated,
+                      kMaxPlainCopy - plain_);
       const std::string ctx =
           " (inside the compressed element at byte " + std::to_string(pos_) + ")";
       std::uint32_t inner = 0, m = 0;
@@ -433,10 +458,22 @@ class Walker {
         out->problem = "compressed element at byte " + std::to_string(pos_) +
                        " does not hold a matrix (corrupt file)";
       } else {
+        z.limit_keep(std::size_t{8} + m + (std::size_t{1} << 15));
         check_variable(z, 0, std::size_t{8} + m, ctx, index, out);
       }
       inflated_ += z.inflated();
+      if (inflated != nullptr) {
+        const std::size_t whole = std::size_t{8} + m;
+        if (out->problem.empty() && m % 8 == 0 && inflated->size() >= whole &&
+            plain_ + whole <= kMaxPlainCopy) {
+          inflated->resize(whole);
+          plain_ += whole;
+        } else {
+          inflated->clear();  // libmatio inflates it itself
+        }
+      }
     }
+    out->end = pos_ + 8 + n;
     stopped_ = !out->problem.empty();
     pos_ += 8 + n;
     return true;
@@ -445,7 +482,7 @@ class Walker {
  private:
   std::string_view bytes_;
   bool swap_;
-  std::size_t pos_ = 128, index_ = 0, inflated_ = 0;
+  std::size_t pos_ = 128, index_ = 0, inflated_ = 0, plain_ = 0;
   bool stopped_ = false;
 };
 
