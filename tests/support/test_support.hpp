@@ -12,6 +12,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <system_error>
+#include <vector>
 
 namespace axisid::testing {
 
@@ -38,12 +40,31 @@ inline bool shared_required() {
 
 inline std::filesystem::path source_dir() { return AXISID_SOURCE_DIR; }
 
-/// A fresh, empty temporary folder for one test.
+/// The folders temp_dir() made, removed when the test program exits (each test runs in a
+/// program of its own under ctest; a folder left behind by every run had piled up in /tmp).
+class TempDirs {
+ public:
+  static TempDirs& instance() {
+    static TempDirs dirs;
+    return dirs;
+  }
+  void add(const std::filesystem::path& dir) { dirs_.push_back(dir); }
+  ~TempDirs() {
+    std::error_code ec;
+    for (const auto& d : dirs_) std::filesystem::remove_all(d, ec);
+  }
+
+ private:
+  std::vector<std::filesystem::path> dirs_;
+};
+
+/// A fresh, empty temporary folder for one test, removed when the test program exits.
 inline std::filesystem::path temp_dir(const std::string& name) {
   auto dir = std::filesystem::temp_directory_path() /
              ("axisid-test-" + name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
+  TempDirs::instance().add(dir);
   return dir;
 }
 
