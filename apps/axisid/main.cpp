@@ -44,7 +44,7 @@ namespace {
 //   while the main thread parses the command line and reads its inputs: a fit's buffers then
 //   land on pages already backed. About the working set of an EMPS fit (24 841 samples); each
 //   fresh 2 MB page costs about 2.8 ms of zeroing on this project's VM, which had been paid in
-//   the first evaluations of each thread (docs/benchmarks.md, "2026-12-24").
+//   the first evaluations of each thread (docs/benchmarks.md, "2026-12-24, second session").
 // AXISID_HUGE_PAGES=0 keeps glibc's defaults (to compare, or on a machine short of memory).
 class HeapWarmer {
  public:

@@ -113,7 +113,6 @@ class Crawl final : public ceres::IterationCallback {
       : x_(x), lo_(lo), hi_(hi) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
-    ok_.push_back(s.step_is_successful && s.iteration > 0);
     if (s.iteration == 0 || s.step_is_successful) current_ = s.cost;  // the iterate's cost
     if (s.iteration == 0) return ceres::SOLVER_CONTINUE;
     if (checkpoint != nullptr && done + s.iteration == checkpoint->iteration) {
@@ -158,7 +157,6 @@ class Crawl final : public ceres::IterationCallback {
     stopped = false;
     poor_ = 0;
     best_.clear();
-    ok_.clear();
   }
 
  private:
@@ -167,7 +165,6 @@ class Crawl final : public ceres::IterationCallback {
   int poor_ = 0;
   double current_ = 0;
   std::vector<double> best_;
-  std::vector<bool> ok_;
 };
 
 }  // namespace

@@ -144,7 +144,7 @@ class PlainSource final : public Source {
 };
 
 /// The inflated bytes of the zlib stream [at, at + n) of the file, at most `limit` of them;
-/// nothing is kept but a 32 KiB window.
+/// nothing is kept but a 32 KiB window (and the bytes asked to be kept, see the constructor).
 class InflateSource final : public Source {
  public:
   /// keep: when non-null, the inflated bytes are appended to it while it holds at most
