@@ -78,6 +78,52 @@ if(AXISID_STATIC_MATIO)
     set(AXISID_STATIC_MATIO OFF)
   endif()
 endif()
+# Ceres's chain, static in this project's programs too (Debian ships every archive): Debian's
+# libceres.a brings glog, gflags, SuiteSparse, LAPACK, BLAS, ATLAS and gfortran as shared
+# libraries, 20 of the program's 33; loading and relocating them was about 3.5 ms of every
+# process start, a twentieth of an open-loop EMPS fit (docs/benchmarks.md). libunwind (glog's)
+# and METIS (CHOLMOD's) stay shared: Debian's libunwind.a is not position-independent and
+# METIS has no archive without libmetis-dev. Shared objects (the Python module) and the
+# installed package keep Ceres::ceres as Debian's package describes it.
+option(AXISID_STATIC_CERES "Link Ceres's dependencies statically into this project's programs" ON)
+if(AXISID_STATIC_CERES)
+  get_target_property(_ceres_location Ceres::ceres LOCATION)
+  set(_missing "")
+  if(NOT _ceres_location MATCHES "\\.a$")
+    set(_missing "libceres.a")
+  endif()
+  set(_archives "")
+  foreach(_name glog gflags spqr cholmod amd camd ccolamd colamd suitesparseconfig cxsparse lapack
+                f77blas atlas blas gfortran quadmath gomp)
+    find_library(AXISID_${_name}_ARCHIVE NAMES lib${_name}.a
+                 HINTS ${CMAKE_CXX_IMPLICIT_LINK_DIRECTORIES})
+    if(AXISID_${_name}_ARCHIVE)
+      list(APPEND _archives ${AXISID_${_name}_ARCHIVE})
+    else()
+      list(APPEND _missing lib${_name}.a)
+    endif()
+  endforeach()
+  find_library(AXISID_UNWIND_LIBRARY NAMES unwind)
+  find_library(AXISID_METIS_LIBRARY NAMES metis libmetis.so.5)
+  foreach(_lib AXISID_UNWIND_LIBRARY AXISID_METIS_LIBRARY)
+    if(NOT ${_lib})
+      list(APPEND _missing ${_lib})
+    endif()
+  endforeach()
+  if(_missing STREQUAL "")
+    add_library(axisid_ceres_static INTERFACE)
+    target_include_directories(axisid_ceres_static INTERFACE
+                               $<TARGET_PROPERTY:Ceres::ceres,INTERFACE_INCLUDE_DIRECTORIES>)
+    # One group: SuiteSparse, LAPACK, ATLAS's BLAS and gfortran refer to each other.
+    target_link_libraries(axisid_ceres_static INTERFACE ${_ceres_location}
+                          "-Wl,--start-group" ${_archives} "-Wl,--end-group"
+                          ${AXISID_UNWIND_LIBRARY} ${AXISID_METIS_LIBRARY} Threads::Threads rt
+                          Eigen3::Eigen)
+  else()
+    message(STATUS "axisid: ${_missing} not found, the programs link Ceres's chain shared")
+    set(AXISID_STATIC_CERES OFF)
+  endif()
+endif()
 # libhdf5 (serial, the one libmatio links): the .mat reader checks v7.3 files before libmatio reads them.
 pkg_check_modules(HDF5 REQUIRED IMPORTED_TARGET hdf5-serial)
 

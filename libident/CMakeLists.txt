@@ -25,8 +25,17 @@ target_include_directories(axisid_ident PUBLIC
 target_compile_features(axisid_ident PUBLIC cxx_std_20)
 target_link_libraries(axisid_ident
   PUBLIC axisid::axis Eigen3::Eigen
-  PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt Ceres::ceres ZLIB::ZLIB
+  PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt ZLIB::ZLIB
           nlohmann_json::nlohmann_json fmt::fmt)
+# Ceres: its chain static in this project's executables (AXISID_STATIC_CERES, see the top-level
+# CMakeLists.txt), as Debian's package describes it for everything else.
+if(AXISID_STATIC_CERES)
+  target_link_libraries(axisid_ident PRIVATE
+    "$<BUILD_INTERFACE:$<IF:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>,axisid_ceres_static,Ceres::ceres>>"
+    "$<INSTALL_INTERFACE:Ceres::ceres>")
+else()
+  target_link_libraries(axisid_ident PRIVATE Ceres::ceres)
+endif()
 # libmatio: the static archives for this project's executables (AXISID_STATIC_MATIO, see the
 # top-level CMakeLists.txt), the shared library for everything else and for the installed package
 # (TYPE is the linking target's: this is evaluated where axisid::ident is linked).
