@@ -8,6 +8,8 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -106,12 +108,24 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   // --help shows every option's default (the value of its field before parsing).
   app.option_defaults()->always_capture_default();
-  axisid::app::add_simulate(app);
-  axisid::app::add_generate(app);
-  axisid::app::add_fit(app);
-  axisid::app::add_validate(app);
-  axisid::app::add_compare(app);
-  axisid::app::add_wrist(app);
+  // Only the subcommand named first is built when it is one (all six, with their options,
+  // validators and defaults, took 0.9 ms of every run, fit's alone 0.5 ms); anything else (--help,
+  // --version, no or an unknown subcommand) builds them all, for the full help and the list of
+  // valid names.
+  using Add = void (*)(CLI::App&);
+  constexpr std::array<std::pair<std::string_view, Add>, 6> kSubcommands{{
+      {"simulate", axisid::app::add_simulate},
+      {"generate", axisid::app::add_generate},
+      {"fit", axisid::app::add_fit},
+      {"validate", axisid::app::add_validate},
+      {"compare", axisid::app::add_compare},
+      {"wrist", axisid::app::add_wrist},
+  }};
+  const std::string_view first = argc > 1 ? std::string_view(argv[1]) : std::string_view();
+  const bool named = std::any_of(kSubcommands.begin(), kSubcommands.end(),
+                                 [&](const auto& c) { return c.first == first; });
+  for (const auto& [name, add] : kSubcommands)
+    if (!named || name == first) add(app);
   // Under --json a failure also prints one JSON object on stdout (the --json contract: one
   // object), {"error": message, "file": the input or output named (or null), "exit": code}.
   bool json = false;

@@ -13,6 +13,8 @@
 #include <mutex>
 #include <set>
 #include <string>
+#include <system_error>
+#include <thread>
 #include <vector>
 
 #include <unistd.h>
@@ -46,6 +48,40 @@ void apply_matio_messages() {
   }
   g_matio_applied = want;
 }
+
+// Whether apply_matio_messages has something to do.
+bool matio_messages_pending() {
+  const int want = g_matio_wanted.load(std::memory_order_acquire);
+  if (want == 0) return false;
+  std::lock_guard lock(g_matio_mutex);
+  return want != g_matio_applied;
+}
+
+// libmatio's log function, set on a thread of its own while the caller checks and inflates the
+// file: Mat_LogInitFunc also routes libhdf5's errors, which starts libhdf5 (about 1 ms, a sixth
+// of reading DATA_EMPS.mat). wait() before any call into libmatio or libhdf5 (libhdf5 is not
+// thread-safe); the destructor waits too. Without a thread (none could be made) the log function
+// is set at once.
+class MatioMessagesStartup {
+ public:
+  MatioMessagesStartup() {
+    if (!matio_messages_pending()) return;
+    try {
+      thread_ = std::thread(apply_matio_messages);
+    } catch (const std::system_error&) {
+      apply_matio_messages();
+    }
+  }
+  ~MatioMessagesStartup() { wait(); }
+  MatioMessagesStartup(const MatioMessagesStartup&) = delete;
+  MatioMessagesStartup& operator=(const MatioMessagesStartup&) = delete;
+  void wait() {
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  std::thread thread_;
+};
 
 struct MatFileCloser {
   void operator()(mat_t* m) const { Mat_Close(m); }
@@ -250,7 +286,7 @@ namespace detail {
 Experiment parse_log_mat(std::string_view bytes, const std::string& src, const std::string& name,
                          const LogReadOptions& options) {
   check_options(options);
-  apply_matio_messages();
+  MatioMessagesStartup matio_messages;
   if (bytes.empty()) throw InputError(src, "", "empty file: not a MATLAB .mat file");
   const bool v5_header =
       bytes.size() >= 128 && ((bytes[126] == 'I' && bytes[127] == 'M' && bytes[124] == 0 &&
@@ -302,6 +338,7 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
   }
   const AnonymousCopy copy(plain.empty() ? bytes : std::string_view(plain), src,
                            /*named=*/!level5);
+  matio_messages.wait();
   const QuietHdf5 quiet_hdf5;  // libhdf5's own stderr lines, for this read only
   if (!level5) check_hdf5_layout(copy.path(), src);
   MatFile mat(Mat_Open(copy.path().c_str(), MAT_ACC_RDONLY));
