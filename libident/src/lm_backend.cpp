@@ -28,10 +28,25 @@ namespace {
 // the largest (rank deficiency) gets no curvature, as in Ceres's regularised solve. Held and
 // all-zero columns are left out (zero in R). Valid because the problem has no loss function: a
 // robust loss acts on every entry of r.
+//
+// A trial point next to a rejected one is rejected without evaluating it (*skipped counts them):
+// when the last trial raised the cost by at least half the decrease the Gauss-Newton model
+// predicted, and that prediction was at least 1 % of the cost, a trial within 5 % of that step's
+// length of it is taken for rejected too. Levenberg-Marquardt then shrinks its trust region as for
+// any rejected step (Ceres takes a trial that cannot be evaluated for one with an infinite cost),
+// so the run goes on as if the trial had been evaluated, unless it would have decreased the cost
+// (a kink between the two points): then the run shrinks once more than it needed to. After a
+// rejection with a large trust region the next steps are nearly the same (their length barely
+// shrinks until the region's damping reaches the curvature): on the open-loop EMPS fit, 5 of its
+// 45 plain simulations. Measured over the fits of the test suite: of the 69 trials the rule
+// skips, none would have decreased the cost; it needs the 1 % (within 5 % of a step, three
+// trials did decrease it when the prediction was smaller, on costs rough at the scale of
+// rounding, f ~ 1e-7).
 class Residuals final : public ceres::CostFunction {
  public:
-  Residuals(const ResidualFunction& f, int m, int n, const std::vector<int>& held)
-      : f_(f), m_(m), n_(n), held_(held) {
+  Residuals(const ResidualFunction& f, int m, int n, const std::vector<int>& held, bool skip,
+            int* skipped)
+      : f_(f), m_(m), n_(n), held_(held), skip_(skip), skipped_(skipped) {
     set_num_residuals(n + 1);
     mutable_parameter_block_sizes()->push_back(n);
   }
@@ -44,8 +59,14 @@ class Residuals final : public ceres::CostFunction {
     Eigen::Map<Eigen::VectorXd> out(residuals, n_ + 1);
     out.setZero();
     if (jacobians == nullptr || jacobians[0] == nullptr) {
+      if (skip_ && like_rejected(x)) {
+        ++*skipped_;
+        return false;
+      }
+      rejected_.valid = false;
       if (!f_(x, r, nullptr) || !r.allFinite()) return false;
       out(0) = r.norm();
+      remember_trial(x, r.squaredNorm());
       return true;
     }
     j_full_.resize(static_cast<std::size_t>(m_) * static_cast<std::size_t>(n_));
@@ -53,6 +74,8 @@ class Residuals final : public ceres::CostFunction {
     if (!f_(x, r, &J) || !r.allFinite() || !J.allFinite()) return false;
     const Eigen::MatrixXd gram = J.transpose() * J;
     const Eigen::VectorXd g = J.transpose() * r;
+    iterate_ = {x, r.squaredNorm(), gram, g};
+    rejected_.valid = false;
     std::vector<int> free;
     for (int k = 0; k < n_; ++k) {
       if (gram(k, k) > 0 && std::find(held_.begin(), held_.end(), k) == held_.end())
@@ -95,6 +118,33 @@ class Residuals final : public ceres::CostFunction {
   const std::vector<int>& held_;  // the run's held parameters (the active set grows them)
   mutable Eigen::VectorXd r_full_;
   mutable std::vector<double> j_full_;
+
+  // The Gauss-Newton model at the last point with a Jacobian: |r + J d|^2 = f + 2 g'd + d'G d.
+  struct Iterate {
+    Eigen::VectorXd x;
+    double f = 0;
+    Eigen::MatrixXd G;
+    Eigen::VectorXd g;
+  };
+  // The last trial evaluated since then, when it raised the cost by at least half the predicted
+  // decrease of at least 1 % of the cost (a later Jacobian call at it means it was accepted).
+  struct Rejected {
+    bool valid = false;
+    Eigen::VectorXd x;
+  };
+  void remember_trial(const Eigen::VectorXd& x, double f) const {
+    if (iterate_.x.size() != x.size()) return;
+    const Eigen::VectorXd d = x - iterate_.x;
+    const double predicted = -(2.0 * iterate_.g.dot(d) + d.dot(iterate_.G * d));
+    if (predicted >= 0.01 * iterate_.f && f - iterate_.f >= 0.5 * predicted) rejected_ = {true, x};
+  }
+  bool like_rejected(const Eigen::VectorXd& x) const {
+    return rejected_.valid && (x - rejected_.x).norm() <= 0.05 * (rejected_.x - iterate_.x).norm();
+  }
+  const bool skip_;
+  int* skipped_;
+  mutable Iterate iterate_;
+  mutable Rejected rejected_;
 };
 
 // Two ways a bounded Levenberg-Marquardt run wastes iterations, stopped here:
@@ -173,7 +223,8 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
-                                          const LeastSquaresCheckpoint* checkpoint) {
+                                          const LeastSquaresCheckpoint* checkpoint,
+                                          bool skip_like_rejected) {
   const int n = static_cast<int>(x0.size());
   Eigen::VectorXd x = x0.cwiseMax(lower).cwiseMin(upper);
   ceres::Problem::Options po;
@@ -181,7 +232,9 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   ceres::Problem problem(po);
   Crawl crawl(x, lower, upper);
   crawl.checkpoint = checkpoint;
-  problem.AddResidualBlock(new Residuals(f, m, n, crawl.held), nullptr, x.data());
+  int skipped = 0;
+  problem.AddResidualBlock(new Residuals(f, m, n, crawl.held, skip_like_rejected, &skipped),
+                           nullptr, x.data());
   for (int k = 0; k < n; ++k) {
     if (lower(k) == upper(k)) {
       crawl.held.push_back(k);  // a zero-width box: the parameter is held
@@ -256,6 +309,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   // cost with kinks (the same signal as a stall, whatever criterion ended the run).
   r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);
   r.rejected = rejected;
+  r.skipped = skipped;
   r.stopped_at_checkpoint = crawl.at_checkpoint;
   switch (summary.termination_type) {
     case ceres::CONVERGENCE:

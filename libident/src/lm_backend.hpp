@@ -36,6 +36,9 @@ struct LeastSquaresResult {
   /// missing the cost (kinks), so the end may be one of several shallow minima.
   bool rough = false;
   int rejected = 0;  ///< steps the trust region rejected
+  /// Of those, trial steps rejected without evaluating them: next to a trial that raised the
+  /// cost by at least half the predicted decrease (lm_backend.cpp, Residuals).
+  int skipped = 0;
   /// Stopped by its checkpoint's decision (LeastSquaresCheckpoint).
   bool stopped_at_checkpoint = false;
 };
@@ -52,11 +55,14 @@ struct LeastSquaresCheckpoint {
 /// `max_iterations` iterations; stops when the relative cost decrease falls below ftol_rel or
 /// the step below xtol_rel (relative to |x|). The problem should be scaled so that the
 /// entries of x are of order one. A non-null checkpoint is consulted once, after its number of
-/// iterations (a run that ends before never reaches it).
+/// iterations (a run that ends before never reaches it). skip_like_rejected: reject a trial
+/// step next to one that raised the cost without evaluating it (false: evaluate every trial;
+/// the run is the same unless such a trial would have decreased the cost).
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
-                                          const LeastSquaresCheckpoint* checkpoint = nullptr);
+                                          const LeastSquaresCheckpoint* checkpoint = nullptr,
+                                          bool skip_like_rejected = true);
 
 }  // namespace axisid::ident::detail

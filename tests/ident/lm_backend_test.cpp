@@ -16,6 +16,7 @@
 
 #include <cmath>
 #include <random>
+#include <utility>
 
 namespace {
 
@@ -235,3 +236,92 @@ TEST(LmBackend, AFreeColumnFarSmallerThanTheOthersKeepsItsCurvature) {
 }
 
 }  // namespace
+
+// A residual with a kink at x = k, r = x - 1 below and x - 1 + (s - 1)(x - k) above, from x0 = 0;
+// with `rest` non-zero, a second residual of that constant value (a cost the model cannot lower).
+struct Kink {
+  int calls = 0;
+  double at = 0.8, slope_above = 6.0, rest = 0.0;
+  axisid::ident::detail::ResidualFunction function() {
+    return [this](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) {
+      if (!J) ++calls;
+      const bool above = x(0) >= at;
+      r(0) = x(0) - 1.0 + (above ? (slope_above - 1.0) * (x(0) - at) : 0.0);
+      if (r.size() > 1) r(1) = rest;
+      if (J) {
+        (*J)(0, 0) = above ? slope_above : 1.0;
+        if (r.size() > 1) (*J)(1, 0) = 0.0;
+      }
+      return true;
+    };
+  }
+  double minimum() const { return (1.0 + (slope_above - 1.0) * at) / slope_above; }
+};
+
+// Kink at 0.8, slope 11: the Gauss-Newton step to 1 raises the cost from 1 to 4, and the next
+// three trials (at a trust region still far larger than the curvature: steps 0.9998, 0.9992,
+// 0.9936) land within 5 % of it. They are rejected without a call (`skipped`), and the run is the
+// one that evaluates every trial: the same end, bit for bit, the same iterations, with that many
+// fewer calls; the fourth (0.907) is evaluated and accepted.
+TEST(LmBackend, ATrialNextToOneThatRaisedTheCostIsRejectedWithoutACall) {
+  const Eigen::VectorXd lo = Eigen::VectorXd::Constant(1, -2.0), hi = -lo,
+                        x0 = Eigen::VectorXd::Zero(1);
+  Kink with, without;
+  with.slope_above = without.slope_above = 11.0;
+  const auto f_with = with.function(), f_without = without.function();
+  const auto a = minimize_least_squares(f_with, 1, x0, lo, hi, 100, 1e-12, 1e-14);
+  const auto b = minimize_least_squares(f_without, 1, x0, lo, hi, 100, 1e-12, 1e-14, nullptr,
+                                        /*skip_like_rejected=*/false);
+  EXPECT_EQ(a.skipped, 3);
+  EXPECT_EQ(b.skipped, 0);
+  EXPECT_EQ(with.calls + a.skipped, without.calls);
+  EXPECT_EQ(a.x(0), b.x(0)) << "skipping changed the run";
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ(a.cost, b.cost);
+  EXPECT_NEAR(a.x(0), with.minimum(), 1e-9);
+}
+
+// The rule's limit: a kink between the rejected trial and the next (at 0.995, slope 400: the step
+// to 1 raises the cost to 4, the third shrink, 0.9936, is below the kink and would be accepted) is
+// skipped all the same. The run shrinks once more than it needed to and takes another path (here
+// to the minimum, 0.99501; evaluating every trial, the run accepts 0.9936 and stalls there, every
+// step from it crossing the kink).
+TEST(LmBackend, AKinkBetweenARejectedTrialAndTheNextCostsOneMoreShrink) {
+  const Eigen::VectorXd lo = Eigen::VectorXd::Constant(1, -2.0), hi = -lo,
+                        x0 = Eigen::VectorXd::Zero(1);
+  Kink with, without;
+  with.at = without.at = 0.995;
+  with.slope_above = without.slope_above = 400.0;
+  const auto f_with = with.function(), f_without = without.function();
+  const auto a = minimize_least_squares(f_with, 1, x0, lo, hi, 100, 1e-12, 1e-14);
+  const auto b = minimize_least_squares(f_without, 1, x0, lo, hi, 100, 1e-12, 1e-14, nullptr,
+                                        /*skip_like_rejected=*/false);
+  EXPECT_GT(a.skipped, 0);
+  EXPECT_NE(a.x(0), b.x(0)) << "the skipped trial was to be accepted: the runs differ";
+  EXPECT_NEAR(a.x(0), with.minimum(), 1e-9);
+}
+
+// Trials next to a rejected one are evaluated when that one raised the cost by less than half
+// the predicted decrease (slope 6.7: the step to 1 costs 1.3 against 1) or when the prediction
+// was below 1 % of the cost (slope 11 again, with a second residual of 10 the model cannot
+// lower: a decrease of 1 predicted on a cost of 101). Each run is the one that evaluates every
+// trial, with as many calls.
+TEST(LmBackend, AMildRiseOrASmallPredictionSkipsNothing) {
+  const Eigen::VectorXd lo = Eigen::VectorXd::Constant(1, -2.0), hi = -lo,
+                        x0 = Eigen::VectorXd::Zero(1);
+  for (const auto& [slope, rest] : {std::pair{6.7, 0.0}, std::pair{11.0, 10.0}}) {
+    Kink with, without;
+    with.slope_above = without.slope_above = slope;
+    with.rest = without.rest = rest;
+    const int m = rest != 0.0 ? 2 : 1;
+    const auto f_with = with.function(), f_without = without.function();
+    const auto a = minimize_least_squares(f_with, m, x0, lo, hi, 100, 1e-12, 1e-14);
+    const auto b = minimize_least_squares(f_without, m, x0, lo, hi, 100, 1e-12, 1e-14, nullptr,
+                                          /*skip_like_rejected=*/false);
+    EXPECT_EQ(a.skipped, 0) << "slope " << slope << ", rest " << rest;
+    EXPECT_GT(a.rejected, 1) << "slope " << slope << ": no rejected trial to skip after";
+    EXPECT_EQ(with.calls, without.calls);
+    EXPECT_EQ(a.x(0), b.x(0));
+    EXPECT_NEAR(a.x(0), with.minimum(), 1e-9);
+  }
+}
