@@ -865,6 +865,7 @@ struct LocalEnd {
   std::string message;
   bool stalled = false;    // stalled, or most steps rejected: a cost with kinks (lm_backend.hpp)
   bool raced_out = false;  // stopped by the race of a stall round (race_local_starts)
+  double start_cost = std::numeric_limits<double>::quiet_NaN();  // at p0 (Levenberg-Marquardt)
 };
 
 // Levenberg-Marquardt (Ceres) from p0, on parameters scaled by their box.
@@ -904,8 +905,9 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
     message +=
         fmt::format(" ({} of {} steps rejected: a cost with kinks)", res.rejected, res.iterations);
   }
-  return {res.x.cwiseProduct(scale), res.cost, res.iterations, res.termination, message, res.rough,
-          res.stopped_at_checkpoint};
+  return {res.x.cwiseProduct(scale), res.cost,        res.iterations,
+          res.termination,           message,         res.rough,
+          res.stopped_at_checkpoint, res.initial_cost};
 }
 
 // An NLopt derivative-free local run (bobyqa, sbplx, neldermead) on the unit box.
@@ -1046,7 +1048,16 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
   for (const auto& u : prob.unknowns()) st.parameters.push_back(u.name);
   const int ev0 = prob.evaluations(), jac0 = prob.jacobians();
   const Eigen::VectorXd p_start = prob.current();
-  st.initial_cost = prob.start_cost(p_start);
+  // A search switched off by the options is never run, whatever the policy: with policy 'always'
+  // and algorithm 'none' (or 0 evaluations) the local solver runs from the data-derived start.
+  const bool search_possible = o.global != GlobalAlgorithm::none && o.global_max_evaluations > 0;
+  const bool search_first =
+      may_search && search_possible && o.global_policy == GlobalPolicy::always;
+  // Levenberg-Marquardt from the start: the start's cost is that run's first evaluation (the
+  // same simulation, with its Jacobian; a plain one before it was the same cost again, 0.8 ms
+  // on DATA_EMPS). Else, and when that evaluation failed, it is simulated on its own.
+  const bool lm_first = !search_first && o.local == LocalAlgorithm::levenberg_marquardt;
+  if (!lm_first) st.initial_cost = prob.start_cost(p_start);
   const double good = o.good_fit_cost * prob.weight_sum();
 
   LocalEnd best;
@@ -1054,14 +1065,12 @@ StageSummary run_stage(Problem& prob, FitStage stage, const FitOptions& o, bool 
     if (ends) ends->emplace_back(e.cost, e.p);
     if (e.cost < best.cost) best = e;
   };
-  // A search switched off by the options is never run, whatever the policy: with policy 'always'
-  // and algorithm 'none' (or 0 evaluations) the local solver runs from the data-derived start.
-  const bool search_possible = o.global != GlobalAlgorithm::none && o.global_max_evaluations > 0;
-  const bool search_first =
-      may_search && search_possible && o.global_policy == GlobalPolicy::always;
   bool need_global = search_first;
   if (!search_first) {
     consider(local_solve(prob, p_start, o));
+    if (lm_first) {
+      st.initial_cost = std::isfinite(best.start_cost) ? best.start_cost : prob.start_cost(p_start);
+    }
     report(o, fmt::format("{}: {} from the data-derived start: cost {:.6g} -> {:.6g}, {} "
                           "iterations, {}",
                           name, to_string(o.local), st.initial_cost, best.cost, best.iterations,

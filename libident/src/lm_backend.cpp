@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 namespace axisid::ident::detail {
@@ -45,8 +46,8 @@ namespace {
 class Residuals final : public ceres::CostFunction {
  public:
   Residuals(const ResidualFunction& f, int m, int n, const std::vector<int>& held, bool skip,
-            int* skipped)
-      : f_(f), m_(m), n_(n), held_(held), skip_(skip), skipped_(skipped) {
+            int* skipped, double* first_cost)
+      : f_(f), m_(m), n_(n), held_(held), skip_(skip), skipped_(skipped), first_cost_(first_cost) {
     set_num_residuals(n + 1);
     mutable_parameter_block_sizes()->push_back(n);
   }
@@ -64,14 +65,18 @@ class Residuals final : public ceres::CostFunction {
         return false;
       }
       rejected_.valid = false;
-      if (!f_(x, r, nullptr) || !r.allFinite()) return false;
+      const bool ok = f_(x, r, nullptr) && r.allFinite();
+      note_first(ok ? r.squaredNorm() : std::numeric_limits<double>::infinity());
+      if (!ok) return false;
       out(0) = r.norm();
       remember_trial(x, r.squaredNorm());
       return true;
     }
     j_full_.resize(static_cast<std::size_t>(m_) * static_cast<std::size_t>(n_));
     JacobianMap J(j_full_.data(), m_, n_);
-    if (!f_(x, r, &J) || !r.allFinite() || !J.allFinite()) return false;
+    const bool ok = f_(x, r, &J) && r.allFinite() && J.allFinite();
+    note_first(ok ? r.squaredNorm() : std::numeric_limits<double>::infinity());
+    if (!ok) return false;
     const Eigen::MatrixXd gram = J.transpose() * J;
     const Eigen::VectorXd g = J.transpose() * r;
     iterate_ = {x, r.squaredNorm(), gram, g};
@@ -141,8 +146,16 @@ class Residuals final : public ceres::CostFunction {
   bool like_rejected(const Eigen::VectorXd& x) const {
     return rejected_.valid && (x - rejected_.x).norm() <= 0.05 * (rejected_.x - iterate_.x).norm();
   }
+  // The cost of the run's first evaluation: Ceres's first is at the start.
+  void note_first(double cost) const {
+    if (first_done_) return;
+    first_done_ = true;
+    *first_cost_ = cost;
+  }
   const bool skip_;
   int* skipped_;
+  double* first_cost_;
+  mutable bool first_done_ = false;
   mutable Iterate iterate_;
   mutable Rejected rejected_;
 };
@@ -233,8 +246,10 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   Crawl crawl(x, lower, upper);
   crawl.checkpoint = checkpoint;
   int skipped = 0;
-  problem.AddResidualBlock(new Residuals(f, m, n, crawl.held, skip_like_rejected, &skipped),
-                           nullptr, x.data());
+  double first_cost = std::numeric_limits<double>::infinity();
+  problem.AddResidualBlock(
+      new Residuals(f, m, n, crawl.held, skip_like_rejected, &skipped, &first_cost), nullptr,
+      x.data());
   for (int k = 0; k < n; ++k) {
     if (lower(k) == upper(k)) {
       crawl.held.push_back(k);  // a zero-width box: the parameter is held
@@ -251,6 +266,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
     Eigen::VectorXd res(m);
     Eigen::Map<Eigen::VectorXd> rm(res.data(), m);
     r.cost = f(x, rm, nullptr) ? res.squaredNorm() : std::numeric_limits<double>::infinity();
+    r.initial_cost = r.cost;
     return r;
   }
   if (!crawl.held.empty()) problem.SetManifold(x.data(), new ceres::SubsetManifold(n, crawl.held));
@@ -310,6 +326,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);
   r.rejected = rejected;
   r.skipped = skipped;
+  r.initial_cost = first_cost;
   r.stopped_at_checkpoint = crawl.at_checkpoint;
   switch (summary.termination_type) {
     case ceres::CONVERGENCE:

@@ -24,7 +24,10 @@ using ResidualFunction =
 
 struct LeastSquaresResult {
   Eigen::VectorXd x;
-  double cost = 0.0;   ///< sum of squared residuals at x (not Ceres's half of it)
+  double cost = 0.0;  ///< sum of squared residuals at x (not Ceres's half of it)
+  /// Sum of squared residuals at the start (x0 clamped into the box), from the run's first
+  /// evaluation; infinity when that evaluation failed.
+  double initial_cost = 0.0;
   int iterations = 0;  ///< as Ceres counts them: its start (and an active-set re-solve's) is one
   int residual_evaluations = 0, jacobian_evaluations = 0;
   Termination termination = Termination::failure;
