@@ -57,6 +57,34 @@ if(AXISID_BUILD_PYTHON)
 endif()
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)
+# SUNDIALS (CVODE and its serial vector), Nettle and zlib, static in this project's programs
+# too: five shared libraries fewer to load and relocate, about 0.7 ms of every process start
+# (docs/dependencies.md). The libraries, the Python module and the installed package link them
+# as Debian describes them.
+option(AXISID_STATIC_SMALL "Link SUNDIALS, Nettle and zlib statically into this project's programs" ON)
+if(AXISID_STATIC_SMALL)
+  find_library(AXISID_CVODE_ARCHIVE NAMES libsundials_cvode.a)
+  find_library(AXISID_NVECSERIAL_ARCHIVE NAMES libsundials_nvecserial.a)
+  find_library(AXISID_NETTLE_ARCHIVE NAMES libnettle.a)
+  find_library(AXISID_Z_ARCHIVE NAMES libz.a)
+  if(AXISID_CVODE_ARCHIVE AND AXISID_NVECSERIAL_ARCHIVE AND AXISID_NETTLE_ARCHIVE
+     AND AXISID_Z_ARCHIVE)
+    add_library(axisid_sundials_static INTERFACE)
+    target_include_directories(axisid_sundials_static INTERFACE
+                               $<TARGET_PROPERTY:SUNDIALS::cvode_shared,INTERFACE_INCLUDE_DIRECTORIES>)
+    target_link_libraries(axisid_sundials_static INTERFACE ${AXISID_CVODE_ARCHIVE}
+                          ${AXISID_NVECSERIAL_ARCHIVE} m)
+    add_library(axisid_nettle_static INTERFACE)
+    target_include_directories(axisid_nettle_static INTERFACE ${NETTLE_INCLUDE_DIRS})
+    target_link_libraries(axisid_nettle_static INTERFACE ${AXISID_NETTLE_ARCHIVE})
+    add_library(axisid_zlib_static INTERFACE)
+    target_include_directories(axisid_zlib_static INTERFACE ${ZLIB_INCLUDE_DIRS})
+    target_link_libraries(axisid_zlib_static INTERFACE ${AXISID_Z_ARCHIVE})
+  else()
+    message(STATUS "axisid: static SUNDIALS/Nettle/zlib archives not found, the programs link them shared")
+    set(AXISID_STATIC_SMALL OFF)
+  endif()
+endif()
 # This project's programs link libmatio and libhdf5 statically (Debian ships both archives):
 # the shared libhdf5 brings libcurl and its TLS, Kerberos and LDAP chain, 30 of the 63 shared
 # libraries the program loaded, about 15 ms of every process start (docs/benchmarks.md). Shared
@@ -68,11 +96,19 @@ if(AXISID_STATIC_MATIO)
   find_library(AXISID_HDF5_ARCHIVE NAMES libhdf5.a PATHS ${MATIO_LIBRARY_DIRS}
                PATH_SUFFIXES hdf5/serial hdf5/serial/lib NO_DEFAULT_PATH)
   find_library(AXISID_SZ_LIBRARY NAMES sz)
+  # libsz and libaec (HDF5's szip filter) and zlib: archives too with AXISID_STATIC_SMALL.
+  find_library(AXISID_SZ_ARCHIVE NAMES libsz.a)
+  find_library(AXISID_AEC_ARCHIVE NAMES libaec.a)
+  if(AXISID_STATIC_SMALL AND AXISID_SZ_ARCHIVE AND AXISID_AEC_ARCHIVE)
+    set(_hdf5_filters ${AXISID_SZ_ARCHIVE} ${AXISID_AEC_ARCHIVE} ${AXISID_Z_ARCHIVE})
+  else()
+    set(_hdf5_filters ${AXISID_SZ_LIBRARY} ZLIB::ZLIB)
+  endif()
   if(AXISID_MATIO_ARCHIVE AND AXISID_HDF5_ARCHIVE AND AXISID_SZ_LIBRARY)
     add_library(axisid_matio_static INTERFACE)
     target_include_directories(axisid_matio_static INTERFACE ${MATIO_INCLUDE_DIRS})
     target_link_libraries(axisid_matio_static INTERFACE ${AXISID_MATIO_ARCHIVE}
-                          ${AXISID_HDF5_ARCHIVE} ${AXISID_SZ_LIBRARY} ZLIB::ZLIB m dl)
+                          ${AXISID_HDF5_ARCHIVE} ${_hdf5_filters} m dl)
   else()
     message(STATUS "axisid: static libmatio/libhdf5 not found, the programs link them shared")
     set(AXISID_STATIC_MATIO OFF)

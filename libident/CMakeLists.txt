@@ -25,8 +25,15 @@ target_include_directories(axisid_ident PUBLIC
 target_compile_features(axisid_ident PUBLIC cxx_std_20)
 target_link_libraries(axisid_ident
   PUBLIC axisid::axis Eigen3::Eigen
-  PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt ZLIB::ZLIB
-          nlohmann_json::nlohmann_json fmt::fmt)
+  PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt nlohmann_json::nlohmann_json fmt::fmt)
+# zlib: the archive in this project's executables (AXISID_STATIC_SMALL).
+if(AXISID_STATIC_SMALL)
+  target_link_libraries(axisid_ident PRIVATE
+    "$<BUILD_INTERFACE:$<IF:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>,axisid_zlib_static,ZLIB::ZLIB>>"
+    "$<INSTALL_INTERFACE:ZLIB::ZLIB>")
+else()
+  target_link_libraries(axisid_ident PRIVATE ZLIB::ZLIB)
+endif()
 # Ceres: its chain static in this project's executables (AXISID_STATIC_CERES, see the top-level
 # CMakeLists.txt), as Debian's package describes it for everything else.
 if(AXISID_STATIC_CERES)
