@@ -36,7 +36,10 @@ namespace {
 // length of it is taken for rejected too. Levenberg-Marquardt then shrinks its trust region as for
 // any rejected step (Ceres takes a trial that cannot be evaluated for one with an infinite cost),
 // so the run goes on as if the trial had been evaluated, unless it would have decreased the cost
-// (a kink between the two points): then the run shrinks once more than it needed to. After a
+// (a kink between the two points): then the run shrinks once more than it needed to; or unless
+// it would have changed the cost by less than Ceres's function tolerance, which ends a run as
+// converged (a cost that rose by half a prediction of 1 % cannot come back that close within 5 %
+// of a step but across a kink). After a
 // rejection with a large trust region the next steps are nearly the same (their length barely
 // shrinks until the region's damping reaches the curvature): on the open-loop EMPS fit, 5 of its
 // 45 plain simulations. Measured over the fits of the test suite: of the 69 trials the rule

@@ -60,7 +60,8 @@ struct LeastSquaresCheckpoint {
 /// entries of x are of order one. A non-null checkpoint is consulted once, after its number of
 /// iterations (a run that ends before never reaches it). skip_like_rejected: reject a trial
 /// step next to one that raised the cost without evaluating it (false: evaluate every trial;
-/// the run is the same unless such a trial would have decreased the cost).
+/// the run is the same unless such a trial would have decreased the cost, or changed it by less
+/// than the function tolerance).
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
