@@ -13,8 +13,6 @@
 #include <mutex>
 #include <set>
 #include <string>
-#include <system_error>
-#include <thread>
 #include <vector>
 
 #include <unistd.h>
@@ -48,34 +46,6 @@ void apply_matio_messages() {
   }
   g_matio_applied = want;
 }
-
-// libhdf5's start-up (H5open: its global tables, about 1 ms, a sixth of reading DATA_EMPS.mat),
-// which libmatio's log set-up would otherwise do on the reading thread, runs on a thread of its
-// own while the caller checks and inflates the file. Debian's libhdf5 is built thread-safe
-// (H5_HAVE_THREADSAFE): its start-up may run on any thread, but the error handler that
-// Mat_LogInitFunc sets is the calling thread's own, so apply_matio_messages runs on the reading
-// thread, after wait() (the destructor waits too). Without a thread (none could be made) the
-// start-up is done at once.
-class Hdf5Startup {
- public:
-  Hdf5Startup() {
-    if (g_matio_wanted.load(std::memory_order_acquire) == 0) return;  // libmatio left alone
-    try {
-      thread_ = std::thread([] { H5open(); });
-    } catch (const std::system_error&) {
-      H5open();
-    }
-  }
-  ~Hdf5Startup() { wait(); }
-  Hdf5Startup(const Hdf5Startup&) = delete;
-  Hdf5Startup& operator=(const Hdf5Startup&) = delete;
-  void wait() {
-    if (thread_.joinable()) thread_.join();
-  }
-
- private:
-  std::thread thread_;
-};
 
 struct MatFileCloser {
   void operator()(mat_t* m) const { Mat_Close(m); }
@@ -280,7 +250,9 @@ namespace detail {
 Experiment parse_log_mat(std::string_view bytes, const std::string& src, const std::string& name,
                          const LogReadOptions& options) {
   check_options(options);
-  Hdf5Startup hdf5_startup;
+  // On the reading thread: the libhdf5 error handler that libmatio's log set-up installs is the
+  // calling thread's own (Debian's libhdf5 is built thread-safe, H5_HAVE_THREADSAFE).
+  apply_matio_messages();
   if (bytes.empty()) throw InputError(src, "", "empty file: not a MATLAB .mat file");
   const bool v5_header =
       bytes.size() >= 128 && ((bytes[126] == 'I' && bytes[127] == 'M' && bytes[124] == 0 &&
@@ -332,8 +304,6 @@ Experiment parse_log_mat(std::string_view bytes, const std::string& src, const s
   }
   const AnonymousCopy copy(plain.empty() ? bytes : std::string_view(plain), src,
                            /*named=*/!level5);
-  hdf5_startup.wait();
-  apply_matio_messages();
   const QuietHdf5 quiet_hdf5;  // libhdf5's own stderr lines, for this read only
   if (!level5) check_hdf5_layout(copy.path(), src);
   MatFile mat(Mat_Open(copy.path().c_str(), MAT_ACC_RDONLY));
