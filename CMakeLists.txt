@@ -160,6 +160,23 @@ if(AXISID_STATIC_CERES)
     set(AXISID_STATIC_CERES OFF)
   endif()
 endif()
+# axisid_link_static_in_programs(<target> <option> <static> <shared>...): <target> links
+# <static> (an interface target of archives, above) where an executable links it and <option> is
+# ON, and <shared> everywhere else: shared objects (the Python module), the installed package,
+# or <option> OFF. TYPE is the linking target's: the expression is evaluated where <target> is
+# linked.
+function(axisid_link_static_in_programs target option static)
+  if(NOT ${option})
+    target_link_libraries(${target} PRIVATE ${ARGN})
+    return()
+  endif()
+  set(exe "$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>")
+  target_link_libraries(${target} PRIVATE "$<BUILD_INTERFACE:$<${exe}:${static}>>")
+  foreach(lib ${ARGN})
+    target_link_libraries(${target} PRIVATE "$<BUILD_INTERFACE:$<$<NOT:${exe}>:${lib}>>"
+                          "$<INSTALL_INTERFACE:${lib}>")
+  endforeach()
+endfunction()
 # libhdf5 (serial, the one libmatio links): the .mat reader checks v7.3 files before libmatio reads them.
 pkg_check_modules(HDF5 REQUIRED IMPORTED_TARGET hdf5-serial)
 

@@ -35,18 +35,10 @@ target_link_libraries(axisid_axis
   PRIVATE $<BUILD_INTERFACE:axisid_warnings> Boost::headers nlohmann_json::nlohmann_json fmt::fmt)
 # SUNDIALS and Nettle: their archives in this project's executables (AXISID_STATIC_SMALL, see the
 # top-level CMakeLists.txt), the shared libraries for everything else.
-if(AXISID_STATIC_SMALL)
-  set(_exe "$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>")
-  target_link_libraries(axisid_axis PRIVATE
-    "$<BUILD_INTERFACE:$<IF:${_exe},axisid_sundials_static,SUNDIALS::cvode_shared>>"
-    "$<BUILD_INTERFACE:$<$<NOT:${_exe}>:SUNDIALS::nvecserial_shared>>"
-    "$<BUILD_INTERFACE:$<IF:${_exe},axisid_nettle_static,PkgConfig::NETTLE>>"
-    "$<INSTALL_INTERFACE:SUNDIALS::cvode_shared>" "$<INSTALL_INTERFACE:SUNDIALS::nvecserial_shared>"
-    "$<INSTALL_INTERFACE:PkgConfig::NETTLE>")
-else()
-  target_link_libraries(axisid_axis PRIVATE SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
-                        PkgConfig::NETTLE)
-endif()
+axisid_link_static_in_programs(axisid_axis AXISID_STATIC_SMALL axisid_sundials_static
+                               SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared)
+axisid_link_static_in_programs(axisid_axis AXISID_STATIC_SMALL axisid_nettle_static
+                               PkgConfig::NETTLE)
 target_compile_definitions(axisid_axis PRIVATE AXISID_VERSION="${PROJECT_VERSION}")
 set_target_properties(axisid_axis PROPERTIES OUTPUT_NAME axisid-axis POSITION_INDEPENDENT_CODE ON
                       EXPORT_NAME axis)

@@ -26,34 +26,13 @@ target_compile_features(axisid_ident PUBLIC cxx_std_20)
 target_link_libraries(axisid_ident
   PUBLIC axisid::axis Eigen3::Eigen
   PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt nlohmann_json::nlohmann_json fmt::fmt)
-# zlib: the archive in this project's executables (AXISID_STATIC_SMALL).
-if(AXISID_STATIC_SMALL)
-  target_link_libraries(axisid_ident PRIVATE
-    "$<BUILD_INTERFACE:$<IF:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>,axisid_zlib_static,ZLIB::ZLIB>>"
-    "$<INSTALL_INTERFACE:ZLIB::ZLIB>")
-else()
-  target_link_libraries(axisid_ident PRIVATE ZLIB::ZLIB)
-endif()
-# Ceres: its chain static in this project's executables (AXISID_STATIC_CERES, see the top-level
-# CMakeLists.txt), as Debian's package describes it for everything else.
-if(AXISID_STATIC_CERES)
-  target_link_libraries(axisid_ident PRIVATE
-    "$<BUILD_INTERFACE:$<IF:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>,axisid_ceres_static,Ceres::ceres>>"
-    "$<INSTALL_INTERFACE:Ceres::ceres>")
-else()
-  target_link_libraries(axisid_ident PRIVATE Ceres::ceres)
-endif()
-# libmatio: the static archives for this project's executables (AXISID_STATIC_MATIO, see the
-# top-level CMakeLists.txt), the shared library for everything else and for the installed package
-# (TYPE is the linking target's: this is evaluated where axisid::ident is linked).
-if(AXISID_STATIC_MATIO)
-  target_link_libraries(axisid_ident PRIVATE
-    "$<BUILD_INTERFACE:$<IF:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>,axisid_matio_static,PkgConfig::MATIO>>"
-    "$<BUILD_INTERFACE:$<$<NOT:$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>>:PkgConfig::HDF5>>"
-    "$<INSTALL_INTERFACE:PkgConfig::MATIO>" "$<INSTALL_INTERFACE:PkgConfig::HDF5>")
-else()
-  target_link_libraries(axisid_ident PRIVATE PkgConfig::MATIO PkgConfig::HDF5)
-endif()
+# zlib, Ceres and libmatio: Debian's archives in this project's executables (AXISID_STATIC_SMALL,
+# AXISID_STATIC_CERES, AXISID_STATIC_MATIO; see the top-level CMakeLists.txt), the shared
+# libraries as Debian's packages describe them for everything else.
+axisid_link_static_in_programs(axisid_ident AXISID_STATIC_SMALL axisid_zlib_static ZLIB::ZLIB)
+axisid_link_static_in_programs(axisid_ident AXISID_STATIC_CERES axisid_ceres_static Ceres::ceres)
+axisid_link_static_in_programs(axisid_ident AXISID_STATIC_MATIO axisid_matio_static
+                               PkgConfig::MATIO PkgConfig::HDF5)
 # The .mat reader calls libhdf5 itself (docs/reliability.md): its headers, and the same libhdf5
 # as libmatio's (the static archive in the programs, above).
 target_include_directories(axisid_ident PRIVATE ${HDF5_INCLUDE_DIRS})

@@ -1241,15 +1241,15 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
         // The lag sums sum_i e_i e_(i+l), l = 1..L, as one matrix-vector product over the
         // first n - L samples (the columns of the n - L by L matrix are e from e_l on: they
         // overlap, stride 1) and the short tails of each lag: one pass over e for all lags
-        // instead of L dot products (a millisecond on DATA_EMPS).
+        // instead of L dot products (about 0.3 ms less on DATA_EMPS).
         const Eigen::Index len = n - L;
         const Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>> shifted(
             e.data() + 1, len, L, Eigen::OuterStride<>(1));
-        Eigen::VectorXd lag = shifted.transpose() * e.head(len);
-        for (Eigen::Index l = 1; l <= L; ++l)
-          lag(l - 1) += e.segment(len, n - l - len).dot(e.segment(len + l, n - l - len));
-        for (Eigen::Index l = 1; l <= L; ++l)
-          c += 2.0 * (1.0 - static_cast<double>(l) / (L + 1)) * (lag(l - 1) / c0);
+        const Eigen::VectorXd head = shifted.transpose() * e.head(len);
+        for (Eigen::Index l = 1; l <= L; ++l) {
+          const double tail = e.segment(len, n - l - len).dot(e.segment(len + l, n - l - len));
+          c += 2.0 * (1.0 - static_cast<double>(l) / (L + 1)) * ((head(l - 1) + tail) / c0);
+        }
       }
       c = std::max(c, 1.0);
       const auto Jb = J.middleRows(at, n);

@@ -69,20 +69,22 @@ class Residuals final : public ceres::CostFunction {
       }
       rejected_.valid = false;
       const bool ok = f_(x, r, nullptr) && r.allFinite();
-      note_first(ok ? r.squaredNorm() : std::numeric_limits<double>::infinity());
+      const double f = ok ? r.squaredNorm() : std::numeric_limits<double>::infinity();
+      note_first(f);
       if (!ok) return false;
-      out(0) = r.norm();
-      remember_trial(x, r.squaredNorm());
+      out(0) = std::sqrt(f);
+      remember_trial(x, f);
       return true;
     }
     j_full_.resize(static_cast<std::size_t>(m_) * static_cast<std::size_t>(n_));
     JacobianMap J(j_full_.data(), m_, n_);
     const bool ok = f_(x, r, &J) && r.allFinite() && J.allFinite();
-    note_first(ok ? r.squaredNorm() : std::numeric_limits<double>::infinity());
+    const double f = ok ? r.squaredNorm() : std::numeric_limits<double>::infinity();
+    note_first(f);
     if (!ok) return false;
     const Eigen::MatrixXd gram = J.transpose() * J;
     const Eigen::VectorXd g = J.transpose() * r;
-    iterate_ = {x, r.squaredNorm(), gram, g};
+    iterate_ = {x, f, gram, g};
     rejected_.valid = false;
     std::vector<int> free;
     for (int k = 0; k < n_; ++k) {
@@ -116,7 +118,7 @@ class Residuals final : public ceres::CostFunction {
         for (Eigen::Index a = 0; a < nf; ++a) Jc(k, free[a]) = sl * V(a, k) * d(a);
       }
     }
-    out(n_) = std::sqrt(std::max(r.squaredNorm() - r1_norm2, 0.0));
+    out(n_) = std::sqrt(std::max(f - r1_norm2, 0.0));
     return out.allFinite() && Jc.allFinite();
   }
 
