@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 
+#include <Eigen/LU>
 #include <Eigen/QR>
 
 #include <cmath>
@@ -324,4 +325,124 @@ TEST(LmBackend, AMildRiseOrASmallPredictionSkipsNothing) {
     EXPECT_EQ(a.x(0), b.x(0));
     EXPECT_NEAR(a.x(0), with.minimum(), 1e-9);
   }
+}
+
+// A line y = x0 + x1 t through noisy data (400 samples, sd 0.1), with an extra residual
+// sqrt(kappa |x0 - c|) that the Jacobian does not see (as a simulator's sensitivities do not see a
+// kink of the cost): the cost's minimum is the kink at x0 = c when kappa exceeds the line's slope
+// there. The Gauss-Newton model steers past it, so steps across it are rejected and the iterate
+// creeps up to it.
+struct KinkedLine {
+  int m = 401;
+  double c = 0.0, kappa = 40.0;
+  Eigen::VectorXd t, y;
+  KinkedLine() : t(m - 1), y(m - 1) {
+    std::mt19937 gen(7);
+    std::normal_distribution<double> noise(0.0, 0.1);
+    for (int i = 0; i < m - 1; ++i) {
+      t(i) = -1.0 + 2.0 * i / (m - 2);
+      y(i) = 1.0 + 2.0 * t(i) + noise(gen);
+    }
+  }
+  axisid::ident::detail::ResidualFunction function() const {
+    return [this](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) {
+      for (int i = 0; i < m - 1; ++i) {
+        r(i) = x(0) + x(1) * t(i) - y(i);
+        if (J) {
+          (*J)(i, 0) = 1.0;
+          (*J)(i, 1) = t(i);
+        }
+      }
+      const double d = x(0) - c;
+      r(m - 1) = std::sqrt(kappa * std::abs(d));
+      if (J) {
+        (*J)(m - 1, 0) = std::sqrt(kappa) * 0.5 / std::sqrt(std::max(std::abs(d), 1e-300)) *
+                         (d < 0 ? -1.0 : 1.0);
+        (*J)(m - 1, 1) = 0.0;
+      }
+      return true;
+    };
+  }
+};
+
+// The standard errors at the end are those of the linear regression, s^2 (X'X)^-1 with
+// s^2 = |r|^2 / (m - free parameters), from an independent solve (m counts the kink's residual,
+// zero here).
+TEST(LmBackend, StandardErrorsAreTheRegressionsOnes) {
+  KinkedLine q;
+  q.kappa = 0.0;
+  const auto f = q.function();
+  const auto a =
+      minimize_least_squares(f, q.m, Eigen::Vector2d(-3.0, 5.0), Eigen::Vector2d(-10, -10),
+                             Eigen::Vector2d(10, 10), 200, 1e-12, 1e-14, nullptr, true, 0.1);
+  Eigen::MatrixXd X(q.m - 1, 2);
+  X.col(0).setOnes();
+  X.col(1) = q.t;
+  const Eigen::Vector2d b = X.colPivHouseholderQr().solve(q.y);
+  const double cost = (X * b - q.y).squaredNorm();
+  const Eigen::Vector2d se =
+      ((X.transpose() * X).inverse().diagonal() * (cost / (q.m - 2))).cwiseSqrt();
+  ASSERT_EQ(a.standard_errors.size(), 2);
+  EXPECT_NEAR(a.x(0), b(0), 1e-9);
+  EXPECT_NEAR(a.standard_errors(0), se(0), 1e-6 * se(0));
+  EXPECT_NEAR(a.standard_errors(1), se(1), 1e-6 * se(1));
+  // With x1 held at its optimum: none for it, and x0's from its own column (t sums to zero).
+  const auto h =
+      minimize_least_squares(f, q.m, Eigen::Vector2d(-3.0, b(1)), Eigen::Vector2d(-10, b(1)),
+                             Eigen::Vector2d(10, b(1)), 200, 1e-12, 1e-14, nullptr, true, 0.1);
+  EXPECT_TRUE(std::isnan(h.standard_errors(1)));
+  EXPECT_NEAR(h.standard_errors(0), std::sqrt(cost / (q.m - 1) / (q.m - 1)), 1e-6 * se(0));
+}
+
+// Creeping up to a kink (the line's x0 pulled to c = 1.01 by kappa |x0 - c|, the Jacobian exact
+// on both sides): every step is accepted and the cost falls by more than 1e-5 relative over five
+// iterations for 29 iterations. With the settle rule the run ends as soon as the parameters stop
+// moving at a tenth of their standard errors: sooner, and where the long run ends to within that.
+TEST(LmBackend, ACreepingRunSettlesWithinATenthOfAStandardErrorOfItsEnd) {
+  KinkedLine q;
+  q.kappa = 20.0;
+  q.c = 1.01;
+  const auto f = q.function();
+  const Eigen::Vector2d lo(-10, -10), hi(10, 10), x0(-3.0, 5.0);
+  const auto a = minimize_least_squares(f, q.m, x0, lo, hi, 200, 1e-12, 1e-14, nullptr, true, 0.1);
+  const auto b = minimize_least_squares(f, q.m, x0, lo, hi, 200, 1e-12, 1e-14, nullptr, true, 0.0);
+  EXPECT_TRUE(a.settled) << a.message;
+  EXPECT_FALSE(b.settled) << b.message;
+  EXPECT_LT(a.iterations, b.iterations);
+  for (int k = 0; k < 2; ++k) {
+    ASSERT_TRUE(std::isfinite(a.standard_errors(k)));
+    EXPECT_LE(std::abs(a.x(k) - b.x(k)), 0.1 * a.standard_errors(k)) << k;
+  }
+}
+
+// A smooth problem converges before the rule can apply: the same run with and without it.
+TEST(LmBackend, TheSettleRuleLeavesASmoothRunAlone) {
+  // y = 2 exp(-1.5 t) + noise, fitted from (0.5, 0.2).
+  const int m = 200;
+  Eigen::VectorXd t(m), y(m);
+  std::mt19937 gen(3);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  for (int i = 0; i < m; ++i) {
+    t(i) = 3.0 * i / (m - 1);
+    y(i) = 2.0 * std::exp(-1.5 * t(i)) + noise(gen);
+  }
+  const auto f = [&](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) {
+    for (int i = 0; i < m; ++i) {
+      const double e = std::exp(-x(1) * t(i));
+      r(i) = x(0) * e - y(i);
+      if (J) {
+        (*J)(i, 0) = e;
+        (*J)(i, 1) = -x(0) * t(i) * e;
+      }
+    }
+    return true;
+  };
+  const Eigen::Vector2d lo(0, 0), hi(10, 10), x0(0.5, 0.2);
+  const auto a = minimize_least_squares(f, m, x0, lo, hi, 200, 1e-12, 1e-14, nullptr, true, 0.1);
+  const auto b = minimize_least_squares(f, m, x0, lo, hi, 200, 1e-12, 1e-14, nullptr, true, 0.0);
+  EXPECT_FALSE(a.settled) << a.message;
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ(a.x(0), b.x(0));
+  EXPECT_EQ(a.x(1), b.x(1));
+  EXPECT_NEAR(a.x(1), 1.5, 5 * a.standard_errors(1));
 }
