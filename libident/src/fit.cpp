@@ -898,7 +898,7 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
       hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel,
       std::max(o.ftol_rel, o.step_tolerance_se * o.step_tolerance_se / prob.residual_count()),
-      checkpoint, true, o.step_tolerance_se);
+      checkpoint);
   if (error) std::rethrow_exception(error);
   std::string message = res.message;
   if (res.rough && !res.stalled) {

@@ -2,7 +2,6 @@
 
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
-#include <fmt/core.h>
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -50,15 +49,8 @@ namespace {
 class Residuals final : public ceres::CostFunction {
  public:
   Residuals(const ResidualFunction& f, int m, int n, const std::vector<int>& held, bool skip,
-            int* skipped, double* first_cost, Eigen::VectorXd* se)
-      : f_(f),
-        m_(m),
-        n_(n),
-        held_(held),
-        skip_(skip),
-        skipped_(skipped),
-        first_cost_(first_cost),
-        se_(se) {
+            int* skipped, double* first_cost)
+      : f_(f), m_(m), n_(n), held_(held), skip_(skip), skipped_(skipped), first_cost_(first_cost) {
     set_num_residuals(n + 1);
     mutable_parameter_block_sizes()->push_back(n);
   }
@@ -111,7 +103,6 @@ class Residuals final : public ceres::CostFunction {
         jacobians[0], n_ + 1, n_);
     Jc.setZero();
     double r1_norm2 = 0;
-    se_->setConstant(n_, std::numeric_limits<double>::quiet_NaN());
     if (nf > 0) {
       const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gs_gram);
       if (eig.info() != Eigen::Success) return false;
@@ -119,27 +110,12 @@ class Residuals final : public ceres::CostFunction {
       const Eigen::MatrixXd& V = eig.eigenvectors();
       const double floor = 1e-14 * std::max(lambda.maxCoeff(), 0.0);
       const Eigen::VectorXd proj = V.transpose() * gs;
-      bool full_rank = true;
       for (Eigen::Index k = 0; k < nf; ++k) {
-        if (!(lambda(k) > floor)) {
-          full_rank = false;
-          continue;
-        }
+        if (!(lambda(k) > floor)) continue;
         const double sl = std::sqrt(lambda(k));
         out(k) = proj(k) / sl;
         r1_norm2 += out(k) * out(k);
         for (Eigen::Index a = 0; a < nf; ++a) Jc(k, free[a]) = sl * V(a, k) * d(a);
-      }
-      // Standard errors of the free parameters at x, for white residuals of variance
-      // f / (m - nf): sqrt of the diagonal of s^2 (J'J)^-1 = s^2 D^-1 V Lambda^-1 V' D^-1. None
-      // (NaN) without a residual to spare or with a rank-deficient Jacobian.
-      if (full_rank && m_ > nf) {
-        const double s2 = f / static_cast<double>(m_ - nf);
-        for (Eigen::Index a = 0; a < nf; ++a) {
-          double v = 0;
-          for (Eigen::Index k = 0; k < nf; ++k) v += V(a, k) * V(a, k) / lambda(k);
-          (*se_)(free[a]) = std::sqrt(s2 * v) / d(a);
-        }
       }
     }
     out(n_) = std::sqrt(std::max(f - r1_norm2, 0.0));
@@ -184,7 +160,6 @@ class Residuals final : public ceres::CostFunction {
   const bool skip_;
   int* skipped_;
   double* first_cost_;
-  Eigen::VectorXd* se_;  // the standard errors at the last Jacobian (NaN: none)
   mutable bool first_done_ = false;
   mutable Iterate iterate_;
   mutable Rejected rejected_;
@@ -200,22 +175,12 @@ class Residuals final : public ceres::CostFunction {
 //   closed loop) has no smooth minimum to converge to; once the best cost has improved by less
 //   than 1e-5 relative over five iterations the run is over (a change of the parameters of
 //   about a third of a standard error for 10 000 residuals, and less for more).
-//   The same window also ends a run whose iterate has settled: over the last five iterations no
-//   free parameter moved by more than `settle_se` of its standard error (white residuals, at the
-//   last Jacobian; Residuals). On a cost with kinks the cost can keep falling by more than the
-//   function tolerance while the parameters creep by a hundredth of a standard error (the
-//   open-loop EMPS fit's race winner: 0.08 % of cost over its last 14 iterations, parameters
-//   within 0.1 of their white-noise standard errors and 0.01 of the reported ones); digits of
-//   an estimate below a tenth of its standard error are not information (the same scale as
-//   FitOptions::step_tolerance_se, which sets it).
 class Crawl final : public ceres::IterationCallback {
  public:
-  Crawl(const Eigen::VectorXd& x, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
-        const Eigen::VectorXd& se, double settle_se)
-      : x_(x), lo_(lo), hi_(hi), se_(se), settle_se_(settle_se) {}
+  Crawl(const Eigen::VectorXd& x, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi)
+      : x_(x), lo_(lo), hi_(hi) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
-    if (settle_se_ > 0) xs_.push_back(x_);
     if (s.iteration == 0 || s.step_is_successful) current_ = s.cost;  // the iterate's cost
     if (s.iteration == 0) return ceres::SOLVER_CONTINUE;
     if (checkpoint != nullptr && done + s.iteration == checkpoint->iteration) {
@@ -231,10 +196,6 @@ class Crawl final : public ceres::IterationCallback {
     // start has no earlier best.
     if (best_.size() > 5 && best_[best_.size() - 6] - best_.back() < 1e-5 * best_.back()) {
       stalled = true;
-      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
-    }
-    if (xs_.size() > 5 && is_settled(xs_[xs_.size() - 6])) {
-      settled = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
     }
     if (!s.step_is_successful) return ceres::SOLVER_CONTINUE;
@@ -256,32 +217,19 @@ class Crawl final : public ceres::IterationCallback {
     }
     return out;
   }
-  // Every free parameter within settle_se standard errors of where it was (none known: no).
-  bool is_settled(const Eigen::VectorXd& before) const {
-    if (se_.size() != x_.size()) return false;
-    for (Eigen::Index k = 0; k < x_.size(); ++k) {
-      if (std::find(held.begin(), held.end(), k) != held.end() || !(lo_(k) < hi_(k))) continue;
-      if (!(std::abs(x_(k) - before(k)) <= settle_se_ * se_(k))) return false;  // NaN: no
-    }
-    return true;
-  }
   std::vector<int> held;  // parameters held constant (a zero-width box, the active set)
-  bool stopped = false, stalled = false, settled = false, at_checkpoint = false;
+  bool stopped = false, stalled = false, at_checkpoint = false;
   const LeastSquaresCheckpoint* checkpoint = nullptr;
   int done = 0;  // iterations of the run's earlier solves (the active set's re-solve)
   void reset() {
     stopped = false;
     poor_ = 0;
     best_.clear();
-    xs_.clear();
   }
 
  private:
   const Eigen::VectorXd& x_;
   const Eigen::VectorXd &lo_, &hi_;
-  const Eigen::VectorXd& se_;
-  double settle_se_;
-  std::vector<Eigen::VectorXd> xs_;  // the iterate after each iteration (with settle_se_ > 0)
   int poor_ = 0;
   double current_ = 0;
   std::vector<double> best_;
@@ -294,19 +242,18 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
                                           const LeastSquaresCheckpoint* checkpoint,
-                                          bool skip_like_rejected, double settle_se) {
+                                          bool skip_like_rejected) {
   const int n = static_cast<int>(x0.size());
   Eigen::VectorXd x = x0.cwiseMax(lower).cwiseMin(upper);
   ceres::Problem::Options po;
   po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(po);
-  Eigen::VectorXd se;
-  Crawl crawl(x, lower, upper, se, settle_se);
+  Crawl crawl(x, lower, upper);
   crawl.checkpoint = checkpoint;
   int skipped = 0;
   double first_cost = std::numeric_limits<double>::infinity();
   problem.AddResidualBlock(
-      new Residuals(f, m, n, crawl.held, skip_like_rejected, &skipped, &first_cost, &se), nullptr,
+      new Residuals(f, m, n, crawl.held, skip_like_rejected, &skipped, &first_cost), nullptr,
       x.data());
   for (int k = 0; k < n; ++k) {
     if (lower(k) == upper(k)) {
@@ -319,7 +266,6 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   if (static_cast<int>(crawl.held.size()) == n) {
     LeastSquaresResult r;
     r.x = x;
-    r.standard_errors = Eigen::VectorXd::Constant(n, std::nan(""));
     r.termination = Termination::converged;
     r.message = "every parameter is held";
     Eigen::VectorXd res(m);
@@ -378,14 +324,8 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   r.jacobian_evaluations = jacobian_evaluations;
   r.message = crawl.stalled
                   ? "stalled: the best cost improved by less than 1e-5 relative over 5 iterations"
-              : crawl.settled ? fmt::format(
-                                    "settled: no parameter moved by more than {:g} of its standard "
-                                    "error over 5 iterations",
-                                    settle_se)
-                              : summary.message;
+                  : summary.message;
   r.stalled = crawl.stalled;
-  r.settled = crawl.settled;
-  r.standard_errors = se.size() == n ? se : Eigen::VectorXd::Constant(n, std::nan(""));
   // Most steps rejected over a run of some length: the quadratic model keeps missing, as on a
   // cost with kinks (the same signal as a stall, whatever criterion ended the run).
   r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);

@@ -35,13 +35,6 @@ struct LeastSquaresResult {
   /// Stopped because the cost no longer decreased beyond 1e-5 relative over five iterations:
   /// a cost that is rough at small scales, or several shallow minima.
   bool stalled = false;
-  /// Stopped because no free parameter moved by more than settle_se of its standard error
-  /// (white residuals, from the last Jacobian) over five iterations.
-  bool settled = false;
-  /// Standard errors of the parameters at the last Jacobian, for white residuals of variance
-  /// cost / (residuals - free parameters) (Gauss-Newton: s^2 (J'J)^-1); NaN for held parameters,
-  /// and for all with a rank-deficient Jacobian or no residual to spare.
-  Eigen::VectorXd standard_errors;
   /// Stalled, or at least half of six or more steps rejected: the local quadratic model keeps
   /// missing the cost (kinks), so the end may be one of several shallow minima.
   bool rough = false;
@@ -68,15 +61,12 @@ struct LeastSquaresCheckpoint {
 /// iterations (a run that ends before never reaches it). skip_like_rejected: reject a trial
 /// step next to one that raised the cost without evaluating it (false: evaluate every trial;
 /// the run is the same unless such a trial would have decreased the cost, or changed it by less
-/// than the function tolerance). settle_se > 0: also stop once no free parameter has moved by
-/// more than settle_se of its standard error over five iterations (the standard errors of white
-/// residuals of variance cost / (residuals - free parameters), from the last Jacobian; never
-/// with a rank-deficient Jacobian or as many parameters as residuals). 0: no such stop.
+/// than the function tolerance).
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
                                           const LeastSquaresCheckpoint* checkpoint = nullptr,
-                                          bool skip_like_rejected = true, double settle_se = 0.0);
+                                          bool skip_like_rejected = true);
 
 }  // namespace axisid::ident::detail

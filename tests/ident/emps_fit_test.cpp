@@ -145,11 +145,8 @@ TEST(EmpsFit, OpenLoopFitIsTheSameOnOneTwoAndThreeThreads) {
 // and the one more than 5 % behind the best then stops (on DATA_EMPS it was 6 % behind there and
 // ended 4 % behind after 38 iterations) while the other goes on, the same Ceres solve. The race
 // must save the loser's iterations (104 evaluations without it) and lose nothing: the winner's
-// run is the one it would have been unraced, whose end is 1.8960381e-4 (measured with the margin
-// at 1e9). The winner ends settled (lm_backend.cpp, Crawl): its parameters moved by less than a
-// tenth of their standard errors over five iterations (before that rule it crept on to
-// 1.8959020e-4 in 6 more iterations and 8 more evaluations, moving them by under 0.01 of the
-// reported standard errors).
+// run is the one it would have been unraced, whose end is 1.8959020e-4 (measured with the margin
+// at 1e9).
 TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
   const auto r = fit_emps_open_loop(est, ident::FitOptions{}.threads);
@@ -157,6 +154,5 @@ TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
   const auto& st = r.summary.stages[0];
   EXPECT_NE(st.decision.find("1 stopped after 10 iterations"), std::string::npos) << st.decision;
   EXPECT_LT(st.evaluations, 90) << "the losing start ran to its end";
-  EXPECT_NE(st.solver_message.find("settled"), std::string::npos) << st.solver_message;
-  EXPECT_NEAR(r.summary.final_cost, 1.8960381e-4, 1e-11);
+  EXPECT_NEAR(r.summary.final_cost, 1.8959020e-4, 1e-11);
 }
