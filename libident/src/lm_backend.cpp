@@ -191,9 +191,10 @@ class Crawl final : public ceres::IterationCallback {
     }
     // Rejected steps count too: on a cost with kinks most trial steps are rejected, and that
     // is the case to stop (measured on the open-loop EMPS fit: requiring accepted steps in the
-    // window ran 40 iterations to a worse end). A burst of rejections right after the start
-    // cannot stop the run: the window compares the best cost five iterations apart, and the
-    // start has no earlier best.
+    // window ran 40 iterations to a worse end). So five rejections in a row stop the run
+    // wherever they come, right after the start too (the start's cost is the window's first
+    // best): Ceres's Levenberg-Marquardt has then divided its trust region by 2 x 4 x 8 x 16 x 32,
+    // about 3e4.
     if (best_.size() > 5 && best_[best_.size() - 6] - best_.back() < 1e-5 * best_.back()) {
       stalled = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
