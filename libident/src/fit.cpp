@@ -8,10 +8,12 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <functional>
 #include <mutex>
 #include <numbers>
 #include <semaphore>
 #include <stdexcept>
+#include <system_error>
 #include <thread>
 
 #include <fmt/format.h>
@@ -459,6 +461,69 @@ struct Outputs {
   const Eigen::MatrixXd *du, *di, *dw, *dq;
 };
 
+// Threads of a fit's local starts, started with the fit and kept until its end. A thread created
+// when a stall round begins waited about 2 ms before it first ran on this project's VM (it is
+// queued behind its parent on the parent's core until the idle core takes it), and the race
+// waits for its slowest start: the open-loop EMPS fit's round began 2.1 ms later on its second
+// start than on its first (median of 15 runs). A thread that has been asleep on the idle core
+// since the fit began is woken there at once: 0.17 ms after the first, and the whole process 0.8
+// and 1.3 ms faster (medians of two sets of 40 runs, old and new program alternating; 60
+// evaluations, the same fit). try_run hands a task to an idle thread only
+// (never a queue: a start of a race waits at its checkpoint for the others, so each needs a
+// thread of its own); the caller runs or re-routes what it refuses.
+class Workers {
+ public:
+  explicit Workers(int count) {
+    try {
+      for (int k = 0; k < count; ++k) threads_.emplace_back([this] { loop(); });
+    } catch (const std::system_error&) {
+      // fewer threads (resource limits): try_run refuses more often
+    }
+  }
+  ~Workers() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+  Workers(const Workers&) = delete;
+  Workers& operator=(const Workers&) = delete;
+  // Runs `task` on an idle thread and returns true; false (and nothing run) when none is idle.
+  bool try_run(std::function<void()> task) {
+    {
+      std::lock_guard lock(mutex_);
+      if (idle_ - static_cast<int>(tasks_.size()) <= 0) return false;
+      tasks_.push_back(std::move(task));
+    }
+    wake_.notify_one();
+    return true;
+  }
+
+ private:
+  void loop() {
+    std::unique_lock lock(mutex_);
+    for (;;) {
+      ++idle_;
+      wake_.wait(lock, [&] { return stop_ || !tasks_.empty(); });
+      --idle_;
+      if (tasks_.empty()) return;  // stopping
+      std::function<void()> task = std::move(tasks_.front());
+      tasks_.erase(tasks_.begin());
+      lock.unlock();
+      task();  // tasks catch their own exceptions
+      lock.lock();
+    }
+  }
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::vector<std::function<void()>> tasks_;
+  int idle_ = 0;
+  bool stop_ = false;
+  std::vector<std::thread> threads_;
+};
+
 class Problem {
  public:
   Problem(axis::ModelFile base, std::vector<Setup> setups, const FitOptions& opt)
@@ -472,6 +537,9 @@ class Problem {
     for (auto& slot : last_jacobians_) slot.p.resize(0);
   }
   const std::vector<Unknown>& unknowns() const { return unknowns_; }
+  // The fit's threads for local starts (null: each start gets a thread of its own).
+  Workers* workers() const { return workers_; }
+  void set_workers(Workers* w) { workers_ = w; }
   const std::vector<Setup>& setups() const { return setups_; }
   const axis::ModelFile& base() const { return base_; }
   int size() const { return static_cast<int>(unknowns_.size()); }
@@ -839,6 +907,7 @@ class Problem {
   Stage stage_ = Stage::joint;
   std::vector<Unknown> unknowns_;
   mutable std::atomic<int> evaluations_{0}, jacobians_{0}, failures_{0};
+  Workers* workers_ = nullptr;
   mutable std::mutex pool_mutex_;
   mutable std::vector<std::unique_ptr<Workspace>> pool_;
   mutable int residual_count_ = -1;
@@ -947,10 +1016,33 @@ std::vector<LocalEnd> local_solve_all(const Problem& prob,
     }
   };
   const int nt = std::min<int>(o.threads, static_cast<int>(starts.size()));
-  std::vector<std::thread> pool;
-  for (int k = 1; k < nt; ++k) pool.emplace_back(worker);
+  // The fit's idle threads first (Workers), else threads of their own.
+  std::vector<std::thread> own;
+  int pooled = 0, pooled_done = 0;
+  std::condition_variable pooled_cv;
+  for (int k = 1; k < nt; ++k) {
+    auto task = [&] {
+      worker();
+      std::lock_guard lock(error_mutex);
+      ++pooled_done;
+      pooled_cv.notify_all();
+    };
+    if (prob.workers() != nullptr && prob.workers()->try_run(task)) {
+      ++pooled;
+      continue;
+    }
+    try {
+      own.emplace_back(worker);
+    } catch (const std::system_error&) {
+      break;  // no more threads: this one's loop below takes the remaining starts
+    }
+  }
   worker();
-  for (auto& th : pool) th.join();
+  for (auto& th : own) th.join();
+  {
+    std::unique_lock lock(error_mutex);
+    pooled_cv.wait(lock, [&] { return pooled_done == pooled; });
+  }
   if (error) std::rethrow_exception(error);
   return ends;
 }
@@ -1019,16 +1111,36 @@ std::vector<LocalEnd> race_local_starts(const Problem& prob,
     if (!at_checkpoint) arrive(k, ends[k].cost, false);
     if (holding) slots.release();
   };
-  std::vector<std::thread> pool;
+  // Starts 1.. on the fit's idle threads (Workers), else on threads of their own; start 0 here.
+  std::vector<std::thread> own;
+  std::size_t started = 1, pooled = 0, pooled_done = 0;
+  std::condition_variable pooled_cv;
   try {
-    for (std::size_t k = 1; k < n; ++k) pool.emplace_back(run, k);
+    for (; started < n; ++started) {
+      const std::size_t k = started;
+      auto task = [&, k] {
+        run(k);
+        std::lock_guard lock(mutex);
+        ++pooled_done;
+        pooled_cv.notify_all();
+      };
+      if (prob.workers() != nullptr && prob.workers()->try_run(task)) {
+        ++pooled;
+      } else {
+        own.emplace_back(run, k);
+      }
+    }
   } catch (...) {  // no thread for the rest (std::system_error): they arrive as failed starts
     std::lock_guard lock(mutex);
     if (!error) error = std::current_exception();
   }
-  for (std::size_t k = pool.size() + 1; k < n; ++k) arrive(k, kNoCost, false);
+  for (std::size_t k = started; k < n; ++k) arrive(k, kNoCost, false);
   run(0);
-  for (auto& th : pool) th.join();
+  for (auto& th : own) th.join();
+  {
+    std::unique_lock lock(mutex);
+    pooled_cv.wait(lock, [&] { return pooled_done == pooled; });
+  }
   if (error) std::rethrow_exception(error);
   for (const auto& e : ends) *stopped += e.raced_out ? 1 : 0;
   return ends;
@@ -1319,6 +1431,10 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   const auto t_start = std::chrono::steady_clock::now();
   if (auto msg = o.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (data.experiments.empty()) throw std::invalid_argument("fit needs at least one log");
+  // The local starts' threads, started now so that they are asleep on the other cores when a
+  // multi-start or a stall round needs them (Workers). A race needs one besides the caller's
+  // even on --threads 1 (its semaphore then lets one compute at a time).
+  Workers workers(std::max(o.threads - 1, 1));
   tmpl_in.model.validate();
   const auto& st = tmpl_in.model.structure();
   std::string redundancy_note;
@@ -1361,6 +1477,7 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   if (all.empty()) throw std::invalid_argument("every parameter is fixed: nothing to fit");
 
   Problem prob(guess.start, std::move(setups), o);
+  prob.set_workers(&workers);
   // Fewer residuals than unknowns: an underdetermined problem (every point of a manifold fits,
   // and the noise variance cost / (N - P) is undefined).
   prob.configure(Stage::joint, all);
