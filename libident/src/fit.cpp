@@ -535,6 +535,8 @@ class Problem {
     residual_count_ = -1;
     std::lock_guard lock(last_jacobian_mutex_);
     for (auto& slot : last_jacobians_) slot.p.resize(0);
+    lowest_jacobian_.p.resize(0);
+    lowest_jacobian_.cost = std::numeric_limits<double>::infinity();
   }
   const std::vector<Unknown>& unknowns() const { return unknowns_; }
   // The fit's threads for local starts (null: each start gets a thread of its own).
@@ -625,17 +627,26 @@ class Problem {
     Eigen::VectorXd r = evaluate(p, b, J);
     std::lock_guard lock(last_jacobian_mutex_);
     // Each thread's slot (a multi-start's other thread must not overwrite its end), the least
-    // recently written one when a new thread comes.
+    // recently written one when a new thread comes. Of the Jacobians overwritten, the one of
+    // lowest cost is kept too: the fit's optimum is the lowest point of all, so its Jacobian is
+    // found again whatever thread computed it and whatever ran after it on that thread (on one
+    // thread a multi-start's later starts overwrote the best start's end, and the uncertainty
+    // simulated it again: the fit's total count was one more than on two threads, and could
+    // differ from run to run where a start's thread depended on timing).
     const auto me = std::this_thread::get_id();
     KeptJacobian* mine = nullptr;
     for (auto& slot : last_jacobians_) mine = slot.thread == me ? &slot : mine;
     if (!mine) {
       mine = &last_jacobians_[0];
       for (auto& slot : last_jacobians_) mine = slot.written < mine->written ? &slot : mine;
-      mine->thread = me;
+    }
+    if (mine->p.size() != 0 && mine->cost < lowest_jacobian_.cost) {
+      std::swap(*mine, lowest_jacobian_);  // buffers swapped, not copied
     }
     auto& slot = *mine;
+    slot.thread = me;
     slot.written = ++last_jacobian_next_;
+    slot.cost = r.squaredNorm();
     slot.p = p;
     slot.J = *J;
     slot.blocks = *b;
@@ -645,12 +656,12 @@ class Problem {
   bool recall_jacobian(const Eigen::VectorXd& p, detail::JacobianMap& J,
                        std::vector<Residual>& blocks) const {
     std::lock_guard lock(last_jacobian_mutex_);
-    for (const auto& slot : last_jacobians_) {
-      if (slot.p.size() != p.size() || slot.p != p || slot.J.rows() != J.rows() ||
-          slot.J.cols() != J.cols())
+    for (const auto* slot : kept()) {
+      if (slot->p.size() != p.size() || slot->p != p || slot->J.rows() != J.rows() ||
+          slot->J.cols() != J.cols())
         continue;
-      J = slot.J;
-      blocks = slot.blocks;
+      J = slot->J;
+      blocks = slot->blocks;
       return true;
     }
     return false;
@@ -914,12 +925,18 @@ class Problem {
   struct KeptJacobian {
     std::thread::id thread;
     std::size_t written = 0;
+    double cost = std::numeric_limits<double>::infinity();
     Eigen::VectorXd p;
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J;
     std::vector<Residual> blocks;
   };
   mutable std::mutex last_jacobian_mutex_;
   mutable std::array<KeptJacobian, 4> last_jacobians_;
+  mutable KeptJacobian lowest_jacobian_;  // of those overwritten (residuals())
+  std::array<const KeptJacobian*, 5> kept() const {
+    return {&last_jacobians_[0], &last_jacobians_[1], &last_jacobians_[2], &last_jacobians_[3],
+            &lowest_jacobian_};
+  }
   mutable std::size_t last_jacobian_next_ = 0;
   mutable double weight_sum_ = 0;
 };
@@ -1020,29 +1037,37 @@ std::vector<LocalEnd> local_solve_all(const Problem& prob,
   std::vector<std::thread> own;
   int pooled = 0, pooled_done = 0;
   std::condition_variable pooled_cv;
-  for (int k = 1; k < nt; ++k) {
-    auto task = [&] {
-      worker();
-      std::lock_guard lock(error_mutex);
-      ++pooled_done;
-      pooled_cv.notify_all();
-    };
-    if (prob.workers() != nullptr && prob.workers()->try_run(task)) {
-      ++pooled;
-      continue;
+  // Whatever goes wrong while handing out starts (std::bad_alloc), the tasks already out finish
+  // before this function's locals go: they hold references to them.
+  std::exception_ptr handing_out;
+  try {
+    for (int k = 1; k < nt; ++k) {
+      auto task = [&] {
+        worker();
+        std::lock_guard lock(error_mutex);
+        ++pooled_done;
+        pooled_cv.notify_all();
+      };
+      if (prob.workers() != nullptr && prob.workers()->try_run(task)) {
+        ++pooled;
+        continue;
+      }
+      try {
+        own.emplace_back(worker);
+      } catch (const std::system_error&) {
+        break;  // no more threads: this one's loop below takes the remaining starts
+      }
     }
-    try {
-      own.emplace_back(worker);
-    } catch (const std::system_error&) {
-      break;  // no more threads: this one's loop below takes the remaining starts
-    }
+  } catch (...) {
+    handing_out = std::current_exception();
   }
-  worker();
+  if (!handing_out) worker();
   for (auto& th : own) th.join();
   {
     std::unique_lock lock(error_mutex);
     pooled_cv.wait(lock, [&] { return pooled_done == pooled; });
   }
+  if (handing_out) std::rethrow_exception(handing_out);
   if (error) std::rethrow_exception(error);
   return ends;
 }
@@ -1434,7 +1459,10 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   // The local starts' threads, started now so that they are asleep on the other cores when a
   // multi-start or a stall round needs them (Workers). A race needs one besides the caller's
   // even on --threads 1 (its semaphore then lets one compute at a time).
-  Workers workers(std::max(o.threads - 1, 1));
+  // At most as many as the starts any round runs at once (the bound the threads had before):
+  // check() does not cap --threads, and an idle thread still costs its stack.
+  const int most_starts = std::max({o.multistart, o.dispersion_starts, 2});
+  Workers workers(std::max(std::min(o.threads, most_starts) - 1, 1));
   tmpl_in.model.validate();
   const auto& st = tmpl_in.model.structure();
   std::string redundancy_note;

@@ -586,6 +586,45 @@ TEST(FitSolver, LevenbergMarquardtRecoversTheAxisFromTheDataDerivedStartWithoutA
   EXPECT_TRUE(r.summary.converged);
 }
 
+// The fit does not depend on the threads: the same estimates, standard errors, cost and counts,
+// bit for bit, on one, two and three threads (with two and more the multi-start's local solves
+// run side by side, on the fit's threads). With the data-derived start alone, and with the
+// multi-start and the global search forced: there, on one thread, the later starts used to
+// overwrite the best start's kept Jacobian and the uncertainty simulated it again, one
+// evaluation more than on two threads (fit.cpp, Problem::residuals).
+TEST(FitSolver, TheFitIsTheSameOnOneTwoAndThreeThreads) {
+  for (const double good : {0.01, 1e-300}) {
+    SCOPED_TRACE(good);
+    ident::FitOptions o;
+    o.good_fit_cost = good;
+    o.global_max_evaluations = 60;
+    std::vector<ident::FitResult> r;
+    for (int t = 1; t <= 3; ++t) {
+      o.threads = t;
+      r.push_back(ident::fit(friction_template(), friction_log(), o));
+    }
+    ASSERT_GT(r[0].summary.stages.back().iterations, 2) << "too short a run to speculate in";
+    for (int t = 1; t < 3; ++t) {
+      SCOPED_TRACE(t + 1);
+      EXPECT_EQ(r[0].summary.final_cost, r[t].summary.final_cost);
+      ASSERT_EQ(r[0].parameters.size(), r[t].parameters.size());
+      for (std::size_t k = 0; k < r[0].parameters.size(); ++k) {
+        EXPECT_EQ(r[0].parameters[k].value, r[t].parameters[k].value) << r[0].parameters[k].name;
+        EXPECT_EQ(r[0].parameters[k].std_error, r[t].parameters[k].std_error)
+            << r[0].parameters[k].name;
+      }
+      EXPECT_EQ(r[0].summary.evaluations, r[t].summary.evaluations);
+      ASSERT_EQ(r[0].summary.stages.size(), r[t].summary.stages.size());
+      for (std::size_t s = 0; s < r[0].summary.stages.size(); ++s) {
+        EXPECT_EQ(r[0].summary.stages[s].evaluations, r[t].summary.stages[s].evaluations) << s;
+        EXPECT_EQ(r[0].summary.stages[s].jacobian_evaluations,
+                  r[t].summary.stages[s].jacobian_evaluations)
+            << s;
+      }
+    }
+  }
+}
+
 // A threshold no fit can reach forces the multi-start and then the global search; the result
 // is still the axis, and the decision says what ran and why.
 TEST(FitSolver, AnUnreachableGoodFitCostRunsTheMultiStartAndTheGlobalSearch) {
