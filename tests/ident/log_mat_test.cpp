@@ -127,19 +127,25 @@ namespace {
 // libhdf5 (built thread-safe) keeps that handler per thread: it must be set on the thread that
 // reads, not on the helper thread that starts libhdf5 while the file is inflated (the handler
 // stayed libhdf5's default printer on the reading thread when the whole set-up ran there).
-// A level-5 file: libmatio's own reading never calls libhdf5 there. Each read follows a change
-// of the request (quiet, then libmatio's printer, then quiet), so each applies it, whatever ran
-// before in this process; the thread's handler is reset to libhdf5's printer before each.
+// A level-5 file: libmatio's own reading never calls libhdf5 there. The reads checked each
+// follow a change of the request (quiet, then libmatio's printer, then quiet: the last two are
+// checked), so each applies it, whatever ran before in this process; the thread's handler is
+// reset to libhdf5's printer before each.
 TEST(ReadLogMatHdf5, QuietMessagesRouteLibhdf5ErrorsOnTheReadingThread) {
   const fs::path p =
       axisid::testing::source_dir() / "tests" / "fuzz" / "corpus" / "log_mat" / "ok_doubles.mat";
   const auto printer = reinterpret_cast<H5E_auto2_t>(&H5Eprint2);
-  for (const bool quiet : {false, true}) {
+  // The first read only settles the request (it may already be applied by an earlier test in
+  // this process); the second and third each change it.
+  const bool requests[] = {true, false, true};
+  for (int k = 0; k < 3; ++k) {
+    const bool quiet = requests[k];
     H5Eset_auto2(H5E_DEFAULT, printer, stderr);
     axisid::ident::set_matio_messages_quiet(quiet);
     ::testing::internal::CaptureStderr();
     (void)axisid::ident::read_log(p);
     (void)::testing::internal::GetCapturedStderr();
+    if (k == 0) continue;
     H5E_auto2_t func = nullptr;
     void* data = nullptr;
     H5Eget_auto2(H5E_DEFAULT, &func, &data);
