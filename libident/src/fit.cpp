@@ -466,11 +466,10 @@ struct Outputs {
 // queued behind its parent on the parent's core until the idle core takes it), and the race
 // waits for its slowest start: the open-loop EMPS fit's round began 2.1 ms later on its second
 // start than on its first (median of 15 runs). A thread that has been asleep on the idle core
-// since the fit began is woken there at once: 0.17 ms after the first, and the whole process 0.8
-// and 1.3 ms faster (medians of two sets of 40 runs, old and new program alternating; 60
-// evaluations, the same fit). try_run hands a task to an idle thread only
-// (never a queue: a start of a race waits at its checkpoint for the others, so each needs a
-// thread of its own); the caller runs or re-routes what it refuses.
+// since the fit began is woken there at once: 0.17 ms after the first (the whole process, within
+// the machine's drift: docs/benchmarks.md, fourth session of 2026-12-24). try_run hands a task to
+// an idle thread only (never a queue: a start of a race waits at its checkpoint for the others,
+// so each needs a thread of its own); Beside below gives what it refuses a thread of its own.
 class Workers {
  public:
   explicit Workers(int count) {
@@ -522,6 +521,46 @@ class Workers {
   int idle_ = 0;
   bool stop_ = false;
   std::vector<std::thread> threads_;
+};
+
+// Tasks run beside the calling thread: on an idle thread of the fit (Workers), else on a thread
+// of their own. wait() returns once every task has finished; the destructor waits too, since
+// the tasks hold references to the caller's locals (declare it after them).
+class Beside {
+ public:
+  explicit Beside(Workers* workers) : workers_(workers) {}
+  ~Beside() { wait(); }
+  Beside(const Beside&) = delete;
+  Beside& operator=(const Beside&) = delete;
+  // Throws std::system_error when no thread can be had.
+  void run(std::function<void()> task) {
+    if (workers_ != nullptr) {
+      auto counted = [this, task] {
+        task();
+        std::lock_guard lock(mutex_);
+        ++done_;
+        finished_.notify_all();
+      };
+      if (workers_->try_run(counted)) {
+        ++handed_;
+        return;
+      }
+    }
+    own_.emplace_back(std::move(task));
+  }
+  void wait() {
+    for (auto& t : own_)
+      if (t.joinable()) t.join();
+    std::unique_lock lock(mutex_);
+    finished_.wait(lock, [&] { return done_ == handed_; });
+  }
+
+ private:
+  Workers* workers_;
+  std::vector<std::thread> own_;
+  std::mutex mutex_;
+  std::condition_variable finished_;
+  int handed_ = 0, done_ = 0;
 };
 
 class Problem {
@@ -1033,41 +1072,16 @@ std::vector<LocalEnd> local_solve_all(const Problem& prob,
     }
   };
   const int nt = std::min<int>(o.threads, static_cast<int>(starts.size()));
-  // The fit's idle threads first (Workers), else threads of their own.
-  std::vector<std::thread> own;
-  int pooled = 0, pooled_done = 0;
-  std::condition_variable pooled_cv;
-  // Whatever goes wrong while handing out starts (std::bad_alloc), the tasks already out finish
-  // before this function's locals go: they hold references to them.
-  std::exception_ptr handing_out;
-  try {
-    for (int k = 1; k < nt; ++k) {
-      auto task = [&] {
-        worker();
-        std::lock_guard lock(error_mutex);
-        ++pooled_done;
-        pooled_cv.notify_all();
-      };
-      if (prob.workers() != nullptr && prob.workers()->try_run(task)) {
-        ++pooled;
-        continue;
-      }
-      try {
-        own.emplace_back(worker);
-      } catch (const std::system_error&) {
-        break;  // no more threads: this one's loop below takes the remaining starts
-      }
+  Beside beside(prob.workers());
+  for (int k = 1; k < nt; ++k) {
+    try {
+      beside.run(worker);
+    } catch (const std::system_error&) {
+      break;  // no more threads: this one's loop below takes the remaining starts
     }
-  } catch (...) {
-    handing_out = std::current_exception();
   }
-  if (!handing_out) worker();
-  for (auto& th : own) th.join();
-  {
-    std::unique_lock lock(error_mutex);
-    pooled_cv.wait(lock, [&] { return pooled_done == pooled; });
-  }
-  if (handing_out) std::rethrow_exception(handing_out);
+  worker();
+  beside.wait();
   if (error) std::rethrow_exception(error);
   return ends;
 }
@@ -1136,24 +1150,14 @@ std::vector<LocalEnd> race_local_starts(const Problem& prob,
     if (!at_checkpoint) arrive(k, ends[k].cost, false);
     if (holding) slots.release();
   };
-  // Starts 1.. on the fit's idle threads (Workers), else on threads of their own; start 0 here.
-  std::vector<std::thread> own;
-  std::size_t started = 1, pooled = 0, pooled_done = 0;
-  std::condition_variable pooled_cv;
+  // Starts 1.. beside this thread (the fit's idle threads, else threads of their own); start 0
+  // here.
+  Beside beside(prob.workers());
+  std::size_t started = 1;
   try {
     for (; started < n; ++started) {
       const std::size_t k = started;
-      auto task = [&, k] {
-        run(k);
-        std::lock_guard lock(mutex);
-        ++pooled_done;
-        pooled_cv.notify_all();
-      };
-      if (prob.workers() != nullptr && prob.workers()->try_run(task)) {
-        ++pooled;
-      } else {
-        own.emplace_back(run, k);
-      }
+      beside.run([&run, k] { run(k); });
     }
   } catch (...) {  // no thread for the rest (std::system_error): they arrive as failed starts
     std::lock_guard lock(mutex);
@@ -1161,11 +1165,7 @@ std::vector<LocalEnd> race_local_starts(const Problem& prob,
   }
   for (std::size_t k = started; k < n; ++k) arrive(k, kNoCost, false);
   run(0);
-  for (auto& th : own) th.join();
-  {
-    std::unique_lock lock(mutex);
-    pooled_cv.wait(lock, [&] { return pooled_done == pooled; });
-  }
+  beside.wait();
   if (error) std::rethrow_exception(error);
   for (const auto& e : ends) *stopped += e.raced_out ? 1 : 0;
   return ends;
@@ -1457,10 +1457,9 @@ FitResult fit(const axis::ModelFile& tmpl_in, const DataSet& data, const FitOpti
   if (auto msg = o.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (data.experiments.empty()) throw std::invalid_argument("fit needs at least one log");
   // The local starts' threads, started now so that they are asleep on the other cores when a
-  // multi-start or a stall round needs them (Workers). A race needs one besides the caller's
-  // even on --threads 1 (its semaphore then lets one compute at a time).
-  // At most as many as the starts any round runs at once (the bound the threads had before):
-  // check() does not cap --threads, and an idle thread still costs its stack.
+  // multi-start or a stall round needs them (Workers): at most as many as the starts a round
+  // runs at once (check() does not cap --threads, and an idle thread still costs its stack), and
+  // one even on --threads 1, for a race's second start (its semaphore lets one compute at once).
   const int most_starts = std::max({o.multistart, o.dispersion_starts, 2});
   Workers workers(std::max(std::min(o.threads, most_starts) - 1, 1));
   tmpl_in.model.validate();

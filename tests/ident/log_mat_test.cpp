@@ -135,8 +135,6 @@ TEST(ReadLogMatHdf5, QuietMessagesRouteLibhdf5ErrorsOnTheReadingThread) {
   const fs::path p =
       axisid::testing::source_dir() / "tests" / "fuzz" / "corpus" / "log_mat" / "ok_doubles.mat";
   const auto printer = reinterpret_cast<H5E_auto2_t>(&H5Eprint2);
-  // The first read only settles the request (it may already be applied by an earlier test in
-  // this process); the second and third each change it.
   const bool requests[] = {true, false, true};
   for (int k = 0; k < 3; ++k) {
     const bool quiet = requests[k];
