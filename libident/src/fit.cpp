@@ -563,6 +563,36 @@ class Beside {
   int handed_ = 0, done_ = 0;
 };
 
+// The Bartlett factor of a residual block y: c = 1 + 2 sum_{l=1..L} (1 - l/(L+1)) rho_l, rho_l
+// the autocorrelation of y (demeaned) at lag l, L = min(200, n/10); at least 1. The variance of
+// an estimate from autocorrelated residuals is c times that from white ones (the sandwich
+// covariance, uncertainty()), so c also scales the stall rule (lm_backend.hpp,
+// CorrelationFactor). At most 1 + kBartlettLags.
+constexpr Eigen::Index kBartlettLags = 200;
+double bartlett_factor(Eigen::Ref<const Eigen::VectorXd> y) {
+  const auto n = y.size();
+  if (n == 0) return 1.0;
+  const Eigen::VectorXd e = y.array() - y.mean();
+  const double c0 = e.squaredNorm();
+  const Eigen::Index L = std::min<Eigen::Index>(kBartlettLags, n / 10);
+  double c = 1.0;
+  if (c0 > 0 && L > 0) {
+    // The lag sums sum_i e_i e_(i+l), l = 1..L, as one matrix-vector product over the first
+    // n - L samples (the columns of the n - L by L matrix are e from e_l on: they overlap,
+    // stride 1) and the short tails of each lag: one pass over e for all lags instead of L dot
+    // products (about 0.3 ms less on DATA_EMPS).
+    const Eigen::Index len = n - L;
+    const Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>> shifted(
+        e.data() + 1, len, L, Eigen::OuterStride<>(1));
+    const Eigen::VectorXd head = shifted.transpose() * e.head(len);
+    for (Eigen::Index l = 1; l <= L; ++l) {
+      const double tail = e.segment(len, n - l - len).dot(e.segment(len + l, n - l - len));
+      c += 2.0 * (1.0 - static_cast<double>(l) / (L + 1)) * ((head(l - 1) + tail) / c0);
+    }
+  }
+  return std::max(c, 1.0);
+}
+
 class Problem {
  public:
   Problem(axis::ModelFile base, std::vector<Setup> setups, const FitOptions& opt)
@@ -723,7 +753,11 @@ class Problem {
       const Eigen::VectorXd r = residuals(p, &blocks);
       residual_count_ = static_cast<int>(r.size());
       weight_sum_ = 0;
-      for (const auto& b : blocks) weight_sum_ += b.weight;
+      block_rows_.clear();
+      for (const auto& b : blocks) {
+        weight_sum_ += b.weight;
+        block_rows_.push_back(b.y.size());
+      }
       const double c = r.squaredNorm();
       return std::isfinite(c) ? c : 1e30;
     } catch (const NumericalError&) {
@@ -739,9 +773,32 @@ class Problem {
       residual_count_ =
           static_cast<int>(evaluate(current(), &blocks, nullptr, /*count_only=*/true).size());
       weight_sum_ = 0;
-      for (const auto& b : blocks) weight_sum_ += b.weight;
+      block_rows_.clear();
+      for (const auto& b : blocks) {
+        weight_sum_ += b.weight;
+        block_rows_.push_back(b.y.size());
+      }
     }
     return residual_count_;
+  }
+  // The correlation factor of the residual vector r (as residuals() returns it): the blocks'
+  // Bartlett factors, weighted by their shares of the cost (a block's weight scales it, which
+  // leaves its factor unchanged). 1 when r is not of this stage's layout.
+  double correlation_factor(const Eigen::VectorXd& r) const {
+    residual_count();
+    double num = 0, den = 0;
+    Eigen::Index at = 0;
+    for (const Eigen::Index len : block_rows_) {
+      if (at + len > r.size()) return 1.0;
+      const auto b = r.segment(at, len);
+      const double f = b.squaredNorm();
+      if (f > 0) {
+        num += f * bartlett_factor(b);
+        den += f;
+      }
+      at += len;
+    }
+    return at == r.size() && den > 0 ? num / den : 1.0;
   }
   double weight_sum() const {
     residual_count();
@@ -961,6 +1018,7 @@ class Problem {
   mutable std::mutex pool_mutex_;
   mutable std::vector<std::unique_ptr<Workspace>> pool_;
   mutable int residual_count_ = -1;
+  mutable std::vector<Eigen::Index> block_rows_;  // rows of each block (residual_count())
   struct KeptJacobian {
     std::thread::id thread;
     std::size_t written = 0;
@@ -1019,11 +1077,15 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
       return false;
     }
   };
+  // The stall rule in the units of the reported standard errors (lm_backend.hpp).
+  const detail::CorrelationFactor correlation{
+      [&prob](const Eigen::VectorXd& r) { return prob.correlation_factor(r); },
+      1.0 + static_cast<double>(kBartlettLags)};
   const auto res = detail::minimize_least_squares(
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
       hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel,
       std::max(o.ftol_rel, o.step_tolerance_se * o.step_tolerance_se / prob.residual_count()),
-      checkpoint);
+      checkpoint, /*skip_like_rejected=*/true, &correlation);
   if (error) std::rethrow_exception(error);
   std::string message = res.message;
   if (res.rough && !res.stalled) {
@@ -1370,25 +1432,7 @@ Uncertainty uncertainty(const Problem& prob, const Ends& ends, std::vector<std::
       const auto n = b.y.size();
       const double var = b.y.squaredNorm() / static_cast<double>(n);
       const double w = b.weight / (static_cast<double>(n) * b.scale * b.scale);
-      const Eigen::VectorXd e = b.y.array() - b.y.mean();
-      const double c0 = e.squaredNorm();
-      const Eigen::Index L = std::min<Eigen::Index>(200, n / 10);
-      double c = 1.0;
-      if (c0 > 0 && L > 0) {
-        // The lag sums sum_i e_i e_(i+l), l = 1..L, as one matrix-vector product over the
-        // first n - L samples (the columns of the n - L by L matrix are e from e_l on: they
-        // overlap, stride 1) and the short tails of each lag: one pass over e for all lags
-        // instead of L dot products (about 0.3 ms less on DATA_EMPS).
-        const Eigen::Index len = n - L;
-        const Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>> shifted(
-            e.data() + 1, len, L, Eigen::OuterStride<>(1));
-        const Eigen::VectorXd head = shifted.transpose() * e.head(len);
-        for (Eigen::Index l = 1; l <= L; ++l) {
-          const double tail = e.segment(len, n - l - len).dot(e.segment(len + l, n - l - len));
-          c += 2.0 * (1.0 - static_cast<double>(l) / (L + 1)) * ((head(l - 1) + tail) / c0);
-        }
-      }
-      c = std::max(c, 1.0);
+      const double c = bartlett_factor(b.y);
       const auto Jb = J.middleRows(at, n);
       B += (w * var * c) * (Jb.transpose() * Jb);
       at += n;

@@ -2,11 +2,13 @@
 
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
+#include <fmt/format.h>
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
 #include <vector>
 
 namespace axisid::ident::detail {
@@ -49,8 +51,15 @@ namespace {
 class Residuals final : public ceres::CostFunction {
  public:
   Residuals(const ResidualFunction& f, int m, int n, const std::vector<int>& held, bool skip,
-            int* skipped, double* first_cost)
-      : f_(f), m_(m), n_(n), held_(held), skip_(skip), skipped_(skipped), first_cost_(first_cost) {
+            int* skipped, double* first_cost, bool keep_iterate_residual)
+      : f_(f),
+        m_(m),
+        n_(n),
+        held_(held),
+        skip_(skip),
+        skipped_(skipped),
+        first_cost_(first_cost),
+        keep_(keep_iterate_residual) {
     set_num_residuals(n + 1);
     mutable_parameter_block_sizes()->push_back(n);
   }
@@ -85,6 +94,11 @@ class Residuals final : public ceres::CostFunction {
     const Eigen::MatrixXd gram = J.transpose() * J;
     const Eigen::VectorXd g = J.transpose() * r;
     iterate_ = {x, f, gram, g};
+    if (keep_) {  // for the stall rule's correlation factor (Crawl)
+      kept_r_ = r;
+      kept_x_ = x;
+      ++kept_version_;
+    }
     rejected_.valid = false;
     std::vector<int> free;
     for (int k = 0; k < n_; ++k) {
@@ -121,6 +135,14 @@ class Residuals final : public ceres::CostFunction {
     out(n_) = std::sqrt(std::max(f - r1_norm2, 0.0));
     return out.allFinite() && Jc.allFinite();
   }
+
+  // The residual vector at the last point with a Jacobian (the iterate: Ceres asks for the
+  // Jacobian at every accepted point) when that point is x, else null; and a count of the points
+  // kept, so that a value derived from it is computed once per iterate.
+  const Eigen::VectorXd* residual_at(const Eigen::VectorXd& x) const {
+    return keep_ && kept_x_.size() == x.size() && kept_x_ == x ? &kept_r_ : nullptr;
+  }
+  long kept_version() const { return kept_version_; }
 
  private:
   const ResidualFunction& f_;
@@ -160,6 +182,9 @@ class Residuals final : public ceres::CostFunction {
   const bool skip_;
   int* skipped_;
   double* first_cost_;
+  const bool keep_;
+  mutable Eigen::VectorXd kept_r_, kept_x_;
+  mutable long kept_version_ = 0;
   mutable bool first_done_ = false;
   mutable Iterate iterate_;
   mutable Rejected rejected_;
@@ -172,13 +197,20 @@ class Residuals final : public ceres::CostFunction {
 //   stopped when an iterate sits on a bound and two successful steps in a row were of that
 //   quality; the caller fixes the parameters on their bounds and solves again (an active set).
 // - stalling: a cost that is rough at small scales (an encoder quantising the position in a
-//   closed loop) has no smooth minimum to converge to; once the best cost has improved by less
-//   than 1e-5 relative over five iterations the run is over (a change of the parameters of
-//   about a third of a standard error for 10 000 residuals, and less for more).
+//   closed loop, kinks where a stick phase appears or vanishes) has no smooth minimum to
+//   converge to; once the best cost has improved by less than 1e-5 relative over five
+//   iterations the run is over: for N white residuals a decrease of d relative is a move of
+//   about sqrt(d N) standard errors, a third of one for N = 10 000. Autocorrelated residuals
+//   carry less information each: the fit's sandwich covariance inflates the variance of the
+//   estimate by their Bartlett factor c (fit.cpp, uncertainty), so the same decrease is a move
+//   of sqrt(d N / c) of the standard errors the fit reports, and the threshold is 1e-5 c (given
+//   a CorrelationFactor). c is computed only when the decrease lies between 1e-5 and
+//   1e-5 c_max, once per iterate, from the residual at the iterate.
 class Crawl final : public ceres::IterationCallback {
  public:
   Crawl(const Eigen::VectorXd& x, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi)
       : x_(x), lo_(lo), hi_(hi) {}
+  static constexpr double kStall = 1e-5;
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
     if (s.iteration == 0 || s.step_is_successful) current_ = s.cost;  // the iterate's cost
@@ -195,7 +227,7 @@ class Crawl final : public ceres::IterationCallback {
     // wherever they come, right after the start too (the start's cost is the window's first
     // best): Ceres's Levenberg-Marquardt has then divided its trust region by 2 x 4 x 8 x 16 x 32,
     // about 3e4.
-    if (best_.size() > 5 && best_[best_.size() - 6] - best_.back() < 1e-5 * best_.back()) {
+    if (best_.size() > 5 && stall(best_[best_.size() - 6] - best_.back(), best_.back())) {
       stalled = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
     }
@@ -221,7 +253,10 @@ class Crawl final : public ceres::IterationCallback {
   std::vector<int> held;  // parameters held constant (a zero-width box, the active set)
   bool stopped = false, stalled = false, at_checkpoint = false;
   const LeastSquaresCheckpoint* checkpoint = nullptr;
-  int done = 0;  // iterations of the run's earlier solves (the active set's re-solve)
+  const CorrelationFactor* correlation = nullptr;
+  const Residuals* residuals = nullptr;
+  double threshold = kStall;  // the stall threshold that ended the run
+  int done = 0;               // iterations of the run's earlier solves (the active set's re-solve)
   void reset() {
     stopped = false;
     poor_ = 0;
@@ -229,8 +264,27 @@ class Crawl final : public ceres::IterationCallback {
   }
 
  private:
+  // A decrease `gain` of the best cost `best` over the window: below 1e-5 relative, or below
+  // 1e-5 c with c the correlation factor at the iterate (the point of the best cost).
+  bool stall(double gain, double best) {
+    if (gain < kStall * best) return true;
+    if (correlation == nullptr || residuals == nullptr ||
+        !(gain < kStall * correlation->bound * best))
+      return false;
+    if (factor_version_ != residuals->kept_version()) {
+      const Eigen::VectorXd* r = residuals->residual_at(x_);
+      if (r == nullptr) return false;  // no residual at the iterate: the plain rule only
+      factor_ = std::clamp(correlation->at(*r), 1.0, correlation->bound);
+      factor_version_ = residuals->kept_version();
+    }
+    if (!(gain < kStall * factor_ * best)) return false;
+    threshold = kStall * factor_;
+    return true;
+  }
   const Eigen::VectorXd& x_;
   const Eigen::VectorXd &lo_, &hi_;
+  double factor_ = 1.0;
+  long factor_version_ = -1;
   int poor_ = 0;
   double current_ = 0;
   std::vector<double> best_;
@@ -243,7 +297,8 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
                                           const LeastSquaresCheckpoint* checkpoint,
-                                          bool skip_like_rejected) {
+                                          bool skip_like_rejected,
+                                          const CorrelationFactor* correlation) {
   const int n = static_cast<int>(x0.size());
   Eigen::VectorXd x = x0.cwiseMax(lower).cwiseMin(upper);
   ceres::Problem::Options po;
@@ -253,9 +308,11 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   crawl.checkpoint = checkpoint;
   int skipped = 0;
   double first_cost = std::numeric_limits<double>::infinity();
-  problem.AddResidualBlock(
-      new Residuals(f, m, n, crawl.held, skip_like_rejected, &skipped, &first_cost), nullptr,
-      x.data());
+  auto* residuals = new Residuals(f, m, n, crawl.held, skip_like_rejected, &skipped, &first_cost,
+                                  correlation != nullptr);
+  problem.AddResidualBlock(residuals, nullptr, x.data());  // the problem owns it
+  crawl.correlation = correlation;
+  crawl.residuals = residuals;
   for (int k = 0; k < n; ++k) {
     if (lower(k) == upper(k)) {
       crawl.held.push_back(k);  // a zero-width box: the parameter is held
@@ -323,10 +380,17 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   r.iterations = iterations;
   r.residual_evaluations = residual_evaluations;
   r.jacobian_evaluations = jacobian_evaluations;
-  r.message = crawl.stalled
-                  ? "stalled: the best cost improved by less than 1e-5 relative over 5 iterations"
-                  : summary.message;
+  r.message = !crawl.stalled ? summary.message
+              : crawl.threshold > Crawl::kStall
+                  ? fmt::format(
+                        "stalled: the best cost improved by less than {:.3g} relative over "
+                        "5 iterations (1e-5 times the residuals' correlation factor {:.3g})",
+                        crawl.threshold, crawl.threshold / Crawl::kStall)
+                  : std::string(
+                        "stalled: the best cost improved by less than 1e-5 relative over 5 "
+                        "iterations");
   r.stalled = crawl.stalled;
+  r.stall_threshold = crawl.threshold;
   // Most steps rejected over a run of some length: the quadratic model keeps missing, as on a
   // cost with kinks (the same signal as a stall, whatever criterion ended the run).
   r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);

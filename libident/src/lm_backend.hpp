@@ -32,9 +32,14 @@ struct LeastSquaresResult {
   int residual_evaluations = 0, jacobian_evaluations = 0;
   Termination termination = Termination::failure;
   std::string message;
-  /// Stopped because the cost no longer decreased beyond 1e-5 relative over five iterations:
-  /// a cost that is rough at small scales, or several shallow minima.
+  /// Stopped because the cost no longer decreased beyond 1e-5 relative (times the residuals'
+  /// correlation factor, when one is given) over five iterations: a cost that is rough at small
+  /// scales, or several shallow minima.
   bool stalled = false;
+  /// The relative decrease over five iterations under which the run counts as stalled:
+  /// 1e-5 times the correlation factor at the last iterate where the test needed it (1e-5
+  /// without a factor).
+  double stall_threshold = 1e-5;
   /// Stalled, or at least half of six or more steps rejected: the local quadratic model keeps
   /// missing the cost (kinks), so the end may be one of several shallow minima.
   bool rough = false;
@@ -54,6 +59,16 @@ struct LeastSquaresCheckpoint {
   std::function<bool(double cost)> decide;
 };
 
+/// The stall rule's unit (lm_backend.cpp, Crawl): the factor c >= 1 by which the autocorrelation
+/// of the residuals r at an iterate inflates the variance of the estimate (the Bartlett factor of
+/// the fit's sandwich covariance), at most `bound`. The stall threshold, 1e-5 relative for white
+/// residuals, becomes 1e-5 c: the same move of the parameters in the standard errors the fit
+/// reports. Asked for only when the test needs it (a few times per run), at the iterate.
+struct CorrelationFactor {
+  std::function<double(const Eigen::VectorXd& r)> at;
+  double bound = 1.0;
+};
+
 /// Minimises |r(x)|^2 over lower <= x <= upper from x0 (clamped into the box), at most
 /// `max_iterations` iterations; stops when the relative cost decrease falls below ftol_rel or
 /// the step below xtol_rel (relative to |x|). The problem should be scaled so that the
@@ -61,12 +76,14 @@ struct LeastSquaresCheckpoint {
 /// iterations (a run that ends before never reaches it). skip_like_rejected: reject a trial
 /// step next to one that raised the cost without evaluating it (false: evaluate every trial;
 /// the run is the same unless such a trial would have decreased the cost, or changed it by less
-/// than the function tolerance).
+/// than the function tolerance). A non-null correlation scales the stall rule
+/// (CorrelationFactor).
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
                                           const LeastSquaresCheckpoint* checkpoint = nullptr,
-                                          bool skip_like_rejected = true);
+                                          bool skip_like_rejected = true,
+                                          const CorrelationFactor* correlation = nullptr);
 
 }  // namespace axisid::ident::detail

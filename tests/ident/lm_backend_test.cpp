@@ -325,3 +325,66 @@ TEST(LmBackend, AMildRiseOrASmallPredictionSkipsNothing) {
     EXPECT_NEAR(a.x(0), with.minimum(), 1e-9);
   }
 }
+
+// The stall rule in the units of the reported standard errors: a run whose Jacobian is ten times
+// too steep (as a Jacobian that ignores kinks mispredicts the cost) creeps towards the optimum
+// with ever smaller decreases until it stalls. Given a correlation factor c, it stalls once the
+// best cost improved by less than 1e-5 c relative over five iterations, sooner than by the plain
+// 1e-5, and no further from the plain run's end than that threshold allows; the factor is asked
+// for at the iterate (its residual), only when the test needs it.
+TEST(LmBackend, ACorrelationFactorScalesTheStallThreshold) {
+  constexpr int m = 1000;
+  Eigen::VectorXd t(m), y(m);
+  std::mt19937 gen(7);
+  std::normal_distribution<double> noise(0.0, 0.1);
+  for (int k = 0; k < m; ++k) {
+    t(k) = static_cast<double>(k) / m;
+    y(k) = 1.0 + 2.0 * t(k) + noise(gen);
+  }
+  const auto f = [&](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) {
+    for (int k = 0; k < m; ++k) {
+      r(k) = x(0) + x(1) * t(k) - y(k);
+      if (J) {
+        (*J)(k, 0) = 10.0;
+        (*J)(k, 1) = 10.0 * t(k);
+      }
+    }
+    return true;
+  };
+  const Eigen::Vector2d lo(-10, -10), hi(10, 10), x0(0.0, 0.0);
+  const auto plain = minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15);
+  ASSERT_TRUE(plain.stalled) << plain.message;
+  EXPECT_EQ(plain.stall_threshold, 1e-5);
+
+  int calls = 0;
+  Eigen::VectorXd asked_at;
+  const axisid::ident::detail::CorrelationFactor c100{[&](const Eigen::VectorXd& r) {
+                                                        ++calls;
+                                                        asked_at = r;
+                                                        return 100.0;
+                                                      },
+                                                      201.0};
+  const auto scaled =
+      minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15, nullptr, true, &c100);
+  ASSERT_TRUE(scaled.stalled) << scaled.message;
+  EXPECT_DOUBLE_EQ(scaled.stall_threshold, 1e-3);
+  EXPECT_NE(scaled.message.find("correlation factor 100"), std::string::npos) << scaled.message;
+  EXPECT_LT(scaled.iterations, plain.iterations);
+  EXPECT_GE(scaled.cost, plain.cost);
+  EXPECT_LT(scaled.cost - plain.cost, 2e-3 * plain.cost) << "stopped too far from the plain end";
+  // Asked for at the end point, and lazily (not at every iterate).
+  Eigen::VectorXd r_end(m);
+  Eigen::Map<Eigen::VectorXd> rm(r_end.data(), m);
+  f(scaled.x, rm, nullptr);
+  ASSERT_EQ(asked_at.size(), m);
+  EXPECT_EQ((asked_at - r_end).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_LT(calls, scaled.jacobian_evaluations);
+
+  // A factor of 1 is the plain rule, bit for bit.
+  const axisid::ident::detail::CorrelationFactor c1{[](const Eigen::VectorXd&) { return 1.0; },
+                                                    201.0};
+  const auto one = minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15, nullptr, true, &c1);
+  EXPECT_EQ(one.iterations, plain.iterations);
+  EXPECT_EQ(one.x(0), plain.x(0));
+  EXPECT_EQ(one.x(1), plain.x(1));
+}
