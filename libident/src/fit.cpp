@@ -566,7 +566,7 @@ class Beside {
 // The Bartlett factor of a residual block y: c = 1 + 2 sum_{l=1..L} (1 - l/(L+1)) rho_l, rho_l
 // the autocorrelation of y (demeaned) at lag l, L = min(200, n/10); at least 1. The variance of
 // an estimate from autocorrelated residuals is c times that from white ones (the sandwich
-// covariance, uncertainty()), so c also scales the stall rule (lm_backend.hpp,
+// covariance, uncertainty()), so c is also the unit of the solver's settled stop (lm_backend.hpp,
 // CorrelationFactor). At most 1 + kBartlettLags.
 constexpr Eigen::Index kBartlettLags = 200;
 double bartlett_factor(Eigen::Ref<const Eigen::VectorXd> y) {
@@ -781,24 +781,21 @@ class Problem {
     }
     return residual_count_;
   }
-  // The correlation factor of the residual vector r (as residuals() returns it): the blocks'
-  // Bartlett factors, weighted by their shares of the cost (a block's weight scales it, which
-  // leaves its factor unchanged). 1 when r is not of this stage's layout.
+  // The correlation factor of the residual vector r (as residuals() returns it) for the
+  // solver's settled stop: the smallest Bartlett factor of its blocks (a block's weight scales
+  // it, which leaves its factor unchanged). The smallest, because a white channel that carries
+  // the information (a current) keeps the estimate's variance near the white one however much
+  // a drifting channel dominates the cost; 1 when r is not of this stage's layout.
   double correlation_factor(const Eigen::VectorXd& r) const {
     residual_count();
-    double num = 0, den = 0;
+    double c = std::numeric_limits<double>::infinity();
     Eigen::Index at = 0;
     for (const Eigen::Index len : block_rows_) {
       if (at + len > r.size()) return 1.0;
-      const auto b = r.segment(at, len);
-      const double f = b.squaredNorm();
-      if (f > 0) {
-        num += f * bartlett_factor(b);
-        den += f;
-      }
+      c = std::min(c, bartlett_factor(r.segment(at, len)));
       at += len;
     }
-    return at == r.size() && den > 0 ? num / den : 1.0;
+    return at == r.size() && std::isfinite(c) ? c : 1.0;
   }
   double weight_sum() const {
     residual_count();
@@ -1077,7 +1074,7 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
       return false;
     }
   };
-  // The stall rule in the units of the reported standard errors (lm_backend.hpp).
+  // The settled stop, in the units of the reported standard errors (lm_backend.hpp).
   const detail::CorrelationFactor correlation{
       [&prob](const Eigen::VectorXd& r) { return prob.correlation_factor(r); },
       1.0 + static_cast<double>(kBartlettLags)};

@@ -94,7 +94,7 @@ class Residuals final : public ceres::CostFunction {
     const Eigen::MatrixXd gram = J.transpose() * J;
     const Eigen::VectorXd g = J.transpose() * r;
     iterate_ = {x, f, gram, g};
-    if (keep_) {  // for the stall rule's correlation factor (Crawl)
+    if (keep_) {  // for the correlation factor of the settled stop (Crawl)
       kept_r_ = r;
       kept_x_ = x;
       ++kept_version_;
@@ -199,18 +199,27 @@ class Residuals final : public ceres::CostFunction {
 // - stalling: a cost that is rough at small scales (an encoder quantising the position in a
 //   closed loop, kinks where a stick phase appears or vanishes) has no smooth minimum to
 //   converge to; once the best cost has improved by less than 1e-5 relative over five
-//   iterations the run is over: for N white residuals a decrease of d relative is a move of
-//   about sqrt(d N) standard errors, a third of one for N = 10 000. Autocorrelated residuals
-//   carry less information each: the fit's sandwich covariance inflates the variance of the
-//   estimate by their Bartlett factor c (fit.cpp, uncertainty), so the same decrease is a move
-//   of sqrt(d N / c) of the standard errors the fit reports, and the threshold is 1e-5 c (given
-//   a CorrelationFactor). c is computed only when the decrease lies between 1e-5 and
-//   1e-5 c_max, once per iterate, from the residual at the iterate.
+//   iterations the run is over (a change of the parameters of about a third of a standard
+//   error for 10 000 white residuals).
+// - settling (given a CorrelationFactor): near an optimum a move of a standard errors lowers
+//   the cost by about a^2 c / N relative, N residuals whose autocorrelation inflates the
+//   variance of the estimate by c (the Bartlett factor of the fit's sandwich covariance, whose
+//   standard errors the fit reports). Once the best cost has improved by less than 0.1 c / N
+//   relative over five iterations (a third of a reported standard error) the run ends,
+//   converged. For white residuals that is the stall threshold at N = 10 000; residuals that
+//   drift over seconds (open-loop position, c ~ 200) resolve far less, and the open-loop EMPS
+//   fit's race winner crept on over kinks for ten iterations after its last useful step. c is
+//   computed only when the decrease is below 0.1 c_max / N, once per iterate, from the residual
+//   at the iterate. Like any rule on the progress over a window, it can end a slow crawl along
+//   a curved valley early; counted in chi-square units the window's progress is bounded by the
+//   data's resolution whatever N (a review's valley, N = 250 000 and c = 186, ended 1.4 to 3.1
+//   standard errors short under a relative threshold of 1e-5 c, which grows with N).
 class Crawl final : public ceres::IterationCallback {
  public:
   Crawl(const Eigen::VectorXd& x, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi)
       : x_(x), lo_(lo), hi_(hi) {}
   static constexpr double kStall = 1e-5;
+  static constexpr double kSettle = 0.1;  // chi-square units over the window
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
     if (s.iteration == 0 || s.step_is_successful) current_ = s.cost;  // the iterate's cost
@@ -227,9 +236,16 @@ class Crawl final : public ceres::IterationCallback {
     // wherever they come, right after the start too (the start's cost is the window's first
     // best): Ceres's Levenberg-Marquardt has then divided its trust region by 2 x 4 x 8 x 16 x 32,
     // about 3e4.
-    if (best_.size() > 5 && stall(best_[best_.size() - 6] - best_.back(), best_.back())) {
-      stalled = true;
-      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    if (best_.size() > 5) {
+      const double gain = best_[best_.size() - 6] - best_.back();
+      if (gain < kStall * best_.back()) {
+        stalled = true;
+        return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+      }
+      if (settle(gain, best_.back())) {
+        settled = true;
+        return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+      }
     }
     if (!s.step_is_successful) return ceres::SOLVER_CONTINUE;
     poor_ = s.relative_decrease < 0.25 ? poor_ + 1 : 0;
@@ -251,12 +267,13 @@ class Crawl final : public ceres::IterationCallback {
     return out;
   }
   std::vector<int> held;  // parameters held constant (a zero-width box, the active set)
-  bool stopped = false, stalled = false, at_checkpoint = false;
+  bool stopped = false, stalled = false, settled = false, at_checkpoint = false;
   const LeastSquaresCheckpoint* checkpoint = nullptr;
   const CorrelationFactor* correlation = nullptr;
   const Residuals* residuals = nullptr;
-  double threshold = kStall;  // the stall threshold that ended the run
-  int done = 0;               // iterations of the run's earlier solves (the active set's re-solve)
+  double residual_count = 1;    // N
+  double settle_threshold = 0;  // 0.1 c / N when the run settled
+  int done = 0;  // iterations of the run's earlier solves (the active set's re-solve)
   void reset() {
     stopped = false;
     poor_ = 0;
@@ -264,21 +281,20 @@ class Crawl final : public ceres::IterationCallback {
   }
 
  private:
-  // A decrease `gain` of the best cost `best` over the window: below 1e-5 relative, or below
-  // 1e-5 c with c the correlation factor at the iterate (the point of the best cost).
-  bool stall(double gain, double best) {
-    if (gain < kStall * best) return true;
-    if (correlation == nullptr || residuals == nullptr ||
-        !(gain < kStall * correlation->bound * best))
-      return false;
+  // A decrease `gain` of the best cost `best` over the window below 0.1 c / N relative, c the
+  // correlation factor at the iterate (the point of the best cost).
+  bool settle(double gain, double best) {
+    if (correlation == nullptr || residuals == nullptr) return false;
+    const double unit = kSettle / residual_count;
+    if (!(gain < unit * correlation->bound * best)) return false;
     if (factor_version_ != residuals->kept_version()) {
       const Eigen::VectorXd* r = residuals->residual_at(x_);
-      if (r == nullptr) return false;  // no residual at the iterate: the plain rule only
+      if (r == nullptr) return false;  // no residual at the iterate
       factor_ = std::clamp(correlation->at(*r), 1.0, correlation->bound);
       factor_version_ = residuals->kept_version();
     }
-    if (!(gain < kStall * factor_ * best)) return false;
-    threshold = kStall * factor_;
+    if (!(gain < unit * factor_ * best)) return false;
+    settle_threshold = unit * factor_;
     return true;
   }
   const Eigen::VectorXd& x_;
@@ -313,6 +329,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   problem.AddResidualBlock(residuals, nullptr, x.data());  // the problem owns it
   crawl.correlation = correlation;
   crawl.residuals = residuals;
+  crawl.residual_count = std::max(m, 1);
   for (int k = 0; k < n; ++k) {
     if (lower(k) == upper(k)) {
       crawl.held.push_back(k);  // a zero-width box: the parameter is held
@@ -380,17 +397,20 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   r.iterations = iterations;
   r.residual_evaluations = residual_evaluations;
   r.jacobian_evaluations = jacobian_evaluations;
-  r.message = !crawl.stalled ? summary.message
-              : crawl.threshold > Crawl::kStall
-                  ? fmt::format(
-                        "stalled: the best cost improved by less than {:.3g} relative over "
-                        "5 iterations (1e-5 times the residuals' correlation factor {:.3g})",
-                        crawl.threshold, crawl.threshold / Crawl::kStall)
-                  : std::string(
-                        "stalled: the best cost improved by less than 1e-5 relative over 5 "
-                        "iterations");
+  r.message =
+      crawl.stalled
+          ? std::string(
+                "stalled: the best cost improved by less than 1e-5 relative over 5 iterations")
+      : crawl.settled
+          ? fmt::format(
+                "settled: the best cost improved by less than {:.3g} relative over 5 "
+                "iterations, a tenth of a chi-square unit of {} residuals with correlation "
+                "factor {:.3g} (about a third of a standard error)",
+                crawl.settle_threshold, m, crawl.settle_threshold * m / Crawl::kSettle)
+          : summary.message;
   r.stalled = crawl.stalled;
-  r.stall_threshold = crawl.threshold;
+  r.settled = crawl.settled;
+  r.settle_threshold = crawl.settle_threshold;
   // Most steps rejected over a run of some length: the quadratic model keeps missing, as on a
   // cost with kinks (the same signal as a stall, whatever criterion ended the run).
   r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);

@@ -32,14 +32,15 @@ struct LeastSquaresResult {
   int residual_evaluations = 0, jacobian_evaluations = 0;
   Termination termination = Termination::failure;
   std::string message;
-  /// Stopped because the cost no longer decreased beyond 1e-5 relative (times the residuals'
-  /// correlation factor, when one is given) over five iterations: a cost that is rough at small
-  /// scales, or several shallow minima.
+  /// Stopped because the cost no longer decreased beyond 1e-5 relative over five iterations:
+  /// a cost that is rough at small scales, or several shallow minima.
   bool stalled = false;
-  /// The relative decrease over five iterations under which the run counts as stalled:
-  /// 1e-5 times the correlation factor at the last iterate where the test needed it (1e-5
-  /// without a factor).
-  double stall_threshold = 1e-5;
+  /// Stopped (converged) because the cost decreased by less than a tenth of a chi-square unit
+  /// of the residuals over five iterations, counted with their correlation factor c
+  /// (CorrelationFactor): less than 0.1 c / N relative, N the residuals. Only with a factor.
+  bool settled = false;
+  /// The relative threshold that settled the run (0.1 c / N), 0 when it did not settle.
+  double settle_threshold = 0.0;
   /// Stalled, or at least half of six or more steps rejected: the local quadratic model keeps
   /// missing the cost (kinks), so the end may be one of several shallow minima.
   bool rough = false;
@@ -59,11 +60,13 @@ struct LeastSquaresCheckpoint {
   std::function<bool(double cost)> decide;
 };
 
-/// The stall rule's unit (lm_backend.cpp, Crawl): the factor c >= 1 by which the autocorrelation
-/// of the residuals r at an iterate inflates the variance of the estimate (the Bartlett factor of
-/// the fit's sandwich covariance), at most `bound`. The stall threshold, 1e-5 relative for white
-/// residuals, becomes 1e-5 c: the same move of the parameters in the standard errors the fit
-/// reports. Asked for only when the test needs it (a few times per run), at the iterate.
+/// The unit of the "settled" stop (lm_backend.cpp, Crawl): the factor c >= 1 by which the
+/// autocorrelation of the residuals r at an iterate inflates the variance of the estimate (the
+/// Bartlett factor of the fit's sandwich covariance; fit.cpp takes the smallest over the
+/// channels), at most `bound`. A run whose best cost decreased by less than 0.1 c / N relative
+/// over five iterations has moved its parameters by about a third of the standard errors the
+/// fit reports (N residuals): it ends, converged. Asked for only when the test needs it (a few
+/// times per run), at the iterate.
 struct CorrelationFactor {
   std::function<double(const Eigen::VectorXd& r)> at;
   double bound = 1.0;
@@ -76,7 +79,7 @@ struct CorrelationFactor {
 /// iterations (a run that ends before never reaches it). skip_like_rejected: reject a trial
 /// step next to one that raised the cost without evaluating it (false: evaluate every trial;
 /// the run is the same unless such a trial would have decreased the cost, or changed it by less
-/// than the function tolerance). A non-null correlation scales the stall rule
+/// than the function tolerance). A non-null correlation adds the "settled" stop
 /// (CorrelationFactor).
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,

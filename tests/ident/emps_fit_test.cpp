@@ -146,10 +146,10 @@ TEST(EmpsFit, OpenLoopFitIsTheSameOnOneTwoAndThreeThreads) {
 // ended 4 % behind after 38 iterations) while the other goes on, the same Ceres solve. The race
 // must save the loser's iterations (72 evaluations without it, 48 with it) and lose nothing: the
 // winner's run is the one it would have been unraced, whose end is 1.8961117e-4 (measured with
-// the margin at 1e9). The winner stalls by the rule scaled by the residuals' correlation factor
-// (about 198 for these drifting position residuals; lm_backend.cpp, Crawl): by the plain 1e-5 it
-// crept on over kinks to 1.8959020e-4, 60 evaluations, the parameters within 0.002 standard
-// errors of these.
+// the margin at 1e9). The winner settles (lm_backend.cpp, Crawl): over five iterations its best
+// cost improved by less than a tenth of a chi-square unit of these drifting position residuals
+// (correlation factor about 198); by the plain stall rule it crept on over kinks to 1.8959020e-4,
+// 60 evaluations, the parameters within 0.002 standard errors of these.
 TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
   AXISID_SHARED_FILE_OR_SKIP(est, "datasets/emps/DATA_EMPS.mat");
   const auto r = fit_emps_open_loop(est, ident::FitOptions{}.threads);
@@ -157,6 +157,6 @@ TEST(EmpsFit, OpenLoopStallRoundStopsTheStartThatFallsBehind) {
   const auto& st = r.summary.stages[0];
   EXPECT_NE(st.decision.find("1 stopped after 10 iterations"), std::string::npos) << st.decision;
   EXPECT_LT(st.evaluations, 60) << "the losing start ran to its end, or the winner crept on";
-  EXPECT_NE(st.solver_message.find("correlation factor"), std::string::npos) << st.solver_message;
+  EXPECT_NE(st.solver_message.find("settled"), std::string::npos) << st.solver_message;
   EXPECT_NEAR(r.summary.final_cost, 1.8961117e-4, 1e-11);
 }

@@ -326,13 +326,14 @@ TEST(LmBackend, AMildRiseOrASmallPredictionSkipsNothing) {
   }
 }
 
-// The stall rule in the units of the reported standard errors: a run whose Jacobian is ten times
-// too steep (as a Jacobian that ignores kinks mispredicts the cost) creeps towards the optimum
-// with ever smaller decreases until it stalls. Given a correlation factor c, it stalls once the
-// best cost improved by less than 1e-5 c relative over five iterations, sooner than by the plain
-// 1e-5, and no further from the plain run's end than that threshold allows; the factor is asked
-// for at the iterate (its residual), only when the test needs it.
-TEST(LmBackend, ACorrelationFactorScalesTheStallThreshold) {
+// The settled stop: a run whose Jacobian is ten times too steep (as a Jacobian that ignores
+// kinks mispredicts the cost) creeps towards the optimum with ever smaller decreases until it
+// stalls (1e-5 relative over five iterations). Given a correlation factor c, it ends converged
+// once the best cost improved by less than 0.1 c / N relative over five iterations (a third of a
+// standard error inflated by c), sooner, and no further from the plain run's end than that
+// threshold allows; the factor is asked for at the iterate (its residual), only when the test
+// needs it; with c = 1 and N = 1000 the threshold is 1e-4.
+TEST(LmBackend, ACorrelationFactorSettlesTheRunInChiSquareUnits) {
   constexpr int m = 1000;
   Eigen::VectorXd t(m), y(m);
   std::mt19937 gen(7);
@@ -354,37 +355,42 @@ TEST(LmBackend, ACorrelationFactorScalesTheStallThreshold) {
   const Eigen::Vector2d lo(-10, -10), hi(10, 10), x0(0.0, 0.0);
   const auto plain = minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15);
   ASSERT_TRUE(plain.stalled) << plain.message;
-  EXPECT_EQ(plain.stall_threshold, 1e-5);
+  EXPECT_FALSE(plain.settled);
 
   int calls = 0;
   Eigen::VectorXd asked_at;
-  const axisid::ident::detail::CorrelationFactor c100{[&](const Eigen::VectorXd& r) {
-                                                        ++calls;
-                                                        asked_at = r;
-                                                        return 100.0;
-                                                      },
-                                                      201.0};
-  const auto scaled =
-      minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15, nullptr, true, &c100);
-  ASSERT_TRUE(scaled.stalled) << scaled.message;
-  EXPECT_DOUBLE_EQ(scaled.stall_threshold, 1e-3);
-  EXPECT_NE(scaled.message.find("correlation factor 100"), std::string::npos) << scaled.message;
-  EXPECT_LT(scaled.iterations, plain.iterations);
-  EXPECT_GE(scaled.cost, plain.cost);
-  EXPECT_LT(scaled.cost - plain.cost, 2e-3 * plain.cost) << "stopped too far from the plain end";
+  const axisid::ident::detail::CorrelationFactor c5{[&](const Eigen::VectorXd& r) {
+                                                      ++calls;
+                                                      asked_at = r;
+                                                      return 5.0;
+                                                    },
+                                                    201.0};
+  const auto settled =
+      minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15, nullptr, true, &c5);
+  ASSERT_TRUE(settled.settled) << settled.message;
+  EXPECT_FALSE(settled.stalled);
+  EXPECT_EQ(settled.termination, Termination::converged);
+  EXPECT_DOUBLE_EQ(settled.settle_threshold, 0.1 * 5.0 / m);
+  EXPECT_NE(settled.message.find("correlation factor 5"), std::string::npos) << settled.message;
+  EXPECT_LT(settled.iterations, plain.iterations);
+  EXPECT_GE(settled.cost, plain.cost);
+  EXPECT_LT(settled.cost - plain.cost, 2.0 * settled.settle_threshold * plain.cost)
+      << "settled too far from the plain end";
   // Asked for at the end point, and lazily (not at every iterate).
   Eigen::VectorXd r_end(m);
   Eigen::Map<Eigen::VectorXd> rm(r_end.data(), m);
-  f(scaled.x, rm, nullptr);
+  f(settled.x, rm, nullptr);
   ASSERT_EQ(asked_at.size(), m);
   EXPECT_EQ((asked_at - r_end).cwiseAbs().maxCoeff(), 0.0);
-  EXPECT_LT(calls, scaled.jacobian_evaluations);
+  EXPECT_LT(calls, settled.jacobian_evaluations);
 
-  // A factor of 1 is the plain rule, bit for bit.
+  // White residuals (c = 1) settle at 0.1 / N = 1e-4, later than with c = 5 and sooner than the
+  // plain stall (1e-5).
   const axisid::ident::detail::CorrelationFactor c1{[](const Eigen::VectorXd&) { return 1.0; },
                                                     201.0};
   const auto one = minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15, nullptr, true, &c1);
-  EXPECT_EQ(one.iterations, plain.iterations);
-  EXPECT_EQ(one.x(0), plain.x(0));
-  EXPECT_EQ(one.x(1), plain.x(1));
+  ASSERT_TRUE(one.settled) << one.message;
+  EXPECT_DOUBLE_EQ(one.settle_threshold, 1e-4);
+  EXPECT_GE(one.iterations, settled.iterations);
+  EXPECT_LE(one.iterations, plain.iterations);
 }
