@@ -70,9 +70,14 @@ std::optional<ident::Experiment> emps_log(benchmark::State& state, const char* m
   return ident::read_log(mat, ro);
 }
 
+// What one iteration runs: the plain simulation, the plain one keeping a TrajectoryRecord, the
+// sensitivities, or the sensitivities replaying the record of the plain run of the same point
+// (a fit's Jacobian at an accepted trial point).
+enum class Run { plain, plain_recorded, sensitivities, replayed };
+
 // One closed-loop simulation of DATA_EMPS with the IDIM-LS parameters, with and without the
 // sensitivities to M, Fv, Fc and offset (buffers reused, as in a fit).
-void emps_simulation(benchmark::State& state, bool sensitivities) {
+void emps_simulation(benchmark::State& state, Run run) {
   const auto found = emps_log(state, "u=vir,q=qm,q_ref=qg");
   if (!found) return;
   const auto& log = *found;
@@ -82,23 +87,36 @@ void emps_simulation(benchmark::State& state, bool sensitivities) {
   req.parameters = {axis::Param::M, axis::Param::Fv, axis::Param::Fc, axis::Param::offset};
   req.outputs = {true, false, false, true, false};  // u and q, as the fit compares
   axis::SensitivityResult r;
+  axis::TrajectoryRecord rec;
+  const Eigen::VectorXd none;
+  const auto& ref = log.channel("q_ref");
+  if (run == Run::replayed) {
+    axis::simulate_closed_loop(r.sim, mf.model, *mf.controller, log.t(), ref, none, {}, {}, &rec);
+  }
   for (auto _ : state) {
-    if (sensitivities) {
-      axis::simulate_closed_loop_sensitivities(r, mf.model, *mf.controller, log.t(),
-                                               log.channel("q_ref"), Eigen::VectorXd(), req);
+    if (run == Run::sensitivities || run == Run::replayed) {
+      axis::simulate_closed_loop_sensitivities(r, mf.model, *mf.controller, log.t(), ref, none, req,
+                                               {}, {}, run == Run::replayed ? &rec : nullptr);
     } else {
-      axis::simulate_closed_loop(r.sim, mf.model, *mf.controller, log.t(), log.channel("q_ref"),
-                                 Eigen::VectorXd());
+      axis::simulate_closed_loop(r.sim, mf.model, *mf.controller, log.t(), ref, none, {}, {},
+                                 run == Run::plain_recorded ? &rec : nullptr);
     }
     benchmark::DoNotOptimize(r.sim.q.data());
   }
+  if (run == Run::replayed && !r.replayed) state.SkipWithError("the record was not replayed");
 }
-void BM_EmpsSimulation(benchmark::State& state) { emps_simulation(state, false); }
-void BM_EmpsSensitivities(benchmark::State& state) { emps_simulation(state, true); }
+void BM_EmpsSimulation(benchmark::State& state) { emps_simulation(state, Run::plain); }
+void BM_EmpsSimulationRecorded(benchmark::State& state) {
+  emps_simulation(state, Run::plain_recorded);
+}
+void BM_EmpsSensitivities(benchmark::State& state) { emps_simulation(state, Run::sensitivities); }
+void BM_EmpsSensitivitiesReplayed(benchmark::State& state) {
+  emps_simulation(state, Run::replayed);
+}
 
 // The open-loop simulation of the nonlinear_benchmarks protocol (u = vir, from q0 = qm(0),
 // w0 = 0), with and without the sensitivities to M, Fv, Fc and offset, output q only.
-void emps_open_loop_simulation(benchmark::State& state, bool sensitivities) {
+void emps_open_loop_simulation(benchmark::State& state, Run run) {
   const auto found = emps_log(state, "u=vir,q=qm");
   if (!found) return;
   const auto& log = *found;
@@ -110,18 +128,32 @@ void emps_open_loop_simulation(benchmark::State& state, bool sensitivities) {
   axis::InitialState x0;
   x0.q = log.channel("q")(0);
   axis::SensitivityResult r;
+  axis::TrajectoryRecord rec;
+  const auto& u = log.channel("u");
+  if (run == Run::replayed) axis::simulate_open_loop(r.sim, mf.model, log.t(), u, {}, x0, {}, &rec);
   for (auto _ : state) {
-    if (sensitivities) {
-      axis::simulate_open_loop_sensitivities(r, mf.model, log.t(), log.channel("u"), req, {}, x0);
+    if (run == Run::sensitivities || run == Run::replayed) {
+      axis::simulate_open_loop_sensitivities(r, mf.model, log.t(), u, req, {}, x0, {},
+                                             run == Run::replayed ? &rec : nullptr);
     } else {
-      axis::simulate_open_loop(r.sim, mf.model, log.t(), log.channel("u"), {}, x0);
+      axis::simulate_open_loop(r.sim, mf.model, log.t(), u, {}, x0, {},
+                               run == Run::plain_recorded ? &rec : nullptr);
     }
     benchmark::DoNotOptimize(r.sim.q.data());
   }
+  if (run == Run::replayed && !r.replayed) state.SkipWithError("the record was not replayed");
 }
-void BM_EmpsOpenLoopSimulation(benchmark::State& state) { emps_open_loop_simulation(state, false); }
+void BM_EmpsOpenLoopSimulation(benchmark::State& state) {
+  emps_open_loop_simulation(state, Run::plain);
+}
+void BM_EmpsOpenLoopSimulationRecorded(benchmark::State& state) {
+  emps_open_loop_simulation(state, Run::plain_recorded);
+}
 void BM_EmpsOpenLoopSensitivities(benchmark::State& state) {
-  emps_open_loop_simulation(state, true);
+  emps_open_loop_simulation(state, Run::sensitivities);
+}
+void BM_EmpsOpenLoopSensitivitiesReplayed(benchmark::State& state) {
+  emps_open_loop_simulation(state, Run::replayed);
 }
 
 }  // namespace
@@ -138,12 +170,24 @@ BENCHMARK(BM_FitEmpsOpenLoop)
 BENCHMARK(BM_EmpsSimulation)
     ->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact")
     ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsSimulationRecorded)
+    ->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact_recorded")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EmpsSensitivities)
     ->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact_sensitivities_4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsSensitivitiesReplayed)
+    ->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact_sensitivities_4_replayed")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EmpsOpenLoopSimulation)
     ->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact")
     ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsOpenLoopSimulationRecorded)
+    ->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact_recorded")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EmpsOpenLoopSensitivities)
     ->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact_sensitivities_4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EmpsOpenLoopSensitivitiesReplayed)
+    ->Name("Simulate/EMPSOpenLoop/24841_1kHz/exact_sensitivities_4_replayed")
     ->Unit(benchmark::kMillisecond);

@@ -599,6 +599,7 @@ class Problem {
       : base_(std::move(base)), setups_(std::move(setups)), opt_(opt) {}
 
   void configure(Stage stage, std::vector<Unknown> unknowns) {
+    ++generation_;  // the workspaces' trajectory records are of another problem
     stage_ = stage;
     unknowns_ = std::move(unknowns);
     residual_count_ = -1;
@@ -657,6 +658,7 @@ class Problem {
     return p;
   }
   void apply(const Eigen::VectorXd& p) {
+    ++generation_;
     for (std::size_t k = 0; k < unknowns_.size(); ++k) {
       const auto& x = unknowns_[k];
       if (x.param) base_.model.set(*x.param, p(k));
@@ -667,6 +669,7 @@ class Problem {
   // Tightens the box of every unbounded log-scaled parameter to [v / f, v * f] around its
   // present value (the joint stage after the paper's stages prepared it).
   void recentre(const axis::ModelFile& tmpl, double f) {
+    ++generation_;
     for (auto& u : unknowns_) {
       if (!u.param || tmpl.record(*u.param).bounds || !u.log_scale) continue;
       const double v = base_.model[*u.param];
@@ -781,21 +784,29 @@ class Problem {
     }
     return residual_count_;
   }
-  // The correlation factor of the residual vector r (as residuals() returns it) for the
-  // solver's settled stop: the smallest Bartlett factor of its blocks (a block's weight scales
-  // it, which leaves its factor unchanged). The smallest, because a white channel that carries
-  // the information (a current) keeps the estimate's variance near the white one however much
-  // a drifting channel dominates the cost; 1 when r is not of this stage's layout.
-  double correlation_factor(const Eigen::VectorXd& r) const {
+  // The noise unit of the residual vector r (as residuals() returns it) for the solver's settled
+  // stop (lm_backend.hpp, NoiseUnit): the smallest over the blocks of c_b |r_b|^2 / n_b, the
+  // variance per residual of block b inflated by its Bartlett factor c_b, as the sandwich
+  // covariance counts it (uncertainty(): each block's J_b'J_b weighted by that variance, so the
+  // covariance is at least the smallest times (J'J)^-1). `upper`: a cheap bound, (1 +
+  // kBartlettLags) times the largest variance. 0 when r is not of this stage's layout.
+  double noise_unit(const Eigen::VectorXd& r, bool upper) const {
     residual_count();
-    double c = std::numeric_limits<double>::infinity();
+    double m = upper ? 0.0 : std::numeric_limits<double>::infinity();
     Eigen::Index at = 0;
     for (const Eigen::Index len : block_rows_) {
-      if (at + len > r.size()) return 1.0;
-      c = std::min(c, bartlett_factor(r.segment(at, len)));
+      if (len == 0) continue;
+      if (at + len > r.size()) return 0.0;
+      const auto b = r.segment(at, len);
+      const double var = b.squaredNorm() / static_cast<double>(len);
+      if (upper) {
+        m = std::max(m, (1.0 + static_cast<double>(kBartlettLags)) * var);
+      } else {
+        m = std::min(m, bartlett_factor(b) * var);
+      }
       at += len;
     }
-    return at == r.size() && std::isfinite(c) ? c : 1.0;
+    return at == r.size() && std::isfinite(m) ? m : 0.0;
   }
   double weight_sum() const {
     residual_count();
@@ -828,14 +839,28 @@ class Problem {
 
   // Simulation buffers, reused from evaluation to evaluation (the fit evaluates the same sizes
   // again and again, and fresh memory costs page faults each time); one per evaluation running.
+  // One evaluation's buffers, and the trajectory records of its last plain evaluation (at `at`,
+  // in the problem's generation `generation`): Levenberg-Marquardt asks for the Jacobian at an
+  // accepted trial point right after simulating it, and the sensitivity runs then replay the
+  // kept trajectories (axis::TrajectoryRecord; about a third of a run less on DATA_EMPS).
   struct Workspace {
     std::vector<axis::SensitivityResult> sims;
+    std::vector<axis::TrajectoryRecord> records;
+    Eigen::VectorXd at;
+    std::uint64_t generation = 0;
   };
-  std::unique_ptr<Workspace> acquire() const {
+  // A free workspace, the one whose records are of the point p when there is one.
+  std::unique_ptr<Workspace> acquire(const Eigen::VectorXd& p) const {
     std::lock_guard lock(pool_mutex_);
     if (pool_.empty()) return std::make_unique<Workspace>();
-    auto w = std::move(pool_.back());
-    pool_.pop_back();
+    auto pick = pool_.end() - 1;
+    const std::uint64_t gen = generation_.load();
+    for (auto it = pool_.begin(); it != pool_.end(); ++it) {
+      const Workspace& w = **it;
+      if (w.generation == gen && w.at.size() == p.size() && w.at == p) pick = it;
+    }
+    auto w = std::move(*pick);
+    pool_.erase(pick);
     return w;
   }
   void release(std::unique_ptr<Workspace> w) const {
@@ -868,13 +893,20 @@ class Problem {
     // step came to cost more than its columns, both halves cost about what the whole did, and
     // the split cost the open-loop EMPS fit 27 % more CPU and 11 % more time.)
     const int nu = static_cast<int>(unknowns_.size());
-    std::unique_ptr<Workspace> ws = acquire();
+    std::unique_ptr<Workspace> ws = acquire(p);
     struct Release {
       const Problem* p;
       std::unique_ptr<Workspace>* ws;
       ~Release() { p->release(std::move(*ws)); }
     } release_guard{this, &ws};
     if (ws->sims.size() < setups_.size()) ws->sims.resize(setups_.size());
+    if (ws->records.size() < setups_.size()) ws->records.resize(setups_.size());
+    const std::uint64_t generation = generation_.load();
+    // The Jacobian at the point of this workspace's last plain evaluation replays its records
+    // (each record also names its run, and a sensitivity run ignores one of another).
+    const bool replay =
+        J && ws->generation == generation && ws->at.size() == p.size() && ws->at == p;
+    if (!J) ws->generation = 0;  // until this evaluation completes
 
     std::vector<Residual> blocks;
     // Per block: the simulated channel's sensitivities and the unknowns' columns in them.
@@ -945,17 +977,19 @@ class Problem {
       if (count_only) {
         // no simulation
       } else if (J) {
+        const axis::TrajectoryRecord* kept = replay ? &ws->records[e] : nullptr;
         if (closed) {
           axis::simulate_closed_loop_sensitivities(sr, model, *mf.controller, t, s.ref, s.dist,
-                                                   part.request, so, x0[e]);
+                                                   part.request, so, x0[e], kept);
         } else {
           axis::simulate_open_loop_sensitivities(sr, model, t, input, part.request, so, x0[e],
-                                                 sensor);
+                                                 sensor, kept);
         }
       } else if (closed) {
-        axis::simulate_closed_loop(sr.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e]);
+        axis::simulate_closed_loop(sr.sim, model, *mf.controller, t, s.ref, s.dist, so, x0[e],
+                                   &ws->records[e]);
       } else {
-        axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor);
+        axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor, &ws->records[e]);
       }
       const auto& r = sr.sim;
       auto add = [&](std::string_view name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
@@ -1002,6 +1036,10 @@ class Problem {
       at += len;
     }
     if (blocks_out) *blocks_out = std::move(blocks);
+    if (!J && !count_only) {
+      ws->at = p;
+      ws->generation = generation;
+    }
     return v;
   }
 
@@ -1011,6 +1049,7 @@ class Problem {
   Stage stage_ = Stage::joint;
   std::vector<Unknown> unknowns_;
   mutable std::atomic<int> evaluations_{0}, jacobians_{0}, failures_{0};
+  std::atomic<std::uint64_t> generation_{1};  // bumped when the problem changes (Workspace)
   Workers* workers_ = nullptr;
   mutable std::mutex pool_mutex_;
   mutable std::vector<std::unique_ptr<Workspace>> pool_;
@@ -1075,14 +1114,14 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
     }
   };
   // The settled stop, in the units of the reported standard errors (lm_backend.hpp).
-  const detail::CorrelationFactor correlation{
-      [&prob](const Eigen::VectorXd& r) { return prob.correlation_factor(r); },
-      1.0 + static_cast<double>(kBartlettLags)};
+  const detail::NoiseUnit noise{
+      [&prob](const Eigen::VectorXd& r) { return prob.noise_unit(r, false); },
+      [&prob](const Eigen::VectorXd& r) { return prob.noise_unit(r, true); }};
   const auto res = detail::minimize_least_squares(
       f, prob.residual_count(), p0.cwiseQuotient(scale), lo.cwiseQuotient(scale),
       hi.cwiseQuotient(scale), o.max_iterations, o.xtol_rel,
       std::max(o.ftol_rel, o.step_tolerance_se * o.step_tolerance_se / prob.residual_count()),
-      checkpoint, /*skip_like_rejected=*/true, &correlation);
+      checkpoint, /*skip_like_rejected=*/true, &noise);
   if (error) std::rethrow_exception(error);
   std::string message = res.message;
   if (res.rough && !res.stalled) {

@@ -143,6 +143,12 @@ class Residuals final : public ceres::CostFunction {
     return keep_ && kept_x_.size() == x.size() && kept_x_ == x ? &kept_r_ : nullptr;
   }
   long kept_version() const { return kept_version_; }
+  // Trials evaluated so far, and |J d|^2 of the last one that raised the cost (d its step from
+  // the iterate) when that was the last trial, else infinity.
+  long trials() const { return trials_; }
+  double last_trial_failed_dGd() const {
+    return failed_at_ == trials_ ? failed_dGd_ : std::numeric_limits<double>::infinity();
+  }
 
  private:
   const ResidualFunction& f_;
@@ -167,8 +173,14 @@ class Residuals final : public ceres::CostFunction {
   void remember_trial(const Eigen::VectorXd& x, double f) const {
     if (iterate_.x.size() != x.size()) return;
     const Eigen::VectorXd d = x - iterate_.x;
-    const double predicted = -(2.0 * iterate_.g.dot(d) + d.dot(iterate_.G * d));
+    const double dGd = d.dot(iterate_.G * d);
+    const double predicted = -(2.0 * iterate_.g.dot(d) + dGd);
     if (predicted >= 0.01 * iterate_.f && f - iterate_.f >= 0.5 * predicted) rejected_ = {true, x};
+    ++trials_;
+    if (f >= iterate_.f) {  // the model predicted a decrease (Levenberg-Marquardt's step)
+      failed_dGd_ = dGd;
+      failed_at_ = trials_;
+    }
   }
   bool like_rejected(const Eigen::VectorXd& x) const {
     return rejected_.valid && (x - rejected_.x).norm() <= 0.05 * (rejected_.x - iterate_.x).norm();
@@ -185,6 +197,8 @@ class Residuals final : public ceres::CostFunction {
   const bool keep_;
   mutable Eigen::VectorXd kept_r_, kept_x_;
   mutable long kept_version_ = 0;
+  mutable long trials_ = 0, failed_at_ = -1;
+  mutable double failed_dGd_ = 0;
   mutable bool first_done_ = false;
   mutable Iterate iterate_;
   mutable Rejected rejected_;
@@ -201,27 +215,37 @@ class Residuals final : public ceres::CostFunction {
 //   converge to; once the best cost has improved by less than 1e-5 relative over five
 //   iterations the run is over (a change of the parameters of about a third of a standard
 //   error for 10 000 white residuals).
-// - settling (given a CorrelationFactor): near an optimum a move of a standard errors lowers
-//   the cost by about a^2 c / N relative, N residuals whose autocorrelation inflates the
-//   variance of the estimate by c (the Bartlett factor of the fit's sandwich covariance, whose
-//   standard errors the fit reports). Once the best cost has improved by less than 0.1 c / N
-//   relative over five iterations (a third of a reported standard error) the run ends,
-//   converged. For white residuals that is the stall threshold at N = 10 000; residuals that
-//   drift over seconds (open-loop position, c ~ 200) resolve far less, and the open-loop EMPS
-//   fit's race winner crept on over kinks for ten iterations after its last useful step. c is
-//   computed only when the decrease is below 0.1 c_max / N, once per iterate, from the residual
-//   at the iterate. Like any rule on the progress over a window, it can end a slow crawl along
-//   a curved valley early; counted in chi-square units the window's progress is bounded by the
-//   data's resolution whatever N (a review's valley, N = 250 000 and c = 186, ended 1.4 to 3.1
-//   standard errors short under a relative threshold of 1e-5 c, which grows with N).
+// - settling (given a NoiseUnit): near an optimum a move of a standard errors changes the cost
+//   |r|^2 by about a^2 m, m the variance per residual inflated by the residuals'
+//   autocorrelation (the Bartlett factor of the fit's sandwich covariance, whose standard
+//   errors the fit reports: Cov >= m (J'J)^-1 with m the smallest such variance over the
+//   channels), and a step d is at most sqrt(|J d|^2 / m) of those standard errors long. A run
+//   ends, converged and rough, once within five iterations (1) a trial step shorter than a tenth
+//   of a standard error raised the cost, and (2) the best cost improved by less than m / 10.
+//   (1) is the evidence that the cost is rough below what the data resolve: on a smooth cost the
+//   quadratic model is exact at that scale and such a step lowers the cost; without it a slow
+//   window is a crawl along a curved valley, which two reviews showed can be many standard
+//   errors from its end (a window rule on the gain alone, 1e-5 c or 0.1 c / N relative, ended
+//   1.4-7.7 standard errors short). (2) bounds what the window still moved. On the open-loop
+//   EMPS fit (position residuals drifting over seconds, c ~ 200) the race winner crept on over
+//   kinks for ten iterations after its last useful step; it now ends there. m is computed only
+//   when a cheap upper bound of it lets both tests pass, once per iterate.
 class Crawl final : public ceres::IterationCallback {
  public:
   Crawl(const Eigen::VectorXd& x, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi)
       : x_(x), lo_(lo), hi_(hi) {}
   static constexpr double kStall = 1e-5;
-  static constexpr double kSettle = 0.1;  // chi-square units over the window
+  static constexpr double kSettleGain = 0.1;   // of m, over the window
+  static constexpr double kSettleStep = 0.01;  // |J d|^2 / m: a tenth of a standard error
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     best_.push_back(best_.empty() ? s.cost : std::min(best_.back(), s.cost));
+    // The trial of this iteration when it was evaluated and raised the cost: its |J d|^2.
+    double failed = std::numeric_limits<double>::infinity();
+    if (residuals != nullptr && residuals->trials() != trials_seen_) {
+      trials_seen_ = residuals->trials();
+      failed = residuals->last_trial_failed_dGd();
+    }
+    failed_.push_back(failed);
     if (s.iteration == 0 || s.step_is_successful) current_ = s.cost;  // the iterate's cost
     if (s.iteration == 0) return ceres::SOLVER_CONTINUE;
     if (checkpoint != nullptr && done + s.iteration == checkpoint->iteration) {
@@ -242,7 +266,7 @@ class Crawl final : public ceres::IterationCallback {
         stalled = true;
         return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
       }
-      if (settle(gain, best_.back())) {
+      if (settle(gain)) {
         settled = true;
         return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
       }
@@ -269,38 +293,52 @@ class Crawl final : public ceres::IterationCallback {
   std::vector<int> held;  // parameters held constant (a zero-width box, the active set)
   bool stopped = false, stalled = false, settled = false, at_checkpoint = false;
   const LeastSquaresCheckpoint* checkpoint = nullptr;
-  const CorrelationFactor* correlation = nullptr;
+  const NoiseUnit* noise = nullptr;
   const Residuals* residuals = nullptr;
-  double residual_count = 1;    // N
-  double settle_threshold = 0;  // 0.1 c / N when the run settled
+  double settle_unit = 0;                   // m when the run settled
+  double settle_gain = 0, settle_step = 0;  // the window's gain / m and its shortest failed step
   int done = 0;  // iterations of the run's earlier solves (the active set's re-solve)
   void reset() {
     stopped = false;
     poor_ = 0;
     best_.clear();
+    failed_.clear();
   }
 
  private:
-  // A decrease `gain` of the best cost `best` over the window below 0.1 c / N relative, c the
-  // correlation factor at the iterate (the point of the best cost).
-  bool settle(double gain, double best) {
-    if (correlation == nullptr || residuals == nullptr) return false;
-    const double unit = kSettle / residual_count;
-    if (!(gain < unit * correlation->bound * best)) return false;
-    if (factor_version_ != residuals->kept_version()) {
-      const Eigen::VectorXd* r = residuals->residual_at(x_);
-      if (r == nullptr) return false;  // no residual at the iterate
-      factor_ = std::clamp(correlation->at(*r), 1.0, correlation->bound);
-      factor_version_ = residuals->kept_version();
+  // Over the window: the best cost's decrease `gain` (Ceres's half of |r|^2) below m / 10, and a
+  // trial shorter than a tenth of a standard error that raised the cost; m at the iterate (the
+  // point of the best cost).
+  bool settle(double gain) {
+    if (noise == nullptr || residuals == nullptr) return false;
+    double shortest = std::numeric_limits<double>::infinity();
+    for (std::size_t k = failed_.size() - 5; k < failed_.size(); ++k)
+      shortest = std::min(shortest, failed_[k]);
+    if (!std::isfinite(shortest)) return false;
+    const Eigen::VectorXd* r = residuals->residual_at(x_);
+    if (r == nullptr) return false;    // no residual at the iterate
+    const double change = 2.0 * gain;  // of |r|^2
+    if (bound_version_ != residuals->kept_version()) {
+      bound_ = noise->upper(*r);
+      bound_version_ = residuals->kept_version();
     }
-    if (!(gain < unit * factor_ * best)) return false;
-    settle_threshold = unit * factor_;
+    if (!(change < kSettleGain * bound_ && shortest < kSettleStep * bound_)) return false;
+    if (unit_version_ != residuals->kept_version()) {
+      unit_ = noise->at(*r);
+      unit_version_ = residuals->kept_version();
+    }
+    if (!(unit_ > 0 && change < kSettleGain * unit_ && shortest < kSettleStep * unit_))
+      return false;
+    settle_unit = unit_;
+    settle_gain = change / unit_;
+    settle_step = std::sqrt(shortest / unit_);
     return true;
   }
   const Eigen::VectorXd& x_;
   const Eigen::VectorXd &lo_, &hi_;
-  double factor_ = 1.0;
-  long factor_version_ = -1;
+  double unit_ = 0, bound_ = 0;
+  long unit_version_ = -1, bound_version_ = -1, trials_seen_ = 0;
+  std::vector<double> failed_;  // per iteration, beside best_
   int poor_ = 0;
   double current_ = 0;
   std::vector<double> best_;
@@ -313,8 +351,7 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
                                           const LeastSquaresCheckpoint* checkpoint,
-                                          bool skip_like_rejected,
-                                          const CorrelationFactor* correlation) {
+                                          bool skip_like_rejected, const NoiseUnit* noise) {
   const int n = static_cast<int>(x0.size());
   Eigen::VectorXd x = x0.cwiseMax(lower).cwiseMin(upper);
   ceres::Problem::Options po;
@@ -325,11 +362,10 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
   int skipped = 0;
   double first_cost = std::numeric_limits<double>::infinity();
   auto* residuals = new Residuals(f, m, n, crawl.held, skip_like_rejected, &skipped, &first_cost,
-                                  correlation != nullptr);
+                                  noise != nullptr);
   problem.AddResidualBlock(residuals, nullptr, x.data());  // the problem owns it
-  crawl.correlation = correlation;
+  crawl.noise = noise;
   crawl.residuals = residuals;
-  crawl.residual_count = std::max(m, 1);
   for (int k = 0; k < n; ++k) {
     if (lower(k) == upper(k)) {
       crawl.held.push_back(k);  // a zero-width box: the parameter is held
@@ -403,17 +439,17 @@ LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int m,
                 "stalled: the best cost improved by less than 1e-5 relative over 5 iterations")
       : crawl.settled
           ? fmt::format(
-                "settled: the best cost improved by less than {:.3g} relative over 5 "
-                "iterations, a tenth of a chi-square unit of {} residuals with correlation "
-                "factor {:.3g} (about a third of a standard error)",
-                crawl.settle_threshold, m, crawl.settle_threshold * m / Crawl::kSettle)
+                "settled: a step of {:.2g} standard errors raised the cost (rough below "
+                "what the data resolve) and the best cost improved by {:.2g} of the "
+                "noise unit {:.3g} over 5 iterations",
+                crawl.settle_step, crawl.settle_gain, crawl.settle_unit)
           : summary.message;
   r.stalled = crawl.stalled;
   r.settled = crawl.settled;
-  r.settle_threshold = crawl.settle_threshold;
+  r.settle_unit = crawl.settle_unit;
   // Most steps rejected over a run of some length: the quadratic model keeps missing, as on a
   // cost with kinks (the same signal as a stall, whatever criterion ended the run).
-  r.rough = crawl.stalled || (iterations >= 6 && 2 * rejected >= iterations);
+  r.rough = crawl.stalled || crawl.settled || (iterations >= 6 && 2 * rejected >= iterations);
   r.rejected = rejected;
   r.skipped = skipped;
   r.initial_cost = first_cost;

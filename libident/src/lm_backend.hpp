@@ -35,12 +35,12 @@ struct LeastSquaresResult {
   /// Stopped because the cost no longer decreased beyond 1e-5 relative over five iterations:
   /// a cost that is rough at small scales, or several shallow minima.
   bool stalled = false;
-  /// Stopped (converged) because the cost decreased by less than a tenth of a chi-square unit
-  /// of the residuals over five iterations, counted with their correlation factor c
-  /// (CorrelationFactor): less than 0.1 c / N relative, N the residuals. Only with a factor.
+  /// Stopped (converged, and rough) because within five iterations a trial step shorter than a
+  /// tenth of a standard error raised the cost and the best cost improved by less than a tenth
+  /// of the noise unit (NoiseUnit; lm_backend.cpp, Crawl). Only with a NoiseUnit.
   bool settled = false;
-  /// The relative threshold that settled the run (0.1 c / N), 0 when it did not settle.
-  double settle_threshold = 0.0;
+  /// The noise unit m that settled the run (0 when it did not settle).
+  double settle_unit = 0.0;
   /// Stalled, or at least half of six or more steps rejected: the local quadratic model keeps
   /// missing the cost (kinks), so the end may be one of several shallow minima.
   bool rough = false;
@@ -60,16 +60,13 @@ struct LeastSquaresCheckpoint {
   std::function<bool(double cost)> decide;
 };
 
-/// The unit of the "settled" stop (lm_backend.cpp, Crawl): the factor c >= 1 by which the
-/// autocorrelation of the residuals r at an iterate inflates the variance of the estimate (the
-/// Bartlett factor of the fit's sandwich covariance; fit.cpp takes the smallest over the
-/// channels), at most `bound`. A run whose best cost decreased by less than 0.1 c / N relative
-/// over five iterations has moved its parameters by about a third of the standard errors the
-/// fit reports (N residuals): it ends, converged. Asked for only when the test needs it (a few
-/// times per run), at the iterate.
-struct CorrelationFactor {
-  std::function<double(const Eigen::VectorXd& r)> at;
-  double bound = 1.0;
+/// The unit of the "settled" stop (lm_backend.cpp, Crawl): m, the variance per residual of the
+/// residual vector r at an iterate, inflated by its autocorrelation (the Bartlett factor of the
+/// fit's sandwich covariance), the smallest over its channels, so that the reported covariance
+/// is at least m (J'J)^-1 and a step d is at most sqrt(|J d|^2 / m) reported standard errors
+/// long. `at` computes it; `upper` is a cheap upper bound of it, asked first (once per iterate).
+struct NoiseUnit {
+  std::function<double(const Eigen::VectorXd&r)> at, upper;
 };
 
 /// Minimises |r(x)|^2 over lower <= x <= upper from x0 (clamped into the box), at most
@@ -79,14 +76,13 @@ struct CorrelationFactor {
 /// iterations (a run that ends before never reaches it). skip_like_rejected: reject a trial
 /// step next to one that raised the cost without evaluating it (false: evaluate every trial;
 /// the run is the same unless such a trial would have decreased the cost, or changed it by less
-/// than the function tolerance). A non-null correlation adds the "settled" stop
-/// (CorrelationFactor).
+/// than the function tolerance). A non-null noise unit adds the "settled" stop (NoiseUnit).
 LeastSquaresResult minimize_least_squares(const ResidualFunction& f, int residuals,
                                           const Eigen::VectorXd& x0, const Eigen::VectorXd& lower,
                                           const Eigen::VectorXd& upper, int max_iterations,
                                           double xtol_rel, double ftol_rel,
                                           const LeastSquaresCheckpoint* checkpoint = nullptr,
                                           bool skip_like_rejected = true,
-                                          const CorrelationFactor* correlation = nullptr);
+                                          const NoiseUnit* noise = nullptr);
 
 }  // namespace axisid::ident::detail

@@ -362,6 +362,74 @@ TEST_P(Sensitivities, MatchCentralFiniteDifferencesAcrossEvents) {
   }
 }
 
+// A sensitivity run that replays the plain run of the same point (TrajectoryRecord) gives the
+// same numbers, bit for bit, as one that simulates, and leaves the plain run's outputs; a record
+// of another point (a parameter changed, another initial state) is ignored.
+TEST_P(Sensitivities, ReplayingThePlainRunGivesTheSameNumbers) {
+  const Case& c = GetParam();
+  const auto full = run_sens(c);
+  EXPECT_FALSE(full.replayed);
+  auto plain_into = [&](SensitivityResult& r, TrajectoryRecord& rec, const AxisModel& m,
+                        const InitialState& x0) {
+    if (c.controller) {
+      simulate_closed_loop(r.sim, m, *c.controller, c.t, c.input, c.disturbance, options(c), x0,
+                           &rec);
+    } else {
+      simulate_open_loop(r.sim, m, c.t, c.input, options(c), x0, {}, &rec);
+    }
+  };
+  auto sens_into = [&](SensitivityResult& r, const TrajectoryRecord& rec) {
+    if (c.controller) {
+      simulate_closed_loop_sensitivities(r, c.model, *c.controller, c.t, c.input, c.disturbance,
+                                         c.request, options(c), c.x0, &rec);
+    } else {
+      simulate_open_loop_sensitivities(r, c.model, c.t, c.input, c.request, options(c), c.x0, {},
+                                       &rec);
+    }
+  };
+  const auto same = [&](const SensitivityResult& a, const SensitivityResult& b) {
+    for (auto [x, y] : {std::pair{&a.du, &b.du},
+                        {&a.di, &b.di},
+                        {&a.dw, &b.dw},
+                        {&a.dq, &b.dq},
+                        {&a.dw_m, &b.dw_m}}) {
+      ASSERT_EQ(x->rows(), y->rows());
+      EXPECT_EQ((*x - *y).cwiseAbs().maxCoeff(), 0.0) << c.name;
+    }
+    for (auto [x, y] : {std::pair{&a.sim.u, &b.sim.u},
+                        {&a.sim.i, &b.sim.i},
+                        {&a.sim.w, &b.sim.w},
+                        {&a.sim.q, &b.sim.q},
+                        {&a.sim.q_m, &b.sim.q_m},
+                        {&a.sim.w_m, &b.sim.w_m}}) {
+      EXPECT_EQ((*x - *y).cwiseAbs().maxCoeff(), 0.0) << c.name;
+    }
+  };
+  SensitivityResult r;
+  TrajectoryRecord rec;
+  plain_into(r, rec, c.model, c.x0);
+  ASSERT_TRUE(rec.valid()) << c.name;
+  sens_into(r, rec);
+  EXPECT_TRUE(r.replayed) << c.name;
+  same(r, full);
+
+  // A record of another point is ignored.
+  AxisModel other = c.model;
+  const Param p0 = c.request.parameters.front();
+  other.set(p0, c.model[p0] * (1 + 1e-3));
+  SensitivityResult r2;
+  plain_into(r2, rec, other, c.x0);
+  sens_into(r2, rec);
+  EXPECT_FALSE(r2.replayed) << c.name;
+  same(r2, full);
+  InitialState moved = c.x0;
+  moved.q += 1e-3;
+  plain_into(r2, rec, c.model, moved);
+  sens_into(r2, rec);
+  EXPECT_FALSE(r2.replayed) << c.name;
+  same(r2, full);
+}
+
 INSTANTIATE_TEST_SUITE_P(EveryStructureAndController, Sensitivities,
                          ::testing::Values(paper_velocity_pi(), asymmetric_deadzone_open_loop(),
                                            static_play_open_loop(), emps_cascade(),

@@ -326,71 +326,97 @@ TEST(LmBackend, AMildRiseOrASmallPredictionSkipsNothing) {
   }
 }
 
-// The settled stop: a run whose Jacobian is ten times too steep (as a Jacobian that ignores
-// kinks mispredicts the cost) creeps towards the optimum with ever smaller decreases until it
-// stalls (1e-5 relative over five iterations). Given a correlation factor c, it ends converged
-// once the best cost improved by less than 0.1 c / N relative over five iterations (a third of a
-// standard error inflated by c), sooner, and no further from the plain run's end than that
-// threshold allows; the factor is asked for at the iterate (its residual), only when the test
-// needs it; with c = 1 and N = 1000 the threshold is 1e-4.
-TEST(LmBackend, ACorrelationFactorSettlesTheRunInChiSquareUnits) {
-  constexpr int m = 1000;
-  Eigen::VectorXd t(m), y(m);
-  std::mt19937 gen(7);
-  std::normal_distribution<double> noise(0.0, 0.1);
-  for (int k = 0; k < m; ++k) {
-    t(k) = static_cast<double>(k) / m;
-    y(k) = 1.0 + 2.0 * t(k) + noise(gen);
-  }
-  const auto f = [&](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) {
+// The settled stop. A line fitted through an encoder (the residual quantised to steps of q, the
+// Jacobian that of the smooth line, as the fit takes quantisation for the identity) to
+// autocorrelated noise: the cost is a staircase, and near its end the run creeps, its short
+// trial steps raising the cost. Given the noise unit m (the variance per residual times the
+// Bartlett factor), the run ends converged, rough, "settled", once within five iterations a
+// trial shorter than a tenth of a standard error raised the cost and the best cost improved by
+// less than m / 10: no later than the plain rules, within half a standard error of their end,
+// the unit asked for at the iterate and not at every one. The same line without the encoder
+// (a smooth cost, the same noise) never settles: the run is the plain one, bit for bit.
+struct EncoderLine {
+  Eigen::VectorXd t, y;
+  double q = 0;  // 0: no encoder
+  EncoderLine(int m, double step) : t(m), y(m), q(step) {
+    std::mt19937 gen(11);
+    std::normal_distribution<double> noise(0.0, 0.02);
+    double e = 0;
     for (int k = 0; k < m; ++k) {
-      r(k) = x(0) + x(1) * t(k) - y(k);
+      t(k) = static_cast<double>(k) / m;
+      e = 0.95 * e + noise(gen);  // AR(1): Bartlett factor about 39
+      y(k) = 1.0 + 2.0 * t(k) + e;
+    }
+  }
+  bool operator()(const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J) const {
+    for (int k = 0; k < t.size(); ++k) {
+      const double v = x(0) + x(1) * t(k);
+      r(k) = (q > 0 ? q * std::floor(v / q) : v) - y(k);
       if (J) {
-        (*J)(k, 0) = 10.0;
-        (*J)(k, 1) = 10.0 * t(k);
+        (*J)(k, 0) = 1.0;
+        (*J)(k, 1) = t(k);
       }
     }
     return true;
-  };
-  const Eigen::Vector2d lo(-10, -10), hi(10, 10), x0(0.0, 0.0);
-  const auto plain = minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15);
-  ASSERT_TRUE(plain.stalled) << plain.message;
-  EXPECT_FALSE(plain.settled);
+  }
+};
 
+double bartlett_for_test(const Eigen::VectorXd& y) {
+  const auto n = y.size();
+  const Eigen::VectorXd e = y.array() - y.mean();
+  const double c0 = e.squaredNorm();
+  const Eigen::Index L = std::min<Eigen::Index>(200, n / 10);
+  double c = 1.0;
+  for (Eigen::Index l = 1; l <= L; ++l)
+    c += 2.0 * (1.0 - static_cast<double>(l) / (L + 1)) * e.head(n - l).dot(e.tail(n - l)) / c0;
+  return std::max(c, 1.0);
+}
+
+TEST(LmBackend, ARunSettlesOnlyWhereTheCostIsRoughBelowTheDataResolution) {
+  constexpr int m = 4000;
+  const Eigen::Vector2d lo(-10, -10), hi(10, 10), x0(0.0, 0.0);
   int calls = 0;
   Eigen::VectorXd asked_at;
-  const axisid::ident::detail::CorrelationFactor c5{[&](const Eigen::VectorXd& r) {
-                                                      ++calls;
-                                                      asked_at = r;
-                                                      return 5.0;
-                                                    },
-                                                    201.0};
+  const axisid::ident::detail::NoiseUnit unit{
+      [&](const Eigen::VectorXd& r) {
+        ++calls;
+        asked_at = r;
+        return bartlett_for_test(r) * r.squaredNorm() / m;
+      },
+      [](const Eigen::VectorXd& r) { return 201.0 * r.squaredNorm() / m; }};
+
+  const EncoderLine rough(m, 0.01);
+  const auto plain = minimize_least_squares(rough, m, x0, lo, hi, 500, 1e-12, 1e-12);
   const auto settled =
-      minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15, nullptr, true, &c5);
+      minimize_least_squares(rough, m, x0, lo, hi, 500, 1e-12, 1e-12, nullptr, true, &unit);
   ASSERT_TRUE(settled.settled) << settled.message;
   EXPECT_FALSE(settled.stalled);
+  EXPECT_TRUE(settled.rough);
   EXPECT_EQ(settled.termination, Termination::converged);
-  EXPECT_DOUBLE_EQ(settled.settle_threshold, 0.1 * 5.0 / m);
-  EXPECT_NE(settled.message.find("correlation factor 5"), std::string::npos) << settled.message;
-  EXPECT_LT(settled.iterations, plain.iterations);
-  EXPECT_GE(settled.cost, plain.cost);
-  EXPECT_LT(settled.cost - plain.cost, 2.0 * settled.settle_threshold * plain.cost)
-      << "settled too far from the plain end";
-  // Asked for at the end point, and lazily (not at every iterate).
+  EXPECT_NE(settled.message.find("settled"), std::string::npos) << settled.message;
+  EXPECT_LE(settled.iterations, plain.iterations);
+  // Within half a standard error of the plain end: |J dx|^2 <= m / 4, J'J = sum (1, t)(1, t)'.
+  const Eigen::Vector2d dx = settled.x - plain.x;
+  double jdx2 = 0;
+  for (int k = 0; k < m; ++k) {
+    const double v = dx(0) + dx(1) * rough.t(k);
+    jdx2 += v * v;
+  }
+  EXPECT_LE(jdx2, 0.25 * settled.settle_unit) << plain.message;
+  // The unit was asked for at the end point, and lazily.
   Eigen::VectorXd r_end(m);
   Eigen::Map<Eigen::VectorXd> rm(r_end.data(), m);
-  f(settled.x, rm, nullptr);
+  rough(settled.x, rm, nullptr);
   ASSERT_EQ(asked_at.size(), m);
   EXPECT_EQ((asked_at - r_end).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_LT(calls, settled.jacobian_evaluations);
 
-  // White residuals (c = 1) settle at 0.1 / N = 1e-4, later than with c = 5 and sooner than the
-  // plain stall (1e-5).
-  const axisid::ident::detail::CorrelationFactor c1{[](const Eigen::VectorXd&) { return 1.0; },
-                                                    201.0};
-  const auto one = minimize_least_squares(f, m, x0, lo, hi, 500, 1e-15, 1e-15, nullptr, true, &c1);
-  ASSERT_TRUE(one.settled) << one.message;
-  EXPECT_DOUBLE_EQ(one.settle_threshold, 1e-4);
-  EXPECT_GE(one.iterations, settled.iterations);
-  EXPECT_LE(one.iterations, plain.iterations);
+  const EncoderLine smooth(m, 0.0);
+  const auto a = minimize_least_squares(smooth, m, x0, lo, hi, 500, 1e-12, 1e-12);
+  const auto b =
+      minimize_least_squares(smooth, m, x0, lo, hi, 500, 1e-12, 1e-12, nullptr, true, &unit);
+  EXPECT_FALSE(b.settled) << b.message;
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ(a.x(0), b.x(0));
+  EXPECT_EQ(a.x(1), b.x(1));
 }

@@ -17,6 +17,7 @@
 #include "axisid/axis/errors.hpp"
 #include "hybrid_plant.hpp"
 #include "integrator.hpp"
+#include "trajectory_record.hpp"
 
 namespace axisid::axis {
 
@@ -513,29 +514,36 @@ inline void copy_columns(const double* from, double* to, int n) {
 // `command(k, q_m, dq_m, du)` returns {u, slope} and sets du (left as it is when the input does
 // not depend on the columns); `measured(k, q_m, dq_m, dw_m)` returns w_m and sets *dw_m when
 // dw_m is not null; `step(k)` the length of sample k.
+// A non-null `replay` is a record of the plain run of the same point, whose outputs r.sim holds
+// (TrajectoryRecord::Data::matches): each sample's state and mode are then taken from it and
+// from r.sim instead of being simulated again (a sample that took the one-product step is only
+// the tracker's flow; one that took the general path is run again, observed, from its kept
+// state), and r.sim is left as the plain run wrote it. The same numbers as without.
 template <typename Command, typename Measured, typename Step>
 void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const Eigen::VectorXd& t,
                             const SensorConfig& sensor, const SimulationOptions& opt,
                             const InitialState& x0, const SensitivityRequest& req,
-                            double nominal_dt, Command&& command, Measured&& measured,
-                            Step&& step) {
+                            double nominal_dt, Command&& command, Measured&& measured, Step&& step,
+                            const TrajectoryRecord::Data* replay = nullptr) {
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   if (opt.integrator != IntegratorKind::exact) {
     throw std::invalid_argument(fmt::format("sensitivities need the exact integrator (got '{}')",
                                             to_string(opt.integrator)));
   }
   if (auto msg = req.check(model); !msg.empty()) throw std::invalid_argument(msg);
+  r.replayed = replay != nullptr;
   const HybridPlant plant(model);
   auto integrator = make_exact_integrator(plant, opt, nominal_dt);
   ExactFastStep fast(plant, nominal_dt);
   SensitivityTracker tr(plant, req);
   tr.set_nominal_step(nominal_dt);
   std::vector<SwitchEvent> log;
-  std::vector<SwitchEvent>* ev = opt.record_events ? &log : nullptr;
+  std::vector<SwitchEvent>* ev = opt.record_events && !replay ? &log : nullptr;
   long n_events = 0;
   Vec z = start_state(x0);
   Mode mode = plant.initial_mode(z);
   plant.make_consistent(z, mode, 0.0, ev, &tr);
+  std::size_t general_at = 0;  // the replay's next kept general sample
   // Starting stuck, the velocity is held at 0 whatever its requested initial value.
   if (mode.fric == Fric::stick) tr.S.row(W).setZero();
 
@@ -543,6 +551,7 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
   const int nc = req.columns();
   auto& s = r.sim;
   for (auto* v : {&s.t, &s.u, &s.i, &s.w, &s.q, &s.q_m, &s.w_m}) v->resize(n);
+  if (!replay) s.run = 0;  // until the run completes
   const auto& want = req.outputs;
   r.du.resize(want.u ? n : 0, nc);
   r.di.resize(want.i ? n : 0, nc);
@@ -552,6 +561,23 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
   RowX dqm = RowX::Zero(nc), du = RowX::Zero(nc), dwm = RowX::Zero(nc);
   double time = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
+    bool replay_fast = false;
+    if (replay) {
+      const auto kk = static_cast<std::size_t>(k);
+      const std::uint16_t st = replay->step[kk];
+      mode = mode_from_key(st & ~TrajectoryRecord::Data::kGeneral);
+      if (st & TrajectoryRecord::Data::kGeneral) {
+        z = replay->general[general_at++];
+      } else {
+        replay_fast = true;
+        z(W) = s.w(k);
+        z(Q) = s.q(k);
+      }
+      const auto& in = replay->inner_moves ? replay->inner[kk] : replay->inner0;
+      z(X1) = in[0];
+      z(X2) = in[1];
+      z(P) = in[2];
+    }
     const double qm = sensor.quantize(z(Q));
     copy_columns(tr.S.row(Q).data(), dqm.data(), nc);
     const auto [u, slope] = command(k, qm, dqm, du);
@@ -567,7 +593,7 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
     const double dt = last ? 0.0 : step(k);
     const Vec z0 = z;  // the sample's start (a fast sample advances z at once)
     double i0 = 0;
-    int state = (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
+    int state = replay_fast ? 0 : (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
     const Vec* at = &z0;
     if (state == 1) {
       const auto before = log.size();
@@ -578,13 +604,15 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
       state = last ? 0 : 2;
     }
     const double wm = measured(k, qm, dqm, want.w_m ? &dwm : nullptr);
-    s.t(k) = t(k);
-    s.u(k) = u;
-    s.i(k) = i0;
-    s.w(k) = (*at)(W);
-    s.q(k) = (*at)(Q);
-    s.q_m(k) = qm;
-    s.w_m(k) = wm;
+    if (!replay) {  // a replay leaves the plain run's outputs
+      s.t(k) = t(k);
+      s.u(k) = u;
+      s.i(k) = i0;
+      s.w(k) = (*at)(W);
+      s.q(k) = (*at)(Q);
+      s.q_m(k) = qm;
+      s.w_m(k) = wm;
+    }
     if (want.u) r.du.row(k) = du;
     if (want.i) r.di.row(k) = tr.d_current(*at, mode);
     if (want.w) r.dw.row(k) = tr.S.row(W);
@@ -597,6 +625,13 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
       integrator->integrate(z, mode, time, dt, &n_events, ev, &tr);
     }
     time += dt;
+    if (replay) {  // the plain run checked the state
+      if (!tr.S.allFinite()) {
+        throw NumericalError(fmt::format(
+            "sensitivities diverged at t = {} s; integrator exact (replayed run)", time));
+      }
+      continue;
+    }
     if (!(std::abs(z(W)) < opt.blowup) || !(std::abs(plant.current(z, mode)) < opt.blowup) ||
         !std::isfinite(z(Q)) || !tr.S.allFinite()) {
       throw NumericalError(fmt::format(
@@ -604,9 +639,11 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
           std::abs(z(W)), std::abs(plant.current(z, mode)), opt.blowup));
     }
   }
+  if (replay) return;
   s.n_events = n_events;
   s.integrator_steps = 0;
   s.events = std::move(log);
+  s.run = next_run_number();
 }
 
 }  // namespace
@@ -624,7 +661,8 @@ void check_columns(const SensitivityRequest& req) {
 void simulate_open_loop_sensitivities(SensitivityResult& r, const AxisModel& model,
                                       const Eigen::VectorXd& t, const Eigen::VectorXd& u,
                                       const SensitivityRequest& req, const SimulationOptions& opt,
-                                      const InitialState& x0, const SensorConfig& sensor) {
+                                      const InitialState& x0, const SensorConfig& sensor,
+                                      const TrajectoryRecord* replay) {
   detail::check_sample_times(t);
   check_columns(req);
   if (u.size() != t.size()) {
@@ -656,7 +694,10 @@ void simulate_open_loop_sensitivities(SensitivityResult& r, const AxisModel& mod
         }
         return w;
       },
-      [&](Eigen::Index k) { return t(k + 1) - t(k); });
+      [&](Eigen::Index k) { return t(k + 1) - t(k); },
+      replay && replay->data().matches(false, model, r.sim, t, u, nullptr, x0, opt, sensor, nullptr)
+          ? &replay->data()
+          : nullptr);
 }
 
 void simulate_closed_loop_sensitivities(SensitivityResult& r, const AxisModel& model,
@@ -664,7 +705,7 @@ void simulate_closed_loop_sensitivities(SensitivityResult& r, const AxisModel& m
                                         const Eigen::VectorXd& reference,
                                         const Eigen::VectorXd& disturbance,
                                         const SensitivityRequest& req, const SimulationOptions& opt,
-                                        const InitialState& x0) {
+                                        const InitialState& x0, const TrajectoryRecord* replay) {
   detail::check_sample_times(t);
   check_columns(req);
   if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
@@ -697,7 +738,11 @@ void simulate_closed_loop_sensitivities(SensitivityResult& r, const AxisModel& m
         if (dwm) *dwm = tangent.measured_velocity();
         return ctl.measured_velocity();
       },
-      [&](Eigen::Index) { return cfg.Ts; });
+      [&](Eigen::Index) { return cfg.Ts; },
+      replay && replay->data().matches(true, model, r.sim, t, reference, &disturbance, x0, opt,
+                                       cfg.sensor, &cfg)
+          ? &replay->data()
+          : nullptr);
 }
 
 }  // namespace axisid::axis

@@ -1,5 +1,6 @@
 #include "axisid/axis/simulator.hpp"
 
+#include <atomic>
 #include <cmath>
 #include <stdexcept>
 
@@ -8,6 +9,7 @@
 #include "axisid/axis/errors.hpp"
 #include "hybrid_plant.hpp"
 #include "integrator.hpp"
+#include "trajectory_record.hpp"
 
 namespace axisid::axis {
 
@@ -16,6 +18,28 @@ std::string SimulationOptions::check() const {
   if (!(atol > 0)) return fmt::format("atol must be > 0 (got {})", atol);
   if (!(blowup > 0)) return fmt::format("blowup must be > 0 (got {})", blowup);
   return {};
+}
+
+std::uint64_t detail::next_run_number() noexcept {
+  static std::atomic<std::uint64_t> next{1};
+  return next.fetch_add(1, std::memory_order_relaxed);
+}
+
+TrajectoryRecord::TrajectoryRecord() : d_(std::make_unique<Data>()) {}
+TrajectoryRecord::~TrajectoryRecord() = default;
+TrajectoryRecord::TrajectoryRecord(TrajectoryRecord&&) noexcept = default;
+TrajectoryRecord& TrajectoryRecord::operator=(TrajectoryRecord&&) noexcept = default;
+bool TrajectoryRecord::valid() const noexcept { return d_ && d_->valid; }
+void TrajectoryRecord::clear() noexcept {
+  if (d_) d_->valid = false;
+}
+TrajectoryRecord::Data& TrajectoryRecord::data() {
+  if (!d_) d_ = std::make_unique<Data>();
+  return *d_;
+}
+const TrajectoryRecord::Data& TrajectoryRecord::data() const {
+  static const Data empty;
+  return d_ ? *d_ : empty;
 }
 
 struct AxisSimulator::Impl {
@@ -114,10 +138,13 @@ void resize(SimulationResult& r, Eigen::Index n) {
 // nominal_dt the step whose propagator serves every sample near it (ExactFastStep): the
 // controller's period in closed loop (t only labels the samples there), the mean step of t in
 // open loop, as the sensitivity runs take them, so that both follow the same trajectory.
+// A non-null `rec` (begun by the caller) keeps what a sensitivity run needs to replay the run
+// (trajectory_record.hpp); it is marked valid only when the run completes.
 template <typename Command, typename MeasuredW, typename Step>
 void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
                  const SensorConfig& sensor, const SimulationOptions& opt, const InitialState& x0,
-                 double nominal_dt, Command&& command, MeasuredW&& measured_w, Step&& step) {
+                 double nominal_dt, Command&& command, MeasuredW&& measured_w, Step&& step,
+                 TrajectoryRecord::Data* rec = nullptr) {
   using namespace detail;
   if (auto msg = opt.check(); !msg.empty()) throw std::invalid_argument(msg);
   const HybridPlant plant(model);
@@ -132,8 +159,20 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
 
   const Eigen::Index n = t.size();
   resize(r, n);
+  r.run = 0;  // until the run completes (a record of the arrays' last run no longer matches)
+  // The record's X1, X2 and P: per sample when they can move, else checked to stay constant.
+  bool inner_ok = true;
+  if (rec) rec->inner0 = {z(X1), z(X2), z(P)};
+  const auto same_inner = [&](const Vec& v) {
+    return v(X1) == rec->inner0[0] && v(X2) == rec->inner0[1] && v(P) == rec->inner0[2];
+  };
   double time = 0.0;
   for (Eigen::Index k = 0; k < n; ++k) {
+    if (rec) {
+      rec->step[static_cast<std::size_t>(k)] = static_cast<std::uint16_t>(mode.key());
+      if (rec->inner_moves) rec->inner[static_cast<std::size_t>(k)] = {z(X1), z(X2), z(P)};
+    }
+    const double p_before = z(P);  // before the input update's fix-up of the play
     const double qm = sensor.quantize(z(Q));
     const auto [u, slope] = command(k, qm);
     if (!std::isfinite(u) || !std::isfinite(slope)) {
@@ -147,6 +186,13 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
     double i0 = 0;
     double w0 = z(W), q0 = z(Q);  // the sample's state (a fast sample advances z at once)
     int state = (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
+    if (rec && state != 0) {
+      rec->step[static_cast<std::size_t>(k)] |= TrajectoryRecord::Data::kGeneral;
+      Vec kept = z;  // after the fix-up, before the step: the play as it was before the fix-up
+      kept(P) = p_before;
+      if (!rec->inner_moves) inner_ok = inner_ok && same_inner(kept);
+      rec->general.push_back(kept);
+    }
     if (state == 1) {
       const auto before = log.size();
       plant.make_consistent(z, mode, time, ev);
@@ -176,12 +222,30 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
   r.n_events = n_events;
   r.integrator_steps = 0;
   r.events = std::move(log);
+  r.run = next_run_number();
+  if (rec) {
+    rec->valid = inner_ok && (rec->inner_moves || same_inner(z));
+    rec->run = r.run;
+  }
+}
+
+// Whether the electronics' or the play's states can move (recorded per sample).
+bool inner_moves(const AxisModel& model) {
+  const auto& st = model.structure();
+  return st.electronic != Electronic::static_gain ||
+         st.nonlinearity == Nonlinearity::deadzone_hysteresis ||
+         st.nonlinearity == Nonlinearity::deadzone_hysteresis_asymmetric;
 }
 
 void closed_loop_exact(SimulationResult& r, const AxisModel& model, const ControllerConfig& cfg,
                        const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
                        const Eigen::VectorXd& disturbance, const SimulationOptions& opt,
-                       const InitialState& x0) {
+                       const InitialState& x0, TrajectoryRecord* record) {
+  TrajectoryRecord::Data* rec = record ? &record->data() : nullptr;
+  if (rec) {
+    rec->begin(true, model, r, t, reference, &disturbance, x0, opt, cfg.sensor, &cfg,
+               inner_moves(model));
+  }
   Controller ctl(cfg);
   ctl.reset(cfg.sensor.quantize(x0.q));
   const bool has_d = disturbance.size() != 0;
@@ -193,12 +257,14 @@ void closed_loop_exact(SimulationResult& r, const AxisModel& model, const Contro
         return std::pair<double, double>(u, 0.0);
       },
       [&](Eigen::Index, double) { return ctl.measured_velocity(); },
-      [&](Eigen::Index) { return cfg.Ts; });
+      [&](Eigen::Index) { return cfg.Ts; }, rec);
 }
 
 void open_loop_exact(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
                      const Eigen::VectorXd& u, const SimulationOptions& opt, const InitialState& x0,
-                     const SensorConfig& sensor) {
+                     const SensorConfig& sensor, TrajectoryRecord* record) {
+  TrajectoryRecord::Data* rec = record ? &record->data() : nullptr;
+  if (rec) rec->begin(false, model, r, t, u, nullptr, x0, opt, sensor, nullptr, inner_moves(model));
   const Eigen::Index n = t.size();
   const bool foh = opt.hold == InputHold::foh;
   double qm_prev = sensor.quantize(x0.q);
@@ -213,7 +279,7 @@ void open_loop_exact(SimulationResult& r, const AxisModel& model, const Eigen::V
         qm_prev = qm;
         return w;
       },
-      [&](Eigen::Index k) { return t(k + 1) - t(k); });
+      [&](Eigen::Index k) { return t(k + 1) - t(k); }, rec);
 }
 
 }  // namespace
@@ -235,19 +301,22 @@ void check_time_not_an_output(const SimulationResult& r, const Eigen::VectorXd& 
 
 void simulate_open_loop(SimulationResult& r, const AxisModel& model, const Eigen::VectorXd& t,
                         const Eigen::VectorXd& u, const SimulationOptions& opt,
-                        const InitialState& x0, const SensorConfig& sensor) {
+                        const InitialState& x0, const SensorConfig& sensor,
+                        TrajectoryRecord* record) {
+  if (record) record->clear();
   detail::check_sample_times(t);
   check_time_not_an_output(r, t);
   if (u.size() != t.size()) {
     throw std::invalid_argument(fmt::format("u has {} samples but t has {}", u.size(), t.size()));
   }
   if (opt.integrator == IntegratorKind::exact) {
-    open_loop_exact(r, model, t, u, opt, x0, sensor);
+    open_loop_exact(r, model, t, u, opt, x0, sensor, record);
     return;
   }
   AxisSimulator sim(model, opt, x0);
   const Eigen::Index n = t.size();
   resize(r, n);
+  r.run = 0;  // until the run completes (a record of the arrays' last run no longer matches)
   sim.set_input(u(0));
   double qm_prev = sensor.quantize(sim.position());
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -268,6 +337,7 @@ void simulate_open_loop(SimulationResult& r, const AxisModel& model, const Eigen
   r.n_events = sim.events();
   r.integrator_steps = sim.integrator_steps();
   r.events = sim.event_log();
+  r.run = detail::next_run_number();
 }
 
 SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorXd& t,
@@ -281,7 +351,8 @@ SimulationResult simulate_open_loop(const AxisModel& model, const Eigen::VectorX
 void simulate_closed_loop(SimulationResult& r, const AxisModel& model, const ControllerConfig& cfg,
                           const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
                           const Eigen::VectorXd& disturbance, const SimulationOptions& opt,
-                          const InitialState& x0) {
+                          const InitialState& x0, TrajectoryRecord* record) {
+  if (record) record->clear();
   detail::check_sample_times(t);
   check_time_not_an_output(r, t);
   if (auto msg = cfg.check(); !msg.empty()) throw std::invalid_argument(msg);
@@ -297,7 +368,7 @@ void simulate_closed_loop(SimulationResult& r, const AxisModel& model, const Con
         fmt::format("disturbance has {} samples but t has {}", disturbance.size(), t.size()));
   }
   if (opt.integrator == IntegratorKind::exact) {
-    closed_loop_exact(r, model, cfg, t, reference, disturbance, opt, x0);
+    closed_loop_exact(r, model, cfg, t, reference, disturbance, opt, x0, record);
     return;
   }
   AxisSimulator sim(model, opt, x0);
@@ -305,6 +376,7 @@ void simulate_closed_loop(SimulationResult& r, const AxisModel& model, const Con
   ctl.reset(cfg.sensor.quantize(sim.position()));
   const Eigen::Index n = t.size();
   resize(r, n);
+  r.run = 0;  // until the run completes (a record of the arrays' last run no longer matches)
   for (Eigen::Index k = 0; k < n; ++k) {
     // The controller runs on its own clean clock t0 + k Ts; the log's times label the samples.
     const double qm = cfg.sensor.quantize(sim.position());
@@ -323,6 +395,7 @@ void simulate_closed_loop(SimulationResult& r, const AxisModel& model, const Con
   r.n_events = sim.events();
   r.integrator_steps = sim.integrator_steps();
   r.events = sim.event_log();
+  r.run = detail::next_run_number();
 }
 
 SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerConfig& cfg,

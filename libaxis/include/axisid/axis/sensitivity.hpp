@@ -66,25 +66,32 @@ struct SensitivityRequest {
 struct SensitivityResult {
   SimulationResult sim;
   Eigen::MatrixXd du, di, dw, dq, dw_m;
+  /// The run replayed a TrajectoryRecord (the `replay` argument below) instead of simulating.
+  bool replayed = false;
 };
 
 /// simulate_open_loop with sensitivities. Same trajectories as simulate_open_loop with the exact
 /// integrator. @throws std::invalid_argument when opt.integrator is not exact or the request is
 /// invalid, NumericalError as the simulation does.
+/// `replay`: a TrajectoryRecord of the plain run of the same point (simulator.hpp), made by
+/// simulate_open_loop(out.sim, ..., &record) with the same model, arrays, options, initial state
+/// and sensor, nothing changed since. The run then carries the derivatives along the kept
+/// trajectory, leaves out.sim as the plain run wrote it, and gives the same numbers as without
+/// (about 25 % less time on the EMPS log); any other record is ignored.
 void simulate_open_loop_sensitivities(SensitivityResult& out, const AxisModel& model,
                                       const Eigen::VectorXd& t, const Eigen::VectorXd& u,
                                       const SensitivityRequest& request,
                                       const SimulationOptions& opt = {},
-                                      const InitialState& x0 = {}, const SensorConfig& sensor = {});
+                                      const InitialState& x0 = {}, const SensorConfig& sensor = {},
+                                      const TrajectoryRecord* replay = nullptr);
 
 /// simulate_closed_loop with sensitivities (the command u depends on the parameters through
-/// the controller).
-void simulate_closed_loop_sensitivities(SensitivityResult& out, const AxisModel& model,
-                                        const ControllerConfig& controller,
-                                        const Eigen::VectorXd& t, const Eigen::VectorXd& reference,
-                                        const Eigen::VectorXd& disturbance,
-                                        const SensitivityRequest& request,
-                                        const SimulationOptions& opt = {},
-                                        const InitialState& x0 = {});
+/// the controller). `replay` as for simulate_open_loop_sensitivities, from
+/// simulate_closed_loop(out.sim, ..., &record).
+void simulate_closed_loop_sensitivities(
+    SensitivityResult& out, const AxisModel& model, const ControllerConfig& controller,
+    const Eigen::VectorXd& t, const Eigen::VectorXd& reference, const Eigen::VectorXd& disturbance,
+    const SensitivityRequest& request, const SimulationOptions& opt = {},
+    const InitialState& x0 = {}, const TrajectoryRecord* replay = nullptr);
 
 }  // namespace axisid::axis

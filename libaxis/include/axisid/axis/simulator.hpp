@@ -97,6 +97,9 @@ struct SimulationResult {
   /// Internal steps of the variable-step integrators (cvode, odeint) over the whole run; 0 for
   /// `exact`, which advances each sample in one product.
   long integrator_steps = 0;
+  /// The run that wrote these arrays: every simulation takes a new number (0: none yet), so a
+  /// TrajectoryRecord can tell that the result it was made with has not been rewritten since.
+  std::uint64_t run = 0;
 };
 
 /// Open loop: replays the command u(k) given at times t(k) (increasing).
@@ -114,6 +117,32 @@ SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerCo
                                       const SimulationOptions& opt = {},
                                       const InitialState& x0 = {});
 
+/// What a plain run on the exact path keeps for a sensitivity run at the same point
+/// (simulate_*_sensitivities, sensitivity.hpp): each sample's mode and whether it took the
+/// one-product step, the electronics' and the play's states when they move, and the whole state
+/// at the samples that took the general path (an event, a first-order hold). A fit asks for the
+/// Jacobian at an accepted trial point right after it simulated that point; with the record the
+/// sensitivity run carries the derivatives along the kept trajectory instead of simulating it a
+/// second time (the same numbers, bit for bit). The record names the run it is of (model,
+/// inputs, options, initial state, and the result it wrote): a sensitivity run of any other
+/// simply ignores it. Empty after a run that is not on the exact path or that threw.
+class TrajectoryRecord {
+ public:
+  TrajectoryRecord();
+  ~TrajectoryRecord();
+  TrajectoryRecord(TrajectoryRecord&&) noexcept;
+  TrajectoryRecord& operator=(TrajectoryRecord&&) noexcept;
+  /// True when it holds a complete run.
+  bool valid() const noexcept;
+  void clear() noexcept;
+  struct Data;  // private to libaxis
+  Data& data();
+  const Data& data() const;
+
+ private:
+  std::unique_ptr<Data> d_;
+};
+
 /// The same two runs written into `out`, whose seven arrays are not reallocated when they already
 /// hold t.size() samples, so a loop of simulations (a fit, a benchmark) does not pay for fresh
 /// memory each time (on this project's VM the first-touch page faults of a 20 001-sample result
@@ -122,13 +151,17 @@ SimulationResult simulate_closed_loop(const AxisModel& model, const ControllerCo
 /// `out` (each sample's inputs are read before its outputs are written), except that `t` may only
 /// be `out.t` itself: `t` as another channel is refused with std::invalid_argument. If the call
 /// throws, the contents of `out`, and of any input that is one of its channels, are unspecified.
+/// A non-null `record` keeps the run for a sensitivity run at the same point (TrajectoryRecord);
+/// the inputs, `out` and the record must then stay unchanged until that run.
 void simulate_open_loop(SimulationResult& out, const AxisModel& model, const Eigen::VectorXd& t,
                         const Eigen::VectorXd& u, const SimulationOptions& opt = {},
-                        const InitialState& x0 = {}, const SensorConfig& sensor = {});
+                        const InitialState& x0 = {}, const SensorConfig& sensor = {},
+                        TrajectoryRecord* record = nullptr);
 void simulate_closed_loop(SimulationResult& out, const AxisModel& model,
                           const ControllerConfig& controller, const Eigen::VectorXd& t,
                           const Eigen::VectorXd& reference, const Eigen::VectorXd& disturbance,
-                          const SimulationOptions& opt = {}, const InitialState& x0 = {});
+                          const SimulationOptions& opt = {}, const InitialState& x0 = {},
+                          TrajectoryRecord* record = nullptr);
 
 /// A reusable simulator workspace: one model, stepped sample by sample with a held input.
 /// Used by the closed-loop drivers above and by the wrist's closed loop.
