@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <random>
 #include <set>
 
 #include <fmt/format.h>
@@ -428,6 +429,73 @@ TEST_P(Sensitivities, ReplayingThePlainRunGivesTheSameNumbers) {
   sens_into(r2, rec);
   EXPECT_FALSE(r2.replayed) << c.name;
   same(r2, full);
+}
+
+// The same on open-loop logs whose clock changes its rate and drops samples (a rate 1.7 times
+// the other every 400 samples, gaps of two and three steps, a small jitter; zero- and
+// first-order hold): such a clock rebuilds the cached propagators, and a replay that skipped
+// what a plain step does to the caches put the later samples off in their last bits (a review
+// found 18 of 96 runs off by up to 7e-12 on the dead-zone structure).
+TEST(SensitivityReplay, AnIrregularClockReplaysBitForBit) {
+  for (const Case& c0 : {asymmetric_deadzone_open_loop(), static_play_open_loop(),
+                         asymmetric_friction_open_loop()}) {
+    for (const InputHold hold : {InputHold::zoh, InputHold::foh}) {
+      Case c = c0;
+      c.hold = hold;
+      std::mt19937 gen(3);
+      std::uniform_real_distribution<double> uni(0.0, 1.0);
+      const double t_end = c0.t(c0.t.size() - 1);
+      std::vector<double> tv{0.0};
+      double base = 1e-3;
+      while (tv.back() < t_end) {
+        if (tv.size() % 400 == 0) base = uni(gen) < 0.5 ? 1e-3 : 1.7e-3;
+        double dt = base;
+        if (uni(gen) < 0.1) dt *= uni(gen) < 0.5 ? 2.0 : 3.0;
+        dt *= 1 + 1e-6 * (uni(gen) - 0.5);
+        tv.push_back(tv.back() + dt);
+      }
+      c.t = Eigen::Map<Eigen::VectorXd>(tv.data(), static_cast<Eigen::Index>(tv.size()));
+      c.input.resize(c.t.size());
+      for (Eigen::Index i = 0, j = 0; i < c.t.size(); ++i) {  // the original input, held
+        while (j + 1 < c0.t.size() && c0.t(j + 1) <= c.t(i)) ++j;
+        c.input(i) = c0.input(j);
+      }
+      SCOPED_TRACE(c.name + (hold == InputHold::foh ? " foh" : " zoh"));
+      const auto full = run_sens(c);
+      SensitivityResult r;
+      TrajectoryRecord rec;
+      simulate_open_loop(r.sim, c.model, c.t, c.input, options(c), c.x0, {}, &rec);
+      ASSERT_TRUE(rec.valid());
+      simulate_open_loop_sensitivities(r, c.model, c.t, c.input, c.request, options(c), c.x0, {},
+                                       &rec);
+      EXPECT_TRUE(r.replayed);
+      for (auto [x, y] : {std::pair{&r.du, &full.du},
+                          {&r.di, &full.di},
+                          {&r.dw, &full.dw},
+                          {&r.dq, &full.dq},
+                          {&r.dw_m, &full.dw_m}}) {
+        ASSERT_EQ(x->rows(), y->rows());
+        EXPECT_EQ((*x - *y).cwiseAbs().maxCoeff(), 0.0);
+      }
+    }
+  }
+}
+
+// A record made without the event log is not replayed into a run that asks for it (the replay
+// leaves the plain run's events).
+TEST(SensitivityReplay, ARecordWithoutTheEventLogIsNotReplayedIntoARunThatWantsIt) {
+  const Case c = paper_velocity_pi();
+  SensitivityResult r;
+  TrajectoryRecord rec;
+  SimulationOptions quiet = options(c);
+  quiet.record_events = false;
+  simulate_closed_loop(r.sim, c.model, *c.controller, c.t, c.input, c.disturbance, quiet, c.x0,
+                       &rec);
+  ASSERT_TRUE(rec.valid());
+  simulate_closed_loop_sensitivities(r, c.model, *c.controller, c.t, c.input, c.disturbance,
+                                     c.request, options(c), c.x0, &rec);
+  EXPECT_FALSE(r.replayed);
+  EXPECT_EQ(r.sim.events.size(), run_sens(c).sim.events.size());
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryStructureAndController, Sensitivities,

@@ -45,6 +45,11 @@ class ExactFastStep {
   // (nothing done: restore consistency first); 2 = consistent (*i0 valid) but the step needs
   // the general path (z untouched).
   int sample(Vec& z, const Mode& m, double dt, double* i0);
+  // What sample() does to the caches (this one's per-mode slot, the plant's propagator) without
+  // stepping: a replayed sample (TrajectoryRecord) keeps them as the plain run left them, so that
+  // the samples after it see the same cached step (a log's clock that changes its rate rebuilds
+  // them).
+  void prepare(const Mode& m, double dt) { (void)fast(m, dt); }
 
  private:
   static constexpr int kMaxGuards = 4;

@@ -593,7 +593,12 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
     const double dt = last ? 0.0 : step(k);
     const Vec z0 = z;  // the sample's start (a fast sample advances z at once)
     double i0 = 0;
-    int state = replay_fast ? 0 : (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
+    int state = 0;
+    if (replay_fast) {
+      fast.prepare(mode, dt);  // the caches as the plain run's step left them
+    } else {
+      state = (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
+    }
     const Vec* at = &z0;
     if (state == 1) {
       const auto before = log.size();

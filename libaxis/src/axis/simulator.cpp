@@ -229,10 +229,11 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
   }
 }
 
-// Whether the electronics' or the play's states can move (recorded per sample).
-bool inner_moves(const AxisModel& model) {
+// Whether the electronics' or the play's states can move (recorded per sample): a ramping input
+// (first-order hold) moves the play state too.
+bool inner_moves(const AxisModel& model, const SimulationOptions& opt) {
   const auto& st = model.structure();
-  return st.electronic != Electronic::static_gain ||
+  return opt.hold == InputHold::foh || st.electronic != Electronic::static_gain ||
          st.nonlinearity == Nonlinearity::deadzone_hysteresis ||
          st.nonlinearity == Nonlinearity::deadzone_hysteresis_asymmetric;
 }
@@ -244,7 +245,7 @@ void closed_loop_exact(SimulationResult& r, const AxisModel& model, const Contro
   TrajectoryRecord::Data* rec = record ? &record->data() : nullptr;
   if (rec) {
     rec->begin(true, model, r, t, reference, &disturbance, x0, opt, cfg.sensor, &cfg,
-               inner_moves(model));
+               inner_moves(model, opt));
   }
   Controller ctl(cfg);
   ctl.reset(cfg.sensor.quantize(x0.q));
@@ -264,7 +265,8 @@ void open_loop_exact(SimulationResult& r, const AxisModel& model, const Eigen::V
                      const Eigen::VectorXd& u, const SimulationOptions& opt, const InitialState& x0,
                      const SensorConfig& sensor, TrajectoryRecord* record) {
   TrajectoryRecord::Data* rec = record ? &record->data() : nullptr;
-  if (rec) rec->begin(false, model, r, t, u, nullptr, x0, opt, sensor, nullptr, inner_moves(model));
+  if (rec)
+    rec->begin(false, model, r, t, u, nullptr, x0, opt, sensor, nullptr, inner_moves(model, opt));
   const Eigen::Index n = t.size();
   const bool foh = opt.hold == InputHold::foh;
   double qm_prev = sensor.quantize(x0.q);

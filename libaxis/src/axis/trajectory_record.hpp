@@ -28,6 +28,7 @@ struct TrajectoryRecord::Data {
   InitialState x0;
   InputHold hold = InputHold::zoh;
   double blowup = 0;
+  bool record_events = false;
   SensorConfig sensor;
   ControllerConfig controller;
 
@@ -59,6 +60,7 @@ struct TrajectoryRecord::Data {
     x0 = start;
     hold = opt.hold;
     blowup = opt.blowup;
+    record_events = opt.record_events;
     sensor = sens;
     controller = cfg != nullptr ? *cfg : ControllerConfig{};
     inner_moves = moves;
@@ -84,8 +86,8 @@ struct TrajectoryRecord::Data {
                const ControllerConfig* cfg) const {
     if (!valid || closed != closed_loop || result != &r || t != time.data() || n != time.size() ||
         input != in.data() || in.size() != n || x0.q != start.q || x0.w != start.w ||
-        hold != opt.hold || blowup != opt.blowup || opt.integrator != IntegratorKind::exact ||
-        !same_sensor(sensor, sens) || !same_model(m))
+        hold != opt.hold || blowup != opt.blowup || record_events != opt.record_events ||
+        opt.integrator != IntegratorKind::exact || !same_sensor(sensor, sens) || !same_model(m))
       return false;
     if (r.run != run || r.q.size() != n || r.w.size() != n) return false;
     const double* d = dist != nullptr && dist->size() != 0 ? dist->data() : nullptr;
