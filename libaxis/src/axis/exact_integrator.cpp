@@ -58,6 +58,7 @@ const ExactFastStep::Fast* ExactFastStep::fast(const Mode& m, double dt) {
   if (slot && same_step(slot->dt, dt)) [[likely]]
     return slot->ok ? slot.get() : nullptr;
   if (slot && slot->ok && near_step(slot->dt, slot->mode->norm, dt)) return slot.get();
+  ++rebuilds_;
   if (!slot) slot = std::make_unique<Fast>();
   Fast& f = *slot;
   const ModeData& d = plant_.data(m);

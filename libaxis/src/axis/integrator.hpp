@@ -46,10 +46,12 @@ class ExactFastStep {
   // the general path (z untouched).
   int sample(Vec& z, const Mode& m, double dt, double* i0);
   // What sample() does to the caches (this one's per-mode slot, the plant's propagator) without
-  // stepping: a replayed sample (TrajectoryRecord) keeps them as the plain run left them, so that
-  // the samples after it see the same cached step (a log's clock that changes its rate rebuilds
-  // them).
+  // stepping: a replayed sample (TrajectoryRecord) where the plain run's step rebuilt them
+  // rebuilds them the same way, so that the samples after it see the same cached step (a log's
+  // clock that changes its rate rebuilds them). Anywhere else sample() only looks them up.
   void prepare(const Mode& m, double dt) { (void)fast(m, dt); }
+  // How many times the caches were (re)built so far.
+  long rebuilds() const noexcept { return rebuilds_; }
 
  private:
   static constexpr int kMaxGuards = 4;
@@ -83,6 +85,7 @@ class ExactFastStep {
   int run_rows(Vec& z, const Fast& f, double dt, double* i0);
   const HybridPlant& plant_;
   double nominal_dt_;
+  long rebuilds_ = 0;
   std::array<std::unique_ptr<Fast>, kModeKeys> cache_;
 };
 

@@ -565,7 +565,7 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
     if (replay) {
       const auto kk = static_cast<std::size_t>(k);
       const std::uint16_t st = replay->step[kk];
-      mode = mode_from_key(st & ~TrajectoryRecord::Data::kGeneral);
+      mode = mode_from_key(st & TrajectoryRecord::Data::kKey);
       if (st & TrajectoryRecord::Data::kGeneral) {
         z = replay->general[general_at++];
       } else {
@@ -595,7 +595,10 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
     double i0 = 0;
     int state = 0;
     if (replay_fast) {
-      fast.prepare(mode, dt);  // the caches as the plain run's step left them
+      // Where the plain run's step rebuilt the caches, the same rebuild (elsewhere it only
+      // looked them up).
+      if (replay->step[static_cast<std::size_t>(k)] & TrajectoryRecord::Data::kRebuilt)
+        fast.prepare(mode, dt);
     } else {
       state = (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
     }

@@ -185,7 +185,11 @@ void fused_exact(SimulationResult& r, const AxisModel& model, const Eigen::Vecto
     const double dt = last ? 0.0 : step(k);
     double i0 = 0;
     double w0 = z(W), q0 = z(Q);  // the sample's state (a fast sample advances z at once)
+    const long rebuilds = fast.rebuilds();
     int state = (last || slope != 0.0) ? 1 : fast.sample(z, mode, dt, &i0);
+    if (rec && fast.rebuilds() != rebuilds) {
+      rec->step[static_cast<std::size_t>(k)] |= TrajectoryRecord::Data::kRebuilt;
+    }
     if (rec && state != 0) {
       rec->step[static_cast<std::size_t>(k)] |= TrajectoryRecord::Data::kGeneral;
       Vec kept = z;  // after the fix-up, before the step: the play as it was before the fix-up

@@ -32,9 +32,11 @@ struct TrajectoryRecord::Data {
   SensorConfig sensor;
   ControllerConfig controller;
 
-  // Per sample: the mode key at its start (before the input update), with kGeneral set when the
-  // sample took the general path.
-  static constexpr std::uint16_t kGeneral = 0x8000;
+  // Per sample: the mode key at its start (before the input update, below kModeKeys), with
+  // kGeneral set when the sample took the general path and kRebuilt when its step (re)built the
+  // fast step's caches.
+  static constexpr std::uint16_t kGeneral = 0x8000, kRebuilt = 0x4000, kKey = 0x00ff;
+  static_assert(detail::kModeKeys <= kKey + 1, "a mode key must fit below the flags");
   std::vector<std::uint16_t> step;
   // X1, X2 and P before the input update: per sample when the electronics or the play move,
   // else the run's constant values.
