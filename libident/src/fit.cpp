@@ -567,7 +567,7 @@ class Beside {
 // the autocorrelation of y (demeaned) at lag l, L = min(200, n/10); at least 1. The variance of
 // an estimate from autocorrelated residuals is c times that from white ones (the sandwich
 // covariance, uncertainty()), so c is also the unit of the solver's settled stop (lm_backend.hpp,
-// CorrelationFactor). At most 1 + kBartlettLags.
+// NoiseUnit). At most 1 + kBartlettLags.
 constexpr Eigen::Index kBartlettLags = 200;
 double bartlett_factor(Eigen::Ref<const Eigen::VectorXd> y) {
   const auto n = y.size();
@@ -754,13 +754,7 @@ class Problem {
     std::vector<Residual> blocks;
     try {
       const Eigen::VectorXd r = residuals(p, &blocks);
-      residual_count_ = static_cast<int>(r.size());
-      weight_sum_ = 0;
-      block_rows_.clear();
-      for (const auto& b : blocks) {
-        weight_sum_ += b.weight;
-        block_rows_.push_back(b.y.size());
-      }
+      note_layout(r.size(), blocks);
       const double c = r.squaredNorm();
       return std::isfinite(c) ? c : 1e30;
     } catch (const NumericalError&) {
@@ -773,16 +767,21 @@ class Problem {
   int residual_count() const {
     if (residual_count_ < 0) {
       std::vector<Residual> blocks;
-      residual_count_ =
-          static_cast<int>(evaluate(current(), &blocks, nullptr, /*count_only=*/true).size());
-      weight_sum_ = 0;
-      block_rows_.clear();
-      for (const auto& b : blocks) {
-        weight_sum_ += b.weight;
-        block_rows_.push_back(b.y.size());
-      }
+      const auto n = evaluate(current(), &blocks, nullptr, /*count_only=*/true).size();
+      note_layout(n, blocks);
     }
     return residual_count_;
+  }
+  // The stage's layout from one evaluation's blocks: the residual count, the weights' sum and
+  // each block's rows.
+  void note_layout(Eigen::Index n, const std::vector<Residual>& blocks) const {
+    residual_count_ = static_cast<int>(n);
+    weight_sum_ = 0;
+    block_rows_.clear();
+    for (const auto& b : blocks) {
+      weight_sum_ += b.weight;
+      block_rows_.push_back(b.y.size());
+    }
   }
   // The noise unit of the residual vector r (as residuals() returns it) for the solver's settled
   // stop (lm_backend.hpp, NoiseUnit): the smallest over the blocks of c_b |r_b|^2 / n_b, the

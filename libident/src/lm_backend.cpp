@@ -94,9 +94,8 @@ class Residuals final : public ceres::CostFunction {
     const Eigen::MatrixXd gram = J.transpose() * J;
     const Eigen::VectorXd g = J.transpose() * r;
     iterate_ = {x, f, gram, g};
-    if (keep_) {  // for the correlation factor of the settled stop (Crawl)
+    if (keep_) {  // for the noise unit of the settled stop (Crawl)
       kept_r_ = r;
-      kept_x_ = x;
       ++kept_version_;
     }
     rejected_.valid = false;
@@ -140,7 +139,7 @@ class Residuals final : public ceres::CostFunction {
   // Jacobian at every accepted point) when that point is x, else null; and a count of the points
   // kept, so that a value derived from it is computed once per iterate.
   const Eigen::VectorXd* residual_at(const Eigen::VectorXd& x) const {
-    return keep_ && kept_x_.size() == x.size() && kept_x_ == x ? &kept_r_ : nullptr;
+    return keep_ && iterate_.x.size() == x.size() && iterate_.x == x ? &kept_r_ : nullptr;
   }
   long kept_version() const { return kept_version_; }
   // Trials evaluated so far, and |J d|^2 of the last one that raised the cost (d its step from
@@ -195,7 +194,7 @@ class Residuals final : public ceres::CostFunction {
   int* skipped_;
   double* first_cost_;
   const bool keep_;
-  mutable Eigen::VectorXd kept_r_, kept_x_;
+  mutable Eigen::VectorXd kept_r_;  // at iterate_.x
   mutable long kept_version_ = 0;
   mutable long trials_ = 0, failed_at_ = -1;
   mutable double failed_dGd_ = 0;

@@ -363,6 +363,19 @@ TEST_P(Sensitivities, MatchCentralFiniteDifferencesAcrossEvents) {
   }
 }
 
+// Every derivative matrix of a and b the same, bit for bit.
+void expect_same_derivatives(const SensitivityResult& a, const SensitivityResult& b,
+                             const std::string& name) {
+  for (auto [x, y] : {std::pair{&a.du, &b.du},
+                      {&a.di, &b.di},
+                      {&a.dw, &b.dw},
+                      {&a.dq, &b.dq},
+                      {&a.dw_m, &b.dw_m}}) {
+    ASSERT_EQ(x->rows(), y->rows()) << name;
+    EXPECT_EQ((*x - *y).cwiseAbs().maxCoeff(), 0.0) << name;
+  }
+}
+
 // A sensitivity run that replays the plain run of the same point (TrajectoryRecord) gives the
 // same numbers, bit for bit, as one that simulates, and leaves the plain run's outputs; a record
 // of another point (a parameter changed, another initial state) is ignored.
@@ -389,14 +402,7 @@ TEST_P(Sensitivities, ReplayingThePlainRunGivesTheSameNumbers) {
     }
   };
   const auto same = [&](const SensitivityResult& a, const SensitivityResult& b) {
-    for (auto [x, y] : {std::pair{&a.du, &b.du},
-                        {&a.di, &b.di},
-                        {&a.dw, &b.dw},
-                        {&a.dq, &b.dq},
-                        {&a.dw_m, &b.dw_m}}) {
-      ASSERT_EQ(x->rows(), y->rows());
-      EXPECT_EQ((*x - *y).cwiseAbs().maxCoeff(), 0.0) << c.name;
-    }
+    expect_same_derivatives(a, b, c.name);
     for (auto [x, y] : {std::pair{&a.sim.u, &b.sim.u},
                         {&a.sim.i, &b.sim.i},
                         {&a.sim.w, &b.sim.w},
@@ -469,14 +475,7 @@ TEST(SensitivityReplay, AnIrregularClockReplaysBitForBit) {
       simulate_open_loop_sensitivities(r, c.model, c.t, c.input, c.request, options(c), c.x0, {},
                                        &rec);
       EXPECT_TRUE(r.replayed);
-      for (auto [x, y] : {std::pair{&r.du, &full.du},
-                          {&r.di, &full.di},
-                          {&r.dw, &full.dw},
-                          {&r.dq, &full.dq},
-                          {&r.dw_m, &full.dw_m}}) {
-        ASSERT_EQ(x->rows(), y->rows());
-        EXPECT_EQ((*x - *y).cwiseAbs().maxCoeff(), 0.0);
-      }
+      expect_same_derivatives(r, full, c.name);
     }
   }
 }
