@@ -151,8 +151,13 @@ if(AXISID_STATIC_CERES)
     target_include_directories(axisid_ceres_static INTERFACE
                                $<TARGET_PROPERTY:Ceres::ceres,INTERFACE_INCLUDE_DIRECTORIES>)
     # One group: SuiteSparse, LAPACK, ATLAS's BLAS and gfortran refer to each other.
+    # libgcc_s is named before libunwind: both define the C++ unwinder's entry points
+    # (_Unwind_RaiseException, ...), and the first in the program's list of libraries serves
+    # every throw. libunwind's took 0.1-1 ms per exception (it searches the unwind tables without
+    # libgcc's index); libgcc's takes about a microsecond. glog uses libunwind's own API only.
     target_link_libraries(axisid_ceres_static INTERFACE ${_ceres_location}
                           "-Wl,--start-group" ${_archives} "-Wl,--end-group"
+                          "-Wl,--push-state,--no-as-needed" gcc_s "-Wl,--pop-state"
                           ${AXISID_UNWIND_LIBRARY} ${AXISID_METIS_LIBRARY} Threads::Threads rt
                           Eigen3::Eigen)
   else()

@@ -8,6 +8,7 @@
 // held). A checkpoint stops a run or lets it go on unchanged.
 #include "lm_backend.hpp"
 
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
@@ -16,6 +17,7 @@
 
 #include <cmath>
 #include <random>
+#include <string>
 #include <utility>
 
 namespace {
@@ -420,3 +422,20 @@ TEST(LmBackend, ARunSettlesOnlyWhereTheCostIsRoughBelowTheDataResolution) {
   EXPECT_EQ(a.x(0), b.x(0));
   EXPECT_EQ(a.x(1), b.x(1));
 }
+
+namespace {
+
+// The programs link libunwind (glog's, through Ceres) as well as libgcc_s, and both define the
+// C++ unwinder's entry points: the first in the program's list serves every throw. libunwind's
+// took 0.1-1 ms per exception in these programs, libgcc's about a microsecond, so the build
+// names libgcc_s first (CMakeLists.txt, axisid_ceres_static).
+TEST(ProgramLinking, ExceptionsUnwindThroughLibgcc) {
+  void* raise = dlsym(RTLD_DEFAULT, "_Unwind_RaiseException");
+  ASSERT_NE(raise, nullptr);
+  Dl_info info{};
+  ASSERT_NE(dladdr(raise, &info), 0);
+  ASSERT_NE(info.dli_fname, nullptr);
+  EXPECT_NE(std::string(info.dli_fname).find("libgcc_s"), std::string::npos) << info.dli_fname;
+}
+
+}  // namespace
