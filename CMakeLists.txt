@@ -57,18 +57,21 @@ if(AXISID_BUILD_PYTHON)
 endif()
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)
-# SUNDIALS (CVODE and its serial vector), Nettle and zlib, static in this project's programs
+# libdeflate: the .mat reader inflates compressed variables with it (docs/dependencies.md).
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+# SUNDIALS (CVODE and its serial vector), Nettle, zlib and libdeflate, static in this project's programs
 # too: five shared libraries fewer to load and relocate, about 0.7 ms of every process start
 # (docs/dependencies.md). The libraries, the Python module and the installed package link them
 # as Debian describes them.
-option(AXISID_STATIC_SMALL "Link SUNDIALS, Nettle and zlib statically into this project's programs" ON)
+option(AXISID_STATIC_SMALL "Link SUNDIALS, Nettle, zlib and libdeflate statically into this project's programs" ON)
 if(AXISID_STATIC_SMALL)
   find_library(AXISID_CVODE_ARCHIVE NAMES libsundials_cvode.a)
   find_library(AXISID_NVECSERIAL_ARCHIVE NAMES libsundials_nvecserial.a)
   find_library(AXISID_NETTLE_ARCHIVE NAMES libnettle.a)
   find_library(AXISID_Z_ARCHIVE NAMES libz.a)
+  find_library(AXISID_DEFLATE_ARCHIVE NAMES libdeflate.a)
   if(AXISID_CVODE_ARCHIVE AND AXISID_NVECSERIAL_ARCHIVE AND AXISID_NETTLE_ARCHIVE
-     AND AXISID_Z_ARCHIVE)
+     AND AXISID_Z_ARCHIVE AND AXISID_DEFLATE_ARCHIVE)
     add_library(axisid_sundials_static INTERFACE)
     target_include_directories(axisid_sundials_static INTERFACE
                                $<TARGET_PROPERTY:SUNDIALS::cvode_shared,INTERFACE_INCLUDE_DIRECTORIES>)
@@ -80,8 +83,11 @@ if(AXISID_STATIC_SMALL)
     add_library(axisid_zlib_static INTERFACE)
     target_include_directories(axisid_zlib_static INTERFACE ${ZLIB_INCLUDE_DIRS})
     target_link_libraries(axisid_zlib_static INTERFACE ${AXISID_Z_ARCHIVE})
+    add_library(axisid_deflate_static INTERFACE)
+    target_include_directories(axisid_deflate_static INTERFACE ${DEFLATE_INCLUDE_DIRS})
+    target_link_libraries(axisid_deflate_static INTERFACE ${AXISID_DEFLATE_ARCHIVE})
   else()
-    message(STATUS "axisid: static SUNDIALS/Nettle/zlib archives not found, the programs link them shared")
+    message(STATUS "axisid: static SUNDIALS/Nettle/zlib/libdeflate archives not found, the programs link them shared")
     set(AXISID_STATIC_SMALL OFF)
   endif()
 endif()

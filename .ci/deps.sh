@@ -6,7 +6,7 @@ packages=(
   build-essential cmake pkg-config
   libeigen3-dev libnlopt-cxx-dev libsundials-dev libboost-dev
   libgtest-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libfmt-dev
-  libmatio-dev libhdf5-dev zlib1g-dev nettle-dev gnuplot-nox
+  libmatio-dev libhdf5-dev zlib1g-dev libdeflate-dev nettle-dev gnuplot-nox
   libceres-dev python3-numpy python3-scipy
   pybind11-dev python3-pybind11 python3-dev python3-pytest python3-matplotlib
   python3-venv python3-pip python3-setuptools python3-wheel

@@ -26,10 +26,12 @@ target_compile_features(axisid_ident PUBLIC cxx_std_20)
 target_link_libraries(axisid_ident
   PUBLIC axisid::axis Eigen3::Eigen
   PRIVATE $<BUILD_INTERFACE:axisid_warnings> NLopt::nlopt nlohmann_json::nlohmann_json fmt::fmt)
-# zlib, Ceres and libmatio: Debian's archives in this project's executables (AXISID_STATIC_SMALL,
+# zlib, libdeflate, Ceres and libmatio: Debian's archives in this project's executables (AXISID_STATIC_SMALL,
 # AXISID_STATIC_CERES, AXISID_STATIC_MATIO; see the top-level CMakeLists.txt), the shared
 # libraries as Debian's packages describe them for everything else.
 axisid_link_static_in_programs(axisid_ident AXISID_STATIC_SMALL axisid_zlib_static ZLIB::ZLIB)
+axisid_link_static_in_programs(axisid_ident AXISID_STATIC_SMALL axisid_deflate_static
+                               PkgConfig::DEFLATE)
 axisid_link_static_in_programs(axisid_ident AXISID_STATIC_CERES axisid_ceres_static Ceres::ceres)
 axisid_link_static_in_programs(axisid_ident AXISID_STATIC_MATIO axisid_matio_static
                                PkgConfig::MATIO PkgConfig::HDF5)

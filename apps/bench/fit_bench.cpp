@@ -70,6 +70,17 @@ std::optional<ident::Experiment> emps_log(benchmark::State& state, const char* m
   return ident::read_log(mat, ro);
 }
 
+// Reading DATA_EMPS.mat (0.8 MB, its vectors compressed) with the column map of the open-loop
+// fit: the file read, the layout check inflating every compressed variable, libmatio's read of
+// the inflated copy and the log's checks.
+void BM_ReadEmpsMat(benchmark::State& state) {
+  for (auto _ : state) {
+    const auto e = emps_log(state, "u=vir,q=qm");
+    if (!e) return;
+    benchmark::DoNotOptimize(e->t().size());
+  }
+}
+
 // What one iteration runs: the plain simulation, the plain one keeping a TrajectoryRecord, the
 // sensitivities, or the sensitivities replaying the record of the plain run of the same point
 // (a fit's Jacobian at an accepted trial point).
@@ -167,6 +178,7 @@ BENCHMARK(BM_FitEmpsOpenLoop)
     ->Name("Fit/EMPSOpenLoop/24841_1kHz")
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3);
+BENCHMARK(BM_ReadEmpsMat)->Name("Read/EMPS_mat/24841")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EmpsSimulation)
     ->Name("Simulate/EMPSClosedLoop/24841_1kHz/exact")
     ->Unit(benchmark::kMillisecond);

@@ -14,7 +14,10 @@
 //  * every element is a variable (miMATRIX, or miCOMPRESSED holding one miMATRIX) and fits in
 //    the file; compressed elements are inflated as a stream (nothing kept but a 32 KiB window;
 //    all of a file's compressed elements together at most kMaxInflated bytes) and checked the
-//    same way;
+//    same way. When the reader keeps the inflated matrix for libmatio anyway (Walker::next's
+//    `inflated`), a stream that inflates to exactly the matrix its first tag declares, within
+//    both budgets, is inflated in one call of libdeflate instead (about 1.6 times zlib's speed;
+//    any other stream takes the streaming path, so its problems read as they always did);
 //  * a variable has well-formed array flags (8 bytes of miUINT32), dimensions (at least two
 //    miINT32 values, none negative) and name (miINT8); every further sub-element tag fits in it;
 //  * only the classes a log holds are passed on: char and numeric (logical included). A cell,
@@ -27,6 +30,7 @@
 // Both byte orders are checked ("IM" little-endian, "MI" big-endian, which libmatio byte-swaps).
 #pragma once
 
+#include <libdeflate.h>
 #include <zlib.h>
 
 #include "log_common.hpp"
@@ -36,6 +40,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <string>
 #include <string_view>
 
@@ -409,6 +414,22 @@ inline void check_variable(Source& s, std::size_t at, std::size_t end, const std
 
 }  // namespace impl
 
+/// The first 8 bytes the zlib stream [p, p + n) inflates to; false when it does not give that
+/// many (a corrupt or short stream).
+inline bool inflate_head(const char* p, std::size_t n, char out[8]) {
+  z_stream zs{};
+  if (inflateInit(&zs) != Z_OK) return false;
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(p));
+  zs.avail_in = static_cast<uInt>(n);
+  zs.next_out = reinterpret_cast<Bytef*>(out);
+  zs.avail_out = 8;
+  int rc = Z_OK;
+  while (rc == Z_OK && zs.avail_out > 0) rc = inflate(&zs, Z_SYNC_FLUSH);
+  const bool ok = zs.avail_out == 0;
+  inflateEnd(&zs);
+  return ok;
+}
+
 /// Walks the top-level elements of the level-5 file `bytes` (its 128-byte header included;
 /// "IM" or "MI" byte order) in file order, checking each before libmatio reads it.
 class Walker {
@@ -443,6 +464,8 @@ class Walker {
     } else if (type == 14) {
       PlainSource s(bytes_, pos_ + 8, pos_ + 8 + n, swap_);
       check_variable(s, pos_, pos_ + 8 + n, "", index, out);
+    } else if (inflated != nullptr && inflate_whole(n, index, inflated, out)) {
+      // checked from its inflated bytes, in one piece
     } else {
       // Kept: the matrix and at most one buffer's worth past it, within the copy's budget.
       InflateSource z(bytes_, pos_ + 8, n, kMaxInflated - inflated_, swap_, pos_, inflated,
@@ -480,10 +503,54 @@ class Walker {
   }
 
  private:
+  // The compressed element at pos_ (n bytes after its tag) inflated by libdeflate into *inflated
+  // and checked there, when its stream inflates to exactly the miMATRIX its first tag declares
+  // (a size that is a multiple of 8) and that fits both budgets; false, with nothing changed,
+  // for any other stream (the streaming path then checks it, with its messages). Counts the
+  // matrix's bytes, where the streaming path counts what it inflated up to its stop.
+  bool inflate_whole(std::size_t n, std::size_t index, std::string* inflated, Variable* out) {
+    using namespace impl;
+    char head[8];
+    if (!inflate_head(bytes_.data() + pos_ + 8, n, head)) return false;
+    PlainSource tag({head, 8}, 0, 8, swap_);
+    std::uint32_t inner = 0, m = 0;
+    tag.u32(&inner);
+    tag.u32(&m);
+    const std::size_t whole = std::size_t{8} + m;
+    if (inner != 14 || m % 8 != 0 || whole > kMaxInflated - inflated_ ||
+        whole > kMaxPlainCopy - plain_)
+      return false;
+    if (!decompressor_) decompressor_.reset(libdeflate_alloc_decompressor());
+    if (!decompressor_) return false;
+    inflated->resize(whole);
+    std::size_t got = 0;
+    if (libdeflate_zlib_decompress(decompressor_.get(), bytes_.data() + pos_ + 8, n,
+                                   inflated->data(), whole, &got) != LIBDEFLATE_SUCCESS ||
+        got != whole) {
+      inflated->clear();
+      return false;
+    }
+    PlainSource s(*inflated, 8, whole, swap_);
+    check_variable(s, 0, whole,
+                   " (inside the compressed element at byte " + std::to_string(pos_) + ")", index,
+                   out);
+    inflated_ += whole;
+    if (out->problem.empty()) {
+      plain_ += whole;
+    } else {
+      inflated->clear();
+    }
+    return true;
+  }
+  struct FreeDecompressor {
+    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+  };
+
   std::string_view bytes_;
   bool swap_;
   std::size_t pos_ = 128, index_ = 0, inflated_ = 0, plain_ = 0;
   bool stopped_ = false;
+  std::unique_ptr<libdeflate_decompressor, FreeDecompressor> decompressor_;
 };
 
 }  // namespace axisid::ident::detail::mat5

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 #include <matio.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -408,6 +409,58 @@ TEST(ReadLogMat, RefusesACompressedVariableThatInflatesBeyondTheLimit) {
                      "1073741824 bytes allowed"),
             std::string::npos)
       << msg;
+  std::filesystem::remove_all(dir);
+}
+
+// A compressed variable 'u' (4 doubles) after mat_header_and_t()'s 't', its zlib stream made from
+// `inflated` (the matrix, with whatever the test puts after it or leaves out).
+std::string mat_with_compressed_u(const std::string& inflated) {
+  uLongf n = compressBound(static_cast<uLong>(inflated.size()));
+  std::string z(n, '\0');
+  EXPECT_EQ(compress2(reinterpret_cast<Bytef*>(z.data()), &n,
+                      reinterpret_cast<const Bytef*>(inflated.data()),
+                      static_cast<uLong>(inflated.size()), 6),
+            Z_OK);
+  z.resize(n);
+  std::string file = mat_header_and_t();
+  const std::uint32_t tag[2] = {15, static_cast<std::uint32_t>(z.size())};
+  file.append(reinterpret_cast<const char*>(tag), 8);
+  return file + z;
+}
+std::string u_matrix() {
+  std::string m;
+  auto u32 = [&](std::uint32_t v) { m.append(reinterpret_cast<const char*>(&v), 4); };
+  u32(14), u32(80);
+  u32(6), u32(8), u32(6), u32(0);
+  u32(5), u32(8), u32(4), u32(1);
+  u32((1u << 16) | 1), m += std::string("u\0\0\0", 4);
+  u32(9), u32(32);
+  for (double x : {0.5, -1.25, 2.0, 4.0}) m.append(reinterpret_cast<const char*>(&x), 8);
+  return m;
+}
+
+TEST(ReadLogMat, ACompressedVariableReadsTheSameWhetherItsStreamEndsWithItsMatrixOrNot) {
+  // The matrix alone (inflated in one piece by libdeflate), and the matrix with bytes after it
+  // in the same stream (which libdeflate is not given room for: the streaming check reads it).
+  const auto dir = at::temp_dir("log-mat-whole");
+  for (const auto& [name, inflated] : {std::pair{"exact.mat", u_matrix()},
+                                       std::pair{"trailing.mat", u_matrix() + "\x01pad5678"}}) {
+    at::write_text(dir / name, mat_with_compressed_u(inflated));
+    const auto e = read_log(dir / name);
+    ASSERT_TRUE(e.has("u")) << name;
+    EXPECT_EQ(e.channel("u"), (Eigen::Vector4d() << 0.5, -1.25, 2.0, 4.0).finished()) << name;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ReadLogMat, ACompressedVariableWhoseStreamEndsInsideItsMatrixIsRefused) {
+  // The stream is whole (its checksum is right) but holds only part of the matrix its first tag
+  // declares: refused as the streaming check words it, whichever inflater tried first.
+  const auto dir = at::temp_dir("log-mat-short");
+  at::write_text(dir / "short.mat", mat_with_compressed_u(u_matrix().substr(0, 64)));
+  const auto msg = input_error_of([&] { read_log(dir / "short.mat"); });
+  EXPECT_NE(msg.find("short.mat: "), std::string::npos) << msg;
+  EXPECT_NE(msg.find("(inside the compressed element at byte 216)"), std::string::npos) << msg;
   std::filesystem::remove_all(dir);
 }
 
