@@ -596,7 +596,13 @@ double bartlett_factor(Eigen::Ref<const Eigen::VectorXd> y) {
 class Problem {
  public:
   Problem(axis::ModelFile base, std::vector<Setup> setups, const FitOptions& opt)
-      : base_(std::move(base)), setups_(std::move(setups)), opt_(opt) {}
+      : base_(std::move(base)), setups_(std::move(setups)), opt_(opt) {
+    // The spread of each measured channel, which normalises its residuals: the data do not
+    // change during the fit (three passes over each channel at every evaluation before).
+    for (const Setup& s : setups_)
+      for (const auto* y : {&s.u, &s.i, &s.w, &s.q})
+        if (*y) spreads_.emplace_back((*y)->data(), spread(**y));
+  }
 
   void configure(Stage stage, std::vector<Unknown> unknowns) {
     ++generation_;  // the workspaces' trajectory records are of another problem
@@ -996,7 +1002,7 @@ class Problem {
         if (weight <= 0) return;
         blocks.push_back(Residual{e, std::string(name),
                                   count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys),
-                                  spread(y), weight});
+                                  spread_of(y), weight});
         dblocks.push_back(Derivative{&(sr.*dys), &parts[e].column});
       };
       using SR = axis::SensitivityResult;
@@ -1042,8 +1048,16 @@ class Problem {
     return v;
   }
 
+  // spread(y) of a measured channel of the setups (y is one of their vectors).
+  double spread_of(const Eigen::VectorXd& y) const {
+    for (const auto& [data, value] : spreads_)
+      if (data == y.data()) return value;
+    return spread(y);
+  }
+
   axis::ModelFile base_;
   std::vector<Setup> setups_;
+  std::vector<std::pair<const double*, double>> spreads_;  // of the setups' channels
   const FitOptions& opt_;
   Stage stage_ = Stage::joint;
   std::vector<Unknown> unknowns_;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <set>
 #include <string>
+#include <tuple>
 #include <vector>
 #include "axisid/axis/axis_model.hpp"
 #include "axisid/axis/controllers.hpp"
@@ -412,6 +413,25 @@ TEST_P(EachIntegrator, ARunIntoAKeptResultEqualsAFreshRun) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("only out.t may be passed as t"), std::string::npos)
         << e.what();
+  }
+}
+
+TEST(Simulator, SampleTimesThatDoNotIncreaseAreRefusedNamingTheFirst) {
+  // A repeated time, a step back and a NaN, each at a sample of its own, and later offenders
+  // too: the message names the first (every run checks its clock in one pass first).
+  const AxisModel m = AxisModel::paper();
+  for (const auto& [at, bad, shown] : {std::tuple{5, 4e-3, "t[5] = 0.004 after 0.004"},
+                                       std::tuple{37, 1e-3, "t[37] = 0.001 after 0.036"},
+                                       std::tuple{63, std::nan(""), "t[63] = nan after 0.062"}}) {
+    Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(100, 0.0, 0.099);
+    t(at) = bad;
+    t(90) = t(89);  // a later offender
+    try {
+      (void)simulate_open_loop(m, t, Eigen::VectorXd::Zero(100), SimulationOptions{});
+      ADD_FAILURE() << "accepted: " << shown;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(shown), std::string::npos) << e.what();
+    }
   }
 }
 

@@ -115,6 +115,12 @@ const std::vector<SwitchEvent>& AxisSimulator::event_log() const noexcept { retu
 
 void detail::check_sample_times(const Eigen::VectorXd& t) {
   if (t.size() < 2) throw std::invalid_argument("simulation needs at least 2 sample times");
+  // Every run checks its clock: first in one vectorised pass (t_k > t_k-1 exactly when
+  // t_k - t_k-1 > 0, a NaN or an infinity minus itself failing both), then, only when it
+  // fails, in the loop below that names the first offender (which alone took 25 us a run on
+  // the EMPS log).
+  const auto n = t.size();
+  if ((t.tail(n - 1) - t.head(n - 1)).minCoeff<Eigen::PropagateNaN>() > 0) return;
   for (Eigen::Index k = 1; k < t.size(); ++k) {
     if (!(t(k) > t(k - 1))) {
       throw std::invalid_argument(
