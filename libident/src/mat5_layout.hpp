@@ -517,8 +517,10 @@ class Walker {
     tag.u32(&inner);
     tag.u32(&m);
     const std::size_t whole = std::size_t{8} + m;
+    // Deflate expands at most 1032 to 1: a larger declared size is not allocated on the word of
+    // 8 bytes (the streaming path then refuses the stream as it ends short).
     if (inner != 14 || m % 8 != 0 || whole > kMaxInflated - inflated_ ||
-        whole > kMaxPlainCopy - plain_)
+        whole > kMaxPlainCopy - plain_ || whole > 1032 * n + 64)
       return false;
     if (!decompressor_) decompressor_.reset(libdeflate_alloc_decompressor());
     if (!decompressor_) return false;
@@ -527,7 +529,7 @@ class Walker {
     if (libdeflate_zlib_decompress(decompressor_.get(), bytes_.data() + pos_ + 8, n,
                                    inflated->data(), whole, &got) != LIBDEFLATE_SUCCESS ||
         got != whole) {
-      inflated->clear();
+      std::string().swap(*inflated);  // its capacity too: the streaming path keeps its own
       return false;
     }
     PlainSource s(*inflated, 8, whole, swap_);

@@ -36,7 +36,8 @@ target_include_directories(axisid_fuzz_readers
 target_compile_features(axisid_fuzz_readers PUBLIC cxx_std_20)
 target_compile_options(axisid_fuzz_readers PRIVATE ${AXISID_FUZZ_FLAGS})
 target_link_libraries(axisid_fuzz_readers PUBLIC Eigen3::Eigen
-  PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::NETTLE PkgConfig::MATIO PkgConfig::HDF5 ZLIB::ZLIB)
+  PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::NETTLE PkgConfig::MATIO PkgConfig::HDF5 ZLIB::ZLIB
+          PkgConfig::DEFLATE)
 
 set(AXISID_FUZZ_HARNESSES fuzz_log_csv fuzz_log_mat fuzz_model_file fuzz_geometry fuzz_scenario
     fuzz_measurements)

@@ -10,6 +10,7 @@
 
 #include <dlfcn.h>
 #include <gtest/gtest.h>
+#include <link.h>
 
 #include <Eigen/Core>
 
@@ -426,16 +427,28 @@ TEST(LmBackend, ARunSettlesOnlyWhereTheCostIsRoughBelowTheDataResolution) {
 namespace {
 
 // The programs link libunwind (glog's, through Ceres) as well as libgcc_s, and both define the
-// C++ unwinder's entry points: the first in the program's list serves every throw. libunwind's
-// took 0.1-1 ms per exception in these programs, libgcc's about a microsecond, so the build
-// names libgcc_s first (CMakeLists.txt, axisid_ceres_static).
+// C++ unwinder's entry points: the first of the two in the program's list of loaded libraries
+// serves every throw (a sanitizer's runtime, loaded first, intercepts them and hands them on to
+// that one). libunwind's took 0.1-1 ms per exception in these programs, libgcc's about a
+// microsecond, so the build names libgcc_s first (CMakeLists.txt, axisid_ceres_static).
 TEST(ProgramLinking, ExceptionsUnwindThroughLibgcc) {
-  void* raise = dlsym(RTLD_DEFAULT, "_Unwind_RaiseException");
-  ASSERT_NE(raise, nullptr);
-  Dl_info info{};
-  ASSERT_NE(dladdr(raise, &info), 0);
-  ASSERT_NE(info.dli_fname, nullptr);
-  EXPECT_NE(std::string(info.dli_fname).find("libgcc_s"), std::string::npos) << info.dli_fname;
+  void* self = dlopen(nullptr, RTLD_NOW);
+  ASSERT_NE(self, nullptr);
+  link_map* map = nullptr;
+  ASSERT_EQ(dlinfo(self, RTLD_DI_LINKMAP, &map), 0);
+  std::string order;
+  int gcc = -1, unwind = -1;
+  for (int k = 0; map != nullptr; map = map->l_next, ++k) {
+    const std::string name = map->l_name != nullptr ? map->l_name : "";
+    order += name + " ";
+    if (gcc < 0 && name.find("/libgcc_s.so") != std::string::npos) gcc = k;
+    if (unwind < 0 && name.find("/libunwind.so") != std::string::npos) unwind = k;
+  }
+  dlclose(self);
+  ASSERT_GE(gcc, 0) << order;
+  if (unwind >= 0) {
+    EXPECT_LT(gcc, unwind) << order;
+  }
 }
 
 }  // namespace
