@@ -93,6 +93,11 @@ struct Setup {
   std::string why;  ///< the classification and its reason, for the summary
   Eigen::VectorXd ref, dist;
   std::optional<Eigen::VectorXd> u, i, w, q;
+  // spread() of u, i, w and q, which normalises their residuals (set by Problem: the data do not
+  // change during a fit, and each spread is three passes over its channel).
+  struct Scales {
+    double u = 1, i = 1, w = 1, q = 1;
+  } scale;
   axis::InitialState x0;
 };
 
@@ -597,11 +602,12 @@ class Problem {
  public:
   Problem(axis::ModelFile base, std::vector<Setup> setups, const FitOptions& opt)
       : base_(std::move(base)), setups_(std::move(setups)), opt_(opt) {
-    // The spread of each measured channel, which normalises its residuals: the data do not
-    // change during the fit (three passes over each channel at every evaluation before).
-    for (const Setup& s : setups_)
-      for (const auto* y : {&s.u, &s.i, &s.w, &s.q})
-        if (*y) spreads_.emplace_back((*y)->data(), spread(**y));
+    for (Setup& s : setups_) {
+      if (s.u) s.scale.u = spread(*s.u);
+      if (s.i) s.scale.i = spread(*s.i);
+      if (s.w) s.scale.w = spread(*s.w);
+      if (s.q) s.scale.q = spread(*s.q);
+    }
   }
 
   void configure(Stage stage, std::vector<Unknown> unknowns) {
@@ -997,26 +1003,27 @@ class Problem {
         axis::simulate_open_loop(sr.sim, model, t, input, so, x0[e], sensor, &ws->records[e]);
       }
       const auto& r = sr.sim;
-      auto add = [&](std::string_view name, const Eigen::VectorXd& y, const Eigen::VectorXd& ys,
-                     Eigen::MatrixXd axis::SensitivityResult::*dys, double weight) {
+      auto add = [&](std::string_view name, const Eigen::VectorXd& y, double scale,
+                     const Eigen::VectorXd& ys, Eigen::MatrixXd axis::SensitivityResult::*dys,
+                     double weight) {
         if (weight <= 0) return;
         blocks.push_back(Residual{e, std::string(name),
-                                  count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys),
-                                  spread_of(y), weight});
+                                  count_only ? Eigen::VectorXd(y) : Eigen::VectorXd(y - ys), scale,
+                                  weight});
         dblocks.push_back(Derivative{&(sr.*dys), &parts[e].column});
       };
       using SR = axis::SensitivityResult;
       if (stage_ == Stage::electronic || s.kind == Kind::current_loop) {
-        add(ch::current, *s.i, r.i, &SR::di, opt_.weight_i);
+        add(ch::current, *s.i, s.scale.i, r.i, &SR::di, opt_.weight_i);
         continue;
       }
-      if (closed && s.u) add(ch::command, *s.u, r.u, &SR::du, opt_.weight_u);
-      if (s.i && !em_stage) add(ch::current, *s.i, r.i, &SR::di, opt_.weight_i);
+      if (closed && s.u) add(ch::command, *s.u, s.scale.u, r.u, &SR::du, opt_.weight_u);
+      if (s.i && !em_stage) add(ch::current, *s.i, s.scale.i, r.i, &SR::di, opt_.weight_i);
       if (s.w) {
-        add(ch::velocity, *s.w, measured_w ? r.w_m : r.w, measured_w ? &SR::dw_m : &SR::dw,
-            opt_.weight_w);
+        add(ch::velocity, *s.w, s.scale.w, measured_w ? r.w_m : r.w,
+            measured_w ? &SR::dw_m : &SR::dw, opt_.weight_w);
       }
-      if (s.q) add(ch::position, *s.q, r.q_m, &SR::dq, opt_.weight_q);
+      if (s.q) add(ch::position, *s.q, s.scale.q, r.q_m, &SR::dq, opt_.weight_q);
     }
     Eigen::Index n = 0;
     for (const auto& b : blocks) n += b.y.size();
@@ -1048,16 +1055,8 @@ class Problem {
     return v;
   }
 
-  // spread(y) of a measured channel of the setups (y is one of their vectors).
-  double spread_of(const Eigen::VectorXd& y) const {
-    for (const auto& [data, value] : spreads_)
-      if (data == y.data()) return value;
-    return spread(y);
-  }
-
   axis::ModelFile base_;
   std::vector<Setup> setups_;
-  std::vector<std::pair<const double*, double>> spreads_;  // of the setups' channels
   const FitOptions& opt_;
   Stage stage_ = Stage::joint;
   std::vector<Unknown> unknowns_;

@@ -470,8 +470,7 @@ class Walker {
       // Kept: the matrix and at most one buffer's worth past it, within the copy's budget.
       InflateSource z(bytes_, pos_ + 8, n, kMaxInflated - inflated_, swap_, pos_, inflated,
                       kMaxPlainCopy - plain_);
-      const std::string ctx =
-          " (inside the compressed element at byte " + std::to_string(pos_) + ")";
+      const std::string ctx = inside_compressed();
       std::uint32_t inner = 0, m = 0;
       if (!z.u32(&inner) || !z.u32(&m)) {
         out->problem = !z.failure().empty() ? z.failure()
@@ -533,9 +532,7 @@ class Walker {
       return false;
     }
     PlainSource s(*inflated, 8, whole, swap_);
-    check_variable(s, 0, whole,
-                   " (inside the compressed element at byte " + std::to_string(pos_) + ")", index,
-                   out);
+    check_variable(s, 0, whole, inside_compressed(), index, out);
     inflated_ += whole;
     if (out->problem.empty()) {
       plain_ += whole;
@@ -543,6 +540,10 @@ class Walker {
       inflated->clear();
     }
     return true;
+  }
+  // Where inflated bytes of the compressed element at pos_ are, in a problem's message.
+  std::string inside_compressed() const {
+    return " (inside the compressed element at byte " + std::to_string(pos_) + ")";
   }
   struct FreeDecompressor {
     void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }

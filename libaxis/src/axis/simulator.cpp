@@ -121,7 +121,7 @@ void detail::check_sample_times(const Eigen::VectorXd& t) {
   // the EMPS log).
   const auto n = t.size();
   if ((t.tail(n - 1) - t.head(n - 1)).minCoeff<Eigen::PropagateNaN>() > 0) return;
-  for (Eigen::Index k = 1; k < t.size(); ++k) {
+  for (Eigen::Index k = 1; k < n; ++k) {
     if (!(t(k) > t(k - 1))) {
       throw std::invalid_argument(
           fmt::format("sample times must increase (t[{}] = {} after {})", k, t(k), t(k - 1)));
