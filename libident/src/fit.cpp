@@ -1116,7 +1116,7 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
       const Eigen::VectorXd p = x.cwiseProduct(scale);
       r = prob.residuals(p, nullptr, J);
       if (J) J->array().rowwise() *= scale.transpose().array();
-      return r.allFinite();
+      return std::isfinite(r.squaredNorm()) || r.allFinite();  // one vectorised pass when finite
     } catch (const NumericalError&) {
       prob.count_failure();
       return false;

@@ -77,8 +77,12 @@ class Residuals final : public ceres::CostFunction {
         return false;
       }
       rejected_.valid = false;
-      const bool ok = f_(x, r, nullptr) && r.allFinite();
-      const double f = ok ? r.squaredNorm() : std::numeric_limits<double>::infinity();
+      // The sum of squares is finite only when every residual is: they are tested one by one
+      // only when it is not (a NaN, an infinity, or residuals beyond 1e154).
+      const bool ran = f_(x, r, nullptr);
+      const double ss = ran ? r.squaredNorm() : 0.0;
+      const bool ok = ran && (std::isfinite(ss) || r.allFinite());
+      const double f = ok ? ss : std::numeric_limits<double>::infinity();
       note_first(f);
       if (!ok) return false;
       out(0) = std::sqrt(f);
@@ -87,11 +91,17 @@ class Residuals final : public ceres::CostFunction {
     }
     j_full_.resize(static_cast<std::size_t>(m_) * static_cast<std::size_t>(n_));
     JacobianMap J(j_full_.data(), m_, n_);
-    const bool ok = f_(x, r, &J) && r.allFinite() && J.allFinite();
-    const double f = ok ? r.squaredNorm() : std::numeric_limits<double>::infinity();
+    // As above for the residuals; and J'J has a non-finite diagonal entry when a column of J
+    // has a non-finite entry, so J is tested entry by entry only when J'J is not finite (the
+    // tests alone were about 50 us per Jacobian on DATA_EMPS).
+    const bool ran = f_(x, r, &J);
+    const double ss = ran ? r.squaredNorm() : 0.0;
+    const bool r_ok = ran && (std::isfinite(ss) || r.allFinite());
+    const Eigen::MatrixXd gram = r_ok ? Eigen::MatrixXd(J.transpose() * J) : Eigen::MatrixXd();
+    const bool ok = r_ok && (gram.allFinite() || J.allFinite());
+    const double f = ok ? ss : std::numeric_limits<double>::infinity();
     note_first(f);
     if (!ok) return false;
-    const Eigen::MatrixXd gram = J.transpose() * J;
     const Eigen::VectorXd g = J.transpose() * r;
     iterate_ = {x, f, gram, g};
     if (keep_) {  // for the noise unit of the settled stop (Crawl)

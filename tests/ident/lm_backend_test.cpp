@@ -17,6 +17,7 @@
 #include <Eigen/QR>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <string>
 #include <utility>
@@ -83,6 +84,43 @@ TEST(LmBackend, ShrinksItsStepPastPointsThatCannotBeEvaluated) {
   EXPECT_GT(refused, 0) << "no trial point below x1 = -2: the test did not test the refusal";
   EXPECT_NEAR(r.x(0), 1.0, 1e-6) << r.message << " (" << refused << " points refused)";
   EXPECT_NEAR(r.x(1), 1.0, 1e-6);
+}
+
+// A residual function that returns true but writes a NaN or an infinity, into a residual or
+// into one entry of the Jacobian: such a point is one that cannot be evaluated, never a cost or
+// a curvature. At the start the run fails with the documented infinite start cost (a NaN
+// residual squared is no cost); a bad Jacobian where the valley nears the minimum (x0 > 0.9, a
+// point the run accepts on its way) stops the run on a failure instead of stepping with it.
+TEST(LmBackend, RefusesPointsWhoseResidualsOrJacobianAreNotFinite) {
+  const double inf = std::numeric_limits<double>::infinity();
+  const Eigen::Vector2d lo(-5, -5), hi(5, 5), x0(-1.2, 1.0);
+  for (const double bad : {std::numeric_limits<double>::quiet_NaN(), inf, -inf}) {
+    const auto in_r = [&](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r,
+                          JacobianMap* J) {
+      rosenbrock(x, r, J);
+      if (x(0) < 0) r(1) = bad;
+      return true;
+    };
+    const auto a = minimize_least_squares(in_r, 2, x0, lo, hi, 200, 1e-12, 1e-14);
+    EXPECT_EQ(a.termination, Termination::failure) << bad << ": " << a.message;
+    EXPECT_EQ(a.initial_cost, inf) << bad;
+
+    int with_jacobian = 0;
+    const auto in_j = [&](const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r,
+                          JacobianMap* J) {
+      rosenbrock(x, r, J);
+      if (J && x(0) > 0.9) {
+        ++with_jacobian;
+        (*J)(1, 1) = bad;
+      }
+      return true;
+    };
+    const auto b = minimize_least_squares(in_j, 2, x0, lo, hi, 200, 1e-12, 1e-14);
+    ASSERT_GT(with_jacobian, 0) << bad << ": no accepted point with x0 > 0.9, nothing tested";
+    EXPECT_EQ(b.termination, Termination::failure) << bad << ": " << b.message;
+    EXPECT_LE(b.x(0), 0.9) << bad << ": the run stepped from a point with a bad Jacobian";
+    EXPECT_TRUE(b.x.allFinite()) << bad;
+  }
 }
 
 // y = a exp(-b t) + c on 2 000 samples with noise: a residual far from zero at the optimum, whose

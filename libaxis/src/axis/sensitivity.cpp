@@ -49,6 +49,18 @@ constexpr int S_ = S;  // the slope row: it and the constant row of S are zero
 using Sens = Eigen::Matrix<double, kAug, Eigen::Dynamic, Eigen::RowMajor, kAug, kMaxColumns>;
 using RowX = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxColumns>;
 
+// Whether every entry of S is finite, checked after every sample, in one vectorised pass over
+// its storage (kAug rows of cols() entries, a multiple of 8): x * 0 is 0 for a finite x and NaN
+// for an infinite or NaN one, so the sums are NaN exactly when an entry is not finite. Eigen's
+// allFinite() branches on each entry: a fifth of a replayed run's own time on DATA_EMPS.
+bool all_finite(const Sens& s) {
+  using Block = Eigen::Array<double, 8, 1>;
+  static_assert(kAug % 8 == 0);
+  Block acc = Block::Zero();
+  for (Eigen::Index k = 0; k < s.size(); k += 8) acc += Eigen::Map<const Block>(s.data() + k) * 0.0;
+  return !std::isnan(acc.sum());
+}
+
 // Parameters that are > 0 (or != 0) in every valid model: their difference step is relative.
 bool relative_step(Param p) {
   switch (p) {
@@ -634,14 +646,14 @@ void run_with_sensitivities(SensitivityResult& r, const AxisModel& model, const 
     }
     time += dt;
     if (replay) {  // the plain run checked the state
-      if (!tr.S.allFinite()) {
+      if (!all_finite(tr.S)) {
         throw NumericalError(fmt::format(
             "sensitivities diverged at t = {} s; integrator exact (replayed run)", time));
       }
       continue;
     }
     if (!(std::abs(z(W)) < opt.blowup) || !(std::abs(plant.current(z, mode)) < opt.blowup) ||
-        !std::isfinite(z(Q)) || !tr.S.allFinite()) {
+        !std::isfinite(z(Q)) || !all_finite(tr.S)) {
       throw NumericalError(fmt::format(
           "simulation diverged at t = {} s (|w| = {}, |i| = {}; limit {}); integrator exact", time,
           std::abs(z(W)), std::abs(plant.current(z, mode)), opt.blowup));
