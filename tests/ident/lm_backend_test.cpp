@@ -91,6 +91,10 @@ TEST(LmBackend, ShrinksItsStepPastPointsThatCannotBeEvaluated) {
 // a curvature. At the start the run fails with the documented infinite start cost (a NaN
 // residual squared is no cost); a bad Jacobian where the valley nears the minimum (x0 > 0.9, a
 // point the run accepts on its way) stops the run on a failure instead of stepping with it.
+// Only the NaN case depends on the backend's own checks (an infinity also makes the cost or the
+// compressed Jacobian infinite, which later tests refuse): it fails without either check. The
+// checks' fallback (the entries tested one by one when a sum of squares overflows) cannot be
+// seen from outside: finite entries beyond 1e154 end in the same failure either way.
 TEST(LmBackend, RefusesPointsWhoseResidualsOrJacobianAreNotFinite) {
   const double inf = std::numeric_limits<double>::infinity();
   const Eigen::Vector2d lo(-5, -5), hi(5, 5), x0(-1.2, 1.0);
