@@ -1116,7 +1116,7 @@ LocalEnd local_lm(const Problem& prob, const Eigen::VectorXd& p0, const FitOptio
       const Eigen::VectorXd p = x.cwiseProduct(scale);
       r = prob.residuals(p, nullptr, J);
       if (J) J->array().rowwise() *= scale.transpose().array();
-      return std::isfinite(r.squaredNorm()) || r.allFinite();  // one vectorised pass when finite
+      return true;  // non-finite residuals or derivatives: the backend refuses the point
     } catch (const NumericalError&) {
       prob.count_failure();
       return false;

@@ -14,6 +14,14 @@
 namespace axisid::ident::detail {
 namespace {
 
+// Whether every residual is finite, and *cost their sum of squares: that sum is finite only
+// when every residual is, so they are tested one by one only when it is not (a NaN, an infinity,
+// or residuals beyond 1e154).
+bool finite_cost(const Eigen::Ref<const Eigen::VectorXd>& r, double* cost) {
+  *cost = r.squaredNorm();
+  return std::isfinite(*cost) || r.allFinite();
+}
+
 // The residual vector as Ceres sees it: compressed to n + 1 entries. Levenberg-Marquardt on
 // |r(x)|^2 only ever uses the cost |r|^2, the Gram matrix J'J and the gradient J'r of the free
 // parameters (the normal equations of DENSE_NORMAL_CHOLESKY, Jacobi scaling from the column
@@ -77,12 +85,9 @@ class Residuals final : public ceres::CostFunction {
         return false;
       }
       rejected_.valid = false;
-      // The sum of squares is finite only when every residual is: they are tested one by one
-      // only when it is not (a NaN, an infinity, or residuals beyond 1e154).
-      const bool ran = f_(x, r, nullptr);
-      const double ss = ran ? r.squaredNorm() : 0.0;
-      const bool ok = ran && (std::isfinite(ss) || r.allFinite());
-      const double f = ok ? ss : std::numeric_limits<double>::infinity();
+      double f = 0;
+      const bool ok = f_(x, r, nullptr) && finite_cost(r, &f);
+      if (!ok) f = std::numeric_limits<double>::infinity();
       note_first(f);
       if (!ok) return false;
       out(0) = std::sqrt(f);
@@ -91,15 +96,14 @@ class Residuals final : public ceres::CostFunction {
     }
     j_full_.resize(static_cast<std::size_t>(m_) * static_cast<std::size_t>(n_));
     JacobianMap J(j_full_.data(), m_, n_);
-    // As above for the residuals; and J'J has a non-finite diagonal entry when a column of J
-    // has a non-finite entry, so J is tested entry by entry only when J'J is not finite (the
-    // tests alone were about 50 us per Jacobian on DATA_EMPS).
-    const bool ran = f_(x, r, &J);
-    const double ss = ran ? r.squaredNorm() : 0.0;
-    const bool r_ok = ran && (std::isfinite(ss) || r.allFinite());
+    // J'J has a non-finite diagonal entry when a column of J has a non-finite entry, so J is
+    // tested entry by entry only when J'J is not finite (Eigen's allFinite() on r and J alone
+    // was about 50 us per Jacobian on DATA_EMPS).
+    double f = 0;
+    const bool r_ok = f_(x, r, &J) && finite_cost(r, &f);
     const Eigen::MatrixXd gram = r_ok ? Eigen::MatrixXd(J.transpose() * J) : Eigen::MatrixXd();
     const bool ok = r_ok && (gram.allFinite() || J.allFinite());
-    const double f = ok ? ss : std::numeric_limits<double>::infinity();
+    if (!ok) f = std::numeric_limits<double>::infinity();
     note_first(f);
     if (!ok) return false;
     const Eigen::VectorXd g = J.transpose() * r;

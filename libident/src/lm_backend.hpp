@@ -18,7 +18,8 @@ using JacobianMap =
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 
 /// Fills r (m entries) at x and, when J is non-null, its Jacobian. Returns false when the trial
-/// point cannot be evaluated (a diverging model): the solver then shrinks its step.
+/// point cannot be evaluated (a diverging model): the solver then shrinks its step. A point whose
+/// residuals or Jacobian entries are not all finite is refused the same way, by the solver.
 using ResidualFunction =
     std::function<bool(const Eigen::VectorXd& x, Eigen::Map<Eigen::VectorXd>& r, JacobianMap* J)>;
 

@@ -52,7 +52,7 @@ using RowX = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxCo
 // Whether every entry of S is finite, checked after every sample, in one vectorised pass over
 // its storage (kAug rows of cols() entries, a multiple of 8): x * 0 is 0 for a finite x and NaN
 // for an infinite or NaN one, so the sums are NaN exactly when an entry is not finite. Eigen's
-// allFinite() branches on each entry: a fifth of a replayed run's own time on DATA_EMPS.
+// allFinite() branches on each entry (a replayed run on DATA_EMPS: 1.23 ms with it, 1.10 now).
 bool all_finite(const Sens& s) {
   using Block = Eigen::Array<double, 8, 1>;
   static_assert(kAug % 8 == 0);
